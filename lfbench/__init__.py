@@ -1,0 +1,31 @@
+"""lfbench: a benchmark and evaluation harness for sparse light-field refocusing.
+
+Data flow: scene -> render -> LightField -> method -> score -> report.
+Importing lfbench imports neither Mitsuba nor any method plugin; both load
+on first use (see :mod:`lfbench._mitsuba` and :mod:`lfbench.registry`).
+"""
+
+from .aperture import Aperture
+from .geometry import GridGeometry
+from .lightfield import LightField, Reference, load
+from .refocus import FocusOutsideRangeWarning, Request, Result, refocus, refocus_timed
+from .registry import METHODS, Needs, register_method
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Aperture",
+    "FocusOutsideRangeWarning",
+    "GridGeometry",
+    "LightField",
+    "METHODS",
+    "Needs",
+    "Reference",
+    "Request",
+    "Result",
+    "load",
+    "refocus",
+    "refocus_timed",
+    "register_method",
+    "__version__",
+]

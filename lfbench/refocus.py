@@ -1,0 +1,228 @@
+"""One call to refocus a light field with any registered method.
+
+``refocus(lf, method, focus=d_F, aperture=rho_A)`` validates the request once,
+here, so that every method receives clean input: a bad argument raises a
+clear error naming it, instead of a NaN image later.  Focus and aperture are
+in units of *the given light field's* view spacing (a subsampled light field
+has alpha_s-times larger disparities and an alpha_s-times smaller rho_A for
+the same physical aperture).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from .lightfield import LightField
+from .registry import METHODS, MethodSpec, Needs
+
+
+class FocusOutsideRangeWarning(UserWarning):
+    """The requested focus lies outside the scene's disparity range (allowed)."""
+
+
+@dataclass(frozen=True)
+class Request:
+    """What a method is asked to render.
+
+    Attributes
+    ----------
+    focus : float
+        Refocus disparity d_F (px per view step of the light field).
+    aperture : float
+        Aperture radius rho_A in view steps.
+    centre : (float, float)
+        Refocus position (i_r, j_r) in grid index units.
+    offsets : ndarray (S, T, 2)
+        ``(i - i_r, j - j_r)`` of every view: what Eq. 9 multiplies by d_F.
+    disparity : ndarray or None
+        ``(H, W)`` at the refocus position (needs="centre"), ``(S, T, H, W)``
+        (needs="all"), or None (needs="none").
+    """
+
+    focus: float
+    aperture: float
+    centre: tuple[float, float]
+    offsets: np.ndarray
+    disparity: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class Result:
+    image: np.ndarray
+    seconds: float  # wall time of the method alone (prepare + render)
+    prepare_seconds: float
+    render_seconds: float
+
+
+def make_request(
+    lf: LightField,
+    spec: MethodSpec,
+    *,
+    focus: float,
+    aperture: float,
+    centre: tuple[float, float] | None = None,
+    disparity: np.ndarray | None = None,
+) -> Request:
+    """Validate arguments and resolve the disparity the method needs."""
+    if not isinstance(lf, LightField):
+        raise TypeError(f"lf must be a LightField, got {type(lf).__name__}")
+    focus = _finite("focus", focus)
+    aperture = _finite("aperture", aperture)
+    if aperture <= 0:
+        raise ValueError(f"aperture (rho_A) must be > 0 view steps, got {aperture}")
+    S, T = lf.grid_shape
+    H, W = lf.image_shape
+    if centre is None:
+        c = tuple(float(x) for x in lf.view_coords[lf.centre_index])
+    else:
+        try:
+            c = (float(centre[0]), float(centre[1]))
+        except (TypeError, IndexError, ValueError):
+            raise ValueError(f"centre must be a pair (i_r, j_r), got {centre!r}") from None
+        lo, hi = lf.view_coords.reshape(-1, 2).min(0), lf.view_coords.reshape(-1, 2).max(0)
+        if not (lo[0] <= c[0] <= hi[0] and lo[1] <= c[1] <= hi[1]):
+            raise ValueError(f"centre {c} lies outside the grid of views ({lo.tolist()} to {hi.tolist()})")
+    offsets = lf.view_offsets(c)
+    # The aperture may reach half a view step past the outermost views (their
+    # cells end there); beyond that part of it would be covered by no camera.
+    reach = np.minimum(-offsets.reshape(-1, 2).min(0), offsets.reshape(-1, 2).max(0)).min() + 0.5
+    if aperture > reach + 1e-9:
+        raise ValueError(
+            f"aperture (rho_A={aperture:g} view steps) is larger than the {S}x{T} grid around centre {c}: "
+            f"at most {reach:g} is covered by views"
+        )
+
+    d = _resolve_disparity(lf, spec, disparity, c)
+    dr = d if d is not None else lf.centre_disparity
+    if dr is not None:
+        dmin, dmax = float(np.min(dr)), float(np.max(dr))
+        if not (dmin - 1e-6 <= focus <= dmax + 1e-6):
+            warnings.warn(
+                f"focus d_F={focus:g} lies outside the disparity range [{dmin:g}, {dmax:g}] of the scene",
+                FocusOutsideRangeWarning,
+                stacklevel=3,
+            )
+    return Request(focus=focus, aperture=aperture, centre=c, offsets=offsets, disparity=d)
+
+
+def _finite(name: str, v) -> float:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {v!r}") from None
+    if not np.isfinite(f):
+        raise ValueError(f"{name} must be finite, got {v!r}")
+    return f
+
+
+def _resolve_disparity(lf: LightField, spec: MethodSpec, disparity, centre) -> np.ndarray | None:
+    if spec.needs is Needs.NONE:
+        return None
+    S, T = lf.grid_shape
+    H, W = lf.image_shape
+    if disparity is None:
+        if lf.centre_disparity is None:
+            raise ValueError(
+                f"method {spec.name!r} needs disparity ({spec.needs.value}), but the light field has none "
+                "and no disparity= was given"
+            )
+        d = lf.disparity if lf.disparity is not None else lf.centre_disparity
+    else:
+        d = np.asarray(disparity, dtype=np.float32)
+        if d.shape not in ((H, W), (S, T, H, W)):
+            raise ValueError(f"disparity must have shape (H, W)={(H, W)} or (S, T, H, W)={(S, T, H, W)}, got {d.shape}")
+        if not np.isfinite(d).all():
+            raise ValueError("disparity contains NaN or Inf values")
+    if spec.needs is Needs.ALL:
+        if d.ndim != 4:
+            raise ValueError(f"method {spec.name!r} needs every view's disparity (S, T, H, W), got shape {d.shape}")
+        return d
+    # Needs.CENTRE: the map of the refocus view.
+    if d.ndim == 4:
+        i, j = centre
+        hits = np.argwhere(np.all(np.isclose(lf.view_coords, (i, j)), axis=-1))
+        if len(hits) == 0:
+            raise ValueError(
+                f"method {spec.name!r} needs the disparity at the refocus position {centre}, which is no view; "
+                "pass disparity= as an (H, W) map"
+            )
+        d = d[tuple(hits[0])]
+    return d
+
+
+def run_method(spec: MethodSpec, lf: LightField, request: Request, params) -> Result:
+    """Run an already-validated request, timing the method alone."""
+    if spec.two_phase:
+        impl = spec.impl()
+        t0 = time.perf_counter()
+        state = impl.prepare(lf, request, params)
+        t1 = time.perf_counter()
+        image = impl.render(state, request, params)
+        t2 = time.perf_counter()
+    else:
+        t0 = time.perf_counter()
+        image = spec.impl(lf, request, params)
+        t1 = t2 = time.perf_counter()
+    image = _check_output(spec, lf, image)
+    return Result(image=image, seconds=t2 - t0, prepare_seconds=t1 - t0, render_seconds=t2 - t1)
+
+
+def _check_output(spec: MethodSpec, lf: LightField, image) -> np.ndarray:
+    image = np.asarray(image)
+    want = (*lf.image_shape, 3)
+    if image.shape != want:
+        raise RuntimeError(f"method {spec.name!r} returned shape {image.shape}, expected {want}")
+    if not np.isfinite(image).all():
+        raise RuntimeError(f"method {spec.name!r} returned NaN or Inf values")
+    return image.astype(np.float32, copy=False)
+
+
+def refocus_timed(
+    lf: LightField,
+    method: str,
+    *,
+    focus: float,
+    aperture: float,
+    centre: tuple[float, float] | None = None,
+    disparity: np.ndarray | None = None,
+    **params,
+) -> Result:
+    """Like :func:`refocus` but returns the image with the method's wall time."""
+    spec = METHODS.get(method)
+    p = spec.make_params(**params)
+    request = make_request(lf, spec, focus=focus, aperture=aperture, centre=centre, disparity=disparity)
+    return run_method(spec, lf, request, p)
+
+
+def refocus(
+    lf: LightField,
+    method: str,
+    *,
+    focus: float,
+    aperture: float,
+    centre: tuple[float, float] | None = None,
+    disparity: np.ndarray | None = None,
+    **params,
+) -> np.ndarray:
+    """Refocus `lf` with the registered `method`; returns float32 (H, W, 3).
+
+    Parameters
+    ----------
+    focus : float
+        d_F, px per view step of `lf`.
+    aperture : float
+        rho_A, aperture radius in view steps of `lf`.
+    centre : (i_r, j_r), optional
+        Refocus position in grid index units; default the centre view.
+    disparity : ndarray, optional
+        Overrides the light field's own disparity for methods that need one.
+    **params
+        The method's parameters (see ``lfbench methods``).
+    """
+    return refocus_timed(
+        lf, method, focus=focus, aperture=aperture, centre=centre, disparity=disparity, **params
+    ).image

@@ -1,0 +1,154 @@
+"""Sub-pixel translation of images: the *shift* of shift-and-sum (Eq. 9).
+
+``sample_shifted(img, dy, dx)`` returns ``J(k, l) = I(k + dy, l + dx)``, the
+form of the paper's Eq. 9.  In lfbench's sign convention (d > 0 nearer)
+the refocusing shift of view (i, j) is ``dy = -(i - i_r) d_F``,
+``dx = -(j - j_r) d_F``; :func:`refocus_offsets` computes those.
+
+Interpolation (all separable, float32):
+
+* ``nearest``  - rounds the offset; exact for integer shifts.
+* ``bilinear`` - 2 taps per axis (default: what most refocusing code uses).
+* ``bicubic``  - Keys' cubic convolution, a = -0.5, 4 taps per axis.
+* ``fourier``  - exact band-limited phase shift; the image is padded by
+  reflection before the FFT so that the periodic wrap does not bring the
+  opposite border in.
+
+Border policy (``border=``): samples that fall outside the image take the
+value of the nearest edge pixel (``edge``, default: no dark frame in the
+sum), or zero (``zero``: light leaving the frame is lost), or the mirror
+image (``reflect``).  Integer shifts are exact with every interpolation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+INTERPOLATIONS = ("nearest", "bilinear", "bicubic", "fourier")
+BORDERS = ("edge", "zero", "reflect")
+_PAD_MODE = {"edge": "edge", "zero": "constant", "reflect": "symmetric"}
+
+
+def _check(interpolation: str, border: str) -> None:
+    if interpolation not in INTERPOLATIONS:
+        raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got {interpolation!r}")
+    if border not in BORDERS:
+        raise ValueError(f"border must be one of {BORDERS}, got {border!r}")
+
+
+def _taps(frac: float, interpolation: str) -> tuple[np.ndarray, int]:
+    """Weights and first tap offset for a fractional offset in [0, 1)."""
+    if interpolation == "nearest":
+        return (np.array([1.0]), 0) if frac < 0.5 else (np.array([1.0]), 1)
+    if interpolation == "bilinear":
+        return np.array([1.0 - frac, frac]), 0
+    # Keys cubic convolution kernel, a = -0.5, taps at -1, 0, 1, 2.
+    a = -0.5
+    t = np.array([1 + frac, frac, 1 - frac, 2 - frac])
+    w = np.where(
+        t <= 1,
+        (a + 2) * t**3 - (a + 3) * t**2 + 1,
+        a * t**3 - 5 * a * t**2 + 8 * a * t - 4 * a,
+    )
+    return w, -1
+
+
+def _shift_axis(img: np.ndarray, offset: float, axis: int, interpolation: str, border: str) -> np.ndarray:
+    """J[k] = I[k + offset] along `axis` by direct taps on a padded copy."""
+    if offset == 0:
+        return img
+    n = img.shape[axis]
+    base = math.floor(offset)
+    frac = offset - base
+    weights, first = _taps(frac, interpolation)
+    if frac == 0:
+        weights, first = np.array([1.0]), 0
+    lo_tap = base + first
+    hi_tap = base + first + len(weights) - 1
+    pad_lo = max(0, -lo_tap)
+    pad_hi = max(0, hi_tap)
+    pad = [(0, 0)] * img.ndim
+    pad[axis] = (pad_lo, pad_hi)
+    mode = _PAD_MODE[border]
+    if border == "reflect" and (pad_lo > n or pad_hi > n):
+        mode = "reflect" if n > 1 else "edge"
+    p = np.pad(img, pad, mode=mode) if (pad_lo or pad_hi) else img
+    out = None
+    for t, w in enumerate(weights):
+        start = pad_lo + lo_tap + t
+        sl = [slice(None)] * img.ndim
+        sl[axis] = slice(start, start + n)
+        term = p[tuple(sl)]
+        out = term * np.float32(w) if out is None else out + term * np.float32(w)
+    return out
+
+
+def _fourier_shift(img: np.ndarray, dy: float, dx: float, border: str) -> np.ndarray:
+    """Band-limited shift by a phase ramp on a reflect/edge/zero-padded copy."""
+    H, W = img.shape[:2]
+    my = int(math.ceil(abs(dy))) + 8
+    mx = int(math.ceil(abs(dx))) + 8
+    pad = [(my, my), (mx, mx)] + [(0, 0)] * (img.ndim - 2)
+    p = np.pad(img, pad, mode=_PAD_MODE[border]).astype(np.float64)
+    Hp, Wp = p.shape[:2]
+    ky = np.fft.fftfreq(Hp)[:, None]
+    kx = np.fft.rfftfreq(Wp)[None, :]
+    ramp = np.exp(2j * np.pi * (ky * dy + kx * dx))
+    if img.ndim == 3:
+        ramp = ramp[..., None]
+    F = np.fft.rfft2(p, axes=(0, 1)) * ramp
+    # The Nyquist bin of an even-length axis cannot carry a fractional shift
+    # in a real signal; drop it (as every FFT-shift implementation must).
+    if Hp % 2 == 0 and dy != round(dy):
+        F[Hp // 2] = 0
+    if Wp % 2 == 0 and dx != round(dx):
+        F[:, -1] = 0
+    out = np.fft.irfft2(F, s=(Hp, Wp), axes=(0, 1))
+    return out[my : my + H, mx : mx + W].astype(np.float32)
+
+
+def sample_shifted(
+    img: np.ndarray, dy: float, dx: float, *, interpolation: str = "bilinear", border: str = "edge"
+) -> np.ndarray:
+    """Return ``J(k, l) = I(k + dy, l + dx)`` for an ``(H, W)`` or ``(H, W, C)`` image."""
+    _check(interpolation, border)
+    img = np.asarray(img, dtype=np.float32)
+    if img.ndim not in (2, 3):
+        raise ValueError(f"img must have shape (H, W) or (H, W, C), got {img.shape}")
+    dy, dx = float(dy), float(dx)
+    if not (math.isfinite(dy) and math.isfinite(dx)):
+        raise ValueError(f"shift must be finite, got ({dy}, {dx})")
+    if interpolation == "fourier" and (dy != round(dy) or dx != round(dx)):
+        return _fourier_shift(img, dy, dx, border)
+    if interpolation == "fourier":
+        interpolation = "nearest"  # integer shift: exact either way
+    out = _shift_axis(img, dy, 0, interpolation, border)
+    out = _shift_axis(out, dx, 1, interpolation, border)
+    return np.ascontiguousarray(out, dtype=np.float32)
+
+
+def refocus_offsets(offsets: np.ndarray, focus: float) -> np.ndarray:
+    """Per-view sample offsets ``(dy, dx) = -(i - i_r, j - j_r) * d_F`` (Eq. 9, our sign)."""
+    return -np.asarray(offsets, dtype=np.float64) * float(focus)
+
+
+def shift_views(
+    views: np.ndarray,
+    offsets: np.ndarray,
+    focus: float,
+    *,
+    interpolation: str = "bilinear",
+    border: str = "edge",
+) -> np.ndarray:
+    """Eq. 9 for every view: ``(S, T, H, W, C)`` shifted towards focus d_F."""
+    views = np.asarray(views, dtype=np.float32)
+    shifts = refocus_offsets(offsets, focus)
+    out = np.empty_like(views)
+    S, T = views.shape[:2]
+    for i in range(S):
+        for j in range(T):
+            dy, dx = shifts[i, j]
+            out[i, j] = sample_shifted(views[i, j], dy, dx, interpolation=interpolation, border=border)
+    return out
