@@ -40,13 +40,19 @@ class MitsubaInfo:
     threads: int
 
 
-def find_llvm(min_version: int = MIN_LLVM) -> str | None:
-    """Return the path of the newest libLLVM with major version >= `min_version`."""
+def find_llvm(min_version: int = MIN_LLVM, dirs: list[str] | None = None) -> str | None:
+    """Return the path of the newest libLLVM with major version >= `min_version`.
+
+    Searches `dirs`, else the folders in ``LFBENCH_LLVM_DIRS`` (os.pathsep
+    separated), else the usual system library folders.
+    """
+    if dirs is None:
+        env = os.environ.get("LFBENCH_LLVM_DIRS")
+        dirs = env.split(os.pathsep) if env is not None else [*_LIB_DIRS, "/usr/lib/llvm-*/lib"]
     candidates: dict[int, str] = {}
     patterns = []
-    for d in _LIB_DIRS:
+    for d in filter(None, dirs):
         patterns += [f"{d}/libLLVM-*.so*", f"{d}/libLLVM.so.*", f"{d}/libLLVM*.dylib"]
-    patterns += ["/usr/lib/llvm-*/lib/libLLVM*.so*"]
     for pattern in patterns:
         for path in glob.glob(pattern):
             m = re.search(r"libLLVM[-.]?(?:so\.)?(\d+)", os.path.basename(path))
