@@ -95,3 +95,83 @@ class Aperture:
             return np.ones((1, 1))
         k = self.coverage(radius, supersample=supersample)
         return k / k.sum()
+
+    def fourier(self, fy, fx, radius: float) -> np.ndarray:
+        """Fourier transform of the normalised shape of `radius`, 1 at the origin.
+
+        ``A(fy, fx) = (1 / area) * integral over the shape of exp(-2 pi i (fy dy + fx dx))``
+        with (dy, dx) as in :meth:`contains` (dy down) and (fy, fx) in cycles per
+        unit of `radius`.  Why analytic: FDL (:mod:`methods.fdl`) multiplies each
+        disparity layer by this function at ``(d_F - d_k) rho_A omega``; a sampled
+        and interpolated transform (as the FDL toolbox does) would add its own error.
+
+        * disk: ``2 J1(2 pi r q) / (2 pi r q)`` with ``q = |f|`` (the jinc);
+        * square (half-width r): ``sinc(2 r ky) sinc(2 r kx)`` in the shape's frame;
+        * polygon: the edge sum of the divergence theorem, Taylor-expanded near 0.
+        """
+        fy = np.asarray(fy, dtype=np.float64)
+        fx = np.asarray(fx, dtype=np.float64)
+        r = float(radius)
+        if r < 0 or not math.isfinite(r):
+            raise ValueError(f"radius must be finite and >= 0, got {radius!r}")
+        shape = np.broadcast(fy, fx).shape
+        if r == 0:
+            return np.ones(shape, dtype=np.complex128)
+        if self.shape == "disk":
+            return _jinc(r * np.hypot(fy, fx)).astype(np.complex128)
+        c, s = math.cos(self.rotation), math.sin(self.rotation)
+        # Shape frame (x, y) = M (dx, dy) with M = [[c, s], [s, -c]] (see contains);
+        # M is symmetric and orthogonal, so f . p = (M f) . (x, y).
+        kx = c * fx + s * fy
+        ky = s * fx - c * fy
+        if self.shape == "square":
+            return (np.sinc(2 * r * kx) * np.sinc(2 * r * ky)).astype(np.complex128)
+        return _polygon_fourier(_polygon_vertices(int(self.blades)), r * kx, r * ky)
+
+
+def _jinc(q: np.ndarray) -> np.ndarray:
+    """``2 J1(2 pi q) / (2 pi q)``, 1 at q = 0: the normalised FT of the unit disk."""
+    from scipy.special import j1
+
+    z = 2 * np.pi * np.asarray(q, dtype=np.float64)
+    small = np.abs(z) < 1e-4
+    zs = np.where(small, 1.0, z)
+    # Series 1 - z^2/8 + z^4/192 near 0 (the quotient loses digits there).
+    return np.where(small, 1 - z * z / 8, 2 * j1(zs) / zs)
+
+
+def _polygon_vertices(n: int) -> np.ndarray:
+    """Unit regular n-gon in its own frame (x right, y up), a vertex at +y, counter-clockwise."""
+    t = math.pi / 2 + 2 * math.pi * np.arange(n) / n
+    return np.stack([np.cos(t), np.sin(t)], axis=-1)
+
+
+def _polygon_fourier(v: np.ndarray, kx: np.ndarray, ky: np.ndarray) -> np.ndarray:
+    """Normalised FT ``(1/area) int_P exp(-2 pi i k.x) dx`` of the polygon with CCW vertices `v`.
+
+    Divergence theorem with the field ``exp(-i w.x) w / |w|^2`` (w = 2 pi k):
+    ``int_P exp(-i w.x) = (i / |w|^2) sum_edges (w x e) exp(-i w.m) sinc(w.e / 2)``
+    for edge vector e, midpoint m and ``w x e = wx ey - wy ex`` (outward normal
+    times length for a CCW polygon).  Below ``|w| = 1e-2`` the second-order
+    Taylor series ``area - |w|^2 J / 4`` (J the polar moment; the first moment of
+    a centred regular polygon is 0) replaces the cancelling sum.
+    """
+    a, b = v, np.roll(v, -1, axis=0)
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    area = 0.5 * cross.sum()
+    # Polar moment of each triangle (0, a, b): cross/12 (|a|^2 + a.b + |b|^2).
+    polar = (cross / 12 * ((a * a).sum(1) + (a * b).sum(1) + (b * b).sum(1))).sum()
+    wx = 2 * np.pi * np.asarray(kx, dtype=np.float64)
+    wy = 2 * np.pi * np.asarray(ky, dtype=np.float64)
+    w2 = wx * wx + wy * wy
+    small = w2 < 1e-4
+    w2s = np.where(small, 1.0, w2)
+    total = np.zeros(np.broadcast(wx, wy).shape, dtype=np.complex128)
+    for (ax, ay), (bx, by) in zip(a, b):
+        ex, ey = bx - ax, by - ay
+        mx, my = (ax + bx) / 2, (ay + by) / 2
+        t = (wx * ex + wy * ey) / 2
+        total += (wx * ey - wy * ex) * np.exp(-1j * (wx * mx + wy * my)) * np.sinc(t / np.pi)
+    exact = 1j * total / w2s
+    series = area - w2 * polar / 4
+    return np.where(small, series, exact) / area

@@ -1,0 +1,699 @@
+"""Building blocks of the spatio-angular filter (Alain & Smolic 2021, Sec. 2-3).
+
+Shared by ``methods/spatio_angular.py``, ``methods/spatio_angular_ms.py`` and
+``methods/sibr.py``; nothing here imports a plugin.
+
+Notation (lfbench's sign convention, see :mod:`lfbench.geometry`): Delta =
+d - d_F is a disparity relative to the focal plane, ``o = (i - i_r, j -
+j_r)`` a view's offset, rho_A the aperture radius in view steps, ``A`` the
+aperture shape of radius rho_A in offset units.
+
+Geometry that everything below rests on.  After the refocusing shift (Eq. 9)
+a point at pixel ``k0`` of the centre view, at disparity ``d``, appears in
+shifted view ``o`` at ``p_o = k0 - o Delta``.  Shift-and-sum therefore paints
+one copy per view on a lattice of spacing ``|Delta|`` px; the copies fill the
+set ``k0 - Delta A`` - the circle of confusion of radius ``rho_C = rho_A
+|Delta|`` (Eq. 6), point-reflected for ``Delta > 0`` (irrelevant for the disk,
+visible for odd polygons).  An output pixel ``x = k0 - Delta a`` "belongs" to
+the aperture point ``a = (k0 - x) / Delta``; the nearest lattice point
+``round(a)`` names the view responsible for it.  So view ``o``'s kernel
+(Eq. 10), relative to its copy at ``p_o`` (``u = x - p_o``, ``a = o - u /
+Delta``), is::
+
+    h_o(u) = [ |u_y|, |u_x| < |Delta| / 2 ]  *  [ o - u / Delta in A ]  /  |C|
+
+- its lattice cell (side ``|Delta|``) intersected with the CoC.  The cells
+tile the plane, so the kernels of all views tile the CoC and their masses sum
+to 1; a view whose cell crosses the aperture boundary contributes its clipped
+part even if its centre lies outside the aperture.  The paper's condition
+"|k - i| <= |d - d_F|" is this cell, read as a half-width of |Delta|/2: with
+a half-width of |Delta| every pixel would be claimed by about four views.
+Kernels are rasterised with supersampling and normalised by their *discrete*
+total mass, so that the energy of a point is preserved to rounding.
+
+Performance: the cells entirely inside the aperture all have the same box
+kernel, so their masked views are summed first and convolved once; only the
+views with clipped cells are convolved separately (direct taps when small,
+else FFT accumulated in the Fourier domain, one inverse per bin).  Each bin
+works on the bounding box of its mask, grown by the largest copy offset and
+kernel reach, and the three colour channels and the mask (numerator and
+denominator of Eq. 11) are one 4-channel array.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft as sfft
+
+from .aperture import Aperture
+from .shift import sample_shifted
+
+_DIRECT_MAX_TAPS = 12  # kernels with at most this many non-zero taps are applied by direct sums
+_EPS = 1e-6  # masses below this are numerical noise (kernel masses sum to 1)
+
+
+# --------------------------------------------------------------------- Eq. 6
+def coc_radius(delta, aperture: float):
+    """Eq. 6: ``rho_C = rho_A |d - d_F|`` in pixels (``delta = d - d_F``)."""
+    return float(aperture) * np.abs(delta)
+
+
+def in_focus_threshold(aperture: float) -> float:
+    """Eq. 8: a point is in focus when ``|d - d_F| <= 1 / (2 rho_A)`` (CoC <= 1/2 px)."""
+    return 1.0 / (2.0 * float(aperture))
+
+
+# ---------------------------------------------------------- disparity bins
+@dataclass(frozen=True)
+class Bin:
+    """One step of the disparity loop of Algorithm 1 (DISPBLUR)."""
+
+    side: int  # -1 background (d - d_F < -1/(2 rho_A)), +1 foreground (> +1/(2 rho_A))
+    index: int  # 0 = nearest to the focal plane
+    delta: float  # representative d - d_F: the mean over the bin's pixels
+    mask: np.ndarray  # (H, W) bool, alpha_d (centre view coordinates)
+    bbox: tuple[int, int, int, int]  # r0, r1, c0, c1 (exclusive ends) of the mask
+
+
+def disparity_bins(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1.0) -> list[Bin]:
+    """Quantise ``Delta = D - d_F`` into the bins of the disparity loop.
+
+    Why these bins: the paper's "for d = d_start to d_end" has no step, and
+    line 17's ``d <= |D - d_F| <= d + 1`` is a unit step in disparity whose
+    closed ends put a pixel in two bins.  We use half-open bins of width
+    ``w = bin_px / rho_A`` in ``|Delta|``, counted outwards from the in-focus
+    threshold ``t = 1/(2 rho_A)``: bin n holds ``t + n w < |Delta| <= t + (n+1)
+    w`` on its side.  Between two bins the CoC radius changes by ``bin_px``
+    pixels (1 px by default), and inside a bin a view's copy of a point is
+    misplaced by at most ``|o| w / 2 <= bin_px / 2`` px when the bin's
+    ``Delta`` (the mean of its pixels, exact for a plane) is used.  At rho_A =
+    1 and bin_px = 1 this is the paper's unit step.  Empty bins are skipped.
+    """
+    D = np.asarray(D, dtype=np.float64)
+    t = in_focus_threshold(aperture)
+    w = float(bin_px) / float(aperture)
+    delta = D - float(focus)
+    bins = []
+    for side in (-1, 1):
+        sel = (delta * side) > t
+        if not sel.any():
+            continue
+        mag = np.abs(delta)
+        label = np.full(D.shape, -1, dtype=np.int64)
+        # ceil((|Delta| - t) / w) - 1 puts |Delta| = t + (n+1) w into bin n (half-open below).
+        label[sel] = np.maximum(np.ceil((mag[sel] - t) / w).astype(np.int64) - 1, 0)
+        flat = label.ravel()
+        valid = flat >= 0
+        counts = np.bincount(flat[valid])
+        sums = np.bincount(flat[valid], weights=delta.ravel()[valid])
+        for n in np.nonzero(counts)[0]:
+            mask = label == n
+            rows = np.nonzero(mask.any(axis=1))[0]
+            cols = np.nonzero(mask.any(axis=0))[0]
+            bins.append(
+                Bin(side, int(n), float(sums[n] / counts[n]), mask,
+                    (int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1))
+            )
+    return bins
+
+
+# ------------------------------------------------------------------ Eq. 10
+def views_touching(offsets: np.ndarray, aperture: float, shape: Aperture, *, samples: int = 16) -> np.ndarray:
+    """(S, T) bool: views whose lattice cell ``o + [-1/2, 1/2)^2`` meets the aperture."""
+    offsets = np.asarray(offsets, dtype=np.float64)
+    s = (np.arange(samples) + 0.5) / samples - 0.5
+    sy, sx = np.meshgrid(s, s, indexing="ij")
+    out = np.zeros(offsets.shape[:2], dtype=bool)
+    for idx in np.ndindex(*offsets.shape[:2]):
+        oy, ox = offsets[idx]
+        out[idx] = bool(shape.contains(oy + sy, ox + sx, aperture).any())
+    return out
+
+
+def _supersample(cell_px: float, minimum: int) -> int:
+    # Enough sub-samples that a cell of |Delta| px spans >= 8 of them.
+    return int(max(minimum, math.ceil(8.0 / max(cell_px, 1e-3))))
+
+
+def view_kernels(
+    offsets: np.ndarray,
+    delta: float,
+    aperture: float,
+    shape: Aperture,
+    *,
+    supersample: int = 4,
+    whole_disk: bool = False,
+) -> tuple[list[np.ndarray | None], np.ndarray]:
+    """Eq. 10 for every view: ``h_o^d`` rasterised on a ``(2h+1)^2`` pixel grid centred on the copy.
+
+    Returns ``(kernels, box)``: one kernel per row of ``offsets`` (``(N, 2)``),
+    None for views with no mass, all normalised together so that their masses
+    sum to 1 (the discrete ``|C|``), and the kernel of a cell entirely inside
+    the aperture (``box``, same normalisation) so that callers can batch the
+    views whose kernel equals it.  ``whole_disk=True`` (single-image bokeh)
+    drops the cell condition: one view at ``o = 0`` carries the whole CoC.
+    """
+    offsets = np.asarray(offsets, dtype=np.float64).reshape(-1, 2)
+    ad = abs(float(delta))
+    if ad <= 0:
+        raise ValueError("view_kernels needs delta != 0 (in-focus points are not blurred)")
+    if whole_disk:
+        reach = aperture * ad * math.sqrt(2.0)  # circumradius of any shape of `radius` <= r sqrt 2
+    else:
+        reach = ad / 2.0
+    h = max(0, int(math.ceil(reach - 0.5)))
+    n = 2 * h + 1
+    s = _supersample(ad if not whole_disk else 2 * aperture * ad, supersample)
+    u = (np.arange(n * s) + 0.5) / s - 0.5 - h  # sub-sample positions, px relative to the copy
+    uy, ux = np.meshgrid(u, u, indexing="ij")
+    ry, rx = -uy / delta, -ux / delta  # a - o, in offset units
+    if whole_disk:
+        cell = np.ones_like(ry, dtype=bool)
+    else:
+        # round(a) == o  <=>  floor(-u/Delta + 1/2) == 0: one view per sample, ties broken alike.
+        cell = (np.floor(ry + 0.5) == 0) & (np.floor(rx + 0.5) == 0)
+    kernels: list[np.ndarray | None] = []
+    total = 0.0
+    for oy, ox in offsets:
+        inside = cell & shape.contains(oy + ry, ox + rx, aperture)
+        k = inside.reshape(n, s, n, s).sum(axis=(1, 3)).astype(np.float64)
+        m = k.sum()
+        if m == 0:
+            kernels.append(None)
+            continue
+        total += m
+        kernels.append(k)
+    if total == 0:
+        raise ValueError(f"no view of the grid lies inside the aperture rho_A={aperture}")
+    kernels = [None if k is None else k / total for k in kernels]
+    box = cell.reshape(n, s, n, s).sum(axis=(1, 3)).astype(np.float64) / total
+    return kernels, box
+
+
+# ------------------------------------------------------------ convolutions
+class _Accumulator:
+    """Sum of convolutions ``sum_o M_o * h_o`` over one crop: direct taps or FFT."""
+
+    def __init__(self, shape: tuple[int, int, int], half: int, workers: int | None):
+        self.shape = shape
+        self.h = half
+        self.spatial = np.zeros(shape, dtype=np.float32)
+        self.fshape = None
+        self.freq = None
+        self.workers = workers
+
+    def add(self, M: np.ndarray, k: np.ndarray) -> None:
+        nz = np.argwhere(k > 0)
+        if len(nz) <= _DIRECT_MAX_TAPS:
+            self._direct(M, k, nz)
+        else:
+            self._fft(M, k)
+
+    def _direct(self, M, k, nz):
+        H, W, _ = self.shape
+        h = self.h
+        for ky, kx in nz:
+            uy, ux = ky - h, kx - h  # out(x) += k(u) M(x - u)
+            w = np.float32(k[ky, kx])
+            ys, ye = max(0, uy), min(H, H + uy)
+            xs, xe = max(0, ux), min(W, W + ux)
+            if ys >= ye or xs >= xe:
+                continue
+            self.spatial[ys:ye, xs:xe] += w * M[ys - uy : ye - uy, xs - ux : xe - ux]
+
+    def _fft(self, M, k):
+        H, W, _ = self.shape
+        if self.fshape is None:
+            n = k.shape[0]
+            self.fshape = (sfft.next_fast_len(H + n - 1, real=True), sfft.next_fast_len(W + n - 1, real=True))
+            self.freq = 0
+        F = sfft.rfft2(M, s=self.fshape, axes=(0, 1), workers=self.workers)
+        K = sfft.rfft2(k, s=self.fshape, workers=self.workers)
+        self.freq = self.freq + F * K[..., None]
+
+    def result(self) -> np.ndarray:
+        out = self.spatial
+        if self.fshape is not None:
+            full = sfft.irfft2(self.freq, s=self.fshape, axes=(0, 1), workers=self.workers)
+            h = self.h
+            out = out + full[h : h + self.shape[0], h : h + self.shape[1]].astype(np.float32)
+        return out
+
+
+# ------------------------------------------------------------------ Eq. 11
+def _shift_mask(mask: np.ndarray, sy: float, sx: float, box: tuple[int, int, int, int], interpolation: str) -> np.ndarray:
+    """``alpha_o(y) = alpha(y + (sy, sx))`` on the crop ``box``; zero outside the image."""
+    r0, r1, c0, c1 = box
+    H, W = mask.shape
+    if interpolation == "nearest":
+        iy, ix = int(round(sy)), int(round(sx))
+        out = np.zeros((r1 - r0, c1 - c0), dtype=np.float32)
+        ys, ye = max(r0 + iy, 0), min(r1 + iy, H)
+        xs, xe = max(c0 + ix, 0), min(c1 + ix, W)
+        if ys < ye and xs < xe:
+            out[ys - r0 - iy : ye - r0 - iy, xs - c0 - ix : xe - c0 - ix] = mask[ys:ye, xs:xe]
+        return out
+    full = sample_shifted(mask, sy, sx, interpolation=interpolation, border="zero")
+    return full[r0:r1, c0:c1]
+
+
+def dispblur(
+    views: np.ndarray,
+    offsets: np.ndarray,
+    bins: list[Bin],
+    aperture: float,
+    shape: Aperture,
+    *,
+    whole_disk: bool = False,
+    mask_interpolation: str = "nearest",
+    supersample: int = 4,
+    level_of=None,
+    max_level: int = 0,
+    workers: int | None = None,
+) -> dict[int, dict[int, tuple[np.ndarray, np.ndarray]]]:
+    """DISPBLUR of Algorithm 1 (Eq. 11) for both sides, optionally multi-scale.
+
+    Parameters
+    ----------
+    views : (N, H, W, 3)
+        The views shifted to d_F (Eq. 9), one per row of ``offsets`` (N, 2).
+    bins : from :func:`disparity_bins`.
+    level_of : callable(delta) -> int, optional
+        Pyramid level for a bin (multi-scale); None = level 0 for all.
+
+    Returns ``{side: {level: (numerator (h, w, 3), denominator (h, w))}}`` at
+    each level's resolution; :func:`collapse` brings them to full size.
+
+    Mask alignment (the paper applies the centre-view mask alpha_d to every
+    shifted view, which is right only at d = d_F): the content of bin d sits
+    at ``k0 - o Delta`` in shifted view o, so view o is multiplied by the
+    mask moved there, ``alpha_o(y) = alpha_d(y + o Delta)``; its blur kernel
+    is then its cell around that copy (:func:`view_kernels`).  Moving the 1-
+    channel mask instead of re-shifting the 3-channel view keeps Eq. 9's
+    single shift.  With ``nearest`` the mask stays binary (as the paper says)
+    and its edge is placed to within 1/2 px.
+    """
+    pyr = _Pyramid(views) if max_level > 0 else None
+    out: dict[int, dict[int, list]] = {-1: {}, 1: {}}
+    for b in bins:
+        lvl = 0 if level_of is None else int(min(max(level_of(b.delta), 0), max_level))
+        delta = b.delta * 2.0**-lvl  # the bin's disparity at its level: (d - d_F) sigma^l
+        if lvl == 0:
+            V, mask, box0 = views, b.mask.astype(np.float32), b.bbox
+        else:
+            V = pyr.level(lvl)
+            mask = _downsample(b.mask.astype(np.float32)[..., None], lvl)[..., 0]  # soft at coarse levels
+            r0, r1, c0, c1 = b.bbox
+            s = 2**lvl
+            box0 = (r0 // s, -(-r1 // s), c0 // s, -(-c1 // s))
+        h_, w_ = V.shape[1:3]
+        kernels, boxk = view_kernels(offsets, delta, aperture, shape, supersample=supersample, whole_disk=whole_disk)
+        half = boxk.shape[0] // 2
+        # Crop: the mask's box grown by the largest copy offset |o Delta| and the kernel reach.
+        reach = 0.0 if whole_disk else float(np.max(np.abs(offsets)) + 0.5) * abs(delta)
+        m = int(math.ceil(reach)) + half + 2
+        r0, r1, c0, c1 = box0
+        box = (max(r0 - m, 0), min(r1 + m, h_), max(c0 - m, 0), min(c1 + m, w_))
+        if mask_interpolation == "nearest":
+            res = _blur_bin_sparse(V, offsets, delta, mask, box0, box, kernels, boxk, whole_disk, workers)
+        else:
+            res = _blur_bin_dense(V, offsets, delta, mask, box, kernels, boxk, whole_disk, mask_interpolation, workers)
+        slot = out[b.side].setdefault(lvl, [np.zeros((h_, w_, 3), np.float32), np.zeros((h_, w_), np.float32)])
+        slot[0][box[0] : box[1], box[2] : box[3]] += res[..., :3]
+        slot[1][box[0] : box[1], box[2] : box[3]] += res[..., 3]
+    return {side: {l: (v[0], v[1]) for l, v in d.items()} for side, d in out.items()}
+
+
+def _is_box(k, boxk, whole_disk) -> bool:
+    return not whole_disk and k.shape == boxk.shape and np.array_equal(k, boxk)
+
+
+def _box_conv(M: np.ndarray, boxk: np.ndarray) -> np.ndarray:
+    """Convolve (h, w, C) with the cell kernel, which is separable (an outer product of two 1-D boxes)."""
+    from scipy.ndimage import convolve1d
+
+    ky = boxk.sum(axis=1)
+    kx = boxk.sum(axis=0) / max(ky.sum(), 1e-300)
+    out = convolve1d(M, ky, axis=0, mode="constant")
+    return convolve1d(out, kx, axis=1, mode="constant")
+
+
+def _blur_bin_dense(V, offsets, delta, mask, box, kernels, boxk, whole_disk, mask_interpolation, workers):
+    """One bin of Eq. 11 with dense per-view arrays (any mask interpolation)."""
+    ch, cw = box[1] - box[0], box[3] - box[2]
+    acc = _Accumulator((ch, cw, 4), boxk.shape[0] // 2, workers)
+    interior = None
+    for n, k in enumerate(kernels):
+        if k is None:
+            continue
+        oy, ox = offsets[n]
+        a = _shift_mask(mask, oy * delta, ox * delta, box, mask_interpolation)  # alpha_d(y + o Delta)
+        if not a.any():
+            continue
+        M = np.empty((ch, cw, 4), dtype=np.float32)
+        np.multiply(V[n, box[0] : box[1], box[2] : box[3]], a[..., None], out=M[..., :3])  # I^{d_F}_{ij} x alpha_d
+        M[..., 3] = a  # and alpha_d itself (denominator of Eq. 11)
+        if _is_box(k, boxk, whole_disk):
+            interior = M if interior is None else interior + M
+        else:
+            acc.add(M, k)  # * h^d_{ij}
+    res = acc.result()
+    if interior is not None:
+        res = res + _box_conv(interior, boxk)
+    return res
+
+
+def _blur_bin_sparse(V, offsets, delta, mask, box0, box, kernels, boxk, whole_disk, workers):
+    """One bin of Eq. 11 touching only the mask's pixels (nearest-moved masks).
+
+    Why: a bin's mask covers a small part of the image, and every pixel lies
+    in one bin, so gathering the masked pixels of each view (at the mask
+    moved by round(o Delta)) and scattering them through the kernel's taps
+    costs O(H W taps) per view over *all* bins, instead of O(H W) per bin.
+    Within one view and tap the target pixels are distinct, so ``+=`` on a
+    fancy index is exact.  Large kernels go through the FFT instead.
+    """
+    N, h_, w_, _ = V.shape
+    ch, cw = box[1] - box[0], box[3] - box[2]
+    r0, r1, c0, c1 = box0
+    sub = mask[r0:r1, c0:c1]
+    py, px = np.nonzero(sub)
+    wts = sub[py, px].astype(np.float32)
+    py += r0
+    px += c0
+    flat_out = np.zeros((ch * cw, 4), np.float32)
+    interior = None
+    acc = None
+    Vf = V.reshape(N, h_ * w_, 3)
+    for n, k in enumerate(kernels):
+        if k is None:
+            continue
+        oy, ox = offsets[n]
+        sy, sx = int(round(oy * delta)), int(round(ox * delta))
+        y, x = py - sy, px - sx  # the bin's pixels as view n sees them: alpha_d(y + o Delta)
+        ok = (y >= 0) & (y < h_) & (x >= 0) & (x < w_)
+        if not ok.all():
+            y, x, wv = y[ok], x[ok], wts[ok]
+        else:
+            wv = wts
+        if len(y) == 0:
+            continue
+        vals = np.empty((len(y), 4), np.float32)
+        np.multiply(Vf[n, y * w_ + x], wv[:, None], out=vals[:, :3])  # I^{d_F}_{ij} x alpha_d
+        vals[:, 3] = wv
+        yc, xc = y - box[0], x - box[2]
+        if _is_box(k, boxk, whole_disk):
+            if interior is None:
+                interior = np.zeros((ch * cw, 4), np.float32)
+            interior[yc * cw + xc] += vals
+            continue
+        taps = np.argwhere(k > 0)
+        if len(taps) <= 4 * _DIRECT_MAX_TAPS:
+            hk = k.shape[0] // 2
+            for ty, tx in taps:  # * h^d_{ij}: out(x + u) += h(u) M(x)
+                uy, ux = ty - hk, tx - hk
+                yy, xx = yc + uy, xc + ux
+                sel = (yy >= 0) & (yy < ch) & (xx >= 0) & (xx < cw)
+                wk = np.float32(k[ty, tx])
+                if sel.all():
+                    flat_out[yy * cw + xx] += wk * vals
+                else:
+                    flat_out[yy[sel] * cw + xx[sel]] += wk * vals[sel]
+        else:
+            if acc is None:
+                acc = _Accumulator((ch, cw, 4), k.shape[0] // 2, workers)
+            M = np.zeros((ch * cw, 4), np.float32)
+            M[yc * cw + xc] = vals
+            acc.add(M.reshape(ch, cw, 4), k)
+    res = flat_out.reshape(ch, cw, 4)
+    if acc is not None:
+        res = res + acc.result()
+    if interior is not None:
+        res = res + _box_conv(interior.reshape(ch, cw, 4), boxk)
+    return res
+
+
+def collapse(levels: dict[int, tuple[np.ndarray, np.ndarray]], shape: tuple[int, int]):
+    """Sum the per-level numerators/denominators at full resolution (upsampling levels > 0)."""
+    H, W = shape
+    num = np.zeros((H, W, 3), np.float32)
+    den = np.zeros((H, W), np.float32)
+    for lvl, (n, d) in levels.items():
+        if lvl == 0:
+            num += n
+            den += d
+        else:
+            num += upsample(n, lvl, shape)
+            den += upsample(d[..., None], lvl, shape)[..., 0]
+    return num, np.maximum(den, 0)
+
+
+# ------------------------------------------------------------------ Eq. 12
+def composite(
+    centre: np.ndarray,
+    D: np.ndarray,
+    focus: float,
+    aperture: float,
+    bg: tuple[np.ndarray, np.ndarray],
+    fg: tuple[np.ndarray, np.ndarray],
+    *,
+    denominator: str = "alpha_F",
+    foreground_alpha: str = "coverage",
+) -> np.ndarray:
+    """Eq. 12: blurred background, all-in-focus centre, blurred foreground, back to front.
+
+    ``I_r = ((I_b^n (1-a_F) + I a_F)(1-a_f) + I_f^n a_f) / ((I_b^d (1-a_F) + X)(1-a_f) + I_f^d a_f)``
+
+    * ``X``: the paper prints ``+ 1``; we read it as a misprint of ``+ a_F``
+      (``denominator="alpha_F"``, default).  With ``+ 1`` a blurred
+      background pixel (a_F = 0, I_b^d ~ 1) is divided by ~2: the background
+      comes out about half as bright, while the in-focus region is unchanged;
+      ``+ a_F`` makes the background term a proper normalised average.
+      ``denominator="one"`` keeps the printed form for comparison.
+    * ``a_F = |D - d_F| <= 1/(2 rho_A)`` (Eq. 8), binary.
+    * ``a_f``: ``"binary"`` is the paper's ``I_f^d > 0`` (with a 1e-6 floor
+      against FFT round-off): the blurred foreground is opaque wherever any of
+      it lands.  ``"coverage"`` composites the normalised foreground over the
+      rest with opacity ``min(I_f^d, 1)``, which lets the background show
+      through a foreground's blurred rim (partial occlusion, as in SAS).
+    * Never divides by zero: where a denominator is below 1e-6 (no light
+      reaches a pixel: only possible through round-off) the centre view is used.
+    """
+    if denominator not in ("alpha_F", "one"):
+        raise ValueError(f"denominator must be 'alpha_F' or 'one', got {denominator!r}")
+    if foreground_alpha not in ("binary", "coverage"):
+        raise ValueError(f"foreground_alpha must be 'binary' or 'coverage', got {foreground_alpha!r}")
+    centre = np.asarray(centre, dtype=np.float64)
+    aF = (np.abs(np.asarray(D, np.float64) - focus) <= in_focus_threshold(aperture) + 1e-12).astype(np.float64)
+    nb, db = (np.asarray(x, np.float64) for x in bg)
+    nf, df = (np.asarray(x, np.float64) for x in fg)
+    X = aF if denominator == "alpha_F" else 1.0
+    back_n = nb * (1 - aF)[..., None] + centre * aF[..., None]
+    back_d = db * (1 - aF) + X
+    if foreground_alpha == "binary":
+        af = (df > _EPS).astype(np.float64)
+        num = back_n * (1 - af)[..., None] + nf * af[..., None]
+        den = back_d * (1 - af) + df * af
+        ok = den > _EPS
+        out = np.where(ok[..., None], num / np.where(ok, den, 1.0)[..., None], centre)
+    else:
+        okb = back_d > _EPS
+        B = np.where(okb[..., None], back_n / np.where(okb, back_d, 1.0)[..., None], centre)
+        okf = df > _EPS
+        F = nf / np.where(okf, df, 1.0)[..., None]
+        a = np.where(okf, np.minimum(df, 1.0), 0.0)[..., None]
+        out = B * (1 - a) + F * a
+    return out.astype(np.float32)
+
+
+# --------------------------------------------------------------- pyramids
+def _downsample(a: np.ndarray, levels: int = 1) -> np.ndarray:
+    """Halve the last-but-one two axes ``levels`` times by 2x2 box averages (edge-padded to even).
+
+    Level-l pixel p covers full-resolution pixels ``[p 2^l, (p+1) 2^l)``, so a
+    displacement of ``x`` px becomes ``x / 2^l`` and means are preserved.
+    """
+    for _ in range(levels):
+        *lead, H, W, C = a.shape
+        if H % 2 or W % 2:
+            pad = [(0, 0)] * len(lead) + [(0, H % 2), (0, W % 2), (0, 0)]
+            a = np.pad(a, pad, mode="edge")
+            H, W = H + H % 2, W + W % 2
+        a = a.reshape(*lead, H // 2, 2, W // 2, 2, C).mean(axis=(-4, -2), dtype=np.float32)
+    return a
+
+
+def _up_axis(a: np.ndarray, axis: int, n: int, s: int) -> np.ndarray:
+    m = a.shape[axis]
+    x = (np.arange(n) - (s - 1) / 2.0) / s  # full-res pixel centre in level coordinates
+    x = np.clip(x, 0, m - 1)
+    i0 = np.floor(x).astype(np.int64)
+    i1 = np.minimum(i0 + 1, m - 1)
+    t = (x - i0).astype(np.float32)
+    shape = [1] * a.ndim
+    shape[axis] = n
+    t = t.reshape(shape)
+    return np.take(a, i0, axis=axis) * (1 - t) + np.take(a, i1, axis=axis) * t
+
+
+def upsample(a: np.ndarray, level: int, shape: tuple[int, int]) -> np.ndarray:
+    """Bring a level-``level`` ``(h, w, C)`` array back to ``shape`` by separable linear interpolation.
+
+    Pixel centres are matched (level pixel p is centred on full-res
+    ``p 2^l + (2^l - 1)/2``); beyond the outermost centres values are held.
+    Round trip ``upsample(_downsample(x, l), l)`` is exact for constants and
+    for ramps away from the border, and a low-pass (box 2^l then linear)
+    otherwise - that is the detail multi-scale loses.
+    """
+    s = 2**level
+    a = _up_axis(a, 0, shape[0], s)
+    return _up_axis(a, 1, shape[1], s).astype(np.float32)
+
+
+class _Pyramid:
+    """Lazily built box pyramid of the shifted views (factor sigma = 1/2)."""
+
+    def __init__(self, views: np.ndarray):
+        self.levels = {0: views}
+
+    def level(self, l: int) -> np.ndarray:
+        if l not in self.levels:
+            self.levels[l] = _downsample(self.level(l - 1), 1)
+        return self.levels[l]
+
+
+def pyramid_round_trip(img: np.ndarray, level: int) -> np.ndarray:
+    """Down ``level`` times then up again: what the multi-scale path does to content."""
+    img = np.asarray(img, np.float32)
+    squeeze = img.ndim == 2
+    a = img[..., None] if squeeze else img
+    out = upsample(_downsample(a, level), level, img.shape[:2])
+    return out[..., 0] if squeeze else out
+
+
+def level_for(delta: float, max_cell_px: float) -> int:
+    """Multi-scale level of a bin: the smallest l >= 0 with ``|Delta| 2^-l <= max_cell_px``.
+
+    The paper's ``l = log_sigma(d)`` with sigma = 1/2 (read as ``log_{1/sigma}``,
+    the only reading that gives l >= 0) reduces the disparity to ``d sigma^l ~
+    1``; we round up so that every view's cell is at most ``max_cell_px``
+    pixels at its level (with 1 this is the paper's rule rounded up).
+    """
+    ad = abs(float(delta))
+    if ad <= max_cell_px:
+        return 0
+    return int(math.ceil(math.log2(ad / max_cell_px) - 1e-12))
+
+
+def max_level_for(shape: tuple[int, int], min_size: int = 8) -> int:
+    """Deepest level whose images are still at least ``min_size`` px on each side."""
+    n = min(shape)
+    l = 0
+    while n // 2 >= min_size:
+        n //= 2
+        l += 1
+    return l
+
+
+# ---------------------------------------------------------- parameters
+def check_params(p) -> None:
+    """Validation shared by the filter methods' parameter dataclasses; errors name the field."""
+    from .aperture import SHAPES
+    from .shift import BORDERS, INTERPOLATIONS
+
+    choices = {
+        "interpolation": INTERPOLATIONS,
+        "border": BORDERS,
+        "aperture_shape": SHAPES,
+        "mask_interpolation": ("nearest", "bilinear"),
+        "denominator": ("alpha_F", "one"),
+        "foreground_alpha": ("binary", "coverage"),
+    }
+    for field, options in choices.items():
+        if hasattr(p, field) and getattr(p, field) not in options:
+            raise ValueError(f"{field} must be one of {tuple(options)}, got {getattr(p, field)!r}")
+
+    def integer(field, lo, hi):
+        v = getattr(p, field, None)
+        if v is None:
+            return
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+            raise ValueError(f"{field} must be an integer in [{lo}, {hi}], got {v!r}")
+
+    def number(field, lo, hi):
+        v = getattr(p, field, None)
+        if v is None:
+            return
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not (
+            math.isfinite(v) and lo < v <= hi
+        ):
+            raise ValueError(f"{field} must be a number in ({lo}, {hi}], got {v!r}")
+
+    integer("blades", 3, 64)
+    integer("supersample", 1, 64)
+    number("bin_px", 0, 16)
+    number("max_cell_px", 0.5, 64)
+    v = getattr(p, "rotation", 0.0)
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not math.isfinite(v):
+        raise ValueError(f"rotation must be a finite number (radians), got {v!r}")
+    if hasattr(p, "sigma") and p.sigma != 0.5:
+        raise ValueError(f"sigma must be 0.5 (the pyramid halves each level, as in the paper), got {p.sigma!r}")
+
+
+# --------------------------------------------------------- Algorithm 1
+def lf_refocus(lf, request, params, *, multiscale: bool = False, single_image: bool = False) -> np.ndarray:
+    """Algorithm 1 (LFRefocus) for ``spatio_angular``, ``spatio_angular_ms`` and ``sibr``.
+
+    ``multiscale`` picks each bin's pyramid level with :func:`level_for`
+    (``params.max_cell_px``); ``single_image`` uses the centre view alone with
+    the whole CoC as its kernel (single-image depth-based bokeh).
+    """
+    shape = Aperture(params.aperture_shape, blades=params.blades, rotation=params.rotation)
+    rho_A, d_F = request.aperture, request.focus
+    D = np.asarray(request.disparity, dtype=np.float64)  # line 3: D_{i_r,j_r}
+    # line 2: the all-in-focus image at (i_r, j_r).  At a grid view it is that
+    # view; between views the paper suggests view synthesis, which is not done
+    # here: the refocus position must be a view.
+    hit = np.argwhere(np.all(np.isclose(lf.view_coords, request.centre), axis=-1))
+    if len(hit) == 0:
+        raise ValueError(
+            f"centre {request.centre} is no view of the grid; this method needs the all-in-focus image there"
+        )
+    centre = lf.views[tuple(hit[0])]
+    H, W = lf.image_shape
+    bins = disparity_bins(D, d_F, rho_A, bin_px=params.bin_px)  # line 4 and the loop's steps
+    if bins and single_image:
+        views, offsets = centre[None], np.zeros((1, 2))
+    elif bins:
+        # Views whose cell meets the aperture (Eq. 10 gives the others no mass).
+        use = views_touching(request.offsets, rho_A, shape)
+        idx = np.argwhere(use)
+        offsets = request.offsets[use]
+        # line 5, Eq. 9 (our sign): I^{d_F}_{ij}(k, l) = I_{ij}(k - (i - i_r) d_F, l - (j - j_r) d_F)
+        views = np.empty((len(idx), H, W, 3), np.float32)
+        for n, (i, j) in enumerate(idx):
+            oy, ox = request.offsets[i, j]
+            views[n] = sample_shifted(
+                lf.views[i, j], -oy * d_F, -ox * d_F, interpolation=params.interpolation, border=params.border
+            )
+    parts = {-1: {}, 1: {}}
+    if bins:
+        level_of = (lambda dl: level_for(dl, params.max_cell_px)) if multiscale else None
+        # lines 6-7: DISPBLUR (Eq. 10-11) for the background and the foreground
+        parts = dispblur(
+            views, offsets, bins, rho_A, shape,
+            whole_disk=single_image,
+            mask_interpolation=params.mask_interpolation,
+            supersample=params.supersample,
+            level_of=level_of,
+            max_level=max_level_for((H, W)) if multiscale else 0,
+        )
+    bg = collapse(parts[-1], (H, W))
+    fg = collapse(parts[1], (H, W))
+    # lines 8-10: alpha_F, alpha_f and Eq. 12
+    return composite(
+        centre, D, d_F, rho_A, bg, fg, denominator=params.denominator, foreground_alpha=params.foreground_alpha
+    )

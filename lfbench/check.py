@@ -1,0 +1,110 @@
+"""Quality regression check of a results.csv against a committed baseline.
+
+A row is identified by (suite, preset, scene, method, alpha_s, disparity,
+reference).  It regresses when its PSNR drops by more than ``psnr_tol``
+(0.1 dB) or its SSIM by more than ``ssim_tol`` (0.002), when a row of the
+baseline is missing, or when a case that had a score now has none (skipped
+or failed).  Improvements beyond the tolerances and new rows are reported
+but pass.  Times are not checked (they depend on the machine).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+KEY = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference"]
+PSNR_TOL = 0.1
+SSIM_TOL = 0.002
+
+
+@dataclass
+class CheckResult:
+    regressions: list[str] = field(default_factory=list)
+    missing: list[str] = field(default_factory=list)
+    improvements: list[str] = field(default_factory=list)
+    new: list[str] = field(default_factory=list)
+    compared: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return not self.regressions and not self.missing
+
+    def report(self) -> str:
+        lines = [f"compared {self.compared} rows: {len(self.regressions)} regressed, {len(self.missing)} missing, "
+                 f"{len(self.improvements)} improved, {len(self.new)} new"]
+        for title, items in (("REGRESSED", self.regressions), ("MISSING (in baseline, not in results)", self.missing),
+                             ("improved", self.improvements), ("new (not in baseline)", self.new)):
+            if items:
+                lines.append(f"{title}:")
+                lines += [f"  {s}" for s in items]
+        lines.append("check: " + ("OK" if self.ok else "FAILED"))
+        return "\n".join(lines)
+
+
+def _key(row) -> tuple:
+    return tuple(str(int(row[k])) if k == "alpha_s" else str(row[k]) for k in KEY)
+
+
+def _name(k: tuple) -> str:
+    return " ".join(f"{n}={v}" for n, v in zip(KEY, k))
+
+
+def _f(v) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def compare(results, baseline, *, psnr_tol: float = PSNR_TOL, ssim_tol: float = SSIM_TOL) -> CheckResult:
+    """Compare two results DataFrames (see module docstring)."""
+    for name, df in (("results", results), ("baseline", baseline)):
+        missing = [c for c in KEY + ["psnr", "ssim"] if c not in df.columns]
+        if missing:
+            raise ValueError(f"{name} lacks columns {missing}")
+    cur = {_key(r): r for _, r in results.iterrows()}
+    base = {_key(r): r for _, r in baseline.iterrows()}
+    res = CheckResult()
+    for k, b in base.items():
+        if k not in cur:
+            res.missing.append(_name(k))
+            continue
+        res.compared += 1
+        c = cur[k]
+        bp, bs, cp, cs = _f(b["psnr"]), _f(b["ssim"]), _f(c["psnr"]), _f(c["ssim"])
+        if math.isnan(bp) and math.isnan(bs):
+            if not math.isnan(cp):
+                res.improvements.append(f"{_name(k)}: now scored, PSNR {cp:.3f} dB, SSIM {cs:.4f} (baseline had none)")
+            continue
+        if math.isnan(cp) or math.isnan(cs):
+            status = c.get("status", "") if hasattr(c, "get") else ""
+            err = c.get("error", "") if hasattr(c, "get") else ""
+            res.regressions.append(f"{_name(k)}: no score now ({status} {err if isinstance(err, str) else ''}".rstrip() +
+                                   f"), baseline PSNR {bp:.3f} dB, SSIM {bs:.4f}")
+            continue
+        dp, ds = cp - bp, cs - bs
+        line = f"{_name(k)}: PSNR {bp:.3f} -> {cp:.3f} dB ({dp:+.3f}), SSIM {bs:.4f} -> {cs:.4f} ({ds:+.4f})"
+        if dp < -psnr_tol or ds < -ssim_tol:
+            res.regressions.append(line)
+        elif dp > psnr_tol or ds > ssim_tol:
+            res.improvements.append(line)
+    res.new = [_name(k) for k in cur if k not in base]
+    return res
+
+
+def check_files(results_csv, baseline_csv, *, update: bool = False, psnr_tol=PSNR_TOL, ssim_tol=SSIM_TOL):
+    """(CheckResult or None, message).  With `update`, the baseline becomes the results (atomically)."""
+    from .runner import read_results, write_csv
+
+    results = read_results(results_csv)
+    baseline_csv = Path(baseline_csv)
+    if update:
+        write_csv(results, baseline_csv)
+        return None, f"baseline {baseline_csv} updated from {results_csv} ({len(results)} rows)"
+    if not baseline_csv.is_file():
+        raise FileNotFoundError(f"baseline {baseline_csv} does not exist (create it with --update)")
+    baseline = read_results(baseline_csv)
+    res = compare(results, baseline, psnr_tol=psnr_tol, ssim_tol=ssim_tol)
+    return res, res.report()

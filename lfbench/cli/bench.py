@@ -1,0 +1,37 @@
+"""``lfbench bench``: time every method's phases on the paper's light-field shapes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import UsageError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("bench", help="time every registered method (prepare/render) on paper-like shapes",
+                       description="Time every registered method on two-plane light fields built from arrays, "
+                                   "at the paper's Table 3 shapes (default) or --sizes; writes bench.csv and "
+                                   "bench.md (with the paper's numbers and the FDL targets) into --out.")
+    p.add_argument("--sizes", nargs="+", metavar="SxTxN[@A]",
+                   help="light-field shapes, e.g. 5x5x512 3x3x512@4 (default: the paper's five cases)")
+    p.add_argument("--methods", nargs="+", metavar="NAME", help="only these methods (default: every registered one)")
+    p.add_argument("--repeats", type=int, default=3, metavar="N", help="timed repeats after one warm-up (default 3)")
+    p.add_argument("--out", default="reports/bench", metavar="DIR", help="output folder (default reports/bench)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_bench)
+
+
+def _bench(args) -> int:
+    from lfbench.bench import PAPER_CASES, fdl_target_line, parse_size, run_bench, write_bench
+    from lfbench.registry import METHODS
+
+    if args.repeats < 1:
+        raise UsageError(f"--repeats must be >= 1, got {args.repeats}")
+    cases = [parse_size(s) for s in args.sizes] if args.sizes else list(PAPER_CASES)
+    for m in args.methods or []:
+        METHODS.get(m)
+    df = run_bench(cases, args.methods, repeats=args.repeats, progress=not args.no_progress)
+    for p in write_bench(df, cases, Path(args.out)):
+        print(p)
+    print(fdl_target_line(df))
+    return 0

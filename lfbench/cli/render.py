@@ -1,0 +1,165 @@
+"""``lfbench scenes``, ``lfbench render`` and ``lfbench doctor``.
+
+Bad arguments raise :class:`lfbench.cli.UsageError` (or ValueError from the
+library) naming the argument; :func:`lfbench.cli.main` prints them as one
+line and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from . import UsageError
+
+
+def _int_arg(name: str, text):
+    """Parse an integer option here, not through argparse's `type=`, so a bad value is one line."""
+    if text is None:
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        raise UsageError(f"{name} must be an integer, got {text!r}") from None
+
+
+def register(sub) -> None:
+    p = sub.add_parser("scenes", help="list the built-in scenes with their purpose")
+    p.set_defaults(func=cmd_scenes)
+
+    p = sub.add_parser("render", help="render a scene's light field (cached) and print where it went")
+    p.add_argument("scene", help="built-in scene name (see `lfbench scenes`) or path to a Mitsuba 3 XML file")
+    p.add_argument("--views", default=None, help="N for an N x N grid (>= 2)")
+    p.add_argument("--size", default=None, help="view width = height in pixels (> 0)")
+    p.add_argument("--out", default=None, help="also write the light field to this folder")
+    p.add_argument("--focus", default=None, help="depth of the grid's focal plane Z_F, or 'middle'")
+    p.add_argument("--preset", default=None,
+                   help="hci: 9x9 @ 512; stanford: 17x17 @ 512 (1024 with --full)")
+    p.add_argument("--full", action="store_true", help="Stanford-like 17x17 @ 1024x1024")
+    p.add_argument("--ref", action="append", default=[], metavar="DF,RHO",
+                   help="add a thin-lens reference at focus d_F and aperture rho_A (repeatable)")
+    p.add_argument("--cache", default=None, help="cache folder (default $LFBENCH_CACHE or ~/.cache/lfbench)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("doctor", help="print the Mitsuba variant, LLVM path, versions and threads")
+    p.set_defaults(func=cmd_doctor)
+
+
+def cmd_scenes(args) -> int:
+    from lfbench.scene import builtin_scenes
+
+    scenes = builtin_scenes()
+    width = max(len(n) for n in scenes)
+    for name, s in scenes.items():
+        p = s.params
+        grid = f"{p.views}x{p.views}@{p.size}" if p else "bbox defaults"
+        print(f"{name:<{width}}  {grid:<11}  {s.purpose}")
+        print(f"{'':<{width}}  {'':<11}  {s.path}")
+    return 0
+
+
+def _check_out(out: str) -> Path:
+    """Fail before rendering if `--out` cannot be written."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"--out {out!r} exists and is not a folder")
+    parent = path if path.exists() else path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {out!r} is not writable (no write permission in {str(parent)!r})")
+    try:
+        tempfile.TemporaryFile(dir=parent).close()
+    except OSError as e:
+        raise UsageError(f"--out {out!r} is not writable: {e.strerror}") from None
+    return path
+
+
+def _parse_focus(text):
+    if text is None or text == "middle":
+        return text
+    try:
+        v = float(text)
+    except ValueError:
+        raise UsageError(f"--focus must be a depth > 0 or 'middle', got {text!r}") from None
+    if not (v > 0 and v < float("inf")):
+        raise UsageError(f"--focus must be a depth > 0 or 'middle', got {text!r}")
+    return v
+
+
+def _parse_refs(items):
+    refs = []
+    for t in items:
+        try:
+            f, a = (float(v) for v in t.split(","))
+        except ValueError:
+            raise UsageError(f"--ref must be 'd_F,rho_A' (two numbers), got {t!r}") from None
+        if not a > 0:
+            raise UsageError(f"--ref aperture rho_A must be > 0, got {t!r}")
+        refs.append((f, a))
+    return refs
+
+
+def cmd_render(args) -> int:
+    from lfbench.render import render_lightfield
+    from lfbench.scene import resolve_scene
+
+    views = _int_arg("--views", args.views)
+    size = _int_arg("--size", args.size)
+    if views is not None and views < 2:
+        raise UsageError(f"--views must be >= 2, got {views}")
+    if size is not None and size <= 0:
+        raise UsageError(f"--size must be > 0, got {size}")
+    if args.preset not in (None, "hci", "stanford"):
+        raise UsageError(f"--preset must be 'hci' or 'stanford', got {args.preset!r}")
+    if args.full and args.preset == "hci":
+        raise UsageError("--full applies to --preset stanford only")
+    preset = "stanford_full" if args.full else args.preset
+    focus = _parse_focus(args.focus)
+    refs = _parse_refs(args.ref)
+    out = _check_out(args.out) if args.out else None
+    try:
+        scene = resolve_scene(args.scene)
+    except (ValueError, FileNotFoundError) as e:
+        raise UsageError(f"SCENE: {e}") from None
+    if args.cache:
+        _check_out(args.cache)
+    lf = render_lightfield(scene, views=views, size=size, preset=preset, focus=focus, references=refs,
+                           cache_dir=args.cache, progress=not args.quiet)
+    folder = Path(lf.meta["cache_folder"])
+    where = folder
+    if out is not None:
+        lf.save(out)
+        where = out
+    m = lf.meta
+    S, T, H, W, _ = lf.views.shape
+    d0, d1 = lf.disparity_range()
+    hit = "cached" if m.get("cache_hit") else f"rendered in {m.get('render_seconds', 0):.1f} s"
+    print(f"{m['scene']}: {S}x{T} views of {H}x{W}, disparity {d0:.2f}..{d1:.2f} px/view, "
+          f"{m['spp_views']} spp, noise floor {m['noise_psnr_views']:.1f} dB, {hit}")
+    for r in lf.references:
+        print(f"  reference d_F={r.focus:g} rho_A={r.aperture:g}: {r.meta.get('spp')} spp, "
+              f"noise floor {r.meta.get('noise_psnr', float('nan')):.1f} dB")
+    print(f"light field: {where}")
+    return 0
+
+
+def cmd_doctor(args) -> int:
+    import lfbench
+    from lfbench._mitsuba import find_llvm, info
+
+    inf = info()
+    print(f"lfbench  {lfbench.__version__}")
+    print(f"mitsuba  {inf.mitsuba_version}")
+    print(f"drjit    {inf.drjit_version}")
+    print(f"variant  {inf.variant}")
+    print(f"llvm     {inf.llvm_path or 'none (found: ' + str(find_llvm()) + ')'}")
+    print(f"threads  {inf.threads}")
+    print(f"python   {sys.version.split()[0]}")
+    from lfbench.render import cache_root
+
+    print(f"cache    {cache_root()}")
+    return 0

@@ -1,0 +1,100 @@
+"""Scores: one colour pipeline and one border crop for references and methods alike.
+
+Colour pipeline (:func:`to_display`): linear float RGB -> clip to [0, 1] ->
+sRGB-encoded float64 (IEC 61966-2-1 curve), no quantisation.  Why: PSNR and
+SSIM are meant for display-referred images (the paper scores 8-bit sRGB
+PNGs of HCI/Stanford); encoding weights errors in the shadows like the eye
+does, clipping removes highlights no display shows, and skipping 8-bit
+quantisation keeps the noise floor of the renderer (not of the file format)
+as the limit of what can be measured.  ``data_range=1`` is passed explicitly.
+
+Border crop (:func:`border_crop`): ``ceil(rho_A * max|d - d_F| + rho_A * |d_F|) + 1``
+pixels on every side, in units of the full grid.  Why: within that band the
+largest circle of confusion (Eq. 6, rho_C = rho_A |d - d_F|) plus the
+largest refocusing shift (Eq. 9) reaches past the image border, where every
+method extrapolates (edge padding, FFT wrap-around, single-image blur) and
+the thin-lens camera sees content no view holds.  The band is invariant to
+subsampling (rho_A / alpha_s times alpha_s d).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+DATA_RANGE = 1.0
+PIPELINE = "linear float -> clip [0,1] -> sRGB-encoded float64, data_range=1, no quantisation"
+
+
+def srgb_encode(x: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 transfer function on values in [0, 1]."""
+    x = np.asarray(x, dtype=np.float64)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(np.maximum(x, 0.0031308), 1 / 2.4) - 0.055)
+
+
+def to_display(image: np.ndarray) -> np.ndarray:
+    """Linear float RGB (H, W, 3) -> clipped, sRGB-encoded float64 in [0, 1]."""
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[-1] != 3:
+        raise ValueError(f"image must have shape (H, W, 3), got {image.shape} ({image.dtype})")
+    if not np.isfinite(image).all():
+        raise ValueError("image contains NaN or Inf values")
+    return srgb_encode(np.clip(image, 0.0, 1.0))
+
+
+def border_crop(aperture: float, focus: float, disparity_range: tuple[float, float]) -> int:
+    """Border width in pixels (see module docstring); arguments in the same grid's units."""
+    if not (np.isfinite(aperture) and aperture > 0):
+        raise ValueError(f"aperture must be a finite number > 0, got {aperture!r}")
+    dmin, dmax = (float(v) for v in disparity_range)
+    if not (np.isfinite(dmin) and np.isfinite(dmax)) or dmin > dmax:
+        raise ValueError(f"disparity_range must be finite (d_min <= d_max), got {disparity_range!r}")
+    coc = aperture * max(abs(dmin - focus), abs(dmax - focus))
+    shift = aperture * abs(focus)
+    return int(math.ceil(coc + shift - 1e-9)) + 1
+
+
+def crop(image: np.ndarray, width: int) -> np.ndarray:
+    """Remove `width` pixels on every side."""
+    if width < 0:
+        raise ValueError(f"crop width must be >= 0, got {width}")
+    H, W = image.shape[:2]
+    if 2 * width >= min(H, W):
+        raise ValueError(f"crop width {width} px leaves nothing of a {H}x{W} image")
+    return image[width : H - width, width : W - width] if width else image
+
+
+def prepare(image: np.ndarray, width: int) -> np.ndarray:
+    """The colour pipeline then the crop: what every score sees."""
+    return crop(to_display(image), width)
+
+
+def psnr(reference: np.ndarray, test: np.ndarray) -> float:
+    """PSNR in dB of prepared images (skimage, data_range=1); inf for identical images."""
+    from skimage.metrics import peak_signal_noise_ratio
+
+    _same_shape(reference, test)
+    mse = float(np.mean((reference - test) ** 2))
+    if mse == 0.0:
+        return float("inf")
+    return float(peak_signal_noise_ratio(reference, test, data_range=DATA_RANGE))
+
+
+def ssim(reference: np.ndarray, test: np.ndarray) -> float:
+    """SSIM of prepared RGB images (skimage defaults: 7x7 window, channel_axis=-1, data_range=1)."""
+    from skimage.metrics import structural_similarity
+
+    _same_shape(reference, test)
+    return float(structural_similarity(reference, test, data_range=DATA_RANGE, channel_axis=-1))
+
+
+def score(reference: np.ndarray, test: np.ndarray, width: int) -> tuple[float, float]:
+    """(PSNR, SSIM) of two linear images through the pipeline and crop."""
+    r, t = prepare(reference, width), prepare(test, width)
+    return psnr(r, t), ssim(r, t)
+
+
+def _same_shape(a, b):
+    if a.shape != b.shape:
+        raise ValueError(f"images must have the same shape, got {a.shape} and {b.shape}")

@@ -1,0 +1,170 @@
+"""Report figures (matplotlib, Agg backend, written atomically): speed vs error, visual comparisons.
+
+Plotting lives here, in the report layer, never in the metric or method code.
+Visuals read the per-case 8-bit sRGB PNGs the runner stores in ``cases/``
+(display images, so the error maps show display-referred errors).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_file
+from .tables import METHOD_ORDER, row_label
+
+MARKERS = "osD^vP*Xhp<>"
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    path = Path(path)
+    with atomic_file(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=110, bbox_inches="tight")
+    _plt().close(fig)
+    return path
+
+
+def _pareto(points):
+    """Indices of the points not dominated (faster and better)."""
+    idx = sorted(range(len(points)), key=lambda i: (points[i][0], -points[i][1]))
+    front, best = [], -np.inf
+    for i in idx:
+        if points[i][1] > best:
+            front.append(i)
+            best = points[i][1]
+    return front
+
+
+def speed_vs_error(df, path: str | Path) -> Path:
+    """Time (log) against mean PSNR, one marker per method (shape) and alpha_s (colour); a panel per preset and reference."""
+    plt = _plt()
+    ok = df[(df["status"].fillna("ok") == "ok") & df["psnr"].notna() & df["seconds"].notna()]
+    panels = sorted({(p, r) for p, r in zip(df["preset"], df["reference"])})
+    n = max(len(panels), 1)
+    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 4.2), squeeze=False)
+    alphas = sorted({int(a) for a in df["alpha_s"]})
+    cmap = plt.get_cmap("viridis")
+    colours = {a: cmap(i / max(len(alphas) - 1, 1)) for i, a in enumerate(alphas)}
+    labels = sorted({row_label(m, d) for m, d in zip(df["method"], df["disparity"])},
+                    key=lambda s: next((i for i, m in enumerate(METHOD_ORDER) if row_label(m, "gt").startswith(s.split(" - ")[0])), 99))
+    marker = {lab: MARKERS[i % len(MARKERS)] for i, lab in enumerate(labels)}
+    for ax, (p, r) in zip(axes[0], panels):
+        sub = ok[(ok["preset"] == p) & (ok["reference"] == r)]
+        g = sub.assign(psnr=sub["psnr"].replace(np.inf, 99.0)).groupby(["method", "disparity", "alpha_s"])[["seconds", "psnr"]].mean().reset_index()
+        pts = list(zip(g["seconds"], g["psnr"]))
+        for (_, row) in g.iterrows():
+            lab = row_label(row["method"], row["disparity"])
+            ax.scatter(row["seconds"], row["psnr"], marker=marker[lab], color=colours[int(row["alpha_s"])], s=55,
+                       edgecolors="black", linewidths=0.5)
+        if pts:
+            front = _pareto(pts)
+            ax.plot([pts[i][0] for i in front], [pts[i][1] for i in front], "k:", lw=1, label="Pareto front")
+        ax.set_xscale("log")
+        ax.set_xlabel("time per refocus (s, log)")
+        ax.set_ylabel("PSNR (dB)")
+        ax.set_title(f"{p} vs {r}")
+        ax.grid(True, which="both", alpha=0.3)
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], marker=marker[l], ls="", color="grey", markeredgecolor="black", label=l) for l in labels]
+    handles += [Line2D([], [], marker="o", ls="", color=colours[a], label=f"alpha_s = {a}") for a in alphas]
+    fig.legend(handles=handles, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
+    if ok.empty:
+        axes[0][0].text(0.5, 0.5, "no scored results", transform=axes[0][0].transAxes, ha="center")
+    fig.suptitle("Speed vs quality (mean over scenes; up and left is better)")
+    return _save(fig, path)
+
+
+def _read_png(path: Path):
+    import imageio.v3 as iio
+
+    return iio.imread(path).astype(np.float64) / 255.0
+
+
+def _zoom_window(ref: np.ndarray, crop: int, size: int):
+    """The window (of side `size`) with the most detail (gradient energy) inside the crop."""
+    H, W = ref.shape[:2]
+    g = np.abs(np.diff(ref.mean(-1), axis=0))[:, :-1] + np.abs(np.diff(ref.mean(-1), axis=1))[:-1, :]
+    best, where = -1.0, (crop, crop)
+    step = max(size // 4, 1)
+    for y in range(crop, max(H - crop - size, crop) + 1, step):
+        for x in range(crop, max(W - crop - size, crop) + 1, step):
+            e = g[y : y + size, x : x + size].sum()
+            if e > best:
+                best, where = e, (y, x)
+    return where
+
+
+def visual(scene: str, references: dict, outputs: dict, path: str | Path, *, crop: int = 0, title: str = "") -> Path:
+    """One figure: a column per reference and method (zoomed crop, and |error| against the first reference)."""
+    plt = _plt()
+    names = list(references) + list(outputs)
+    images = {**references, **outputs}
+    ref0 = next(iter(references.values())) if references else next(iter(outputs.values()))
+    H, W = ref0.shape[:2]
+    size = max(16, min(H, W) // 3)
+    y, x = _zoom_window(ref0, crop, size)
+    n = len(names)
+    fig, axes = plt.subplots(3, n, figsize=(2.3 * n, 7.2), squeeze=False)
+    ref_name = next(iter(references)) if references else names[0]
+    for k, name in enumerate(names):
+        img = images[name]
+        axes[0][k].imshow(np.clip(img, 0, 1))
+        axes[0][k].add_patch(plt.Rectangle((x, y), size, size, fill=False, color="red", lw=1))
+        if crop:
+            axes[0][k].add_patch(plt.Rectangle((crop, crop), W - 2 * crop, H - 2 * crop, fill=False, color="yellow", lw=0.6, ls="--"))
+        axes[0][k].set_title(name, fontsize=8)
+        axes[1][k].imshow(np.clip(img[y : y + size, x : x + size], 0, 1), interpolation="nearest")
+        err = np.abs(img - ref0).mean(-1)[y : y + size, x : x + size]
+        axes[2][k].imshow(err, cmap="magma", vmin=0, vmax=0.1, interpolation="nearest")
+        for r in range(3):
+            axes[r][k].set_xticks([])
+            axes[r][k].set_yticks([])
+    axes[0][0].set_ylabel("full (crop: yellow)", fontsize=8)
+    axes[1][0].set_ylabel("zoom (red box)", fontsize=8)
+    axes[2][0].set_ylabel(f"|error| vs {ref_name}\n(sRGB, 0..0.1)", fontsize=8)
+    fig.suptitle(title or scene, fontsize=10)
+    return _save(fig, path)
+
+
+def visuals(df, out: Path, cases_dir: Path) -> list[Path]:
+    """visual_<scene>.png per scene: largest alpha_s, the first disparity source per method."""
+    written = []
+    if "case_key" not in df.columns or "scene_key" not in df.columns:
+        return written
+    ok = df[df["status"].fillna("ok").isin(["ok", "skipped"]) & df["seconds"].notna()]
+    for (preset, scene), g in ok.groupby(["preset", "scene"]):
+        amax = int(g["alpha_s"].max())
+        g = g[g["alpha_s"] == amax]
+        skey = str(g["scene_key"].iloc[0])
+        refs = {}
+        for r in ("thin_lens", "dense_sas"):
+            p = cases_dir / "refs" / f"{skey}-{r}.png"
+            if p.is_file():
+                refs[r] = _read_png(p)
+        outs = {}
+        for m in sorted(g["method"].unique(), key=lambda m: METHOD_ORDER.index(m) if m in METHOD_ORDER else 99):
+            gm = g[g["method"] == m]
+            d = next((s for s in ("gt", "none", "estimated") if s in set(gm["disparity"])), gm["disparity"].iloc[0])
+            key = gm[gm["disparity"] == d]["case_key"].iloc[0]
+            p = cases_dir / f"{key}.png"
+            if p.is_file():
+                outs[row_label(m, d)] = _read_png(p)
+        if not outs:
+            continue
+        crop = int(g["crop"].iloc[0]) if "crop" in g.columns and not np.isnan(g["crop"].iloc[0]) else 0
+        safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in str(scene))
+        twice = ok[ok["scene"] == scene]["preset"].nunique() > 1  # same scene name in two presets
+        name = f"visual_{preset}_{safe}.png" if twice else f"visual_{safe}.png"
+        written.append(visual(scene, refs, outs, out / name, crop=crop, title=f"{scene} ({preset}, alpha_s = {amax})"))
+    return written

@@ -1,0 +1,574 @@
+"""Run a suite: every (scene, method, alpha_s, disparity) case, cached, resumable; then the reports.
+
+Protocol (the reasons are in ``reports/README.md``):
+
+* refocus the centre view with rho_A = (N - 1) / 2 original view steps (half
+  the camera array), i.e. rho_A / alpha_s on the subsampled grid;
+* d_F at the middle of the disparity range, (d_min + d_max) / 2 (the paper
+  prints (d_max - d_min) / 2, a misprint for the midpoint); rendered scenes
+  put their focal plane there (``focus="middle"``), so d_F = 0 and the
+  in-focus region is never resampled.  A stored reference whose focus lies
+  within the in-focus band 1 / (2 rho_A) of the midpoint (Eq. 8) is taken as
+  the focus, so that d_F matches the thin-lens render exactly;
+* references ``dense_sas`` (``sas`` on the full grid, the paper's protocol)
+  and ``thin_lens`` (the Mitsuba render stored in the light field);
+* scores through :mod:`lfbench.metrics` (one colour pipeline, one crop);
+* time: ``warmup`` runs (the first one's image is scored) then the median of
+  ``repeats`` runs of :func:`lfbench.refocus_timed` (method alone, no I/O).
+
+Cache: ``OUT/cases/<key>.json`` per case, written atomically after its image
+(``<key>.png``, 8-bit sRGB for visuals) so a case is complete or absent; the
+key hashes every input that changes the result (scene, grid, method, its
+parameters and source, alpha_s, disparity source, references, lfbench core
+sources).  A failed case is recorded with its error and retried only with
+``retry_failed``; a case that cannot run (no such disparity, the method raises
+NotImplementedError) is *skipped*.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import inspect
+import json
+import math
+import sys
+import time
+import traceback
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from . import machine as _machine
+from . import metrics
+from .atomic import atomic_file, write_json
+from .lightfield import LightField
+from .registry import METHODS, Needs
+from .suite import Suite, load_suite
+
+PROTOCOL_VERSION = 1
+COLUMNS = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference", "psnr", "ssim", "seconds"]
+EXTRA_COLUMNS = [
+    "status", "error", "seconds_spread", "prepare_seconds", "render_seconds", "repeats", "params",
+    "focus", "aperture", "focus_full", "aperture_full", "focus_midpoint", "crop", "grid", "size",
+    "render_preset", "d_min", "d_max", "scene_key", "case_key", "lfbench_version", "commit", "machine", "threads",
+]
+CORE_FILES = ("refocus.py", "shift.py", "aperture.py", "bokeh.py", "lightfield.py", "geometry.py", "metrics.py", "runner.py")
+
+
+# ------------------------------------------------------------ disparity sources
+def _gt(lf: LightField):
+    """The light field's own (ground-truth) disparity."""
+    return lf.disparity if lf.disparity is not None else lf.centre_disparity
+
+
+DISPARITY_SOURCES: dict[str, Callable[[LightField], np.ndarray | None]] = {"gt": _gt}
+"""Name -> function(light field as the method sees it) -> disparity or None (skipped).
+
+The plug point for estimated disparity: ``register_disparity_source("estimated", fn)``
+where ``fn`` estimates from the (subsampled) views.  ``none`` is implicit: the
+source of every method with ``needs="none"``."""
+
+
+def register_disparity_source(name: str, fn: Callable[[LightField], np.ndarray | None]) -> None:
+    if name in DISPARITY_SOURCES or name == "none":
+        raise ValueError(f"disparity source {name!r} is registered already")
+    DISPARITY_SOURCES[name] = fn
+
+
+class Skip(Exception):
+    """A case that cannot run (recorded as skipped, NaN)."""
+
+
+# ------------------------------------------------------------------- hashing
+def _h(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _file_hash(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+def method_version(spec) -> str:
+    """Hash of the plugin's source file (asv-style): edited code never reuses old results."""
+    try:
+        src = inspect.getsourcefile(spec.impl)
+        if src:
+            return _file_hash(Path(src))
+    except (TypeError, OSError):
+        pass
+    return _h(spec.source)
+
+
+def core_version() -> str:
+    here = Path(__file__).resolve().parent
+    return _h([_file_hash(here / f) for f in CORE_FILES if (here / f).is_file()])
+
+
+def _renderer_version() -> str:
+    here = Path(__file__).resolve().parent
+    return _h([_file_hash(here / f) for f in ("render.py", "scene.py") if (here / f).is_file()])
+
+
+# --------------------------------------------------------------------- plan
+@dataclass
+class Case:
+    group: int
+    scene: object  # SceneSpec
+    method: str
+    alpha_s: int
+    disparity: str
+    params: dict
+    key: str = ""
+
+
+def preset_views(render_preset: str, views: int | None, scene=None) -> int | None:
+    """Grid size a scene will be rendered with: `views`, else the preset's, else the scene sidecar's."""
+    if views:
+        return views
+    if render_preset == "scene":
+        try:
+            from .scene import resolve_scene
+
+            p = resolve_scene(scene).params
+            return int(p.views) if p is not None else None
+        except Exception:
+            return None
+    try:
+        from . import render  # noqa: F401
+
+        presets = getattr(render, "PRESETS", {})
+        p = presets.get(render_preset)
+        if p is not None:
+            v = p.get("views") if isinstance(p, dict) else getattr(p, "views", None)
+            if isinstance(v, (tuple, list)):
+                v = v[0]
+            if v:
+                return int(v)
+    except ImportError:
+        pass
+    from .suite import PRESET_VIEWS
+
+    return PRESET_VIEWS.get(render_preset)
+
+
+def scene_key(suite: Suite, gi: int, scene, references=()) -> str:
+    """Identity of a group's scene before loading it (the light-field cache key)."""
+    g = suite.groups[gi]
+    if scene.kind == "lightfield":
+        folder = Path(scene.source)
+        files = sorted((p.name, p.stat().st_size, int(p.stat().st_mtime)) for p in folder.iterdir() if p.is_file())
+        return _h({"kind": "lightfield", "path": str(folder), "json": _file_hash(folder / "lightfield.json"), "files": files})
+    try:
+        from .scene import resolve_scene
+
+        content = resolve_scene(scene.source).content_hash()
+    except Exception as e:  # unknown scene: the case records the failure
+        content = f"unresolved: {e}"
+    return _h({"kind": scene.kind, "source": scene.source, "content": content, "preset": g.render_preset,
+               "views": g.views, "size": g.size, "focus": g.focus, "references": list(references),
+               "renderer": _renderer_version()})
+
+
+def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
+    """Every case of the suite, in run order (scene by scene), with its cache key."""
+    names = _methods(suite, methods)
+    specs = {m: METHODS.get(m) for m in names}
+    refs_id = {}
+    if "dense_sas" in suite.references and "sas" in METHODS:
+        refs_id["dense_sas"] = method_version(METHODS.get("sas"))
+    if "thin_lens" in suite.references:
+        refs_id["thin_lens"] = 1
+    cases = []
+    core = core_version()
+    for m, spec in specs.items():
+        p = spec.make_params(**suite.params.get(m, {}))  # bad parameters fail before any work
+        suite_params = dataclasses.asdict(p)
+        specs[m] = (spec, suite_params)
+    for gi, g in enumerate(suite.groups):
+        for sc in g.scenes:
+            skey = scene_key(suite, gi, sc)
+            for m, (spec, params) in specs.items():
+                sources = ["none"] if spec.needs is Needs.NONE else [s for s in suite.disparity if s != "none"]
+                for a in g.alpha_s:
+                    for src in sources:
+                        c = Case(gi, sc, m, a, src, params)
+                        c.key = _h({"v": PROTOCOL_VERSION, "scene": skey, "method": m, "mv": method_version(spec),
+                                    "params": params, "alpha": a, "disparity": src, "refs": refs_id, "core": core,
+                                    "crop": suite.crop, "focus": g.focus, "preset": g.preset})
+                        cases.append(c)
+    return cases
+
+
+def _methods(suite: Suite, methods: list[str] | None) -> list[str]:
+    known = METHODS.names()
+    chosen = list(suite.methods) if suite.methods is not None else known
+    for m in chosen:
+        METHODS.get(m)  # unknown -> KeyError with "did you mean"
+    if methods:
+        for m in methods:
+            METHODS.get(m)
+            if m not in chosen:
+                raise ValueError(f"--methods: {m!r} is not in suite {suite.name!r} (its methods: {', '.join(chosen)})")
+        chosen = [m for m in chosen if m in methods]
+    if not chosen:
+        raise ValueError("no method to run: none is registered (see `lfbench methods`)")
+    return chosen
+
+
+# ------------------------------------------------------------------ scenes
+@dataclass
+class Prepared:
+    """A scene ready to score against: light field, protocol numbers, reference images."""
+
+    lf: LightField
+    focus: float  # d_F on the full grid
+    aperture: float  # rho_A on the full grid
+    midpoint: float
+    d_range: tuple[float, float]
+    crop: int
+    references: dict  # name -> image or an error string (skipped)
+
+
+def load_lightfield(suite: Suite, gi: int, scene, *, cache_dir=None, progress=True) -> LightField:
+    """Render (cached by the renderer) or load the light field of a scene."""
+    g = suite.groups[gi]
+    if scene.kind == "lightfield":
+        from .lightfield import load
+
+        return load(scene.source)
+    try:
+        from .render import render_lightfield
+    except ImportError as e:
+        raise RuntimeError(f"scene {scene.name!r} needs lfbench.render, which cannot be imported ({e})") from None
+    n = preset_views(g.render_preset, g.views, scene.source)
+    rho = (n - 1) / 2 if n else None
+    refs = [(0.0, rho)] if rho else []
+    ff = suite.fractional_focus
+    if ff is not None and ff.group == gi and ff.scene == scene.name and rho:
+        refs.append((ff.focus, rho))
+    kwargs = dict(focus="middle", references=refs, cache_dir=cache_dir, progress=progress)
+    if g.views:
+        kwargs["views"] = g.views
+    if g.size:
+        kwargs["size"] = g.size
+    preset = None if g.render_preset == "scene" else g.render_preset
+    lf = render_lightfield(scene.source, preset=preset, **kwargs)
+    if g.focus != "middle" and rho:
+        d_min, d_max = lf.disparity_range()
+        d_end = d_max if g.focus == "near" else d_min
+        if lf.reference(d_end, (min(lf.grid_shape) - 1) / 2) is None:
+            # A second call adds the thin-lens image at the extreme focus (views come from the cache).
+            lf = render_lightfield(scene.source, preset=preset, **{**kwargs, "references": refs + [(d_end, rho)]})
+    return lf
+
+
+def prepare_scene(suite: Suite, gi: int, lf: LightField, *, cases_dir: Path, skey: str) -> Prepared:
+    g = suite.groups[gi]
+    S, T = lf.grid_shape
+    rho = (min(S, T) - 1) / 2
+    if rho <= 0:
+        raise ValueError(f"a {S}x{T} grid has no aperture to refocus with")
+    d_min, d_max = lf.disparity_range()
+    mid = 0.5 * (d_min + d_max)
+    if g.focus == "near":
+        focus = d_max
+    elif g.focus == "far":
+        focus = d_min
+    else:
+        focus = mid
+        near = [r.focus for r in lf.references if abs(r.aperture - rho) < 1e-6 and abs(r.focus - mid) <= 0.5 / rho]
+        if near:
+            focus = min(near, key=lambda f: abs(f - mid))
+    crop = suite.crop if suite.crop is not None else metrics.border_crop(rho, focus, (d_min, d_max))
+    refs: dict = {}
+    for name in suite.references:
+        if name == "thin_lens":
+            r = lf.reference(focus, rho)
+            refs[name] = r.image if r is not None else f"no thin-lens reference at d_F={focus:g}, rho_A={rho:g} in the light field"
+        elif name == "dense_sas":
+            if "sas" not in METHODS:
+                refs[name] = "method 'sas' is not registered"
+                continue
+            path = cases_dir / "refs" / f"{skey}-dense_sas-{_h([focus, rho, method_version(METHODS.get('sas'))])}.npy"
+            if path.is_file():
+                refs[name] = np.load(path)
+            else:
+                from .refocus import refocus
+
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    img = refocus(lf, "sas", focus=focus, aperture=rho)
+                with atomic_file(path, "wb") as f:
+                    np.save(f, img)
+                refs[name] = img
+    for name, img in refs.items():
+        if not isinstance(img, str):
+            _save_png(cases_dir / "refs" / f"{skey}-{name}.png", img)
+    return Prepared(lf, focus, rho, mid, (d_min, d_max), crop, refs)
+
+
+def _save_png(path: Path, image: np.ndarray) -> None:
+    import imageio.v3 as iio
+
+    data = np.round(metrics.to_display(image) * 255).astype(np.uint8)
+    with atomic_file(path, "wb") as f:
+        f.write(iio.imwrite("<bytes>", data, extension=".png"))
+
+
+# -------------------------------------------------------------------- cases
+def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: int, cases_dir: Path) -> dict:
+    """Compute one case (image, timing, scores) and return its record (not yet saved)."""
+    from .refocus import refocus_timed
+
+    g = suite.groups[case.group]
+    lf = prep.lf.subsample(case.alpha_s) if case.alpha_s > 1 else prep.lf
+    focus = prep.focus * case.alpha_s
+    aperture = prep.aperture / case.alpha_s
+    rec = {
+        "key": case.key, "suite": suite.name, "preset": g.preset, "scene": case.scene.name, "method": case.method,
+        "alpha_s": case.alpha_s, "disparity": case.disparity, "params": case.params, "focus": focus,
+        "aperture": aperture, "focus_full": prep.focus, "aperture_full": prep.aperture,
+        "focus_midpoint": prep.midpoint, "d_min": prep.d_range[0], "d_max": prep.d_range[1], "crop": prep.crop,
+        "grid": "x".join(map(str, lf.grid_shape)), "size": "x".join(map(str, lf.image_shape)),
+        "render_preset": g.render_preset if case.scene.kind != "lightfield" else "",
+        **_machine.record(),
+    }
+    kwargs = dict(focus=focus, aperture=aperture, **case.params)
+    try:
+        if case.disparity != "none":
+            if case.disparity not in DISPARITY_SOURCES:
+                raise Skip(f"disparity source {case.disparity!r} is not available (known: {', '.join(DISPARITY_SOURCES)})")
+            d = DISPARITY_SOURCES[case.disparity](lf)
+            if d is None:
+                raise Skip(f"the light field has no {case.disparity!r} disparity")
+            kwargs["disparity"] = d
+        times = []
+        image = None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            first = refocus_timed(lf, case.method, **kwargs)
+            image = first.image
+            n_warm = max(warmup, 1)  # the first run is a warm-up and gives the image
+            for _ in range(n_warm - 1):
+                refocus_timed(lf, case.method, **kwargs)
+            n = repeats if first.seconds <= suite.slow_seconds else 1
+            for _ in range(n):
+                r = refocus_timed(lf, case.method, **kwargs)
+                times.append((r.seconds, r.prepare_seconds, r.render_seconds))
+    except Skip as e:
+        rec.update(status="skipped", error=str(e))
+        return rec
+    except NotImplementedError as e:
+        rec.update(status="skipped", error=f"NotImplementedError: {e}")
+        return rec
+    except KeyboardInterrupt:
+        raise
+    except Exception as e:
+        rec.update(status="failed", error=f"{type(e).__name__}: {e}", traceback=traceback.format_exc(limit=8))
+        return rec
+    t = np.array(times)
+    rec.update(status="ok", error="", seconds=float(np.median(t[:, 0])), seconds_spread=float(t[:, 0].max() - t[:, 0].min()),
+               prepare_seconds=float(np.median(t[:, 1])), render_seconds=float(np.median(t[:, 2])), repeats=len(times))
+    scores = {}
+    for name, ref in prep.references.items():
+        if isinstance(ref, str):
+            scores[name] = {"status": "skipped", "error": ref}
+        else:
+            p, s = metrics.score(ref, image, prep.crop)
+            scores[name] = {"status": "ok", "psnr": p, "ssim": s}
+    rec["scores"] = scores
+    _save_png(cases_dir / f"{case.key}.png", image)
+    return rec
+
+
+def rows_from_record(rec: dict, references) -> list[dict]:
+    base = {k: rec.get(k) for k in COLUMNS if k in rec}
+    extra = {k: rec.get(k) for k in EXTRA_COLUMNS if k in rec}
+    extra["params"] = json.dumps(rec.get("params", {}), sort_keys=True)
+    extra["case_key"] = rec.get("key")
+    rows = []
+    for ref in references:
+        row = {**base, **extra, "reference": ref, "psnr": math.nan, "ssim": math.nan}
+        row.setdefault("seconds", math.nan)
+        if rec.get("status") == "ok":
+            s = rec.get("scores", {}).get(ref, {"status": "skipped", "error": f"reference {ref!r} was not scored"})
+            if s["status"] == "ok":
+                row.update(psnr=s["psnr"], ssim=s["ssim"])
+            else:
+                row.update(status="skipped", error=s["error"])
+        else:
+            row["seconds"] = math.nan
+        rows.append(row)
+    return rows
+
+
+# --------------------------------------------------------------------- run
+def run_suite(
+    suite: Suite | str,
+    *,
+    out: str | Path,
+    methods: list[str] | None = None,
+    full: bool = False,
+    repeats: int | None = None,
+    progress: bool = True,
+    cache_dir: str | Path | None = None,
+    retry_failed: bool = False,
+    write_reports: bool = True,
+):
+    """Run (or resume) a suite into `out`; returns the results DataFrame."""
+    if not isinstance(suite, Suite):
+        suite = load_suite(suite, full=full)
+    if repeats is not None and (isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1):
+        raise ValueError(f"repeats must be an integer >= 1, got {repeats!r}")
+    reps = repeats or suite.repeats
+    out = Path(out)
+    cases_dir = out / "cases"
+    cases_dir.mkdir(parents=True, exist_ok=True)
+    gi_path = cases_dir / ".gitignore"
+    if not gi_path.exists():
+        gi_path.write_text("# per-case cache of `lfbench run` (images, JSON): never committed\n*\n")
+    cases = plan(suite, methods)
+    records: dict[str, dict] = {}
+    todo = []
+    for c in cases:
+        p = cases_dir / f"{c.key}.json"
+        rec = _read_record(p)
+        if rec is not None and (not retry_failed or rec.get("status") != "failed"):
+            records[c.key] = rec
+        else:
+            todo.append(c)
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(cases), initial=len(cases) - len(todo), desc=f"lfbench run {suite.name}", unit="case",
+               disable=not progress, file=sys.stderr, dynamic_ncols=True)
+    t_start = time.perf_counter()
+    try:
+        by_scene: dict = {}
+        for c in todo:
+            by_scene.setdefault((c.group, c.scene.name), []).append(c)
+        for (gi, _), group_cases in by_scene.items():
+            sc = group_cases[0].scene
+            skey = scene_key(suite, gi, sc)
+            bar.set_postfix_str(f"{sc.name}: loading")
+            try:
+                lf = load_lightfield(suite, gi, sc, cache_dir=cache_dir, progress=progress)
+                prep = prepare_scene(suite, gi, lf, cases_dir=cases_dir, skey=skey)
+            except KeyboardInterrupt:
+                raise
+            except Exception as e:
+                err = f"{type(e).__name__}: {e}"
+                for c in group_cases:
+                    rec = {"key": c.key, "suite": suite.name, "preset": suite.groups[gi].preset, "scene": sc.name,
+                           "method": c.method, "alpha_s": c.alpha_s, "disparity": c.disparity, "params": c.params,
+                           "status": "failed", "error": err, "scene_key": skey, **_machine.record()}
+                    write_json(cases_dir / f"{c.key}.json", rec)
+                    records[c.key] = rec
+                    bar.update(1)
+                continue
+            if suite.fractional_focus and suite.fractional_focus.group == gi and suite.fractional_focus.scene == sc.name:
+                _fractional_study(suite, prep, out, cases_dir, skey)
+            for c in group_cases:
+                bar.set_postfix_str(f"{sc.name} {c.method} a={c.alpha_s} {c.disparity}")
+                rec = run_case(suite, c, prep, repeats=reps, warmup=suite.warmup, cases_dir=cases_dir)
+                rec["scene_key"] = skey
+                write_json(cases_dir / f"{c.key}.json", rec)  # the completion marker, written last
+                records[c.key] = rec
+                bar.update(1)
+            del prep, lf
+    finally:
+        bar.close()
+    rows = []
+    for c in cases:
+        rows.extend(rows_from_record(records[c.key], suite.references))
+    import pandas as pd
+
+    df = pd.DataFrame(rows)
+    df = df[COLUMNS + [c for c in EXTRA_COLUMNS if c in df.columns]]
+    write_csv(df, out / "results.csv")
+    write_json(out / "run.json", {"suite": suite.name, "suite_path": suite.path, "full": full, "repeats": reps,
+                                  "cases": len(cases), "computed": len(todo),
+                                  "wall_seconds": time.perf_counter() - t_start, **_machine.record()})
+    if write_reports:
+        build_reports(df, out, cases_dir=cases_dir)
+    return df
+
+
+def _read_record(path: Path) -> dict | None:
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None  # unreadable: recompute
+
+
+def _fractional_study(suite: Suite, prep: Prepared, out: Path, cases_dir: Path, skey: str) -> None:
+    """dense_sas vs thin_lens at d_F = 0 and at a fractional d_F (what interpolation costs the reference)."""
+    from .refocus import refocus
+
+    ff = suite.fractional_focus
+    rows = []
+    for f in (prep.focus, prep.focus + ff.focus):
+        r = prep.lf.reference(f, prep.aperture)
+        row = {"scene": ff.scene, "focus": f, "aperture": prep.aperture}
+        if r is None or "sas" not in METHODS:
+            row.update(psnr=math.nan, ssim=math.nan, note="no thin-lens reference" if r is None else "no sas")
+        else:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                img = refocus(prep.lf, "sas", focus=f, aperture=prep.aperture)
+            crop = suite.crop if suite.crop is not None else metrics.border_crop(prep.aperture, f, prep.d_range)
+            p, s = metrics.score(r.image, img, crop)
+            row.update(psnr=p, ssim=s, crop=crop, note="")
+        rows.append(row)
+    lines = ["# What `dense_sas` loses to interpolation at a fractional focus", "",
+             f"Scene `{ff.scene}`, full {prep.lf.grid_shape[0]}x{prep.lf.grid_shape[1]} grid, rho_A = {prep.aperture:g}: "
+             "`sas` on every view (bilinear shifts) scored against the Mitsuba thin-lens render at the same focus.", "",
+             "| d_F (px/view) | PSNR (dB) | SSIM | note |", "|---:|---:|---:|---|"]
+    for r in rows:
+        lines.append(f"| {r['focus']:.3f} | {r['psnr']:.2f} | {r['ssim']:.4f} | {r['note']} |")
+    with atomic_file(out / "fractional_focus.md") as f:
+        f.write("\n".join(lines) + "\n")
+    write_json(cases_dir / "refs" / f"{skey}-fractional.json", rows)
+
+
+def write_csv(df, path: Path) -> None:
+    with atomic_file(path, "w", newline="") as f:
+        df.to_csv(f, index=False, float_format="%.6g")
+
+
+def read_results(path: str | Path):
+    """Read a results.csv, checking the required columns."""
+    import pandas as pd
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"results file {path} does not exist")
+    try:
+        df = pd.read_csv(path, keep_default_na=True)
+    except Exception as e:
+        raise ValueError(f"{path}: cannot read as CSV: {e}") from None
+    missing = [c for c in COLUMNS if c not in df.columns]
+    if missing:
+        raise ValueError(f"{path}: not an lfbench results file; missing columns {missing}")
+    if "status" not in df.columns:
+        df["status"] = np.where(df["psnr"].notna(), "ok", "skipped")
+    df["status"] = df["status"].fillna("ok")
+    return df
+
+
+def build_reports(df, out: str | Path, *, cases_dir: Path | None = None) -> list[Path]:
+    """tables.md/.tex, speed_vs_error.png, visual_<scene>.png (when case images exist), claims.md."""
+    from . import claims, plots, tables
+
+    out = Path(out)
+    written = tables.write_tables(df, out)
+    written.append(claims.write_claims(df, out / "claims.md"))
+    written.append(plots.speed_vs_error(df, out / "speed_vs_error.png"))
+    if cases_dir is not None and Path(cases_dir).is_dir():
+        written.extend(plots.visuals(df, out, Path(cases_dir)))
+    return written

@@ -1,0 +1,370 @@
+"""Scenes: a Mitsuba 3 XML file (no sensor) plus the light-field parameters of its camera grid.
+
+A scene is
+
+* a Mitsuba 3 XML file with geometry, textures and emitters; a sensor in it
+  is ignored (the renderer builds its own camera grid), and
+* light-field parameters in a sidecar TOML next to it (``name.xml`` ->
+  ``name.toml``, table ``[lightfield]``), see :class:`LightFieldParams`.
+
+A file without a sidecar (a user's own scene) gets defaults derived from its
+bounding box (:func:`default_params`): the camera grid in front of it (on
+the -z side, looking along +z), the focal plane through its middle and the
+baseline from Chai et al.'s dense-sampling condition (neighbouring views
+differ by at most 1 px of disparity over the scene's depth range).
+
+Frame (Mitsuba's, right-handed): cameras look along +z with +y up, so the
+*image right* is world -x.  Camera (i, j) sits at
+``origin + (-(j - c_j) b, -(i - c_i) b, 0)``, i.e. one view step to the
+right in the grid moves the camera by ``b`` to the image right, one row down
+moves it down; ``(c_i, c_j)`` is the centre view, which sits at ``origin``.
+Depth Z is measured along +z from the camera plane.
+
+Textures: a scene XML may reference ``$texdir/NAME.png``; lfbench writes
+those files at render time from :data:`TEXTURES` (scikit-image's bundled
+photographs and procedural patterns, no downloads) into the cache and passes
+``texdir`` to Mitsuba.  Their bytes are part of the scene hash.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import math
+import os
+import re
+import tomllib
+import xml.etree.ElementTree as ET
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+SCENE_DIR = Path(__file__).resolve().parent.parent / "scenes"
+DEFAULT_VIEWS = 9
+DEFAULT_SIZE = 512
+DEFAULT_FOV = 40.0  # degrees, horizontal (= vertical: views are square)
+_TEX_RE = re.compile(r"\$texdir/([A-Za-z0-9_]+)\.png")
+
+
+def _scene_dir() -> Path:
+    """Built-in scene folder: the checkout's ``scenes/`` or the installed ``lfbench_scenes``."""
+    if SCENE_DIR.is_dir() and any(SCENE_DIR.glob("*.xml")):
+        return SCENE_DIR
+    import lfbench_scenes  # installed layout
+
+    return Path(lfbench_scenes.__file__).resolve().parent
+
+
+# ----------------------------------------------------------------- textures
+def _rgb(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a)
+    if a.ndim == 2:
+        a = np.stack([a] * 3, axis=-1)
+    return np.ascontiguousarray(a[..., :3].astype(np.uint8))
+
+
+def _photo(name: str):
+    def make() -> np.ndarray:
+        import skimage.data
+
+        return _rgb(getattr(skimage.data, name)())
+
+    return make
+
+
+def _checker(n: int = 16, size: int = 512) -> np.ndarray:
+    """Coloured checkerboard: sharp edges in both axes (phase correlation, aliasing)."""
+    k = (np.arange(size) * n // size)
+    c = (k[:, None] + k[None, :]) % 2
+    hue = (k[:, None] * 7 + k[None, :] * 3) % 5 / 4.0
+    img = np.empty((size, size, 3))
+    img[..., 0] = 0.25 + 0.7 * c * (0.5 + 0.5 * hue)
+    img[..., 1] = 0.2 + 0.6 * (1 - c) + 0.15 * hue
+    img[..., 2] = 0.3 + 0.5 * c * (1 - hue)
+    return _rgb(np.clip(img, 0, 1) * 255)
+
+
+def _noise(size: int = 512, sigma: float = 0.03, seed: int = 7) -> np.ndarray:
+    """Band-limited colour noise (deterministic): texture at all orientations, no aliasing."""
+    rng = np.random.default_rng(seed)
+    F = np.fft.fft2(rng.random((size, size, 3)), axes=(0, 1))
+    f = np.fft.fftfreq(size)
+    F *= np.exp(-(f[:, None, None] ** 2 + f[None, :, None] ** 2) / (2 * sigma**2))
+    t = np.real(np.fft.ifft2(F, axes=(0, 1)))
+    t = (t - t.min()) / (t.max() - t.min())
+    return _rgb(t * 255)
+
+
+def _stripes(size: int = 512, period: int = 16) -> np.ndarray:
+    """Dark/light stripes with a colour ramp: strong edges for thin occluders."""
+    x = np.arange(size)
+    s = ((x // (period // 2)) % 2).astype(float)
+    img = np.empty((size, size, 3))
+    img[..., 0] = 0.15 + 0.8 * s[None, :]
+    img[..., 1] = 0.1 + 0.5 * (x[:, None] / size)
+    img[..., 2] = 0.2 + 0.3 * s[None, :]
+    return _rgb(np.clip(img, 0, 1) * 255)
+
+
+TEXTURES = {
+    "astronaut": _photo("astronaut"),
+    "coffee": _photo("coffee"),
+    "chelsea": _photo("chelsea"),
+    "rocket": _photo("rocket"),
+    "camera": _photo("camera"),
+    "brick": _photo("brick"),
+    "grass": _photo("grass"),
+    "gravel": _photo("gravel"),
+    "checker": _checker,
+    "noise": _noise,
+    "stripes": _stripes,
+}
+
+
+def texture_png(name: str) -> bytes:
+    """The PNG bytes of built-in texture `name` (8-bit sRGB, Mitsuba linearises it)."""
+    if name not in TEXTURES:
+        raise ValueError(f"unknown texture {name!r} referenced as $texdir/{name}.png; known: {sorted(TEXTURES)}")
+    import imageio.v3 as iio
+
+    buf = io.BytesIO()
+    iio.imwrite(buf, TEXTURES[name](), extension=".png")
+    return buf.getvalue()
+
+
+# --------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class LightFieldParams:
+    """Camera-grid parameters of a scene (the sidecar's ``[lightfield]`` table).
+
+    Disparities in ``disparity_range`` are in px per view step at the
+    default ``views`` x ``views`` grid and ``size`` (they scale with size).
+    """
+
+    views: int = DEFAULT_VIEWS
+    size: int = DEFAULT_SIZE
+    baseline: float = 0.01  # b, scene units between neighbouring cameras
+    focus_distance: float = 3.0  # Z_F, from the camera plane along +z
+    fov: float = DEFAULT_FOV  # degrees, horizontal
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)  # centre camera position
+    disparity_range: tuple[float, float] | None = None  # expected (d_min, d_max), informational
+    purpose: str = ""
+    source: str = "sidecar"  # "sidecar" | "bounding box"
+
+    def __post_init__(self):
+        for name in ("views", "size"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise ValueError(f"{name} must be an integer, got {v!r}")
+        if self.views < 2:
+            raise ValueError(f"views must be >= 2, got {self.views}")
+        if self.size < 1:
+            raise ValueError(f"size must be > 0, got {self.size}")
+        for name in ("baseline", "focus_distance"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+        if not (0 < self.fov < 180):
+            raise ValueError(f"fov must be in (0, 180) degrees, got {self.fov!r}")
+        if len(self.origin) != 3 or not all(math.isfinite(float(v)) for v in self.origin):
+            raise ValueError(f"origin must be three finite numbers, got {self.origin!r}")
+
+    def focal_px(self, size: int | None = None) -> float:
+        """f_px = (W / 2) / tan(fov / 2)."""
+        w = self.size if size is None else size
+        return 0.5 * w / math.tan(math.radians(self.fov) / 2)
+
+    @classmethod
+    def from_toml(cls, path: Path) -> "LightFieldParams":
+        try:
+            doc = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except tomllib.TOMLDecodeError as e:
+            raise ValueError(f"scene sidecar {path} is not valid TOML: {e}") from None
+        t = doc.get("lightfield")
+        if not isinstance(t, dict):
+            raise ValueError(f"scene sidecar {path} has no [lightfield] table")
+        known = {f for f in cls.__dataclass_fields__ if f != "source"}
+        extra = set(t) - known
+        if extra:
+            raise ValueError(f"scene sidecar {path}: unknown keys {sorted(extra)}; known: {sorted(known)}")
+        kw = dict(t)
+        for k in ("baseline", "focus_distance", "fov"):
+            if k in kw and isinstance(kw[k], int) and not isinstance(kw[k], bool):
+                kw[k] = float(kw[k])
+        if "origin" in kw:
+            kw["origin"] = tuple(float(v) for v in kw["origin"])
+        if "disparity_range" in kw:
+            kw["disparity_range"] = tuple(float(v) for v in kw["disparity_range"])
+        try:
+            return cls(**kw, source="sidecar")
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"scene sidecar {path}: {e}") from None
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def default_params(bbox_min, bbox_max, *, views: int = DEFAULT_VIEWS, size: int = DEFAULT_SIZE,
+                   fov: float = DEFAULT_FOV) -> LightFieldParams:
+    """Light-field parameters for a scene that has none, from its bounding box.
+
+    * The grid looks along +z at the box's (x, y) centre, from a distance ``D``
+      in front of its near face (z_min) so that a ``fov`` frustum covers the
+      larger of its x/y extents: ``D = max(ext_x, ext_y) / 2 / tan(fov / 2)``.
+    * Focal plane through the middle: ``Z_F = D + ext_z / 2``.
+    * Baseline from the dense-sampling condition (Chai et al. 2000): the
+      disparity range between neighbouring views is at most 1 px at ``size``,
+      ``b f_px (1/Z_near - 1/Z_far) = 1`` with ``Z_near = D``,
+      ``Z_far = D + ext_z``; a flat box (``ext_z < 1% of D``) uses
+      ``ext_z = 1% of D`` so the baseline stays finite.
+    """
+    lo = np.asarray(bbox_min, dtype=np.float64)
+    hi = np.asarray(bbox_max, dtype=np.float64)
+    if lo.shape != (3,) or hi.shape != (3,) or not (np.isfinite(lo).all() and np.isfinite(hi).all()) or (hi < lo).any():
+        raise ValueError(f"scene has no valid bounding box (min={lo.tolist()}, max={hi.tolist()}): does it contain shapes?")
+    ext = hi - lo
+    half = max(ext[0], ext[1], 1e-6) / 2
+    D = half / math.tan(math.radians(fov) / 2)
+    ext_z = max(ext[2], 0.01 * D)
+    z_near, z_far = D, D + ext_z
+    f_px = 0.5 * size / math.tan(math.radians(fov) / 2)
+    b = 1.0 / (f_px * (1.0 / z_near - 1.0 / z_far))
+    zf = D + ext_z / 2
+    centre = (lo + hi) / 2
+    origin = (float(centre[0]), float(centre[1]), float(lo[2] - D))
+    d_rng = (b * f_px * (1 / z_far - 1 / zf), b * f_px * (1 / z_near - 1 / zf))
+    return LightFieldParams(views=views, size=size, baseline=float(b), focus_distance=float(zf), fov=float(fov),
+                            origin=origin, disparity_range=d_rng,
+                            purpose="user scene (light-field parameters from its bounding box)",
+                            source="bounding box")
+
+
+# -------------------------------------------------------------------- scene
+@dataclass(frozen=True)
+class Scene:
+    """A scene file with its (optional) sidecar; ``params`` None means bounding-box defaults."""
+
+    name: str
+    path: Path
+    sidecar: Path | None = None
+    params: LightFieldParams | None = None
+    textures: tuple[str, ...] = field(default=())
+    builtin: bool = False
+
+    @property
+    def purpose(self) -> str:
+        return self.params.purpose if self.params else "user scene (light-field parameters from its bounding box)"
+
+    def content_hash(self) -> str:
+        """sha256 over the XML bytes, the sidecar bytes and every texture's PNG bytes."""
+        h = hashlib.sha256()
+        h.update(b"xml\0" + self.path.read_bytes())
+        if self.sidecar is not None:
+            h.update(b"toml\0" + self.sidecar.read_bytes())
+        for name in self.textures:
+            h.update(f"tex\0{name}\0".encode() + hashlib.sha256(texture_png(name)).digest())
+        return h.hexdigest()
+
+    def write_textures(self, texdir: Path) -> Path:
+        """Write the textures the XML references into `texdir` (skipped when present and equal)."""
+        texdir = Path(texdir)
+        texdir.mkdir(parents=True, exist_ok=True)
+        from .atomic import atomic_file
+
+        for name in self.textures:
+            data = texture_png(name)
+            target = texdir / f"{name}.png"
+            if not (target.is_file() and target.read_bytes() == data):
+                with atomic_file(target, "wb") as f:
+                    f.write(data)
+        return texdir
+
+    def load(self, texdir: Path | None = None):
+        """Load the XML with Mitsuba (variant chosen by lfbench); returns the ``mi.Scene``."""
+        from ._mitsuba import mitsuba
+
+        mi = mitsuba()
+        kwargs = {}
+        if self.textures:
+            if texdir is None:
+                raise ValueError(f"scene {self.name!r} references textures: pass texdir")
+            kwargs["texdir"] = str(self.write_textures(texdir))
+        try:
+            return mi.load_file(str(self.path), **kwargs)
+        except Exception as e:  # Mitsuba raises RuntimeError with a long message
+            msg = str(e).strip().splitlines()
+            raise ValueError(f"scene {self.path}: Mitsuba cannot load it: {msg[-1] if msg else e}") from None
+
+    def resolved_params(self, mi_scene=None, texdir: Path | None = None) -> LightFieldParams:
+        """The sidecar's parameters, or bounding-box defaults (loading the scene if needed)."""
+        if self.params is not None:
+            return self.params
+        if mi_scene is None:
+            mi_scene = self.load(texdir)
+        bb = mi_scene.bbox()
+        return default_params(list(bb.min), list(bb.max))
+
+
+def _check_xml(path: Path) -> tuple[str, ...]:
+    """Parse `path` as XML (malformed -> ValueError) and list the textures it references."""
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as e:
+        raise ValueError(f"scene {path} is not well-formed XML: {e}") from None
+    except OSError as e:
+        raise ValueError(f"scene {path} cannot be read: {e}") from None
+    if root.tag != "scene":
+        raise ValueError(f"scene {path}: root element must be <scene>, got <{root.tag}>")
+    names = []
+    for el in root.iter():
+        for v in el.attrib.values():
+            for m in _TEX_RE.finditer(v):
+                if m.group(1) not in names:
+                    names.append(m.group(1))
+    for n in names:
+        if n not in TEXTURES:
+            raise ValueError(f"scene {path} references unknown texture $texdir/{n}.png; known: {sorted(TEXTURES)}")
+    return tuple(names)
+
+
+def scene_from_file(path: str | os.PathLike, *, builtin: bool = False) -> Scene:
+    """A scene from an XML path; its sidecar is the ``.toml`` of the same stem, if present."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"scene file {str(path)!r} does not exist")
+    textures = _check_xml(path)
+    sidecar = path.with_suffix(".toml")
+    params = LightFieldParams.from_toml(sidecar) if sidecar.is_file() else None
+    return Scene(name=path.stem, path=path.resolve(), sidecar=sidecar.resolve() if params else None,
+                 params=params, textures=textures, builtin=builtin)
+
+
+def builtin_scenes() -> dict[str, Scene]:
+    """The built-in scenes by name (``scenes/*.xml`` with their sidecars)."""
+    return {p.stem: scene_from_file(p, builtin=True) for p in sorted(_scene_dir().glob("*.xml"))}
+
+
+def resolve_scene(scene) -> Scene:
+    """A :class:`Scene` from a Scene, a built-in name or a path to an XML file."""
+    if isinstance(scene, Scene):
+        return scene
+    if not isinstance(scene, (str, os.PathLike)):
+        raise TypeError(f"scene must be a built-in name or a path to an XML file, got {type(scene).__name__}")
+    s = os.fspath(scene)
+    looks_like_path = s.endswith(".xml") or os.sep in s or "/" in s
+    if not looks_like_path:
+        scenes = builtin_scenes()
+        if s in scenes:
+            return scenes[s]
+        import difflib
+
+        close = difflib.get_close_matches(s, list(scenes), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(f"unknown scene {s!r}{hint}; built-in scenes: {', '.join(scenes)}; or give a path to an XML file")
+    return scene_from_file(s)
+
+
+def with_params(scene: Scene, **changes) -> Scene:
+    """A copy of `scene` with some light-field parameters changed (validated)."""
+    return replace(scene, params=replace(scene.resolved_params(), **changes))

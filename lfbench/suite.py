@@ -1,0 +1,296 @@
+"""Benchmark suites: a TOML file naming scenes, grids, subsampling factors, methods,
+disparity sources and references.
+
+A suite is a name shipped in ``lfbench/suites/`` (``paper``, ``ci``, ``hard``)
+or a path to a ``.toml`` file.  Layout::
+
+    name = "ci"
+    description = "..."
+    methods = ["sas", "fdl"]          # optional: default every registered method
+    disparity = ["gt"]                # sources for methods that need disparity
+    references = ["dense_sas", "thin_lens"]
+    repeats = 3                       # timed repeats after `warmup` runs
+    warmup = 1
+    crop = "auto"                     # or a border width in pixels
+    slow_seconds = 60                 # a case whose first run is slower is timed once
+
+    [[groups]]
+    preset = "hci"                    # the `preset` column; also the renderer preset
+    render_preset = "hci"             # optional, default `preset`
+    full_preset = "stanford_full"     # optional, used by `lfbench run --full`
+    views = 9                         # optional override of the preset's grid
+    size = 128                        # optional override of the preset's image size
+    alpha_s = [2, 4]
+    focus = "middle"                  # "middle" | "near" | "far"
+    scenes = ["builtin_name", "path/to/scene.xml", { lightfield = "saved/folder", name = "x" }]
+
+    [params.spatio_angular]           # optional parameters per method
+    levels = 4
+
+    [fractional_focus]                # optional: what dense_sas loses at a fractional d_F
+    group = 0
+    scene = "builtin_name"
+    focus = 0.41                      # px per view of the full grid, relative to the middle
+
+Relative paths are relative to the TOML file.  Errors name the file, the key
+and what was expected.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+REFERENCES = ("dense_sas", "thin_lens")
+FOCUS_MODES = ("middle", "near", "far")
+# Grid size per renderer preset, used when lfbench.render is absent or a preset is
+# only a label (the renderer's own table wins when it exists).
+PRESET_VIEWS = {"hci": 9, "stanford": 17, "stanford_full": 17}
+PRESET_SIZES = {"hci": 512, "stanford": 512, "stanford_full": 1024}
+
+_TOP_KEYS = {"name", "description", "methods", "disparity", "references", "repeats", "warmup", "crop",
+             "slow_seconds", "groups", "params", "fractional_focus"}
+_GROUP_KEYS = {"preset", "render_preset", "full_preset", "views", "size", "alpha_s", "focus", "scenes"}
+
+
+class SuiteError(ValueError):
+    """A suite file that cannot be used; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """One scene of a group: a built-in name, a scene file or a saved light-field folder."""
+
+    name: str
+    kind: str  # "builtin" | "file" | "lightfield"
+    source: str  # the name, or an absolute path
+
+
+@dataclass(frozen=True)
+class Group:
+    preset: str
+    render_preset: str
+    full_preset: str | None
+    views: int | None
+    size: int | None
+    alpha_s: tuple[int, ...]
+    focus: str
+    scenes: tuple[SceneSpec, ...]
+
+
+@dataclass(frozen=True)
+class FractionalFocus:
+    group: int
+    scene: str
+    focus: float
+
+
+@dataclass(frozen=True)
+class Suite:
+    name: str
+    path: Path | None
+    description: str
+    methods: tuple[str, ...] | None  # None: every registered method
+    disparity: tuple[str, ...]
+    references: tuple[str, ...]
+    repeats: int
+    warmup: int
+    crop: int | None  # None: automatic (lfbench.metrics.border_crop)
+    slow_seconds: float
+    groups: tuple[Group, ...]
+    params: dict = field(default_factory=dict)
+    fractional_focus: FractionalFocus | None = None
+
+    def n_scenes(self) -> int:
+        return sum(len(g.scenes) for g in self.groups)
+
+
+def builtin_suites() -> list[str]:
+    """Names of the suites shipped with lfbench."""
+    folder = resources.files("lfbench") / "suites"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def suite_path(name_or_path: str | Path) -> Path:
+    """Resolve a suite name or a path to its TOML file."""
+    s = str(name_or_path)
+    p = Path(s)
+    if s.endswith(".toml") or p.parent != Path("."):
+        if not p.is_file():
+            raise FileNotFoundError(f"suite file {s} does not exist")
+        return p.resolve()
+    folder = resources.files("lfbench") / "suites"
+    cand = folder / f"{s}.toml"
+    if not cand.is_file():
+        raise SuiteError(f"unknown suite {s!r}: expected one of {', '.join(builtin_suites())} or a path to a .toml file")
+    return Path(str(cand))
+
+
+def load_suite(name_or_path: str | Path, *, full: bool = False) -> Suite:
+    """Load and validate a suite; with `full`, groups with a `full_preset` use it."""
+    path = suite_path(name_or_path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise SuiteError(f"{path}: not valid TOML: {e}") from None
+    return parse_suite(doc, path=path, full=full)
+
+
+def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> Suite:
+    """Validate a suite given as a dict (what the TOML parses to)."""
+    where = str(path) if path else "suite"
+    base = path.parent if path else Path.cwd()
+
+    def err(key, msg):
+        return SuiteError(f"{where}: {key}: {msg}")
+
+    unknown = set(doc) - _TOP_KEYS
+    if unknown:
+        raise err(sorted(unknown)[0], f"unknown key; expected some of {', '.join(sorted(_TOP_KEYS))}")
+    name = doc.get("name", path.stem if path else "suite")
+    if not isinstance(name, str) or not name:
+        raise err("name", f"expected a non-empty string, got {name!r}")
+    methods = doc.get("methods")
+    if methods is not None:
+        methods = tuple(_str_list(methods, err, "methods"))
+        if not methods:
+            raise err("methods", "expected at least one method name (leave the key out for every registered method)")
+    disparity = tuple(_str_list(doc.get("disparity", ["gt"]), err, "disparity"))
+    references = tuple(_str_list(doc.get("references", list(REFERENCES)), err, "references"))
+    for r in references:
+        if r not in REFERENCES:
+            raise err("references", f"unknown reference {r!r}; expected some of {', '.join(REFERENCES)}")
+    if not references:
+        raise err("references", "expected at least one reference")
+    repeats = _int(doc.get("repeats", 3), err, "repeats", 1)
+    warmup = _int(doc.get("warmup", 1), err, "warmup", 0)
+    crop = doc.get("crop", "auto")
+    if crop == "auto":
+        crop = None
+    else:
+        crop = _int(crop, err, "crop", 0)
+    slow = doc.get("slow_seconds", 60.0)
+    if isinstance(slow, bool) or not isinstance(slow, (int, float)) or not slow > 0:
+        raise err("slow_seconds", f"expected a number of seconds > 0, got {slow!r}")
+
+    groups_doc = doc.get("groups")
+    if not isinstance(groups_doc, list) or not groups_doc:
+        raise err("groups", "expected at least one [[groups]] table with preset, alpha_s and scenes")
+    groups = []
+    for gi, g in enumerate(groups_doc):
+        groups.append(_parse_group(g, gi, err, base, full))
+    seen = set()
+    for g in groups:
+        for s in g.scenes:
+            if (g.preset, s.name) in seen:
+                raise err("groups", f"scene {s.name!r} appears twice in preset {g.preset!r}")
+            seen.add((g.preset, s.name))
+
+    params = doc.get("params", {})
+    if not isinstance(params, dict) or not all(isinstance(v, dict) for v in params.values()):
+        raise err("params", "expected tables [params.METHOD] of parameter = value")
+    if methods is not None:
+        for m in params:
+            if m not in methods:
+                raise err(f"params.{m}", f"method {m!r} is not in this suite's methods {list(methods)}")
+
+    ff = doc.get("fractional_focus")
+    fractional = None
+    if ff is not None:
+        if not isinstance(ff, dict) or set(ff) - {"group", "scene", "focus"}:
+            raise err("fractional_focus", "expected a table with group, scene and focus")
+        gi = _int(ff.get("group", 0), err, "fractional_focus.group", 0)
+        if gi >= len(groups):
+            raise err("fractional_focus.group", f"there are only {len(groups)} groups")
+        sc = ff.get("scene")
+        if sc not in [s.name for s in groups[gi].scenes]:
+            raise err("fractional_focus.scene", f"expected one of the group's scenes {[s.name for s in groups[gi].scenes]}, got {sc!r}")
+        f = ff.get("focus")
+        if isinstance(f, bool) or not isinstance(f, (int, float)):
+            raise err("fractional_focus.focus", f"expected a number (px per view), got {f!r}")
+        fractional = FractionalFocus(gi, sc, float(f))
+
+    return Suite(
+        name=name, path=path, description=str(doc.get("description", "")), methods=methods,
+        disparity=disparity, references=references, repeats=repeats, warmup=warmup, crop=crop,
+        slow_seconds=float(slow), groups=tuple(groups), params=params, fractional_focus=fractional,
+    )
+
+
+def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
+    key = f"groups[{gi}]"
+    if not isinstance(g, dict):
+        raise err(key, f"expected a table, got {g!r}")
+    unknown = set(g) - _GROUP_KEYS
+    if unknown:
+        raise err(f"{key}.{sorted(unknown)[0]}", f"unknown key; expected some of {', '.join(sorted(_GROUP_KEYS))}")
+    preset = g.get("preset")
+    if not isinstance(preset, str) or not preset:
+        raise err(f"{key}.preset", f"expected a preset label such as 'hci' or 'stanford', got {preset!r}")
+    render_preset = g.get("render_preset", preset)
+    full_preset = g.get("full_preset")
+    if full and full_preset:
+        render_preset = full_preset
+    views = g.get("views")
+    if views is not None:
+        views = _int(views, err, f"{key}.views", 1)
+    size = g.get("size")
+    if size is not None:
+        size = _int(size, err, f"{key}.size", 8)
+        if full and full_preset:
+            size = None  # --full means the full preset's size
+    alphas = g.get("alpha_s")
+    if not isinstance(alphas, list) or not alphas:
+        raise err(f"{key}.alpha_s", f"expected a list of integer subsampling factors >= 1, got {alphas!r}")
+    alphas = tuple(_int(a, err, f"{key}.alpha_s", 1) for a in alphas)
+    focus = g.get("focus", "middle")
+    if focus not in FOCUS_MODES:
+        raise err(f"{key}.focus", f"expected one of {', '.join(FOCUS_MODES)}, got {focus!r}")
+    scenes_doc = g.get("scenes")
+    if not isinstance(scenes_doc, list) or not scenes_doc:
+        raise err(f"{key}.scenes", "expected a non-empty list of scene names, scene files or {lightfield = \"folder\"} tables")
+    scenes = []
+    for si, s in enumerate(scenes_doc):
+        skey = f"{key}.scenes[{si}]"
+        if isinstance(s, str):
+            if s.endswith(".xml") or "/" in s:
+                p = (base / s).resolve()
+                if not p.is_file():
+                    raise err(skey, f"scene file {p} does not exist")
+                scenes.append(SceneSpec(p.stem, "file", str(p)))
+            else:
+                scenes.append(SceneSpec(s, "builtin", s))
+        elif isinstance(s, dict):
+            if set(s) - {"lightfield", "name"} or "lightfield" not in s:
+                raise err(skey, "expected a table {lightfield = \"folder\", name = \"optional\"}")
+            p = (base / str(s["lightfield"])).resolve()
+            if not (p / "lightfield.json").is_file():
+                raise err(skey, f"{p} is not a saved light-field folder (no lightfield.json)")
+            scenes.append(SceneSpec(str(s.get("name", p.name)), "lightfield", str(p)))
+        else:
+            raise err(skey, f"expected a string or a table, got {s!r}")
+    n = views or PRESET_VIEWS.get(render_preset)
+    if n is not None:
+        for a in alphas:
+            if (n - 1) % a and all(sc.kind != "lightfield" for sc in scenes):
+                raise err(f"{key}.alpha_s", f"alpha_s={a} does not divide the {n}x{n} grid's {n - 1} view steps")
+    return Group(preset, render_preset, full_preset, views, size, alphas, focus, tuple(scenes))
+
+
+def _str_list(v, err, key) -> list[str]:
+    if isinstance(v, str):
+        v = [v]
+    if not isinstance(v, list) or not all(isinstance(x, str) and x for x in v):
+        raise err(key, f"expected a list of names, got {v!r}")
+    if len(set(v)) != len(v):
+        raise err(key, f"names repeat in {v!r}")
+    return list(v)
+
+
+def _int(v, err, key, lo) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+        raise err(key, f"expected an integer >= {lo}, got {v!r}")
+    return int(v)

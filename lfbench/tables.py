@@ -1,0 +1,265 @@
+"""Paper-style tables (Tables 1-3 of Alain & Smolic 2021) from results rows, with the published numbers.
+
+Layout: methods as rows, alpha_s as columns, "PSNR / SSIM" averaged over the
+scenes of a grid preset, one table per (preset, reference); best in bold and
+second in italic, PSNR and SSIM ranked separately (the paper marks whole
+cells, which is ambiguous where PSNR and SSIM disagree, e.g. its Table 2);
+"x" where a method cannot run (every scene skipped), "failed" where it
+crashed.  A mean over fewer scenes than the preset has is marked "(n/N)".
+Table 3: mean over scenes of the median time in seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_file
+
+# Our method names -> the paper's row labels.
+PAPER_NAMES = {"sas": "SAS", "fdl": "FDL", "sibr": "SIBR", "spatio_angular": "Ours", "spatio_angular_ms": "Ours w/ MS"}
+METHOD_ORDER = ["sas", "fdl", "sibr", "spatio_angular", "spatio_angular_ms"]
+DISPARITY_SUFFIX = {"gt": " - GT", "estimated": "", "none": ""}
+
+# Transcribed from /work/shared/paper.md (Tables 1-3).  (PSNR, SSIM) or None for "x".
+# Rows as the paper labels them; SLFR ([18]) has no lfbench method.
+PUBLISHED = {
+    "hci": {
+        "title": "Table 1 (published, HCI 4D benchmark 'additional' set, 11 light fields, 9x9x512x512)",
+        "alphas": [2, 4],
+        "rows": [
+            ("SAS", {2: (47.23, 0.997), 4: (36.14, 0.971)}),
+            ("FDL", {2: (40.12, 0.977), 4: (33.81, 0.940)}),
+            ("SLFR - GT", {2: None, 4: (36.14, 0.985)}),
+            ("SIBR - GT", {2: (36.85, 0.984), 4: (34.08, 0.973)}),
+            ("Ours - GT", {2: (42.64, 0.995), 4: (39.84, 0.991)}),
+            ("Ours w/ MS - GT", {2: (41.85, 0.994), 4: (37.93, 0.988)}),
+            ("SLFR", {2: None, 4: (35.03, 0.975)}),
+            ("SIBR", {2: (34.80, 0.974), 4: (33.92, 0.970)}),
+            ("Ours", {2: (39.39, 0.987), 4: (37.68, 0.983)}),
+            ("Ours w/ MS", {2: (39.06, 0.986), 4: (36.76, 0.983)}),
+        ],
+    },
+    "stanford": {
+        "title": "Table 2 (published, Stanford gantry, 9 light fields, 17x17x1024x1024, estimated disparity)",
+        "alphas": [2, 4, 8],
+        "rows": [
+            ("SAS", {2: (42.68, 0.988), 4: (36.13, 0.954), 8: (28.85, 0.893)}),
+            ("FDL", {2: (42.40, 0.986), 4: (35.86, 0.950), 8: (28.66, 0.881)}),
+            ("SLFR", {2: None, 4: None, 8: (29.36, 0.931)}),
+            ("SIBR", {2: (31.64, 0.964), 4: (31.48, 0.963), 8: (29.38, 0.951)}),
+            ("Ours", {2: (39.59, 0.987), 4: (38.18, 0.982), 8: (32.97, 0.964)}),
+            ("Ours w/ MS", {2: (39.31, 0.986), 4: (35.01, 0.977), 8: (31.20, 0.961)}),
+        ],
+    },
+}
+# Table 3: seconds; (preset, alpha_s) columns.  FDL ran on a GPU (Matlab), the rest in C++ on CPU.
+PUBLISHED_TIMES = {
+    "columns": [("hci", 2), ("hci", 4), ("stanford", 2), ("stanford", 4), ("stanford", 8)],
+    "rows": [
+        ("SAS", [0.08, 0.05, 0.80, 0.34, 0.20]),
+        ("FDL", [0.01, 0.01, 0.03, 0.02, 0.02]),
+        ("SLFR", [None, 10.79, None, None, 65.35]),
+        ("SIBR", [0.46, 0.31, 5.66, 3.74, 3.22]),
+        ("Ours", [0.53, 0.79, 17.33, 17.72, 22.15]),
+        ("Ours w/ MS", [0.36, 0.21, 3.99, 1.58, 0.85]),
+    ],
+}
+
+
+def row_label(method: str, disparity: str) -> str:
+    return PAPER_NAMES.get(method, method) + DISPARITY_SUFFIX.get(disparity, f" - {disparity}")
+
+
+def _row_order(pairs):
+    def k(p):
+        m, d = p
+        return ({"gt": 0, "none": 0}.get(d, 1), METHOD_ORDER.index(m) if m in METHOD_ORDER else 99, m, d)
+
+    return sorted(pairs, key=k)
+
+
+def _ok(df):
+    return df["status"].fillna("ok") == "ok"
+
+
+def score_table(df, preset: str, reference: str) -> dict:
+    """{'alphas': [...], 'rows': [(label, {alpha: cell})]} with cell = dict(psnr, ssim, n, N, state)."""
+    sub = df[(df["preset"] == preset) & (df["reference"] == reference)]
+    alphas = sorted(int(a) for a in sub["alpha_s"].unique())
+    n_scenes = sub["scene"].nunique()
+    pairs = _row_order(set(zip(sub["method"], sub["disparity"])))
+    rows = []
+    for m, d in pairs:
+        cells = {}
+        for a in alphas:
+            c = sub[(sub["method"] == m) & (sub["disparity"] == d) & (sub["alpha_s"] == a)]
+            ok = c[_ok(c) & c["psnr"].notna()]
+            if len(ok):
+                cells[a] = {"psnr": float(ok["psnr"].replace(np.inf, 99.0).mean()), "ssim": float(ok["ssim"].mean()),
+                            "n": int(ok["scene"].nunique()), "N": n_scenes, "state": "ok"}
+            elif len(c) and (c["status"] == "failed").any():
+                cells[a] = {"state": "failed"}
+            else:
+                cells[a] = {"state": "x"}
+        rows.append((row_label(m, d), cells))
+    return {"alphas": alphas, "rows": rows}
+
+
+def ranks(values: list[float]) -> list[int | None]:
+    """0 for the best (largest), 1 for the second, None otherwise; ties share a rank."""
+    finite = sorted({v for v in values if v is not None and not math.isnan(v)}, reverse=True)
+    out = []
+    for v in values:
+        if v is None or math.isnan(v):
+            out.append(None)
+        elif v == finite[0]:
+            out.append(0)
+        elif len(finite) > 1 and v == finite[1]:
+            out.append(1)
+        else:
+            out.append(None)
+    return out
+
+
+def _marked(table, fmt_psnr, fmt_ssim, bold, italic):
+    """Rows of formatted cells with best/second marks, per column, PSNR and SSIM separately."""
+    alphas = table["alphas"]
+    marks = {}
+    for a in alphas:
+        cells = [cells.get(a, {"state": "x"}) for _, cells in table["rows"]]
+        for key in ("psnr", "ssim"):
+            vals = [round(c[key], 2 if key == "psnr" else 3) if c["state"] == "ok" else None for c in cells]
+            for i, r in enumerate(ranks(vals)):
+                marks[(i, a, key)] = r
+    out = []
+    for i, (label, cells) in enumerate(table["rows"]):
+        row = [label]
+        for a in alphas:
+            c = cells.get(a, {"state": "x"})
+            if c["state"] != "ok":
+                row.append(c["state"])
+                continue
+            parts = []
+            for key, fmt in (("psnr", fmt_psnr), ("ssim", fmt_ssim)):
+                s = fmt(c[key])
+                r = marks[(i, a, key)]
+                parts.append(bold(s) if r == 0 else italic(s) if r == 1 else s)
+            cell = " / ".join(parts)
+            if c["n"] < c["N"]:
+                cell += f" ({c['n']}/{c['N']})"
+            row.append(cell)
+        out.append(row)
+    return out
+
+
+def _md_table(header, rows) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + [":---:"] * (len(header) - 1)) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return lines
+
+
+def _tex_escape(s: str) -> str:
+    return s.replace("_", r"\_").replace("%", r"\%").replace("&", r"\&").replace("#", r"\#")
+
+
+def _tex_table(caption, header, rows) -> list[str]:
+    cols = "l" + "c" * (len(header) - 1)
+    lines = [r"\begin{table}[t]", r"\centering", rf"\caption{{{_tex_escape(caption)}}}", rf"\begin{{tabular}}{{{cols}}}",
+             r"\hline", " & ".join(header) + r" \\", r"\hline"]
+    lines += [" & ".join(r) + r" \\" for r in rows]
+    lines += [r"\hline", r"\end{tabular}", r"\end{table}", ""]
+    return lines
+
+
+def _fmt_pub(v):
+    return "x" if v is None else f"{v[0]:.2f} / {v[1]:.3f}"
+
+
+def published_score_rows(preset: str):
+    pub = PUBLISHED.get(preset)
+    if pub is None:
+        return None, None
+    header = ["Method (published)"] + [f"alpha_s = {a}" for a in pub["alphas"]]
+    rows = [[label] + [_fmt_pub(cells.get(a)) for a in pub["alphas"]] for label, cells in pub["rows"]]
+    return header, rows
+
+
+def time_table(df) -> dict:
+    """{'columns': [(preset, alpha)], 'rows': [(label, [seconds or None or 'x'])]} from one row per case."""
+    cases = df.drop_duplicates("case_key") if "case_key" in df.columns else df.drop_duplicates(
+        ["preset", "scene", "method", "alpha_s", "disparity"])
+    cols = sorted({(p, int(a)) for p, a in zip(cases["preset"], cases["alpha_s"])}, key=lambda c: (_preset_order(c[0]), c[1]))
+    pairs = _row_order(set(zip(cases["method"], cases["disparity"])))
+    rows = []
+    for m, d in pairs:
+        vals = []
+        for p, a in cols:
+            c = cases[(cases["method"] == m) & (cases["disparity"] == d) & (cases["preset"] == p) & (cases["alpha_s"] == a)]
+            ok = c[_ok(c) & c["seconds"].notna()]
+            vals.append(float(ok["seconds"].mean()) if len(ok) else ("failed" if (c["status"] == "failed").any() else "x"))
+        rows.append((row_label(m, d), vals))
+    return {"columns": cols, "rows": rows}
+
+
+def _preset_order(p):
+    return {"hci": 0, "stanford": 1}.get(p, 2)
+
+
+def _fmt_s(v):
+    return v if isinstance(v, str) else f"{v:.3g}" if v < 10 else f"{v:.1f}"
+
+
+def write_tables(df, out: str | Path) -> list[Path]:
+    """Write tables.md and tables.tex into `out`; returns their paths."""
+    out = Path(out)
+    md = ["# Refocusing quality and speed", "",
+          "Mean over scenes; PSNR (dB) / SSIM through one colour pipeline and border crop "
+          "(see reports/README.md). **Bold** best, *italic* second, PSNR and SSIM ranked separately; "
+          "x = the method cannot run here; (n/N) = mean over n of N scenes.", ""]
+    tex = ["% Generated by lfbench (lfbench/tables.py); needs no package beyond LaTeX2e.", ""]
+    presets = sorted(df["preset"].unique(), key=_preset_order)
+    for preset in presets:
+        for reference in sorted(df[df["preset"] == preset]["reference"].unique()):
+            t = score_table(df, preset, reference)
+            n = df[(df["preset"] == preset)]["scene"].nunique()
+            title = f"{preset}: PSNR / SSIM against `{reference}` ({n} scene{'s' if n != 1 else ''})"
+            header = ["Method"] + [f"alpha_s = {a}" for a in t["alphas"]]
+            md += [f"## {title}", ""]
+            md += _md_table(header, _marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}", lambda s: f"**{s}**", lambda s: f"*{s}*"))
+            md.append("")
+            tex_rows = _marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}", lambda s: rf"\textbf{{{s}}}", lambda s: rf"\textit{{{s}}}")
+            tex += _tex_table(title.replace("`", ""), ["Method"] + [f"$\\alpha_s = {a}$" for a in t["alphas"]],
+                              [[_tex_escape(r[0])] + r[1:] for r in tex_rows])
+        ph, pr = published_score_rows(preset)
+        if ph:
+            md += [f"### {PUBLISHED[preset]['title']}", "",
+                   "Published numbers, for comparing rankings only: other data (real HCI/Stanford light fields), "
+                   "8-bit images, the authors' implementations.", ""]
+            md += _md_table(ph, pr)
+            md.append("")
+            tex += _tex_table(PUBLISHED[preset]["title"], ["Method (published)"] + [f"$\\alpha_s = {a}$" for a in PUBLISHED[preset]["alphas"]],
+                              [[_tex_escape(r[0])] + r[1:] for r in pr])
+    t = time_table(df)
+    if t["rows"]:
+        header = ["Method"] + [f"{p} alpha_s = {a}" for p, a in t["columns"]]
+        rows = [[label] + [_fmt_s(v) for v in vals] for label, vals in t["rows"]]
+        md += ["## Processing time in seconds (Table 3 layout)", "",
+               "Mean over scenes of the median of the timed repeats (method alone, no I/O); machine and threads in results.csv.", ""]
+        md += _md_table(header, rows)
+        md.append("")
+        tex += _tex_table("Processing time in seconds", ["Method"] + [f"{p} $\\alpha_s = {a}$" for p, a in t["columns"]],
+                          [[_tex_escape(r[0])] + r[1:] for r in rows])
+        pc = PUBLISHED_TIMES["columns"]
+        md += ["### Table 3 (published, seconds; C++ on CPU, FDL in Matlab on a GPU, 1024x1024 Stanford)", ""]
+        md += _md_table(["Method (published)"] + [f"{p} alpha_s = {a}" for p, a in pc],
+                        [[label] + ["x" if v is None else f"{v:g}" for v in vals] for label, vals in PUBLISHED_TIMES["rows"]])
+        md.append("")
+    paths = []
+    for name, lines in (("tables.md", md), ("tables.tex", tex)):
+        with atomic_file(out / name) as f:
+            f.write("\n".join(lines) + "\n")
+        paths.append(out / name)
+    return paths

@@ -1,0 +1,61 @@
+"""sas - shift-and-sum refocusing (Isaksen et al. 2000; Alain & Smolic 2021 Eq. 9, then the mean).
+
+    I_r(k, l) = mean over views (i, j) with (i - i_r, j - j_r) in A(rho_A) of
+                I_{ij}(k - (i - i_r) d_F, l - (j - j_r) d_F)
+
+(Eq. 9 in lfbench's sign, d > 0 near; the paper prints the opposite sign.)
+A(rho_A) is the aperture of radius rho_A view steps around the refocus
+position: a view takes part when its *position* lies inside it
+(:meth:`lfbench.Aperture.contains`, boundary included), with equal weight.
+On a sparse grid a defocused point becomes separate copies, one per view,
+|d - d_F| px apart: the angular aliasing the spatio-angular filter removes.
+
+Parameters
+----------
+interpolation : {"bilinear", "nearest", "bicubic", "fourier"}
+    Sub-pixel interpolation of the shift (bilinear default).
+border : {"edge", "zero", "reflect"}
+    Border policy: a shift brings in, at the image border, the nearest edge
+    pixel (``edge``, default: no dark frame in the mean), zeros (``zero``:
+    light leaving the frame is lost and the border darkens), or the mirror
+    image (``reflect``).  The mean is always over the same set of views, so
+    ``zero`` darkens the border rather than renormalising.
+aperture_shape : {"disk", "polygon", "square"}; blades (polygon, >= 3); rotation (radians)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfbench import Aperture, register_method
+from lfbench import bokeh
+from lfbench.shift import sample_shifted
+
+
+@dataclass(frozen=True)
+class SASParams:
+    interpolation: str = "bilinear"
+    border: str = "edge"
+    aperture_shape: str = "disk"
+    blades: int = 6
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        bokeh.check_params(self)
+
+
+@register_method("sas", params=SASParams, needs="none", summary="shift-and-sum over the views inside the aperture (Eq. 9 + mean)")
+def sas(lf, request, params):
+    shape = Aperture(params.aperture_shape, blades=params.blades, rotation=params.rotation)
+    o = request.offsets
+    inside = shape.contains(o[..., 0], o[..., 1], request.aperture)  # views whose position is in A(rho_A)
+    acc = np.zeros((*lf.image_shape, 3), np.float64)
+    for i, j in np.argwhere(inside):
+        # Eq. 9: I^{d_F}_{ij}(k, l) = I_{ij}(k - (i - i_r) d_F, l - (j - j_r) d_F)
+        acc += sample_shifted(
+            lf.views[i, j], -o[i, j, 0] * request.focus, -o[i, j, 1] * request.focus,
+            interpolation=params.interpolation, border=params.border,
+        )
+    return (acc / int(inside.sum())).astype(np.float32)  # the sum, normalised: the mean

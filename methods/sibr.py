@@ -1,0 +1,46 @@
+"""sibr - single-image depth-based bokeh rendering, as compared in Alain & Smolic 2021 (Sec. 4).
+
+The multi-scale filter of ``spatio_angular_ms`` applied to the centre view
+alone: one "view" at offset 0 whose kernel is the whole CoC (Eq. 10 without
+the cell condition), ``C_{rho_C} / |C_{rho_C}|`` with rho_C = rho_A |d - d_F|
+(Eq. 6), in the aperture shape (point-reflected for the foreground, as the
+light-field methods produce).  The disparity bins, pyramid levels (sigma =
+1/2, level from |d - d_F|), masks and the Eq. 12 compositing are the same as
+``spatio_angular_ms``; only the centre view's pixels exist, so nothing hidden
+behind a foreground edge can show through its blur (the classic
+single-image limitation the light-field methods avoid).
+
+Needs the centre view's disparity.  Parameters: aperture_shape, blades,
+rotation, bin_px, mask_interpolation, denominator, foreground_alpha,
+supersample, max_cell_px (per-level bound on |d - d_F| 2^-l; the disk kernel
+at a level has radius <= rho_A max_cell_px px), sigma (0.5 only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from lfbench import bokeh, register_method
+
+
+@dataclass(frozen=True)
+class SIBRParams:
+    aperture_shape: str = "disk"
+    blades: int = 6
+    rotation: float = 0.0
+    bin_px: float = 1.0
+    mask_interpolation: str = "nearest"
+    denominator: str = "alpha_F"
+    foreground_alpha: str = "coverage"
+    supersample: int = 4
+    max_cell_px: float = 2.0
+    sigma: float = 0.5
+
+    def __post_init__(self):
+        bokeh.check_params(self)
+
+
+@register_method("sibr", params=SIBRParams, needs="centre",
+                 summary="single-image depth-based bokeh (multi-scale filter on the centre view)")
+def sibr(lf, request, params):
+    return bokeh.lf_refocus(lf, request, params, multiscale=True, single_image=True)

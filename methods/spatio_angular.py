@@ -1,0 +1,88 @@
+"""spatio_angular - the proposed filter of Alain & Smolic 2021 (Eq. 9-12, Algorithm 1).
+
+Shift-and-sum with a disparity-dependent blur applied to every shifted view
+*after* the shift and *before* the sum, so that each view fills its own part
+of the circle of confusion and a sparse grid gives a filled bokeh instead of
+separate copies.  The kernel geometry and the per-bin machinery live in
+:mod:`lfbench.bokeh` (shared with ``spatio_angular_ms`` and ``sibr``); this
+file is Algorithm 1 step by step.
+
+Needs the refocus (centre) view's disparity D (``needs="centre"``).
+
+How the paper's ambiguities are resolved (details next to the code in
+:mod:`lfbench.bokeh`):
+
+* Eq. 10 kernel: view o's lattice cell of side |d - d_F| around its copy,
+  intersected with the CoC, normalised by the CoC area: the cells tile the
+  CoC, the masses of all views sum to 1, and views whose cell crosses the
+  aperture rim contribute their clipped part.  "|k - i| <= |d - d_F|" is read
+  as that cell (half-width |d - d_F| / 2).
+* Disparity loop: half-open bins of width ``bin_px / rho_A`` in |d - d_F|
+  counted outwards from 1/(2 rho_A) (CoC radius step ``bin_px`` px; the paper's
+  unit step at rho_A = 1); each bin uses the mean disparity of its pixels.
+* alpha_d: the bin's pixels of the centre view's D, moved to each view's copy
+  of them (``alpha_d(y + o (d - d_F))``) before multiplying; binary with
+  ``mask_interpolation="nearest"``.
+* Sides, our sign (d > 0 near): background d - d_F < -1/(2 rho_A), foreground
+  d - d_F > 1/(2 rho_A), in focus otherwise (Eq. 8).  The paper's d_end =
+  -1/(2 rho_A) for the background and d_start = 1/(2 rho_A) for the foreground
+  are these bounds on d - d_F (with HCI's sign, which is ours).
+* Eq. 12: "+ 1" in the denominator read as "+ alpha_F" (``denominator``),
+  alpha_f = I_f^d > 0 (``foreground_alpha="binary"``) - see
+  :func:`lfbench.bokeh.composite`.
+
+Parameters
+----------
+interpolation : {"bilinear", "nearest", "bicubic", "fourier"}
+    Sub-pixel interpolation of the refocusing shift (Eq. 9).
+border : {"edge", "zero", "reflect"}
+    What a shift brings in at the image border (see :mod:`lfbench.shift`).
+aperture_shape : {"disk", "polygon", "square"}; blades (polygon), rotation (radians)
+bin_px : float > 0
+    CoC-radius step between disparity bins, px (default 1).
+mask_interpolation : {"nearest", "bilinear"}
+    How alpha_d is moved to each view's copy (nearest keeps it binary).
+denominator : {"alpha_F", "one"}
+    Eq. 12 denominator term: our reading (default) or as printed.
+foreground_alpha : {"binary", "coverage"}
+    alpha_f as in the paper (I_f^d > 0) or the foreground's coverage.
+supersample : int >= 1
+    Minimum sub-samples per pixel and axis when rasterising kernels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfbench import Aperture, register_method
+from lfbench import bokeh
+
+
+@dataclass(frozen=True)
+class SpatioAngularParams:
+    interpolation: str = "bilinear"
+    border: str = "edge"
+    aperture_shape: str = "disk"
+    blades: int = 6
+    rotation: float = 0.0
+    bin_px: float = 1.0
+    mask_interpolation: str = "nearest"
+    denominator: str = "alpha_F"
+    foreground_alpha: str = "coverage"
+    supersample: int = 4
+
+    def __post_init__(self):
+        bokeh.check_params(self)
+
+    def aperture(self) -> Aperture:
+        return Aperture(self.aperture_shape, blades=self.blades, rotation=self.rotation)
+
+
+@register_method("spatio_angular", params=SpatioAngularParams, needs="centre",
+                 summary="Alain & Smolic 2021 spatio-angular filter, single scale (Eq. 9-12, Alg. 1)")
+def spatio_angular(lf, request, params):
+    # Algorithm 1 (lines 2-10) is lfbench.bokeh.lf_refocus: all-in-focus centre view,
+    # Eq. 9 shift, DISPBLUR (Eq. 10-11) per side, alpha_F / alpha_f, Eq. 12.
+    return bokeh.lf_refocus(lf, request, params)

@@ -1,0 +1,105 @@
+"""Multi-scale spatio-angular and single-image bokeh: level-0 equality, pyramid round trip, energy."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import lfbench
+from lfbench import bokeh
+from tests.conftest import plane_lightfield
+from tests.test_methods_spatio_angular import point_lightfield, refocus_quiet, two_planes
+
+
+def test_ms_equals_single_scale_where_kernels_fit_level_0():
+    lf = two_planes(d_near=0.8, d_far=-1.0)
+    for focus in (-1.0, 0.8, 0.0):  # |d - d_F| <= 1.8 <= max_cell_px = 2: every bin at level 0
+        a = lfbench.refocus(lf, "spatio_angular", focus=focus, aperture=2.0)
+        b = lfbench.refocus(lf, "spatio_angular_ms", focus=focus, aperture=2.0)
+        assert np.array_equal(a, b)
+
+
+def test_ms_differs_but_keeps_energy_on_large_defocus():
+    lf = point_lightfield(S=5, d=0.0)
+    a = refocus_quiet(lf, "spatio_angular", focus=6.0, aperture=2.0)[..., 0]
+    b = refocus_quiet(lf, "spatio_angular_ms", focus=6.0, aperture=2.0)[..., 0]  # |Delta| = 6 -> level 2
+    assert bokeh.level_for(6.0, 2.0) == 2
+    assert not np.allclose(a, b)
+    assert abs(b.sum() - 1) < 0.01  # box-down / linear-up keep the point's energy
+    yy, xx = np.mgrid[:64, :64]
+    r = np.hypot(yy - 32, xx - 32)
+    # CoC 12 px; the level-2 round trip (box 4 px down, rasterised kernel, linear 4 px up)
+    # softens the rim over about 2 level pixels.
+    assert b[r > 12 + 8 + 1].sum() < 1e-6
+    assert b[r <= 12 + 4].sum() > 0.97
+    inner = b[r <= 8]
+    assert inner.max() / inner.min() < 1.2
+
+
+def test_level_choice():
+    assert [bokeh.level_for(d, 2.0) for d in (0.3, 2.0, 2.1, 4.0, 4.1, -9.0)] == [0, 0, 1, 1, 2, 3]
+    assert bokeh.level_for(3.0, 1.0) == 2  # the paper's l = log_{1/sigma}|d - d_F| rounded up
+    assert bokeh.max_level_for((64, 64)) == 3
+
+
+def test_pyramid_round_trip():
+    H = 64
+    const = np.full((H, H, 3), 0.7, np.float32)
+    for l in (1, 2, 3):
+        assert np.allclose(bokeh.pyramid_round_trip(const, l), 0.7, atol=1e-6)  # constants exact
+    yy, xx = np.mgrid[:H, :H].astype(np.float32)
+    ramp = 0.01 * yy + 0.005 * xx
+    rt = bokeh.pyramid_round_trip(ramp, 2)
+    m = 4  # held values beyond the outermost level-2 pixel centres
+    assert np.allclose(rt[m:-m, m:-m], ramp[m:-m, m:-m], atol=1e-5)  # linear ramps exact inside
+    # A smooth texture loses little, a one-pixel detail is low-passed (what multi-scale gives up).
+    smooth = plane_lightfield(1, 1, H, H, 0.0).centre
+    err = np.abs(bokeh.pyramid_round_trip(smooth, 1) - smooth)[2:-2, 2:-2].max()
+    assert err < 0.1  # measured 0.077 for this texture (spectrum sigma 0.08 cycles/px)
+    spike = np.zeros((H, H), np.float32)
+    spike[32, 32] = 1.0
+    rt = bokeh.pyramid_round_trip(spike, 1)
+    assert rt.max() < 0.5 and abs(rt.sum() - 1) < 1e-5
+
+
+def test_downsample_upsample_shapes_odd_sizes():
+    a = np.random.default_rng(0).random((2, 37, 29, 3)).astype(np.float32)
+    d = bokeh._downsample(a, 2)
+    assert d.shape == (2, 10, 8, 3)
+    u = bokeh.upsample(d[0], 2, (37, 29))
+    assert u.shape == (37, 29, 3) and np.isfinite(u).all()
+
+
+@pytest.mark.parametrize("focus", [4.0, -4.0])
+def test_sibr_point_is_a_disk_from_the_centre_view_alone(focus):
+    lf = point_lightfield(S=5, d=0.0)
+    img = refocus_quiet(lf, "sibr", focus=focus, aperture=2.0)[..., 0]
+    assert abs(img.sum() - 1) < 0.01
+    yy, xx = np.mgrid[:64, :64]
+    r = np.hypot(yy - 32, xx - 32)
+    assert img[r > 8 + 4 + 1].sum() < 1e-6  # CoC 8 px at level 1 (|Delta| = 4 > 2), rim +2 level px
+    assert img[r <= 8 + 2].sum() > 0.99
+    assert (img[r <= 6] > 0).all()
+    # only the centre view is used: changing the other views changes nothing
+    lf2 = lfbench.LightField.from_arrays(
+        np.where(np.arange(5)[:, None, None, None, None] == 2, lf.views, 0.5).astype(np.float32),
+        disparity=lf.disparity,
+    )
+    lf2.views[:, :2] = 0.5
+    lf2.views[2, 2] = lf.views[2, 2]
+    assert np.array_equal(refocus_quiet(lf2, "sibr", focus=focus, aperture=2.0)[..., 0], img)
+
+
+def test_sibr_hides_what_the_centre_view_cannot_see():
+    """Behind a blurred foreground edge SAS sees the background; SIBR only has the centre view's pixels."""
+    lf = two_planes(d_near=1.0, d_far=-1.0)
+    ref = lfbench.refocus(lf, "sas", focus=-1.0, aperture=2.0)
+    sa = lfbench.refocus(lf, "spatio_angular", focus=-1.0, aperture=2.0)
+    si = lfbench.refocus(lf, "sibr", focus=-1.0, aperture=2.0)
+
+    def psnr(a, b):
+        return 10 * np.log10(1 / np.mean((a - b) ** 2))
+
+    assert psnr(sa, ref) > 35 and psnr(si, ref) > 30

@@ -1,0 +1,279 @@
+"""Analytic tests of the spatio-angular filter (Eq. 9-12) against shift-and-sum; no rendering except one skippable case."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import lfbench
+from lfbench import bokeh
+from tests.conftest import plane_lightfield
+
+METHODS = ("sas", "spatio_angular", "spatio_angular_ms", "sibr")
+
+
+def psnr(a, b):
+    return 10 * np.log10(1.0 / np.mean((np.asarray(a, np.float64) - b) ** 2))
+
+
+def point_lightfield(S=5, H=64, d=0.0, k0=32, value=1.0):
+    """A black plane at disparity d with one bright pixel at (k0, k0) of the centre view (integer d: exact)."""
+    v = np.zeros((S, S, H, H, 3), np.float32)
+    c = (S - 1) // 2
+    for i in range(S):
+        for j in range(S):
+            v[i, j, round(k0 - (i - c) * d), round(k0 - (j - c) * d)] = value
+    return lfbench.LightField.from_arrays(v, disparity=np.full((S, S, H, H), d, np.float32))
+
+
+def refocus_quiet(lf, method, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", lfbench.FocusOutsideRangeWarning)
+        return lfbench.refocus(lf, method, **kw)
+
+
+def two_planes(S=5, H=64, d_near=0.8, d_far=-0.6, seed=0):
+    """A near textured square (rows/cols 20..44 of the centre view) over a far textured plane.
+
+    Both layers are exact band-limited shifts (conftest.plane_lightfield); the
+    square's edge is area-antialiased, moved by its disparity in every view.
+    """
+    near = plane_lightfield(S, S, H, H, d_near, seed=seed).views
+    far = plane_lightfield(S, S, H, H, d_far, seed=seed + 1).views
+    c = (S - 1) // 2
+    yy, xx = np.mgrid[:H, :H].astype(np.float64)
+
+    def cov(t, a, b):
+        return np.clip(np.minimum(t + 0.5 - a, b - (t - 0.5)), 0, 1)
+
+    views = np.empty_like(near)
+    disp = np.empty((S, S, H, H), np.float32)
+    for i in range(S):
+        for j in range(S):
+            m = cov(yy + (i - c) * d_near, 20, 44) * cov(xx + (j - c) * d_near, 20, 44)
+            views[i, j] = near[i, j] * m[..., None] + far[i, j] * (1 - m[..., None])
+            disp[i, j] = np.where(m >= 0.5, d_near, d_far)
+    return lfbench.LightField.from_arrays(views, disparity=disp)
+
+
+# ------------------------------------------------------------ point-source bokeh
+@pytest.mark.parametrize("focus", [4.0, -4.0], ids=["behind", "in-front"])
+def test_point_source_sas_gives_one_copy_per_view(focus):
+    lf = point_lightfield(d=0.0)
+    img = refocus_quiet(lf, "sas", focus=focus, aperture=2.0)[..., 0]
+    # rho_A = 2 on a 5x5 grid admits the 13 views with i^2 + j^2 <= 4; |d - d_F| = 4 px apart.
+    ys, xs = np.nonzero(img > 1e-6)
+    assert len(ys) == 13
+    assert np.allclose(img[ys, xs], 1 / 13, rtol=1e-5)
+    assert set(np.abs(ys - 32)) <= {0, 4, 8}
+
+
+@pytest.mark.parametrize("focus", [4.0, -4.0], ids=["behind", "in-front"])
+@pytest.mark.parametrize("S,rho", [(5, 2.0), (3, 1.0)])
+def test_point_source_spatio_angular_fills_disk(focus, S, rho):
+    lf = point_lightfield(S=S, d=0.0)
+    img = refocus_quiet(lf, "spatio_angular", focus=focus, aperture=rho)[..., 0]
+    rho_c = rho * 4.0  # Eq. 6
+    yy, xx = np.mgrid[:64, :64]
+    r = np.hypot(yy - 32, xx - 32)
+    lit = img > 1e-6
+    assert abs(img.sum() - 1.0) < 0.01  # energy of the point
+    assert r[lit].max() <= rho_c + 1.0  # radius within 1 px
+    assert lit[r <= rho_c - 1.0].all()  # filled: no gaps between the views' copies
+    inner = img[r <= rho_c - 1.5]
+    assert inner.max() / inner.min() < 1.10  # uniform within 10 %
+    assert abs(inner.mean() * np.pi * rho_c**2 - 1.0) < 0.1
+
+
+def test_point_source_polygon_aperture_is_reflected_in_front():
+    """Triangle aperture: behind the focal plane the bokeh is the aperture, in front its point reflection (as SAS)."""
+    lf = point_lightfield(S=5, d=0.0)
+    out = {}
+    for focus in (4.0, -4.0):
+        img = refocus_quiet(lf, "spatio_angular", focus=focus, aperture=2.0, aperture_shape="polygon", blades=3)[..., 0]
+        sas = refocus_quiet(lf, "sas", focus=focus, aperture=2.0, aperture_shape="polygon", blades=3)[..., 0]
+        assert abs(img.sum() - 1) < 0.01
+        ys, _ = np.nonzero(img > 1e-6)
+        ys_sas, _ = np.nonzero(sas > 1e-6)
+        # a triangle with a vertex up reaches R above its centre and R/2 below
+        lean = (ys.max() - 32) - (32 - ys.min())
+        lean_sas = (ys_sas.max() - 32) - (32 - ys_sas.min())
+        out[focus] = lean
+        assert np.sign(lean) == np.sign(lean_sas) != 0
+        assert abs(abs(lean) - 4) <= 2  # R = 8 px: extents 8 and 4
+    assert np.sign(out[4.0]) == -np.sign(out[-4.0])
+
+
+# -------------------------------------------------------------- in-focus cases
+def test_in_focus_region_is_the_centre_view_exactly():
+    lf = plane_lightfield(5, 5, 40, 40, d=1.0)
+    rho = 2.0
+    for dF in (1.0, 1.0 + 0.9 / (2 * rho), 1.0 - 1.0 / (2 * rho)):  # |D - d_F| <= 1/(2 rho_A)
+        img = refocus_quiet(lf, "spatio_angular", focus=dF, aperture=rho)
+        assert np.array_equal(img, lf.centre)
+
+
+def test_in_focus_pixels_exact_next_to_blurred_background():
+    lf = two_planes(d_near=0.8, d_far=-0.6)
+    img = lfbench.refocus(lf, "spatio_angular", focus=0.8, aperture=2.0)  # square in focus, background blurred
+    D = lf.centre_disparity
+    inside = D == np.float32(0.8)
+    assert inside.sum() > 400
+    assert np.array_equal(img[inside], lf.centre[inside])
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_plane_at_focus_gives_centre_view(method):
+    lf = plane_lightfield(5, 5, 48, 48, d=2.0)  # integer shifts: exact with bilinear
+    img = lfbench.refocus(lf, method, focus=2.0, aperture=2.0)
+    m = 5  # the border a shift of up to 2 * 2 px fills with edge pixels
+    assert np.abs(img[m:-m, m:-m] - lf.centre[m:-m, m:-m]).max() < 1e-5
+
+
+# ------------------------------------------------------------------ dense grid
+@pytest.mark.parametrize("focus", [-0.6, 0.8], ids=["background-in-focus", "square-in-focus"])
+def test_dense_two_planes_match_sas(focus):
+    lf = two_planes()  # |d| <= 0.8 px per view: SAS is alias-free, the filter should agree
+    ref = lfbench.refocus(lf, "sas", focus=focus, aperture=2.0)
+    img = lfbench.refocus(lf, "spatio_angular", focus=focus, aperture=2.0)
+    assert psnr(img, ref) >= 38.0
+
+
+def test_dense_binary_foreground_alpha_is_opaque_rim():
+    """The paper's literal alpha_f = I_f^d > 0 paints the blurred square's rim opaque over the sharp background."""
+    lf = two_planes()
+    ref = lfbench.refocus(lf, "sas", focus=-0.6, aperture=2.0)
+    cov = lfbench.refocus(lf, "spatio_angular", focus=-0.6, aperture=2.0, foreground_alpha="coverage")
+    binary = lfbench.refocus(lf, "spatio_angular", focus=-0.6, aperture=2.0, foreground_alpha="binary")
+    assert psnr(cov, ref) >= 38.0
+    assert psnr(binary, ref) < psnr(cov, ref) - 5  # measured 29.7 vs 41.4 dB
+
+
+def test_dense_rendered_lightfield_matches_sas(tmp_path):
+    """Rendered `planes` on a dense 5x5 grid (|d| <= 0.41 px/view at 160 px), the paper's middle focus.
+
+    Measured when written: 43.2 dB against SAS, while the centre view alone
+    scores 35.8 dB (so agreement is not the trivial all-in-focus case).  At
+    d_F = d_min the agreement drops to 34.6 dB (bilinear) / 36.8 dB (Fourier):
+    SAS's interpolation softens the in-focus plane that the filter takes sharp
+    from the centre view, and occlusion edges differ.
+    """
+    render = pytest.importorskip("lfbench.render", reason="renderer module lfbench.render not importable")
+    try:
+        lf = render.render_lightfield(
+            "planes", views=5, size=160, focus="middle", cache_dir=tmp_path, progress=False, view_target_db=45.0
+        )
+    except Exception as e:  # pragma: no cover - depends on Mitsuba being usable
+        pytest.skip(f"renderer not usable here: {type(e).__name__}: {e}")
+    ref = lfbench.refocus(lf, "sas", focus=0.0, aperture=2.0)
+    img = lfbench.refocus(lf, "spatio_angular", focus=0.0, aperture=2.0)
+    assert psnr(lf.centre, ref) < 37.0  # something is defocused
+    assert psnr(img, ref) >= 38.0
+
+
+# ------------------------------------------------------------------- Eq. 12
+def test_eq12_printed_plus_one_darkens_the_background():
+    lf = plane_lightfield(5, 5, 40, 40, d=-1.0)
+    ours = refocus_quiet(lf, "spatio_angular", focus=1.0, aperture=2.0)  # all background
+    printed = refocus_quiet(lf, "spatio_angular", focus=1.0, aperture=2.0, denominator="one")
+    c = slice(12, -12)
+    assert abs(ours[c, c].mean() / lf.centre[c, c].mean() - 1) < 0.02  # blur keeps the brightness
+    assert 0.45 < printed[c, c].mean() / ours[c, c].mean() < 0.55  # "+ 1" halves it
+    # in focus both agree (alpha_F = 1: + 1 == + alpha_F)
+    a = lfbench.refocus(lf, "spatio_angular", focus=-1.0, aperture=2.0, denominator="one")
+    assert np.array_equal(a, lf.centre)
+
+
+def test_composite_never_nan_or_divides_by_zero():
+    H = 8
+    centre = np.full((H, H, 3), 0.3, np.float32)
+    D = np.full((H, H), 5.0)  # foreground everywhere, but no light reached the pixels
+    z3, z = np.zeros((H, H, 3)), np.zeros((H, H))
+    for fa in ("binary", "coverage"):
+        for den in ("alpha_F", "one"):
+            out = bokeh.composite(centre, D, 0.0, 2.0, (z3, z), (z3, z), denominator=den, foreground_alpha=fa)
+            assert np.isfinite(out).all()
+            if den == "alpha_F":  # 0 / 0: falls back to the centre view
+                assert np.allclose(out, 0.3)
+            else:  # the printed "+ 1" never has a zero denominator: 0 / 1
+                assert np.allclose(out, 0.0)
+
+
+def test_kernels_tile_the_coc():
+    shape = lfbench.Aperture()
+    offs = np.stack(np.meshgrid(np.arange(-3, 4), np.arange(-3, 4), indexing="ij"), -1).reshape(-1, 2).astype(float)
+    for delta in (0.4, 1.0, 2.5, -3.0, 6.0):
+        ks, box = bokeh.view_kernels(offs, delta, 2.8, shape)
+        assert abs(sum(k.sum() for k in ks if k is not None) - 1) < 1e-9
+        # views with their centre outside the aperture but their cell crossing it contribute
+        used = {tuple(o) for o, k in zip(offs, ks) if k is not None}
+        assert (2.0, 2.0) in used and (3.0, 0.0) in used and (3.0, 3.0) not in used
+
+
+def test_disparity_bins_partition_and_step():
+    rng = np.random.default_rng(0)
+    D = rng.uniform(-3, 3, (50, 50))
+    rho = 2.0
+    bins = bokeh.disparity_bins(D, 0.2, rho, bin_px=1.0)
+    count = np.zeros(D.shape, int)
+    for b in bins:
+        count += b.mask
+        delta = D[b.mask] - 0.2
+        assert np.ptp(np.abs(delta)) <= 1 / rho + 1e-12  # CoC radius varies <= 1 px inside a bin
+        assert np.all(np.sign(delta) == b.side)
+    in_focus = np.abs(D - 0.2) <= 1 / (2 * rho)
+    assert np.array_equal(count, (~in_focus).astype(int))  # every defocused pixel in exactly one bin
+
+
+# ----------------------------------------------------------------- parameters
+def test_request_errors_through_refocus():
+    lf = plane_lightfield(5, 5, 16, 16, d=1.0)
+    with pytest.raises(ValueError, match="aperture"):
+        lfbench.refocus(lf, "spatio_angular", focus=1.0, aperture=0)
+    with pytest.raises(ValueError, match="aperture"):
+        lfbench.refocus(lf, "spatio_angular", focus=1.0, aperture=-1)
+    with pytest.raises(ValueError, match="larger than the 5x5 grid"):
+        lfbench.refocus(lf, "spatio_angular", focus=1.0, aperture=3.0)
+    with pytest.warns(lfbench.FocusOutsideRangeWarning):
+        img = lfbench.refocus(lf, "spatio_angular", focus=3.0, aperture=2.0)
+    assert np.isfinite(img).all()
+    nodisp = lfbench.LightField.from_arrays(lf.views)
+    with pytest.raises(ValueError, match="needs disparity"):
+        lfbench.refocus(nodisp, "spatio_angular", focus=1.0, aperture=2.0)
+    with pytest.raises(ValueError, match="disparity must have shape"):
+        lfbench.refocus(lf, "sibr", focus=1.0, aperture=2.0, disparity=np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="NaN"):
+        lfbench.refocus(lf, "spatio_angular", focus=1.0, aperture=2.0, disparity=np.full((16, 16), np.nan))
+    with pytest.raises(ValueError, match="focus"):
+        lfbench.refocus(lf, "spatio_angular", focus=float("nan"), aperture=2.0)
+
+
+@pytest.mark.parametrize(
+    "method,kw,field",
+    [
+        ("spatio_angular", {"bin_px": 0}, "bin_px"),
+        ("spatio_angular", {"interpolation": "cubic"}, "interpolation"),
+        ("spatio_angular", {"aperture_shape": "star"}, "aperture_shape"),
+        ("spatio_angular", {"blades": 2}, "blades"),
+        ("spatio_angular", {"denominator": "two"}, "denominator"),
+        ("spatio_angular", {"foreground_alpha": "soft"}, "foreground_alpha"),
+        ("spatio_angular", {"supersample": 0}, "supersample"),
+        ("spatio_angular", {"mask_interpolation": "fourier"}, "mask_interpolation"),
+        ("spatio_angular_ms", {"sigma": 0.25}, "sigma"),
+        ("spatio_angular_ms", {"max_cell_px": 0}, "max_cell_px"),
+        ("sibr", {"rotation": float("inf")}, "rotation"),
+        ("sas", {"border": "wrap"}, "border"),
+    ],
+)
+def test_own_parameter_validation(method, kw, field):
+    lf = plane_lightfield(3, 3, 16, 16, d=1.0)
+    with pytest.raises(ValueError, match=field):
+        lfbench.refocus(lf, method, focus=1.0, aperture=1.0, **kw)
+
+
+def test_unknown_parameter_named():
+    lf = plane_lightfield(3, 3, 16, 16, d=1.0)
+    with pytest.raises(TypeError, match="bin_px"):
+        lfbench.refocus(lf, "spatio_angular", focus=1.0, aperture=1.0, bin_pix=1.0)

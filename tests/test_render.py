@@ -1,0 +1,212 @@
+"""The Mitsuba renderer: geometry (Eq. 2 and measured shifts), thin-lens consistency, focus
+placement, noise floors, misses, caching and a user's scene without sidecar.
+
+Everything renders tiny light fields (<= 9x9 views of <= 128 px); the module shares one cache.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lfbench.aperture import Aperture
+from lfbench.render import NoiseTargetWarning, cache_key, psnr, render_lightfield
+from lfbench.scene import resolve_scene, with_params
+from lfbench.shift import shift_views
+from tests.test_scenes import write_scene, write_sidecar
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("lfcache")
+
+
+def _plane(tmp_path, z, name="plane", tex="gravel"):
+    xml = write_scene(tmp_path / f"{name}.xml", [(z, 0.5 * z, tex)])  # covers the 40 degree fov
+    write_sidecar(tmp_path / f"{name}.toml", purpose="test plane", views=3, size=128, baseline=0.02,
+                  focus_distance=3.0, fov=40.0)
+    return xml
+
+
+@pytest.mark.parametrize("z", [2.0, 5.0])
+def test_measured_shift_equals_ground_truth_disparity(tmp_path, cache, z):
+    """A textured fronto-parallel plane: Eq. 2 ground truth and phase-correlation shifts agree.
+
+    gravel is used because phase correlation of smooth textures is biased by the
+    non-periodic image borders (a band-limited noise texture measured 0.06 px for
+    d = 0.44; gravel measured within 0.015 px of d at 128 px).
+    """
+    from skimage.registration import phase_cross_correlation
+
+    lf = render_lightfield(_plane(tmp_path, z), cache_dir=cache, progress=False)
+    g = lf.geometry
+    d_eq2 = g.bf / z - g.bf / g.focus_distance  # Eq. 2 solved for d
+    assert lf.meta["miss_count"] == 0
+    # z-depth along the optical axis, also in the corners (the ray length there is ~7% longer)
+    np.testing.assert_allclose(lf.depth, z, rtol=1e-5)
+    np.testing.assert_allclose(lf.disparity, d_eq2, atol=1e-5)
+    assert np.sign(d_eq2) == (1 if z < g.focus_distance else -1)  # d > 0 nearer than Z_F
+    ci, cj = lf.centre_index
+    ref = lf.views[ci, cj].mean(-1)
+    for i, j in [(ci, cj + 1), (ci + 1, cj), (ci, cj - 1), (ci - 1, cj)]:
+        # skimage returns the shift that registers the moving image onto the reference:
+        # view(k, l) = centre(k + (i - ci) d, l + (j - cj) d), i.e. a centre point at
+        # (k0, l0) appears at (k0 - (i - ci) d, l0 - (j - cj) d) (row 0 at the top).
+        shift = phase_cross_correlation(ref, lf.views[i, j].mean(-1), upsample_factor=100)[0]
+        np.testing.assert_allclose(shift, [(i - ci) * d_eq2, (j - cj) * d_eq2], atol=0.05)
+
+
+def test_misses_are_marked(tmp_path, cache):
+    xml = write_scene(tmp_path / "small.xml", [(2.0, 0.3, "noise")])  # no background
+    write_sidecar(tmp_path / "small.toml", purpose="misses", views=2, size=32, baseline=0.01,
+                  focus_distance=2.0)
+    lf = render_lightfield(xml, cache_dir=cache, progress=False)
+    miss = ~np.isfinite(lf.depth)
+    assert miss.any() and (~miss).any()
+    assert lf.meta["miss_count"] == int(miss.sum())
+    np.testing.assert_allclose(lf.disparity[miss], lf.geometry.disparity_at_infinity, rtol=1e-6)
+    assert np.isfinite(lf.disparity).all()
+    assert lf.views[miss].max() == 0.0  # nothing emits there
+
+
+def test_thin_lens_consistency(cache):
+    """Average of the views in the aperture disk vs Mitsuba's thin lens, region by region.
+
+    planes with baseline 0.02 on a 9x9 grid of 96 px (disparity -0.55 .. 0.44 px/view),
+    rho_A = 4 (49 views).  Measured on this machine (2 cores, llvm_ad_rgb):
+    d_F = 0 (no resampling): 51.1 dB (limited by the reference's own noise, 48.8 dB two-seed).
+    d_F = 0.4396 (the near plane, fractional shifts), 5 px border excluded:
+    in focus bilinear 28.7 dB, Fourier 31.2 dB; defocused bilinear 44.2 dB, Fourier 42.7 dB.
+    Bounds below: measured minus ~2.5 dB, so a geometry error (even 0.05 px/view
+    misplacement) or a wrong sign fails them, while interpolation limits the in-focus region.
+    """
+    scene = with_params(resolve_scene("planes"), baseline=0.02)
+    rho = 4.0
+    size = 96
+    lf0 = render_lightfield(scene, views=9, size=size, cache_dir=cache, progress=False,
+                            references=[(0.0, rho)], reference_target_db=48.0)
+    g = lf0.geometry
+    d_near = g.bf * (1 / 2.0 - 1 / g.focus_distance)  # the near plane's disparity, Eq. 2
+    lf = render_lightfield(scene, views=9, size=size, cache_dir=cache, progress=False,
+                           references=[(0.0, rho), (d_near, rho)], reference_target_db=48.0)
+    assert lf.meta["cache_hit"] is False and lf.meta["cache_key"] == lf0.meta["cache_key"]
+    np.testing.assert_array_equal(lf.views, lf0.views)  # the views came from the cache
+    for r in lf.references:
+        assert r.meta["noise_psnr"] >= 48.0 and r.meta["spp"] > 0
+
+    off = lf.view_offsets()
+    inside = Aperture("disk").contains(off[..., 0], off[..., 1], rho)
+    assert inside.sum() == 49
+    avg = lf.views[inside].mean(0)
+    assert psnr(avg, lf.reference(0.0, rho).image) >= 48.0  # measured 51.1
+
+    ref = lf.reference(d_near, rho).image
+    dc = lf.centre_disparity
+    infocus = np.abs(dc - d_near) <= 1 / (2 * rho)  # Eq. 8
+    assert 0.1 < infocus.mean() < 0.3
+    m = 5
+    crop = (slice(m, -m), slice(m, -m))
+    inf_c, ref_c = infocus[crop], ref[crop]
+    got = {}
+    for interp in ("bilinear", "fourier"):
+        img = shift_views(lf.views[inside][:, None], off[inside][:, None], d_near, interpolation=interp)[:, 0].mean(0)
+        img = img[crop]
+        got[interp] = (psnr(img[inf_c], ref_c[inf_c]), psnr(img[~inf_c], ref_c[~inf_c]))
+    assert got["bilinear"][0] >= 26.0 and got["fourier"][0] >= 28.5, got  # measured 28.7 / 31.2
+    assert got["fourier"][0] > got["bilinear"][0] + 1.0, got  # interpolation is the limit in focus
+    assert got["bilinear"][1] >= 41.5 and got["fourier"][1] >= 40.0, got  # measured 44.2 / 42.7
+    # the sharp in-focus region loses > 15 dB to resampling against the d_F = 0 case
+    assert psnr(avg, lf.reference(0.0, rho).image) > got["fourier"][0] + 15
+
+
+def test_focus_placement(cache):
+    scene = resolve_scene("planes")
+    lf = render_lightfield(scene, views=3, size=32, focus=2.0, cache_dir=cache, progress=False)
+    assert lf.geometry.focus_distance == 2.0
+    near = np.abs(lf.depth - 2.0) < 1e-4  # the near plane lies at depth 2
+    assert near.any()
+    np.testing.assert_allclose(lf.disparity[near], 0.0, atol=1e-4)
+    mid = render_lightfield(scene, views=3, size=32, focus="middle", cache_dir=cache, progress=False)
+    lo, hi = mid.disparity_range()
+    assert lo == pytest.approx(-hi, abs=1e-4) and hi > 0
+    z = mid.depth[mid.centre_index]
+    assert mid.geometry.focus_distance == pytest.approx(2 / (1 / z.min() + 1 / z.max()), rel=1e-5)
+    # refocusing the grid moves every disparity by the same constant (d is affine in 1/Z)
+    base = render_lightfield(scene, views=3, size=32, cache_dir=cache, progress=False)
+    shift = base.centre_disparity - mid.centre_disparity
+    np.testing.assert_allclose(shift, shift.mean(), atol=1e-4)
+
+
+def test_noise_floor_recorded_meets_target_and_is_real(cache):
+    scene = resolve_scene("planes")
+    kw = dict(views=2, size=64, cache_dir=cache, progress=False, view_target_db=45.0)
+    a = render_lightfield(scene, **kw)
+    m = a.meta
+    assert m["noise_psnr_views"] >= 45.0 and m["spp_views"] >= 4
+    assert len(m["noise_pilot_views"]) == 2
+    # An independent render with another seed reproduces the recorded two-seed PSNR.
+    b = render_lightfield(scene, seed=1, **kw)
+    assert b.meta["spp_views"] == m["spp_views"]
+    assert abs(psnr(a.centre, b.centre) - m["noise_psnr_views"]) < 2.0
+    # A cap that is too low is recorded and warned about, not hidden.
+    with pytest.warns(NoiseTargetWarning, match="cap"):
+        c = render_lightfield(scene, views=2, size=64, cache_dir=cache, progress=False, view_target_db=60.0,
+                              view_spp_cap=4)
+    assert c.meta["spp_views"] == 4 and c.meta["noise_psnr_views"] < 60.0
+
+
+def test_cache_hit_is_identical_and_key_tracks_the_xml(tmp_path, cache, monkeypatch):
+    xml = _plane(tmp_path, 2.5, name="cached", tex="checker")
+    kw = dict(views=2, size=24, cache_dir=cache, progress=False)
+    a = render_lightfield(xml, **kw)
+    assert a.meta["cache_hit"] is False
+    import lfbench.render as R
+
+    def boom(*args, **kwargs):
+        raise AssertionError("a cache hit must not render")
+
+    monkeypatch.setattr(R, "_GridRenderer", boom)
+    b = render_lightfield(xml, **kw)
+    assert b.meta["cache_hit"] is True
+    np.testing.assert_array_equal(a.views, b.views)
+    np.testing.assert_array_equal(a.disparity, b.disparity)
+    monkeypatch.undo()
+    k1 = cache_key(xml, views=2, size=24)
+    assert k1 == a.meta["cache_key"]
+    write_scene(xml, [(2.6, 1.5, "checker")])
+    assert cache_key(xml, views=2, size=24) != k1
+    assert cache_key(xml, views=3, size=24) != cache_key(xml, views=2, size=24)
+    c = render_lightfield(xml, **kw)
+    assert c.meta["cache_hit"] is False and c.meta["cache_key"] != k1
+
+
+def test_user_xml_without_sidecar_uses_bounding_box_defaults(tmp_path, cache):
+    xml = write_scene(tmp_path / "mine.xml", [(3.0, 0.4, "astronaut", 0.3, 0.2)],
+                      background=(5.0, 1.0, "noise"))
+    lf = render_lightfield(xml, views=3, size=48, cache_dir=cache, progress=False)
+    p = lf.meta["scene_params"]
+    assert p["source"] == "bounding box"
+    assert p["origin"][2] + p["focus_distance"] == pytest.approx(4.0)  # through the box's middle
+    d = lf.disparity
+    # Chai et al.: neighbouring views differ by at most 1 px over the depth range
+    assert d.max() - d.min() <= 1.0 + 1e-4
+    assert d.max() - d.min() > 0.3
+    assert lf.meta["miss_count"] == 0  # the frustum covers the box's near face... and the background
+
+
+def test_bad_arguments(cache):
+    for kw, match in [
+        (dict(views=1), "views must be >= 2"),
+        (dict(views=2.5), "views must be an integer"),
+        (dict(size=0), "size must be >= 1"),
+        (dict(focus=-1.0), "focus"),
+        (dict(focus="near"), "focus"),
+        (dict(preset="imax"), "preset"),
+        (dict(references=[(0.0, -1.0)]), "rho_A"),
+        (dict(references=[1.0]), "pairs"),
+        (dict(view_target_db=float("nan")), "view_target_db"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            render_lightfield("planes", cache_dir=cache, progress=False, **kw)
+    with pytest.raises(ValueError, match="unknown scene"):
+        render_lightfield("no-such-scene", cache_dir=cache)

@@ -1,0 +1,68 @@
+"""Paper-style tables from a hand-made results table: means, best/second marks, 'x', published rows."""
+
+import math
+
+import pandas as pd
+
+from lfbench import tables
+
+
+def hand_made():
+    """Two scenes; per (method, alpha) PSNR chosen so that the ranking is known by construction."""
+    rows = []
+    psnr = {  # method: {alpha: (scene A, scene B)} -> means sas 40/30, fdl 38/31, sa 39/33, sibr 35/skipped
+        ("sas", "none"): {2: (41, 39), 4: (31, 29)},
+        ("fdl", "none"): {2: (38, 38), 4: (32, 30)},
+        ("spatio_angular", "gt"): {2: (40, 38), 4: (34, 32)},
+        ("sibr", "gt"): {2: (35, 35), 4: None},
+    }
+    for (m, d), by_alpha in psnr.items():
+        for a, vals in by_alpha.items():
+            for k, scene in enumerate(("A", "B")):
+                ok = vals is not None
+                rows.append({"suite": "t", "preset": "hci", "scene": scene, "method": m, "alpha_s": a, "disparity": d,
+                             "reference": "thin_lens", "psnr": vals[k] if ok else math.nan,
+                             "ssim": (0.9 + vals[k] / 1000) if ok else math.nan, "seconds": 0.1 * (1 + k) if ok else math.nan,
+                             "status": "ok" if ok else "skipped", "case_key": f"{m}{a}{scene}"})
+    return pd.DataFrame(rows)
+
+
+def test_means_and_marks():
+    t = tables.score_table(hand_made(), "hci", "thin_lens")
+    cells = dict(t["rows"])
+    assert cells["SAS"][2]["psnr"] == 40 and cells["Ours - GT"][4]["psnr"] == 33
+    assert cells["SIBR - GT"][4]["state"] == "x"
+    md = "\n".join("|".join(r) for r in tables._marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}",
+                                                         lambda s: f"**{s}**", lambda s: f"*{s}*"))
+    # alpha 2: sas 40 best, ours 39 second; alpha 4: ours 33 best, fdl 31 second, sas 30 unmarked
+    assert "SAS|**40.00** / **0.940**" in md
+    assert "Ours - GT|*39.00* / *0.939*|**33.00** / **0.933**" in md
+    assert "FDL|38.00 / 0.938|*31.00* / *0.931*" in md
+    assert "SIBR - GT|35.00 / 0.935|x" in md
+
+
+def test_ranks_ties_and_nan():
+    assert tables.ranks([1.0, 3.0, 3.0, 2.0, None, math.nan]) == [None, 0, 0, 1, None, None]
+
+
+def test_write_tables_has_every_method_and_the_published_numbers(tmp_path):
+    tables.write_tables(hand_made(), tmp_path)
+    md = (tmp_path / "tables.md").read_text()
+    for label in ("SAS", "FDL", "Ours - GT", "SIBR - GT"):
+        assert f"| {label} |" in md
+    assert "Table 1 (published" in md and "47.23 / 0.997" in md and "39.84 / 0.991" in md
+    assert "Table 3 (published" in md and "17.33" in md
+    assert "Processing time" in md
+    tex = (tmp_path / "tables.tex").read_text()
+    assert r"\textbf{40.00}" in tex and r"\begin{tabular}" in tex and "x" in tex
+
+
+def test_published_transcription():
+    """Spot checks against /work/shared/paper.md Tables 1-3 (typed twice, compared)."""
+    hci = dict(tables.PUBLISHED["hci"]["rows"])
+    assert hci["Ours - GT"] == {2: (42.64, 0.995), 4: (39.84, 0.991)}
+    assert hci["SLFR - GT"][2] is None and hci["SIBR"][4] == (33.92, 0.970)
+    st = dict(tables.PUBLISHED["stanford"]["rows"])
+    assert st["Ours w/ MS"][8] == (31.20, 0.961) and st["FDL"][2] == (42.40, 0.986)
+    times = dict(tables.PUBLISHED_TIMES["rows"])
+    assert times["SIBR"] == [0.46, 0.31, 5.66, 3.74, 3.22] and times["SLFR"][0] is None
