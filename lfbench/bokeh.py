@@ -276,6 +276,10 @@ def dispblur(
 ) -> dict[int, dict[int, tuple[np.ndarray, np.ndarray]]]:
     """DISPBLUR of Algorithm 1 (Eq. 11) for both sides, optionally multi-scale.
 
+    Eq. 11, per bin d and summed over the views o of the aperture:
+    ``I^n += (I^{d_F}_o x alpha_o) * h^d_o`` and ``I^d += alpha_o * h^d_o``
+    (lines 18-21), computed together as one 4-channel array.
+
     Parameters
     ----------
     views : (N, H, W, 3)
@@ -327,8 +331,23 @@ def dispblur(
     return {side: {l: (v[0], v[1]) for l, v in d.items()} for side, d in out.items()}
 
 
-def _is_box(k, boxk, whole_disk) -> bool:
-    return not whole_disk and k.shape == boxk.shape and np.array_equal(k, boxk)
+def _box_factor(k, boxk, whole_disk) -> float | None:
+    """``c`` when ``k == c * boxk`` (the cell kernel scaled), else None.
+
+    Inner cells give c = 1; a clipped cell whose kernel is a single pixel (cells
+    under a pixel wide, |Delta| < 1) is also a multiple of it, so all such views
+    join the one box convolution with weight c.
+    """
+    if whole_disk or k.shape != boxk.shape:
+        return None
+    if np.array_equal(k, boxk):
+        return 1.0
+    nz = boxk > 0
+    if np.array_equal(k > 0, nz):
+        c = k[nz] / boxk[nz]
+        if np.allclose(c, c[0], rtol=1e-12, atol=0):
+            return float(c[0])
+    return None
 
 
 def _box_conv(M: np.ndarray, boxk: np.ndarray) -> np.ndarray:
@@ -356,7 +375,10 @@ def _blur_bin_dense(V, offsets, delta, mask, box, kernels, boxk, whole_disk, mas
         M = np.empty((ch, cw, 4), dtype=np.float32)
         np.multiply(V[n, box[0] : box[1], box[2] : box[3]], a[..., None], out=M[..., :3])  # I^{d_F}_{ij} x alpha_d
         M[..., 3] = a  # and alpha_d itself (denominator of Eq. 11)
-        if _is_box(k, boxk, whole_disk):
+        c = _box_factor(k, boxk, whole_disk)
+        if c is not None:
+            if c != 1.0:
+                M *= np.float32(c)
             interior = M if interior is None else interior + M
         else:
             acc.add(M, k)  # * h^d_{ij}
@@ -405,10 +427,11 @@ def _blur_bin_sparse(V, offsets, delta, mask, box0, box, kernels, boxk, whole_di
         np.multiply(Vf[n, y * w_ + x], wv[:, None], out=vals[:, :3])  # I^{d_F}_{ij} x alpha_d
         vals[:, 3] = wv
         yc, xc = y - box[0], x - box[2]
-        if _is_box(k, boxk, whole_disk):
+        c = _box_factor(k, boxk, whole_disk)
+        if c is not None:
             if interior is None:
                 interior = np.zeros((ch * cw, 4), np.float32)
-            interior[yc * cw + xc] += vals
+            interior[yc * cw + xc] += vals if c == 1.0 else np.float32(c) * vals
             continue
         taps = np.argwhere(k > 0)
         if len(taps) <= 4 * _DIRECT_MAX_TAPS:
@@ -476,9 +499,10 @@ def composite(
     * ``a_F = |D - d_F| <= 1/(2 rho_A)`` (Eq. 8), binary.
     * ``a_f``: ``"binary"`` is the paper's ``I_f^d > 0`` (with a 1e-6 floor
       against FFT round-off): the blurred foreground is opaque wherever any of
-      it lands.  ``"coverage"`` composites the normalised foreground over the
-      rest with opacity ``min(I_f^d, 1)``, which lets the background show
-      through a foreground's blurred rim (partial occlusion, as in SAS).
+      it lands.  ``"coverage"`` (default) composites the normalised foreground
+      ``I_f^n / I_f^d`` over the rest with opacity ``min(I_f^d, 1)``, which
+      lets the background show through a foreground's blurred rim (partial
+      occlusion, as in SAS); inside the foreground (``I_f^d = 1``) both agree.
     * Never divides by zero: where a denominator is below 1e-6 (no light
       reaches a pixel: only possible through round-off) the centre view is used.
     """

@@ -51,7 +51,12 @@ def speed_vs_error(df, path: str | Path) -> Path:
     ok = df[(df["status"].fillna("ok") == "ok") & df["psnr"].notna() & df["seconds"].notna()]
     panels = sorted({(p, r) for p, r in zip(df["preset"], df["reference"])})
     n = max(len(panels), 1)
-    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 4.2), squeeze=False)
+    ncol = n if n <= 2 else 2
+    nrow = -(-n // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(5.2 * ncol, 4.2 * nrow), squeeze=False)
+    axes = [list(axes.ravel())]
+    for ax in axes[0][n:]:
+        ax.set_visible(False)
     alphas = sorted({int(a) for a in df["alpha_s"]})
     cmap = plt.get_cmap("viridis")
     colours = {a: cmap(i / max(len(alphas) - 1, 1)) for i, a in enumerate(alphas)}
@@ -82,6 +87,7 @@ def speed_vs_error(df, path: str | Path) -> Path:
     if ok.empty:
         axes[0][0].text(0.5, 0.5, "no scored results", transform=axes[0][0].transAxes, ha="center")
     fig.suptitle("Speed vs quality (mean over scenes; up and left is better)")
+    fig.subplots_adjust(hspace=0.35, wspace=0.25)
     return _save(fig, path)
 
 

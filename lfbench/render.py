@@ -23,12 +23,17 @@ What it renders (issue #2, paper Fig. 1 and Eq. 2):
   on the centre camera (whose principal-point offset is zero).
 * Noise floor: the centre view and every reference are rendered twice with
   different seeds; the PSNR between the two (data range 1, linear RGB) is
-  the *two-seed PSNR* stored in the metadata.  The samples per pixel are
-  chosen to reach a target two-seed PSNR: a pilot pair at low spp, then
-  ``spp = pilot * 10^((target - psnr_pilot) / 10)`` (noise variance ~ 1/spp)
-  times a 1.2 margin, capped; a warning says when the cap stops it short.
-  The stored image is the first of the pair (so the recorded floor is
-  measured, not extrapolated).
+  the *two-seed PSNR* stored in the metadata (``noise_psnr_views``, and
+  ``noise_psnr`` in each reference's meta).  The samples per pixel are
+  chosen to reach a target two-seed PSNR rather than fixed: two pilot pairs
+  (4 and 16 spp for views, 16 and 64 for references) measure how the noise
+  falls with spp (variance ~ spp^-k, k clamped to [1, 2]); the extrapolated
+  spp (times a 1.2 margin, capped) is rendered as a pair and measured, with
+  one correction step if it fell short; a :class:`NoiseTargetWarning` says
+  when the cap stops it.  The stored image is the first of the final pair,
+  so the recorded floor is measured, not extrapolated.  Sampler:
+  ``multijitter`` (stratified), whose error falls much faster than
+  independent sampling's for these smooth pixel/lens integrals.
 * ``focus`` places the grid's own focal plane ``Z_F``: None (the scene's),
   a depth, or ``"middle"`` (the depth whose disparity is the middle of the
   centre view's range: ``1/Z_F = (1/Z_min + 1/Z_max) / 2``), so that a
@@ -210,11 +215,15 @@ class _GridRenderer:
         """z-depth (H, W) of the current view from one pixel-centre ray per pixel; inf for misses."""
         mi, dr = self.mi, _drjit()
         H = W = self.size
-        k, l = np.meshgrid(np.arange(H), np.arange(W), indexing="ij")
-        pos = mi.Point2f(((l.ravel() + 0.5) / W).astype(np.float32), ((k.ravel() + 0.5) / H).astype(np.float32))
+        if getattr(self, "_centres", None) is None:  # film positions of the pixel centres, made once
+            k, l = np.meshgrid(np.arange(H), np.arange(W), indexing="ij")
+            n = H * W
+            self._centres = (
+                mi.Point2f(((l.ravel() + 0.5) / W).astype(np.float32), ((k.ravel() + 0.5) / H).astype(np.float32)),
+                mi.Point2f(dr.full(mi.Float, 0.5, n), dr.full(mi.Float, 0.5, n)),
+            )
         sensor = self.scene.sensors()[0]
-        n = H * W
-        ray, _ = sensor.sample_ray(0.0, 0.5, pos, mi.Point2f(dr.full(mi.Float, 0.5, n), dr.full(mi.Float, 0.5, n)))
+        ray, _ = sensor.sample_ray(0.0, 0.5, *self._centres)
         si = self.scene.ray_intersect(ray)
         hit = np.asarray(si.is_valid(), dtype=bool).reshape(H, W)
         z = np.asarray(si.p.z, dtype=np.float64).reshape(H, W) - self.origin[2]

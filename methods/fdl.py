@@ -8,15 +8,18 @@ toolbox (LEPENDUM/FDL-Toolbox: ``FDL_Construction/ComputeFDL_cpu.m``,
 ``Render/RenderHalfFT_cpu.m``, ``utils/padImgs.m``, ``utils/GenerateWindowIntensity.m``,
 ``Demo/Demo_FDL_Simple.m``); no code is taken from it.
 
-Model (paper Eq. 5-6, in lfbench's sign convention).  A point at pixel k of
-the reference (origin o = mean view position) appears in view v at
+Model (the paper's layer model in lfbench's sign convention; the equation
+numbers (1)-(4) are this file's own, the toolbox files named are where each
+fact was read).  A point at pixel k of the reference (origin o = mean view
+position, as the toolbox's ``ScaleParams.m`` centres it) appears in view v at
 ``k - (v - o) d``; a layer L_k of disparity d_k therefore contributes
 ``L_k(x + (v - o) d_k)`` to view v and, with numpy's FFT sign,
 
     V_v(w) = sum_k exp(+2 pi i d_k (wy u_v + wx t_v)) L_k(w),     (u_v, t_v) = v - o   (1)
 
-with w = (wy, wx) in cycles per pixel.  Construction (paper Eq. 12, toolbox
-regulariser) solves for every frequency the regularised least squares
+with w = (wy, wx) in cycles per pixel.  Construction (``ComputeFDL_cpu.m``
+with its active "infinite camera plane" second-order view regulariser)
+solves for every frequency the regularised least squares
 
     (A^H A + Gamma) L = A^H V,   A[v, k] = exp(2 pi i d_k (wy u_v + wx t_v))            (2)
     Gamma = diag(lam1' + lam2' (d'_k - d'_0)^4 |w|^4)                                    (3)
@@ -26,14 +29,16 @@ regulariser) solves for every frequency the regularised least squares
 the toolbox does).  Only the rfft2 half spectrum is solved: the layers are the
 transforms of real images, so the other half is the conjugate mirror (irfft2).
 
-Rendering (paper Eq. 14-15; ``RenderHalfFT_cpu.m``): refocus at d_F through
-an aperture a of radius rho_A centred at viewpoint c:
+Rendering (``RenderHalfFT_cpu.m``: aperture transform at (s - D) * radius * w,
+phase exp(2i pi D (u0 wx + v0 wy))): refocus at d_F through an aperture a of
+radius rho_A centred at viewpoint c:
 
     R(w) = sum_k a^((d_F - d_k) rho_A w) exp(2 pi i d_k (wy (c_i - o_i) + wx (c_j - o_j))) L_k(w)   (4)
 
 where a^ is the Fourier transform of the normalised unit aperture
 (:meth:`lfbench.Aperture.fourier`, 1 at w = 0).  Eq. 4 is the continuous
-aperture integral of the shift-and-sum of Eq. 9: averaging
+aperture integral of the shift-and-sum of Alain & Smolic's Eq. 9 (our sign):
+averaging
 ``L_k(x + (c - o) d_k + p (d_k - d_F))`` over p in the aperture.
 
 Parameters (:class:`FDLParams`)
@@ -47,26 +52,35 @@ disparity_range : (dmin, dmax) or None
     range.  Required when the light field has no disparity.
 lambdas : (lam1, lam2) = (1.0, 0.1)
     Regularisation of Eq. 3 (``Demo_FDL_Simple.m``: lambdaConstruct_L2 = 1,
-    lambdaConstruct_2ndOrderView = 0.1).  lam1 > 0 keeps Eq. 2 positive definite.
+    lambdaConstruct_2ndOrderView = 0.1; ``ComputeFDL_cpu.m`` alone defaults to
+    [1, 1]).  lam1 > 0 keeps Eq. 2 positive definite.  lam1 biases the layers
+    by about 1 / (1 + 0.005 lam1) at low frequencies (0.5 % at lam1 = 1).
 pad : int = 15
     Symmetric padding on each side before the FFT (toolbox: 15 px), tapered by
     a Hann window over the padded band and cropped after rendering.  The far
     sides get a few more pixels so that the FFT size is fast (scipy next_fast_len).
 window : "hann" | "none"
 color_space : "linear" | "srgb"
-    Work on the linear values (default: lfbench images are linear) or on
-    sRGB-encoded values, as the toolbox does for gamma-encoded input (decoded after).
+    Work on the linear values (default; the toolbox's linearizeInput = true,
+    which BT.709-decodes its PNGs first) or on sRGB-encoded values (what the
+    toolbox does with linearizeInput = false); the output is linear either way.
 aperture_shape, blades, rotation :
     The :class:`lfbench.Aperture` of Eq. 4 (the request gives its radius rho_A).
 max_block_bytes : int = 256 MiB
-    Working memory of one frequency block of the solve (see :func:`solve_block_rows`).
+    Working memory of the frequency blocks of the solve, all workers together
+    (see :func:`solve_block_rows`, :func:`working_memory_bytes`).  Toolbox:
+    freqBlockSz = 4096 frequencies.
 workers : int = 2
-    Threads of scipy.fft.
+    Threads for scipy.fft, for the frequency blocks of the solve and for the
+    per-layer aperture weights of the render (numpy/LAPACK release the GIL).
+
+Not implemented: the toolbox's calibration of unknown view positions
+(``Calibration/CalibrateFDL_UVD_cpu.m``); lfbench knows them exactly
+(``LightField.view_coords``), including non-grid positions.
 """
 
 from __future__ import annotations
 
-import math
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -230,8 +244,8 @@ def working_memory_bytes(S: int, T: int, H: int, W: int, n_layers: int, n_channe
 
     View spectra ``Hp Wr N C`` complex64, layers ``Hp Wr K C`` complex64, the
     regulariser ``Hp Wr K`` float64, the phase tables, one FFT chunk and one
-    solve block per worker.  17x17 views of 1024^2 px with 20 layers: about
-    4.5 GiB, so that with the 3.6 GiB float32 input the whole fits in 8 GiB.
+    solve block per worker.  17x17 views of 1024^2 px with 20 layers: 4.4 GiB,
+    so that with the 3.4 GiB float32 input the whole stays under 8 GiB.
     """
     p = params or FDLParams()
     N, K, C = S * T, n_layers, n_channels
@@ -361,34 +375,52 @@ def build_layers(views: np.ndarray, view_coords: np.ndarray, disparities, params
     rows = solve_block_rows(Hp, Wr, N, K, C, params.max_block_bytes // params.workers)
     diag = np.arange(K)
 
-    def solve_rows(y0: int) -> None:
-        """Eq. 2 for the frequencies of rows y0 .. y0 + rows, batched (no per-frequency loop)."""
-        y1 = min(Hp, y0 + rows)
-        AH = EyH[y0:y1, None] * ExH[None]  # (R, Wr, K, N)
-        rhs = AH @ spec[y0:y1]  # A^H V: (R, Wr, K, C)
-        if separable:
-            G = Gy[y0:y1, None] * Gx[None]  # (R, Wr, K, K), float64 or complex128
-        else:
-            AH2 = AH.astype(np.complex128)  # the Gram in double: its small eigenvalues matter
-            G = AH2 @ np.conj(AH2).swapaxes(-1, -2)
-        del AH
-        G[..., diag, diag] += reg[y0:y1]
+    def solve_rows(ys: np.ndarray) -> None:
+        """Eq. 2 for the frequencies of the rows `ys`, batched (no per-frequency loop).
+
+        With a real Gram (views symmetric about the origin) G(-wy, wx) = G(wy, wx):
+        each row is solved together with its mirror row -wy, one factorisation
+        for both (4C real right-hand sides).
+        """
         if real_gram:
-            b = np.concatenate([rhs.real, rhs.imag], axis=-1).astype(np.float64)  # (R, Wr, K, 2C)
-            x = np.linalg.solve(G, b)
-            out[y0:y1] = x[..., :C] + 1j * x[..., C:]
-        else:
-            out[y0:y1] = np.linalg.solve(G, rhs.astype(np.complex128))
+            ys = np.unique(np.concatenate([ys, (-ys) % Hp]))
+        AH = EyH[ys, None] * ExH[None]  # (R, Wr, K, N)
+        rhs = AH @ spec[ys]  # A^H V: (R, Wr, K, C)
+        if not real_gram:
+            if separable:
+                G = Gy[ys, None] * Gx[None]  # (R, Wr, K, K) complex128
+            else:
+                AH2 = AH.astype(np.complex128)  # the Gram in double: its small eigenvalues matter
+                G = AH2 @ np.conj(AH2).swapaxes(-1, -2)
+            del AH
+            G[..., diag, diag] += reg[ys]
+            out[ys] = np.linalg.solve(G, rhs.astype(np.complex128))
+            return
+        del AH
+        # Pair each row with its mirror (a row that is its own mirror pairs with itself).
+        pos_rows = ys[ys <= Hp // 2]
+        mirror = np.searchsorted(ys, (-pos_rows) % Hp)
+        here = np.searchsorted(ys, pos_rows)
+        G = Gy[pos_rows, None] * Gx[None]  # (P, Wr, K, K) float64
+        G[..., diag, diag] += reg[pos_rows]
+        b = np.concatenate([rhs[here].real, rhs[here].imag, rhs[mirror].real, rhs[mirror].imag], axis=-1)
+        x = np.linalg.solve(G, b.astype(np.float64))  # (P, Wr, K, 4C)
+        out[pos_rows] = x[..., :C] + 1j * x[..., C : 2 * C]
+        out[(-pos_rows) % Hp] = x[..., 2 * C : 3 * C] + 1j * x[..., 3 * C :]
 
     # Frequency blocks bound the memory (solve_block_rows); numpy releases the GIL in
     # the batched products and LAPACK calls, so `workers` threads share the blocks.
-    starts = range(0, Hp, rows)
-    if params.workers > 1 and len(starts) > 1:
-        with ThreadPoolExecutor(params.workers) as pool:
-            list(pool.map(solve_rows, starts))
+    if real_gram:
+        half = np.arange(Hp // 2 + 1)  # rows wy >= 0; their mirrors come with them
+        blocks = [half[i : i + max(1, rows // 2)] for i in range(0, half.size, max(1, rows // 2))]
     else:
-        for y0 in starts:
-            solve_rows(y0)
+        blocks = [np.arange(y0, min(Hp, y0 + rows)) for y0 in range(0, Hp, rows)]
+    if params.workers > 1 and len(blocks) > 1:
+        with ThreadPoolExecutor(params.workers) as pool:
+            list(pool.map(solve_rows, blocks))
+    else:
+        for ys in blocks:
+            solve_rows(ys)
     return FDLState(
         spectra=out,
         disparities=d,
@@ -416,17 +448,26 @@ def render_layers(state: FDLState, *, focus: float, radius: float, centre, apert
     K = d.size
     Hr, Wr = state.spectra.shape[:2]
     weights = np.empty((Hr, Wr, 1, K), dtype=np.complex64)
-    if aperture.shape == "disk":
-        q = np.hypot(fy, fx)  # the disk's transform is radial
-    for k in range(K):  # K layers, each a whole-spectrum array operation
+    q = np.hypot(fy, fx).astype(np.float32) if aperture.shape == "disk" else None  # the disk's FT is radial
+
+    def layer_weight(k: int) -> None:
         s = (focus - d[k]) * radius  # (d_F - d_k) rho_A of Eq. 4
-        if aperture.shape == "disk":
-            a = _disk_ft(q * abs(s)) if s != 0 else 1.0
+        if s == 0:
+            a = np.ones((Hr, Wr), np.float32)
+        elif q is not None:
+            a = _disk_ft(q * np.float32(abs(s)))
         else:
-            a = aperture.fourier(s * fy, s * fx, 1.0) if s != 0 else 1.0
-        # Viewpoint phase of Eq. 4, separable in (wy, wx).
-        ph = np.exp(2j * np.pi * d[k] * cy * fy) * np.exp(2j * np.pi * d[k] * cx * fx)
-        weights[:, :, 0, k] = a * ph
+            a = aperture.fourier(s * fy, s * fx, 1.0)
+        if cy or cx:  # viewpoint phase of Eq. 4, separable in (wy, wx)
+            a = a * (np.exp(2j * np.pi * d[k] * cy * fy) * np.exp(2j * np.pi * d[k] * cx * fx))
+        weights[:, :, 0, k] = a
+
+    if state.workers > 1 and K > 1:  # scipy.special and numpy release the GIL
+        with ThreadPoolExecutor(state.workers) as pool:
+            list(pool.map(layer_weight, range(K)))
+    else:
+        for k in range(K):  # K whole-spectrum array operations, no loop over frequencies
+            layer_weight(k)
     spec = (weights @ state.spectra)[:, :, 0, :]  # sum_k W_k L_k: (Hp, Wr, C)
     img = sfft.irfft2(spec, s=(Hp, Wp), axes=(0, 1), workers=state.workers)
     top, left = state.offset
@@ -441,7 +482,7 @@ def _disk_ft(q: np.ndarray) -> np.ndarray:
     """jinc(q) = 2 J1(2 pi q) / (2 pi q), the disk of Aperture.fourier, in float32 for speed."""
     from scipy.special import j1
 
-    z = (2 * np.pi * q).astype(np.float32)
+    z = np.float32(2 * np.pi) * q
     small = z < 1e-3
     zs = np.where(small, np.float32(1), z)
     return np.where(small, np.float32(1) - z * z / 8, 2 * j1(zs) / zs)
@@ -449,7 +490,11 @@ def _disk_ft(q: np.ndarray) -> np.ndarray:
 
 @register_method("fdl", params=FDLParams, needs="none", summary="Fourier Disparity Layers (Le Pendu et al., TIP 2019)")
 class FDL:
-    """Fourier Disparity Layers: ``prepare`` builds the layers (Eq. 2-3), ``render`` refocuses (Eq. 4)."""
+    """Fourier Disparity Layers: ``prepare`` builds the layers (Eq. 2-3), ``render`` refocuses (Eq. 4).
+
+    ``prepare`` uses the views only (not the request's focus, aperture or
+    centre), so one state serves every render of the same light field.
+    """
 
     def prepare(self, lf, request, params: FDLParams) -> FDLState:
         d = layer_disparities(lf, params)

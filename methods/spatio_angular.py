@@ -26,10 +26,18 @@ How the paper's ambiguities are resolved (details next to the code in
 * Sides, our sign (d > 0 near): background d - d_F < -1/(2 rho_A), foreground
   d - d_F > 1/(2 rho_A), in focus otherwise (Eq. 8).  The paper's d_end =
   -1/(2 rho_A) for the background and d_start = 1/(2 rho_A) for the foreground
-  are these bounds on d - d_F (with HCI's sign, which is ours).
-* Eq. 12: "+ 1" in the denominator read as "+ alpha_F" (``denominator``),
-  alpha_f = I_f^d > 0 (``foreground_alpha="binary"``) - see
-  :func:`lfbench.bokeh.composite`.
+  are these bounds on d - d_F (line 13 subtracts d_F); by Eq. 2 the paper's
+  d > 0 is also near, so background means d - d_F < 0 there too.
+* Eq. 12: "+ 1" in the denominator read as a misprint of "+ alpha_F"
+  (``denominator``; the printed form halves the blurred background).
+* alpha_f: the paper's ``I_f^d > 0`` makes the blurred foreground opaque
+  wherever any of it lands, so a foreground's soft rim hides the background
+  that SAS (and a real lens) shows through it (29.7 dB against SAS on the
+  dense two-plane test, against 41.4 dB otherwise).  Default ``"coverage"``:
+  the normalised foreground composited with opacity ``min(I_f^d, 1)``;
+  ``"binary"`` keeps the paper's.  See :func:`lfbench.bokeh.composite`.
+* The refocus position must be a view (the all-in-focus image of line 2);
+  the paper's view synthesis for other positions is not implemented.
 
 Parameters
 ----------
@@ -44,8 +52,8 @@ mask_interpolation : {"nearest", "bilinear"}
     How alpha_d is moved to each view's copy (nearest keeps it binary).
 denominator : {"alpha_F", "one"}
     Eq. 12 denominator term: our reading (default) or as printed.
-foreground_alpha : {"binary", "coverage"}
-    alpha_f as in the paper (I_f^d > 0) or the foreground's coverage.
+foreground_alpha : {"coverage", "binary"}
+    alpha_f as the foreground's coverage (default) or as printed (I_f^d > 0).
 supersample : int >= 1
     Minimum sub-samples per pixel and axis when rasterising kernels.
 """
@@ -54,10 +62,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
-from lfbench import Aperture, register_method
-from lfbench import bokeh
+from lfbench import bokeh, register_method
 
 
 @dataclass(frozen=True)
@@ -75,9 +80,6 @@ class SpatioAngularParams:
 
     def __post_init__(self):
         bokeh.check_params(self)
-
-    def aperture(self) -> Aperture:
-        return Aperture(self.aperture_shape, blades=self.blades, rotation=self.rotation)
 
 
 @register_method("spatio_angular", params=SpatioAngularParams, needs="centre",

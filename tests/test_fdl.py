@@ -137,6 +137,24 @@ def test_reconstruction_irregular_view_positions():
     assert ps.min() >= 33.0 and ps.mean() >= 36.0, ps.round(1)
 
 
+def test_reconstruction_separable_asymmetric_grid_and_odd_size():
+    """Rows at 0, 1, 2.5 and columns at 0, 1.2, 2 (separable, not symmetric about their
+    mean: the complex-Gram path) on a 45 x 50 image without padding (odd FFT size,
+    so no row is its own mirror but row 0).  Transparent planes with layers at their
+    disparities: measured worst view 49.9 dB (50.6 dB on the regular 3x3 grid,
+    which takes the real, row-paired path)."""
+    ui, tj = np.array([0.0, 1.0, 2.5]), np.array([0.0, 1.2, 2.0])
+    coords = np.stack(np.meshgrid(ui, tj, indexing="ij"), -1)
+    lfs = []
+    for d, seed in ((0.6, 1), (-0.4, 2)):
+        lfs.append(two_plane_lightfield(3, 3, 45, 50, d_back=d, d_front=d, seed=seed, coords=coords))
+    lf = lfbench.LightField((lfs[0].views + lfs[1].views) / 2, view_coords=coords)
+    p = fdl.FDLParams(layers=(-0.4, 0.6), lambdas=(1e-6, 1e-6), pad=0)
+    state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
+    assert state.padded_shape == (45, 50)
+    assert _reconstruction_psnr(lf, state, _margin(lf, [0.6])).min() >= 45.0
+
+
 def test_reconstruction_srgb_space():
     lf = two_plane_lightfield(3, 3, 48, 48, d_back=-0.5, d_front=0.5)
     p = fdl.FDLParams(color_space="srgb", n_layers=8, lambdas=(0.01, 0.01))
@@ -369,3 +387,16 @@ def test_registered_two_phase():
     lf = plane_lightfield(3, 3, 32, 32, d=0.5)
     r = lfbench.refocus_timed(lf, "fdl", focus=0.5, aperture=1.0)
     assert r.prepare_seconds > 0 and r.render_seconds > 0
+
+
+def test_regulariser_matches_toolbox_form():
+    """Eq. 3 by hand for d = (-1, 0, 1), N = 25, lambdas (1, 0.1) at w = (0.1, 0.2):
+    lam1' = 0.005 * 25 * 3 = 0.375, lam2' = 0.1 * 50 * 25 * 3 = 375, |w|^4 = 0.05^2,
+    (d' - d'_0)^4 = (1, 0, 1): diagonal (1.3125, 0.375, 1.3125).  The disparity
+    normalisation to a range of 2 makes it invariant to scaling d."""
+    g = fdl.regulariser(np.array([0.1]), np.array([0.2]), [-1.0, 0.0, 1.0], (1.0, 0.1), 25)
+    np.testing.assert_allclose(g[0, 0], [1.3125, 0.375, 1.3125], rtol=1e-12)
+    g10 = fdl.regulariser(np.array([0.1]), np.array([0.2]), [-10.0, 0.0, 10.0], (1.0, 0.1), 25)
+    np.testing.assert_allclose(g10, g, rtol=1e-12)
+    one = fdl.regulariser(np.array([0.3]), np.array([0.0]), [0.7], (2.0, 0.1), 4)
+    np.testing.assert_allclose(one[0, 0], [2.0 * 0.005 * 4 * 1], rtol=1e-12)  # a single layer: l2 term only

@@ -277,3 +277,18 @@ def test_unknown_parameter_named():
     lf = plane_lightfield(3, 3, 16, 16, d=1.0)
     with pytest.raises(TypeError, match="bin_px"):
         lfbench.refocus(lf, "spatio_angular", focus=1.0, aperture=1.0, bin_pix=1.0)
+
+
+@pytest.mark.parametrize("focus", [8.0, -8.0])
+def test_fft_and_dense_paths_agree_with_sparse(focus):
+    """Cells of 8 px (FFT path) on a 3x3 grid; the bilinear-mask (dense) path must give the same disk."""
+    lf = point_lightfield(S=3, H=64, d=0.0)
+    a = refocus_quiet(lf, "spatio_angular", focus=focus, aperture=1.0)[..., 0]
+    b = refocus_quiet(lf, "spatio_angular", focus=focus, aperture=1.0, mask_interpolation="bilinear")[..., 0]
+    assert np.abs(a - b).max() < 1e-6
+    yy, xx = np.mgrid[:64, :64]
+    r = np.hypot(yy - 32, xx - 32)
+    assert abs(a.sum() - 1) < 0.01
+    assert (a > 1e-6)[r <= 7].all() and a[r > 9].max() < 1e-6
+    inner = a[r <= 6.5]
+    assert inner.max() / inner.min() < 1.1

@@ -146,7 +146,8 @@ def test_noise_floor_recorded_meets_target_and_is_real(cache):
     assert len(m["noise_pilot_views"]) == 2
     # An independent render with another seed reproduces the recorded two-seed PSNR.
     b = render_lightfield(scene, seed=1, **kw)
-    assert b.meta["spp_views"] == m["spp_views"]
+    # (its pilots choose a similar but not always equal spp: 48 vs 56 measured)
+    assert 0.6 < b.meta["spp_views"] / m["spp_views"] < 1.6
     assert abs(psnr(a.centre, b.centre) - m["noise_psnr_views"]) < 2.0
     # A cap that is too low is recorded and warned about, not hidden.
     with pytest.warns(NoiseTargetWarning, match="cap"):
@@ -187,11 +188,14 @@ def test_user_xml_without_sidecar_uses_bounding_box_defaults(tmp_path, cache):
     p = lf.meta["scene_params"]
     assert p["source"] == "bounding box"
     assert p["origin"][2] + p["focus_distance"] == pytest.approx(4.0)  # through the box's middle
-    d = lf.disparity
+    hit = np.isfinite(lf.depth)
+    d = lf.disparity[hit]
     # Chai et al.: neighbouring views differ by at most 1 px over the depth range
     assert d.max() - d.min() <= 1.0 + 1e-4
     assert d.max() - d.min() > 0.3
-    assert lf.meta["miss_count"] == 0  # the frustum covers the box's near face... and the background
+    # The frustum covers the box's near face, so it sees past the edges of a background
+    # of the same size further back: those rays miss and are marked.
+    assert lf.meta["miss_count"] == int((~hit).sum()) > 0
 
 
 def test_bad_arguments(cache):

@@ -47,10 +47,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:  # e.g. `lfbench methods | head`
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("lfbench: interrupted; everything finished so far is saved", file=sys.stderr)
         return 130
-    except (UsageError, ValueError, FileNotFoundError, KeyError, PermissionError, NotADirectoryError) as e:
+    except (UsageError, ValueError, TypeError, FileNotFoundError, KeyError, PermissionError, NotADirectoryError) as e:
         if os.environ.get("LFBENCH_DEBUG"):
             raise
         msg = e.args[0] if isinstance(e, KeyError) and e.args else str(e)

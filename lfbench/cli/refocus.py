@@ -1,0 +1,207 @@
+"""``lfbench methods`` and ``lfbench refocus``: list the registered methods, refocus one light field.
+
+``lfbench refocus LF_DIR --method NAME --focus D --aperture R [--subsample A]
+[--disparity gt|estimated|none] [--param key=value ...] --out image.png``
+
+``--focus`` (d_F) and ``--aperture`` (rho_A) are in units of the light field
+*as stored*.  With ``--subsample A`` the grid keeps every A-th view, whose
+disparities are A times larger and whose view steps are A times longer, so
+the values are converted (d_F * A, rho_A / A): the same command renders the
+same focal plane through the same physical aperture at any A.
+
+Output by extension: ``.png`` 8-bit sRGB (linear values clipped to [0, 1]
+and encoded with the sRGB curve), ``.exr`` float32 linear RGB (through
+Mitsuba's bitmap writer), ``.npy`` float32 linear RGB.  Written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import UsageError
+
+OUTPUT_FORMATS = (".png", ".exr", ".npy")
+
+
+def register(sub) -> None:
+    m = sub.add_parser(
+        "methods",
+        help="list the refocusing methods",
+        description="List the registered refocusing methods: name, needed disparity, parameters "
+        "with defaults, and where each was loaded from; plugins that failed to load are listed too.",
+    )
+    m.set_defaults(func=cmd_methods)
+
+    r = sub.add_parser(
+        "refocus",
+        help="refocus a stored light field with one method",
+        description=__doc__.split("\n\n", 1)[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    r.add_argument("lf_dir", metavar="LF_DIR", help="a light field folder (written by LightField.save / lfbench render)")
+    r.add_argument("--method", required=True, help="method name (see `lfbench methods`)")
+    r.add_argument("--focus", required=True, type=float, help="d_F, px per view step of the stored light field")
+    r.add_argument("--aperture", required=True, type=float, help="rho_A, view steps of the stored light field")
+    r.add_argument("--subsample", type=int, default=1, metavar="A", help="keep every A-th view from the centre (default 1)")
+    r.add_argument(
+        "--disparity",
+        choices=("gt", "estimated", "none"),
+        default="gt",
+        help="disparity for methods that need one: the stored ground truth (default), an estimate, or none",
+    )
+    r.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="a method parameter (repeatable)")
+    r.add_argument("--out", required=True, help="output image: .png (8-bit sRGB), .exr or .npy (float32 linear)")
+    r.set_defaults(func=cmd_refocus)
+
+
+# ------------------------------------------------------------------ methods
+def cmd_methods(args) -> int:
+    from lfbench.registry import METHODS
+
+    specs = METHODS.specs()
+    for spec in specs:
+        print(f"{spec.name}  (needs: {spec.needs.value}; source: {spec.source})")
+        if spec.summary:
+            print(f"    {spec.summary}")
+        rows = spec.parameter_table()
+        if rows:
+            for name, t, default in rows:
+                print(f"    --param {name}={default!s}   [{t}]")
+        else:
+            print("    (no parameters)")
+    if METHODS.errors:
+        print("\nfailed to load:")
+        for source, err in sorted(METHODS.errors.items()):
+            print(f"  {source}: {err}")
+    return 0
+
+
+# ------------------------------------------------------------------ refocus
+def parse_params(spec, items: list[str]) -> dict:
+    """``key=value`` strings to typed values, by the type of each parameter's default."""
+    fields = {f.name: f for f in dataclasses.fields(spec.params)}
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise UsageError(f"--param must be KEY=VALUE, got {item!r}")
+        key, value = (s.strip() for s in item.split("=", 1))
+        if key in out:
+            raise UsageError(f"--param {key} given twice")
+        f = fields.get(key)
+        default = None if f is None else f.default
+        if f is None or default is dataclasses.MISSING:
+            out[key] = value  # unknown keys: make_params names them with the valid ones
+            continue
+        tname = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+        try:
+            if value.lower() == "none" and (default is None or "None" in tname):
+                out[key] = None
+            elif isinstance(default, (tuple, list)) or "tuple" in tname:
+                out[key] = tuple(_number(v) for v in value.strip("()[] ").split(",") if v.strip())
+            elif isinstance(default, bool):
+                low = value.lower()
+                if low not in ("true", "false", "1", "0", "yes", "no"):
+                    raise ValueError(value)
+                out[key] = low in ("true", "1", "yes")
+            elif isinstance(default, int):
+                out[key] = int(value)
+            elif isinstance(default, float):
+                out[key] = float(value)
+            else:
+                out[key] = value
+        except ValueError:
+            raise UsageError(
+                f"--param {key}={value!r}: expected {type(default).__name__} (default {default!r})"
+            ) from None
+    return out
+
+
+def _number(v: str):
+    v = v.strip()
+    try:
+        return int(v)
+    except ValueError:
+        return float(v)
+
+
+def _srgb8(img: np.ndarray) -> np.ndarray:
+    x = np.clip(np.asarray(img, np.float64), 0.0, 1.0)
+    s = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+    return np.round(s * 255.0).astype(np.uint8)
+
+
+def write_image(path: Path, img: np.ndarray) -> None:
+    """Write `img` (H, W, 3) float32 linear RGB atomically, format by extension."""
+    from lfbench.atomic import atomic_file
+
+    ext = path.suffix.lower()
+    if ext not in OUTPUT_FORMATS:
+        raise UsageError(f"--out must end in one of {', '.join(OUTPUT_FORMATS)}, got {path.name!r}")
+    img = np.ascontiguousarray(img, dtype=np.float32)
+    with atomic_file(path, "wb") as f:
+        if ext == ".npy":
+            np.save(f, img, allow_pickle=False)
+        elif ext == ".png":
+            import imageio.v3 as iio
+
+            iio.imwrite(f, _srgb8(img), extension=".png")
+        else:
+            from lfbench._mitsuba import mitsuba
+
+            mi = mitsuba()
+            # The temporary name has no .exr suffix: name the format.
+            mi.Bitmap(img).write(f.name, mi.Bitmap.FileFormat.OpenEXR)
+
+
+def cmd_refocus(args) -> int:
+    import lfbench
+    from lfbench.refocus import make_request, run_method
+    from lfbench.registry import METHODS, Needs
+
+    out = Path(args.out)
+    if out.suffix.lower() not in OUTPUT_FORMATS:
+        raise UsageError(f"--out must end in one of {', '.join(OUTPUT_FORMATS)}, got {out.name!r}")
+    if args.subsample < 1:
+        raise UsageError(f"--subsample must be an integer >= 1, got {args.subsample}")
+    spec = METHODS.get(args.method)
+    try:
+        params = spec.make_params(**parse_params(spec, args.param))
+    except TypeError as e:
+        raise UsageError(str(e)) from None
+    if args.disparity == "estimated":
+        raise UsageError(
+            "--disparity estimated: no disparity estimator is available in lfbench yet; "
+            "use --disparity gt (the stored ground truth) or none"
+        )
+    folder = Path(args.lf_dir)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"LF_DIR {folder} is not a folder")
+    lf = lfbench.load(folder)
+    A = args.subsample
+    if A > 1:
+        lf = lf.subsample(A)
+    focus, aperture = args.focus * A, args.aperture / A
+    if spec.needs is not Needs.NONE:
+        if args.disparity == "none":
+            raise UsageError(f"method {spec.name!r} needs disparity ({spec.needs.value}); --disparity none gives it none")
+        if lf.centre_disparity is None:
+            raise UsageError(f"method {spec.name!r} needs disparity, but {folder} stores no ground truth disparity")
+    request = make_request(lf, spec, focus=focus, aperture=aperture)
+    result = run_method(spec, lf, request, params)
+    write_image(out, result.image)
+    S, T = lf.grid_shape
+    H, W = lf.image_shape
+    extra = (
+        f" (prepare {result.prepare_seconds:.3f} s, render {result.render_seconds:.3f} s)" if spec.two_phase else ""
+    )
+    print(
+        f"{spec.name}: {S}x{T}x{H}x{W}, d_F={focus:g}, rho_A={aperture:g} (this grid's units): "
+        f"{result.seconds:.3f} s{extra} -> {out}"
+    )
+    sys.stdout.flush()
+    return 0

@@ -1,0 +1,73 @@
+"""The speed benchmark: its light field is geometrically right, its output complete (no timing asserts)."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from lfbench.bench import FDL_TARGETS, fdl_target_line, parse_size, render_markdown, run_bench, two_plane_lightfield
+from lfbench.registry import METHODS, register_method
+
+CALLS = []
+
+
+class _TwoPhase:
+    """Test plugin with prepare/render so that phases are timed apart."""
+
+    def prepare(self, lf, request, params):
+        CALLS.append("prepare")
+        return lf.centre.copy()
+
+    def render(self, state, request, params):
+        CALLS.append("render")
+        return state
+
+
+@pytest.fixture(autouse=True, scope="module")
+def plugin():
+    METHODS.load_plugins()
+    register_method("t_bench2", needs="none")(_TwoPhase)
+    yield
+    METHODS.unregister("t_bench2")
+
+
+def test_two_plane_geometry():
+    lf = two_plane_lightfield(5, 32, 2, seed=1)
+    c = lf.centre_index
+    d = lf.centre_disparity
+    assert set(np.unique(d)) == {-2.0, 2.0}
+    # a point at (k, l) of the centre view at disparity d sits at (k - (i - c) d, l - (j - c) d) in view (i, j)
+    for k, l in ((16, 16), (3, 4)):
+        dd = int(d[k, l])
+        i, j = c[0] + 1, c[1] - 1
+        np.testing.assert_array_equal(lf.views[i, j][k - dd, l + dd], lf.centre[k, l])
+
+
+def test_parse_size():
+    c = parse_size("3x3x64@4")
+    assert (c.views, c.size, c.alpha_s, c.aperture) == (3, 64, 4, 1.0)
+    for bad in ("5x5", "4x4x64", "5x3x64", "5x5x8", "axbxc"):
+        with pytest.raises(ValueError, match="--sizes"):
+            parse_size(bad)
+
+
+def test_run_bench_rows_and_markdown():
+    cases = [parse_size("3x3x32@2"), parse_size("5x5x32")]
+    CALLS.clear()
+    df = run_bench(cases, ["t_bench2"], repeats=3, progress=False)
+    assert len(df) == 2 and (df["status"] == "ok").all()
+    assert CALLS.count("prepare") == 2 * (1 + 3)  # one warm-up + 3 repeats per case
+    assert (df["repeats"] == 3).all() and (df["threads"] >= 1).all() and df["machine"].str.len().gt(0).all()
+    assert (df["seconds"] >= df["render_seconds"]).all()
+    md = render_markdown(df, cases)
+    assert "t_bench2" in md and "3x3x32@2" in md and "FDL target" in md
+    with pytest.raises(ValueError, match="repeats"):
+        run_bench(cases, ["t_bench2"], repeats=0)
+
+
+def test_fdl_target_line():
+    df = pd.DataFrame([{"method": "fdl", "shape": FDL_TARGETS["case"], "status": "ok", "case": "x",
+                        "prepare_seconds": 1.5, "render_seconds": 0.05}])
+    assert ": PASS" in fdl_target_line(df)
+    df.loc[0, "render_seconds"] = 0.2
+    assert ": FAIL" in fdl_target_line(df)
+    assert "MISSING" in fdl_target_line(df.assign(method="sas"))

@@ -1,0 +1,134 @@
+"""`lfbench methods` and `lfbench refocus` on light fields built from arrays (no rendering)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lfbench
+from lfbench.cli import main
+from tests.conftest import plane_lightfield
+
+
+@pytest.fixture
+def lf_dir(tmp_path):
+    lf = plane_lightfield(5, 5, 32, 32, d=1.0)
+    return lf.save(tmp_path / "plane_lf")
+
+
+def test_methods_lists_name_needs_params_source(capsys):
+    assert main(["methods"]) == 0
+    out = capsys.readouterr().out
+    for name in ("sas", "spatio_angular", "spatio_angular_ms", "sibr"):
+        assert name in out
+    assert "needs: centre" in out and "needs: none" in out
+    assert "--param interpolation=bilinear" in out
+    assert "source: builtin" in out
+
+
+def test_methods_lists_failed_plugins(tmp_path, monkeypatch, capsys):
+    from lfbench.registry import METHODS, PATH_VARIABLE
+
+    (tmp_path / "kaputt.py").write_text("import not_a_module_xyz\n")
+    monkeypatch.setenv(PATH_VARIABLE, str(tmp_path))
+    try:
+        with pytest.warns(RuntimeWarning):
+            METHODS.load_plugins(force=True)
+        assert main(["methods"]) == 0
+        out = capsys.readouterr().out
+        assert "failed to load" in out and "kaputt.py" in out and "not_a_module_xyz" in out
+    finally:
+        METHODS.errors.pop(str(tmp_path / "kaputt.py"), None)
+
+
+@pytest.mark.parametrize("ext", [".npy", ".png", ".exr"])
+def test_refocus_writes_image_and_time(lf_dir, tmp_path, capsys, ext):
+    out = tmp_path / f"img{ext}"
+    rc = main(["refocus", str(lf_dir), "--method", "sas", "--focus", "1", "--aperture", "2", "--out", str(out)])
+    assert rc == 0
+    msg = capsys.readouterr().out
+    assert "sas:" in msg and " s" in msg and str(out) in msg
+    want = lfbench.refocus(lfbench.load(lf_dir), "sas", focus=1.0, aperture=2.0)
+    if ext == ".npy":
+        assert np.array_equal(np.load(out), want)
+    elif ext == ".png":
+        import imageio.v3 as iio
+
+        png = iio.imread(out)
+        assert png.dtype == np.uint8 and png.shape == (32, 32, 3)
+        lin = (png / 255.0) ** 2.2  # close to the sRGB curve
+        assert np.abs(lin - np.clip(want, 0, 1)).mean() < 0.03
+    else:
+        from lfbench._mitsuba import mitsuba
+
+        exr = np.array(mitsuba().Bitmap(str(out)))
+        assert np.array_equal(exr, want)
+    assert not list(tmp_path.glob(".img*partial*"))  # atomic: no leftovers
+
+
+def test_refocus_subsample_converts_units(lf_dir, tmp_path):
+    out = tmp_path / "a2.npy"
+    # stored units: d_F = 1, rho_A = 2  ->  on the alpha = 2 grid d_F = 2, rho_A = 1
+    assert main(["refocus", str(lf_dir), "--method", "spatio_angular", "--focus", "1", "--aperture", "2",
+                 "--subsample", "2", "--out", str(out)]) == 0
+    sub = lfbench.load(lf_dir).subsample(2)
+    want = lfbench.refocus(sub, "spatio_angular", focus=2.0, aperture=1.0)
+    assert np.array_equal(np.load(out), want)
+    # the plane is at d = 1 (stored units): in focus at every subsampling
+    assert np.abs(np.load(out)[3:-3, 3:-3] - sub.centre[3:-3, 3:-3]).max() < 1e-5
+
+
+@pytest.mark.filterwarnings("ignore::lfbench.FocusOutsideRangeWarning")
+def test_refocus_params_are_typed(lf_dir, tmp_path):
+    out = tmp_path / "p.npy"
+    assert main(["refocus", str(lf_dir), "--method", "spatio_angular", "--focus", "0", "--aperture", "2",
+                 "--param", "bin_px=0.5", "--param", "aperture_shape=polygon", "--param", "blades=5",
+                 "--out", str(out)]) == 0
+    want = lfbench.refocus(lfbench.load(lf_dir), "spatio_angular", focus=0.0, aperture=2.0,
+                           bin_px=0.5, aperture_shape="polygon", blades=5)
+    assert np.array_equal(np.load(out), want)
+
+
+@pytest.mark.parametrize(
+    "extra,needle",
+    [
+        (["--disparity", "estimated"], "no disparity estimator"),
+        (["--disparity", "none"], "needs disparity"),
+        (["--param", "bin_pix=1"], "did you mean 'bin_px'"),
+        (["--param", "blades=many"], "expected int"),
+        (["--param", "bin_px"], "KEY=VALUE"),
+        (["--param", "bin_px=0"], "bin_px"),
+        (["--aperture", "9"], "larger than the 5x5 grid"),
+        (["--aperture", "0"], "aperture"),
+        (["--method", "spatio_angulr"], "did you mean 'spatio_angular'"),
+        (["--subsample", "0"], "--subsample"),
+    ],
+)
+def test_refocus_errors_exit_2(lf_dir, tmp_path, capsys, extra, needle):
+    out = tmp_path / "bad.png"
+    argv = ["refocus", str(lf_dir), "--method", "spatio_angular", "--focus", "1", "--aperture", "2", "--out", str(out)]
+    # later options win in argparse
+    rc = main(argv + extra)
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert needle in err and err.startswith("lfbench refocus: error:")
+    assert not out.exists()
+
+
+def test_refocus_bad_paths(tmp_path, lf_dir, capsys):
+    assert main(["refocus", str(tmp_path / "nope"), "--method", "sas", "--focus", "1", "--aperture", "1",
+                 "--out", str(tmp_path / "x.png")]) == 2
+    assert main(["refocus", str(lf_dir), "--method", "sas", "--focus", "1", "--aperture", "1",
+                 "--out", str(tmp_path / "x.jpg")]) == 2
+    err = capsys.readouterr().err
+    assert "not a folder" in err and ".png, .exr, .npy" in err
+
+
+def test_refocus_without_stored_disparity(tmp_path, capsys):
+    lf = lfbench.LightField.from_arrays(plane_lightfield(3, 3, 16, 16, d=0.5).views)
+    d = lf.save(tmp_path / "nodisp")
+    assert main(["refocus", str(d), "--method", "sibr", "--focus", "0", "--aperture", "1",
+                 "--out", str(tmp_path / "x.npy")]) == 2
+    assert "stores no ground truth disparity" in capsys.readouterr().err
+    assert main(["refocus", str(d), "--method", "sas", "--focus", "0", "--aperture", "1",
+                 "--out", str(tmp_path / "x.npy")]) == 0
