@@ -68,7 +68,9 @@ def _photo(name: str):
     def make() -> np.ndarray:
         import skimage.data
 
-        return _rgb(getattr(skimage.data, name)())
+        # Flipped vertically: Mitsuba puts bitmap row 0 at v = 0, the bottom (local
+        # y = -1) of a rectangle, so the built-in scenes' photos would stand on their heads.
+        return _rgb(getattr(skimage.data, name)()[::-1])
 
     return make
 

@@ -121,18 +121,19 @@ def test_thin_lens_consistency(cache):
 
 def test_focus_placement(cache):
     scene = resolve_scene("planes")
-    lf = render_lightfield(scene, views=3, size=32, focus=2.0, cache_dir=cache, progress=False)
+    kw = dict(views=3, size=32, cache_dir=cache, progress=False, view_target_db=30.0)  # noise is not tested here
+    lf = render_lightfield(scene, focus=2.0, **kw)
     assert lf.geometry.focus_distance == 2.0
     near = np.abs(lf.depth - 2.0) < 1e-4  # the near plane lies at depth 2
     assert near.any()
     np.testing.assert_allclose(lf.disparity[near], 0.0, atol=1e-4)
-    mid = render_lightfield(scene, views=3, size=32, focus="middle", cache_dir=cache, progress=False)
+    mid = render_lightfield(scene, focus="middle", **kw)
     lo, hi = mid.disparity_range()
     assert lo == pytest.approx(-hi, abs=1e-4) and hi > 0
     z = mid.depth[mid.centre_index]
     assert mid.geometry.focus_distance == pytest.approx(2 / (1 / z.min() + 1 / z.max()), rel=1e-5)
     # refocusing the grid moves every disparity by the same constant (d is affine in 1/Z)
-    base = render_lightfield(scene, views=3, size=32, cache_dir=cache, progress=False)
+    base = render_lightfield(scene, **kw)
     shift = base.centre_disparity - mid.centre_disparity
     np.testing.assert_allclose(shift, shift.mean(), atol=1e-4)
 
