@@ -28,6 +28,7 @@ photographs and procedural patterns, no downloads) into the cache and passes
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import io
 import math
@@ -124,6 +125,7 @@ TEXTURES = {
 }
 
 
+@functools.lru_cache(maxsize=None)
 def texture_png(name: str) -> bytes:
     """The PNG bytes of built-in texture `name` (8-bit sRGB, Mitsuba linearises it)."""
     if name not in TEXTURES:
@@ -253,6 +255,7 @@ class Scene:
     params: LightFieldParams | None = None
     textures: tuple[str, ...] = field(default=())
     builtin: bool = False
+    files: tuple[Path, ...] = field(default=())  # other files the XML names (meshes, bitmaps), hashed too
 
     @property
     def purpose(self) -> str:
@@ -266,6 +269,8 @@ class Scene:
             h.update(b"toml\0" + self.sidecar.read_bytes())
         for name in self.textures:
             h.update(f"tex\0{name}\0".encode() + hashlib.sha256(texture_png(name)).digest())
+        for f in self.files:
+            h.update(f"file\0{f}\0".encode() + (hashlib.sha256(f.read_bytes()).digest() if f.is_file() else b"missing"))
         return h.hexdigest()
 
     def write_textures(self, texdir: Path) -> Path:
@@ -308,8 +313,8 @@ class Scene:
         return default_params(list(bb.min), list(bb.max))
 
 
-def _check_xml(path: Path) -> tuple[str, ...]:
-    """Parse `path` as XML (malformed -> ValueError) and list the textures it references."""
+def _check_xml(path: Path) -> tuple[tuple[str, ...], tuple[Path, ...]]:
+    """Parse `path` as XML (malformed -> ValueError); list the built-in textures and other files it names."""
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as e:
@@ -319,15 +324,20 @@ def _check_xml(path: Path) -> tuple[str, ...]:
     if root.tag != "scene":
         raise ValueError(f"scene {path}: root element must be <scene>, got <{root.tag}>")
     names = []
+    files = []
     for el in root.iter():
         for v in el.attrib.values():
             for m in _TEX_RE.finditer(v):
                 if m.group(1) not in names:
                     names.append(m.group(1))
+        if el.tag == "string" and el.get("name") == "filename" and "$" not in el.get("value", "$"):
+            f = (path.parent / el.get("value")).resolve()
+            if f not in files:
+                files.append(f)
     for n in names:
         if n not in TEXTURES:
             raise ValueError(f"scene {path} references unknown texture $texdir/{n}.png; known: {sorted(TEXTURES)}")
-    return tuple(names)
+    return tuple(names), tuple(files)
 
 
 def scene_from_file(path: str | os.PathLike, *, builtin: bool = False) -> Scene:
@@ -335,11 +345,11 @@ def scene_from_file(path: str | os.PathLike, *, builtin: bool = False) -> Scene:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"scene file {str(path)!r} does not exist")
-    textures = _check_xml(path)
+    textures, files = _check_xml(path)
     sidecar = path.with_suffix(".toml")
     params = LightFieldParams.from_toml(sidecar) if sidecar.is_file() else None
     return Scene(name=path.stem, path=path.resolve(), sidecar=sidecar.resolve() if params else None,
-                 params=params, textures=textures, builtin=builtin)
+                 params=params, textures=textures, builtin=builtin, files=files)
 
 
 def builtin_scenes() -> dict[str, Scene]:

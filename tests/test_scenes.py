@@ -165,3 +165,22 @@ def test_sidecar_validation(tmp_path):
     with pytest.raises(ValueError, match="not valid TOML"):
         LightFieldParams.from_toml(tmp_path / "d.toml")
     assert np.isclose(LightFieldParams(size=512, fov=90.0).focal_px(), 256.0)
+
+
+def test_hash_covers_files_the_xml_names(tmp_path):
+    """A user's own bitmap or mesh is part of the scene hash (edit it -> new cache entry)."""
+    import imageio.v3 as iio
+
+    img = np.zeros((8, 8, 3), np.uint8)
+    iio.imwrite(tmp_path / "mine.png", img)
+    root = ET.Element("scene", version="3.0.0")
+    sh = ET.SubElement(root, "shape", type="rectangle")
+    em = ET.SubElement(sh, "emitter", type="area")
+    tx = ET.SubElement(em, "texture", type="bitmap", name="radiance")
+    ET.SubElement(tx, "string", name="filename", value="mine.png")
+    ET.ElementTree(root).write(tmp_path / "u.xml")
+    s = scene_from_file(tmp_path / "u.xml")
+    assert s.files == ((tmp_path / "mine.png").resolve(),)
+    h = s.content_hash()
+    iio.imwrite(tmp_path / "mine.png", img + 1)
+    assert scene_from_file(tmp_path / "u.xml").content_hash() != h
