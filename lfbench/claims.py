@@ -133,6 +133,9 @@ def render_claims(claims: list[Claim]) -> str:
              "| claim | scope | result | numbers |", "|---|---|---|---|"]
     for c in claims:
         lines.append(f"| {c.text} | {c.scope} | **{c.status}** | {c.detail} |")
+    lines += ["", "Notes on the paper's own numbers: in its Table 3, Ours (0.53 s) is slower than SIBR (0.46 s) at HCI "
+              "alpha_s = 2, so `between` fails there on the published data too; its Tables 1-2 have SAS best at "
+              "alpha_s = 2 and Ours best at the sparsest setting, and Ours w/ MS below Ours everywhere."]
     return "\n".join(lines) + "\n"
 
 

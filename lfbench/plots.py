@@ -26,10 +26,10 @@ def _plt():
     return plt
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig, path: Path, dpi: int = 110) -> Path:
     path = Path(path)
     with atomic_file(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=110, bbox_inches="tight")
+        fig.savefig(f, format="png", dpi=dpi, bbox_inches="tight")
     _plt().close(fig)
     return path
 
@@ -140,7 +140,7 @@ def visual(scene: str, references: dict, outputs: dict, path: str | Path, *, cro
     axes[1][0].set_ylabel("zoom (red box)", fontsize=8)
     axes[2][0].set_ylabel(f"|error| vs {ref_name}\n(sRGB, 0..0.1)", fontsize=8)
     fig.suptitle(title or scene, fontsize=10)
-    return _save(fig, path)
+    return _save(fig, path, dpi=80)  # committed with the report: keep it small
 
 
 def visuals(df, out: Path, cases_dir: Path) -> list[Path]:

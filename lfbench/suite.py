@@ -16,12 +16,12 @@ or a path to a ``.toml`` file.  Layout::
 
     [[groups]]
     preset = "hci"                    # the `preset` column; also the renderer preset
-    render_preset = "hci"             # optional, default `preset`
+    render_preset = "hci"             # optional, default `preset`; "scene": the scene sidecar's own grid
     full_preset = "stanford_full"     # optional, used by `lfbench run --full`
     views = 9                         # optional override of the preset's grid
     size = 128                        # optional override of the preset's image size
     alpha_s = [2, 4]
-    focus = "middle"                  # "middle" | "near" | "far"
+    focus = "middle"                  # "middle" | "near" (d_F = d_max) | "far" (d_F = d_min)
     scenes = ["builtin_name", "path/to/scene.xml", { lightfield = "saved/folder", name = "x" }]
 
     [params.spatio_angular]           # optional parameters per method

@@ -201,6 +201,14 @@ def time_table(df) -> dict:
             ok = c[_ok(c) & c["seconds"].notna()]
             vals.append(float(ok["seconds"].mean()) if len(ok) else ("failed" if (c["status"] == "failed").any() else "x"))
         rows.append((row_label(m, d), vals))
+        # Two-phase methods (FDL; a one-phase method has render_seconds 0): also the render phase alone.
+        sub = cases[(cases["method"] == m) & (cases["disparity"] == d) & _ok(cases)]
+        if "render_seconds" in sub.columns and len(sub) and (sub["render_seconds"].fillna(0) > 0).any():
+            rv = []
+            for p, a in cols:
+                c = sub[(sub["preset"] == p) & (sub["alpha_s"] == a) & sub["render_seconds"].notna()]
+                rv.append(float(c["render_seconds"].mean()) if len(c) else "x")
+            rows.append((row_label(m, d) + " (render only)", rv))
     return {"columns": cols, "rows": rows}
 
 

@@ -229,3 +229,21 @@ def test_rendered_end_to_end(tmp_path):
     # rendered with its focal plane at the middle: d_F = 0 and the thin-lens reference exists there
     assert (df["focus"] == 0).all()
     assert df[df["alpha_s"] == 1]["psnr"].iloc[0] > 25
+
+
+def test_fractional_focus_study_is_written(tmp_path):
+    folders = make_lightfields(tmp_path)
+    lf = lfbench.load(folders["twoplane"])
+    lf.add_reference(0.41, 2.0, thin_lens_of(lf, 2.0), renderer="test (not a real thin-lens image at 0.41)")
+    lf.save(tmp_path / "lf_frac")
+    doc = {"name": "f", "methods": ["t_mean"], "references": ["thin_lens"], "repeats": 1,
+           "groups": [{"preset": "hci", "alpha_s": [2], "scenes": [{"lightfield": str(tmp_path / "lf_frac"), "name": "frac"}]}],
+           "fractional_focus": {"group": 0, "scene": "frac", "focus": 0.41}}
+    run_suite(parse_suite(doc), out=tmp_path / "out", progress=False, write_reports=False)
+    text = (tmp_path / "out" / "fractional_focus.md").read_text()
+    assert "| 0.000 |" in text and "| 0.410 |" in text
+    if "sas" in METHODS:
+        # at d_F = 0 sas is the plain mean = the stored reference; at 0.41 it resamples, so it differs
+        rows = [l for l in text.splitlines() if l.startswith("| 0.")]
+        p0, p41 = (float(r.split("|")[2]) for r in rows)
+        assert p0 > 100 > p41
