@@ -17,23 +17,36 @@ from pathlib import Path
 
 
 @contextlib.contextmanager
-def atomic_dir(target: str | os.PathLike):
-    """Yield a temporary folder that replaces `target` when the block succeeds."""
+def atomic_dir(target: str | os.PathLike, *, marker: str | None = None):
+    """Yield a temporary folder that replaces `target` when the block succeeds.
+
+    An existing `target` is replaced only if it is empty or holds `marker`
+    (the file that says lfbench wrote it): a user's folder that happens to
+    share the name is never deleted.
+    """
     target = Path(target)
+    if target.exists():
+        if not target.is_dir():
+            raise FileExistsError(f"{target} exists and is not a folder")
+        if any(target.iterdir()) and not (marker and (target / marker).exists()):
+            raise FileExistsError(
+                f"{target} exists and is not empty" + (f" (no {marker}: not written by lfbench)" if marker else "")
+                + "; choose another folder or remove it"
+            )
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
     try:
         yield tmp
+        old = None
+        if target.exists():
+            old = target.parent / f".{target.name}.old-{os.getpid()}"
+            if old.exists():
+                shutil.rmtree(old)
+            os.rename(target, old)
+        os.rename(tmp, target)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    old = None
-    if target.exists():
-        old = target.parent / f".{target.name}.old-{os.getpid()}"
-        if old.exists():
-            shutil.rmtree(old)
-        os.rename(target, old)
-    os.rename(tmp, target)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
 

@@ -68,6 +68,11 @@ class LightField:
         meta: dict | None = None,
     ):
         views = _check_image_stack("views", views, 5, "(S, T, H, W, 3)")
+        if not np.issubdtype(views.dtype, np.floating):
+            raise ValueError(
+                f"views must be floating-point linear RGB, got dtype {views.dtype}; "
+                "convert 8-bit images with skimage.util.img_as_float and linearise sRGB first"
+            )
         if views.shape[-1] != 3:
             raise ValueError(f"views must have 3 colour channels in the last axis, got shape {views.shape}")
         if min(views.shape[:4]) < 1:
@@ -131,6 +136,10 @@ class LightField:
         elif any(given):
             missing = [n for n, g in zip(("baseline", "focal_px", "focus_distance"), given) if not g]
             raise ValueError(f"geometry needs baseline, focal_px and focus_distance together; missing {missing}")
+        if depth is not None:
+            z = np.asarray(depth, dtype=np.float64)
+            if np.isnan(z).any() or (z <= 0).any():
+                raise ValueError("depth must be > 0 (inf for misses), got NaN or non-positive values")
         if depth is not None and disparity is None:
             if geometry is None:
                 raise ValueError("depth without disparity needs baseline, focal_px and focus_distance (Eq. 2)")
@@ -179,10 +188,19 @@ class LightField:
         return int(self.meta.get("disparity_scale", 1))
 
     def disparity_range(self) -> tuple[float, float]:
-        """(d_min, d_max) of the centre view's disparity."""
+        """(d_min, d_max) of the centre view's disparity, over pixels that hit something.
+
+        Rays that miss (depth ``inf``) carry the disparity at infinity, which is
+        not part of the scene's range.
+        """
         d = self.centre_disparity
         if d is None:
             raise ValueError("this light field has no disparity")
+        z = self._depth
+        if z is not None:
+            zc = z[self.centre_index] if z.ndim == 4 else z
+            if np.isfinite(zc).any():
+                d = d[np.isfinite(zc)]
         return float(d.min()), float(d.max())
 
     def view_offsets(self, centre: tuple[float, float] | None = None) -> np.ndarray:
@@ -261,7 +279,7 @@ class LightField:
     def save(self, folder: str | Path) -> Path:
         """Write to `folder` atomically (lossless .npy arrays plus lightfield.json)."""
         folder = Path(folder)
-        with atomic_dir(folder) as tmp:
+        with atomic_dir(folder, marker=META_FILE) as tmp:
             arrays = {"views": self.views, "view_coords": self.view_coords}
             if self._disparity is not None:
                 arrays["disparity"] = self._disparity

@@ -80,9 +80,13 @@ def make_request(
         c = tuple(float(x) for x in lf.view_coords[lf.centre_index])
     else:
         try:
+            if len(centre) != 2:
+                raise ValueError
             c = (float(centre[0]), float(centre[1]))
         except (TypeError, IndexError, ValueError):
-            raise ValueError(f"centre must be a pair (i_r, j_r), got {centre!r}") from None
+            raise ValueError(f"centre must be a pair (i_r, j_r) of numbers, got {centre!r}") from None
+        if not all(np.isfinite(c)):
+            raise ValueError(f"centre must be finite, got {centre!r}")
         lo, hi = lf.view_coords.reshape(-1, 2).min(0), lf.view_coords.reshape(-1, 2).max(0)
         if not (lo[0] <= c[0] <= hi[0] and lo[1] <= c[1] <= hi[1]):
             raise ValueError(f"centre {c} lies outside the grid of views ({lo.tolist()} to {hi.tolist()})")
@@ -96,6 +100,12 @@ def make_request(
             f"at most {reach:g} is covered by views"
         )
 
+    nearest = float(np.sqrt((offsets**2).sum(-1)).min())
+    if nearest > aperture + 1e-9:
+        raise ValueError(
+            f"no view lies inside the aperture (rho_A={aperture:g}) around centre {c}: "
+            f"the nearest is {nearest:.3g} view steps away"
+        )
     d = _resolve_disparity(lf, spec, disparity, c)
     dr = d if d is not None else lf.centre_disparity
     if dr is not None:
@@ -132,6 +142,11 @@ def _resolve_disparity(lf: LightField, spec: MethodSpec, disparity, centre) -> n
             )
         d = lf.disparity if lf.disparity is not None else lf.centre_disparity
     else:
+        if not isinstance(disparity, np.ndarray) and not isinstance(disparity, (list, tuple)):
+            raise ValueError(
+                f"disparity must be an array of shape (H, W) or (S, T, H, W), got {type(disparity).__name__}"
+                + (" (disparity sources such as 'gt' are chosen by the runner/CLI, not here)" if isinstance(disparity, str) else "")
+            )
         d = np.asarray(disparity, dtype=np.float32)
         if d.shape not in ((H, W), (S, T, H, W)):
             raise ValueError(f"disparity must have shape (H, W)={(H, W)} or (S, T, H, W)={(S, T, H, W)}, got {d.shape}")

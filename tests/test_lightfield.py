@@ -98,7 +98,7 @@ def test_overwrite_keeps_old_until_new_is_complete(tmp_path):
     a.save(tmp_path / "lf")
     b = plane_lightfield(3, 3, 8, 8, d=0.5, seed=3)
     with pytest.raises(RuntimeError):
-        with atomic_dir(tmp_path / "lf"):
+        with atomic_dir(tmp_path / "lf", marker="lightfield.json"):
             raise RuntimeError
     np.testing.assert_array_equal(lfbench.load(tmp_path / "lf").views, a.views)
     b.save(tmp_path / "lf")
@@ -131,3 +131,45 @@ def test_depth_only_gives_eq2_disparity():
 def test_subsample_rejects_bad_alpha(alpha):
     with pytest.raises(ValueError, match="alpha_s"):
         plane_lightfield(3, 3, 4, 4).subsample(alpha)
+
+
+def test_save_never_deletes_a_users_folder(tmp_path):
+    user = tmp_path / "mine"
+    user.mkdir()
+    (user / "notes.txt").write_text("keep me")
+    with pytest.raises(FileExistsError, match="not written by lfbench"):
+        plane_lightfield(3, 3, 4, 4).save(user)
+    assert (user / "notes.txt").read_text() == "keep me"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine"]  # no temp folder left behind
+
+
+def test_failed_final_rename_leaves_no_temp_folder(tmp_path, monkeypatch):
+    def boom(*a):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "rename", boom)
+    with pytest.raises(OSError, match="disk full"):
+        plane_lightfield(3, 3, 4, 4).save(tmp_path / "lf")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_disparity_range_ignores_misses():
+    z = np.full((3, 3, 4, 4), 2.0, np.float32)
+    z[:, :, 0, 0] = np.inf  # a ray that hit nothing carries d at infinity
+    lf = lfbench.LightField.from_arrays(np.zeros((3, 3, 4, 4, 3)), depth=z, baseline=0.1, focal_px=100, focus_distance=4)
+    assert lf.centre_disparity.min() == pytest.approx(-2.5)  # -b f / Z_F
+    assert lf.disparity_range() == pytest.approx((2.5, 2.5))
+    assert lf.subsample(2).disparity_range() == pytest.approx((5.0, 5.0))
+
+
+@pytest.mark.parametrize("bad", [np.zeros((3, 3, 4, 4, 3), np.uint8), np.zeros((3, 3, 4, 4, 3), np.int32)])
+def test_integer_views_are_refused(bad):
+    with pytest.raises(ValueError, match="floating-point linear RGB"):
+        lfbench.LightField.from_arrays(bad)
+
+
+def test_zero_depth_is_named():
+    with pytest.raises(ValueError, match="depth must be > 0"):
+        lfbench.LightField.from_arrays(
+            np.zeros((3, 3, 4, 4, 3)), depth=np.zeros((4, 4)), baseline=0.1, focal_px=100, focus_distance=4
+        )

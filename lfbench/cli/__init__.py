@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("lfbench: interrupted; everything finished so far is saved", file=sys.stderr)
         return 130
-    except (UsageError, ValueError, TypeError, FileNotFoundError, KeyError, PermissionError, NotADirectoryError) as e:
+    except (UsageError, ValueError, TypeError, KeyError, OSError) as e:
         if os.environ.get("LFBENCH_DEBUG"):
             raise
         msg = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
