@@ -10,7 +10,10 @@ What it renders (issue #2, paper Fig. 1 and Eq. 2):
   needs ``ppx = -f_px s / (W Z_F)`` and ``ppy = +f_px u / (H Z_F)``
   (Mitsuba's offsets are fractions of the film size).  The scene is loaded
   once; the sensor is moved through ``mi.traverse`` between views; every
-  view has its own sampler seed.
+  view has its own sampler seed.  A scene without ``<integrator>`` renders
+  with ``path`` (recorded as ``meta["integrator"]``).  A grid that would not
+  fit in the available memory (:func:`estimate_bytes`) is refused before
+  anything renders.
 * Ground truth per view from ONE pixel-centre ray per pixel
   (``sensor.sample_ray`` at ``((k + 0.5) / H, (l + 0.5) / W)``, then
   ``scene.ray_intersect``; no mixing across edges): z-depth along the
@@ -80,6 +83,13 @@ VIEW_SPP_CAP = 256
 REFERENCE_SPP_CAP = 4096
 _SPP_MARGIN = 1.2
 _MAX_SAMPLES_PER_PASS = 1 << 24  # pixels * spp per Mitsuba call: bounds the wavefront's memory
+DEFAULT_INTEGRATOR = "path"  # for a scene file without <integrator>
+# Memory estimate (see estimate_bytes): bytes per grid pixel kept (views RGB +
+# depth + disparity, float32 = 20 B) counted twice for the copies made while
+# building and saving the light field, and bytes per pixel of ONE view that
+# Mitsuba holds at a time (film, pixel-centre rays and their intersections).
+_BYTES_PER_GRID_PIXEL = 2 * (3 + 1 + 1) * 4
+_BYTES_PER_VIEW_PIXEL = 256
 
 
 class NoiseTargetWarning(UserWarning):
@@ -136,6 +146,52 @@ def _check_int(name, v, lo):
     return int(v)
 
 
+def estimate_bytes(views: int, size: int) -> int:
+    """Rough peak memory of rendering a views x views grid of size x size views.
+
+    Why: a huge grid would otherwise fail deep inside Mitsuba (or get the
+    process killed) after minutes; this lets the caller refuse it up front.
+    Measured (llvm_ad_rgb, `planes`, 3x3 views, 4 spp): peak RSS 602 MB at
+    1024 px vs 203 MB at 64 px, i.e. ~400 MB for what this estimates at
+    614 MB, so it errs on the safe side.
+    """
+    n = int(size) * int(size)
+    return int(views) * int(views) * n * _BYTES_PER_GRID_PIXEL + n * _BYTES_PER_VIEW_PIXEL
+
+
+def available_bytes() -> int | None:
+    """Memory available to a new allocation (Linux ``MemAvailable``), or None when unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_fits(views: int, size: int, names=("views", "size")) -> None:
+    """ValueError naming the arguments when the grid would not fit in the available memory."""
+    avail = available_bytes()
+    need = estimate_bytes(views, size)
+    if avail is not None and need > avail:
+        gib = 2.0**30
+        raise ValueError(
+            f"{names[0]} {views} and {names[1]} {size} need about {need / gib:.3g} GiB of memory "
+            f"({views}x{views} views of {size}x{size} px with depth and disparity), but only "
+            f"{avail / gib:.3g} GiB is available; use fewer views or a smaller size"
+        )
+
+
+def resolve_grid(scene, views=None, size=None, preset=None) -> tuple[int, int]:
+    """(views, size) a render of `scene` would use: explicit, else `preset`'s, else the sidecar's, else 9, 512."""
+    return _resolve_grid(resolve_scene(scene), views, size, preset)
+
+
 # ---------------------------------------------------------------- renderer
 class _GridRenderer:
     """One loaded scene with a movable perspective sensor (and thin-lens scenes on demand)."""
@@ -151,13 +207,19 @@ class _GridRenderer:
         self.zf = focus_distance
         self.origin = np.asarray(params.origin, dtype=np.float64)
         self.c = centre_index(views, views)
+        # A scene file may omit <integrator> (Mitsuba then returns None, and a
+        # None in load_dict crashes the process): use a plain path tracer, which
+        # renders emitters seen directly and lit surfaces alike.
+        integ = base.integrator()
+        self.integrator = integ if integ is not None else {"type": DEFAULT_INTEGRATOR}
+        self.integrator_source = "scene" if integ is not None else f"default ({DEFAULT_INTEGRATOR}: the scene has none)"
         self.scene = mi.load_dict(self._scene_dict(self._perspective()))
         self.traversed = mi.traverse(self.scene)
         self.view = None
 
     # Build the scene from the already-loaded objects (no reload of textures/meshes).
     def _scene_dict(self, sensor: dict) -> dict:
-        d = {"type": "scene", "integrator": self.base.integrator()}
+        d = {"type": "scene", "integrator": self.integrator}
         for k, s in enumerate(self.base.shapes()):
             d[f"shape_{k:04d}"] = s
         for k, e in enumerate(self.base.emitters()):
@@ -399,6 +461,7 @@ def render_lightfield(
             raise ValueError(f"{name} must be a finite number of dB > 0, got {v!r}")
     view_spp_cap = _check_int("view_spp_cap", view_spp_cap, 1)
     reference_spp_cap = _check_int("reference_spp_cap", reference_spp_cap, 1)
+    check_fits(views, size)
 
     root = cache_root(cache_dir)
     key = cache_key(scene, views=views, size=size, focus=focus, view_target_db=view_target_db, seed=seed,
@@ -482,7 +545,7 @@ def _render_grid(gr: _GridRenderer, scene, params, views, size, focus, key, seed
                 hits += int(hit.sum())
                 bar.update(1)
     disparity = geom.depth_to_disparity(depth).astype(np.float32)  # Eq. 2; misses -> d at infinity
-    d_c = disparity[ci, cj][np.isfinite(depth[ci, cj])]
+    hit_c = np.isfinite(depth[ci, cj])
     meta = {
         "scene": scene.name,
         "scene_purpose": scene.purpose,
@@ -506,13 +569,18 @@ def _render_grid(gr: _GridRenderer, scene, params, views, size, focus, key, seed
         "hit_count": hits,
         "miss_count": int(depth.size - hits),
         "hit_fraction": hits / depth.size,
+        "integrator": gr.integrator_source,
         "disparity_at_infinity": geom.disparity_at_infinity,
-        "disparity_range_centre": [float(d_c.min()), float(d_c.max())] if d_c.size else None,
         "view_render_seconds": time.perf_counter() - t_views,
         "render_version": RENDER_VERSION,
         **_versions(),
     }
-    return LightField(imgs, geometry=geom, disparity=disparity, depth=depth, meta=meta)
+    lf = LightField(imgs, geometry=geom, disparity=disparity, depth=depth, meta=meta)
+    # The centre view's range over the pixels that hit something, exactly what
+    # LightField.disparity_range() returns (misses carry d at infinity and are
+    # not part of the scene); None when every centre-view ray misses.
+    lf.meta["disparity_range_centre"] = list(lf.disparity_range()) if hit_c.any() else None
+    return lf
 
 
 def _render_reference(gr: _GridRenderer, lf: LightField, focus: float, aperture: float, target_db, cap, seed):

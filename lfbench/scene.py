@@ -18,7 +18,10 @@ Frame (Mitsuba's, right-handed): cameras look along +z with +y up, so the
 ``origin + (-(j - c_j) b, -(i - c_i) b, 0)``, i.e. one view step to the
 right in the grid moves the camera by ``b`` to the image right, one row down
 moves it down; ``(c_i, c_j)`` is the centre view, which sits at ``origin``.
-Depth Z is measured along +z from the camera plane.
+Depth Z is measured along +z from the camera plane.  The README's camera-grid
+frame (x to the image right, y up, as the viewer sees it) is
+``x = -(X - origin_x)``, ``y = Y - origin_y``, ``z = Z - origin_z`` for a
+world point ``(X, Y, Z)`` of a scene file (``scenes/README.md``).
 
 Textures: a scene XML may reference ``$texdir/NAME.png``; lfbench writes
 those files at render time from :data:`TEXTURES` (scikit-image's bundled
@@ -343,8 +346,12 @@ def _check_xml(path: Path) -> tuple[tuple[str, ...], tuple[Path, ...]]:
 def scene_from_file(path: str | os.PathLike, *, builtin: bool = False) -> Scene:
     """A scene from an XML path; its sidecar is the ``.toml`` of the same stem, if present."""
     path = Path(path)
-    if not path.is_file():
+    if path.is_dir():
+        raise ValueError(f"scene file {str(path)!r} is not a file (it is a folder); give a Mitsuba 3 XML file")
+    if not path.exists():
         raise FileNotFoundError(f"scene file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise ValueError(f"scene file {str(path)!r} is not a file; give a Mitsuba 3 XML file")
     textures, files = _check_xml(path)
     sidecar = path.with_suffix(".toml")
     params = LightFieldParams.from_toml(sidecar) if sidecar.is_file() else None
@@ -369,6 +376,8 @@ def resolve_scene(scene) -> Scene:
         scenes = builtin_scenes()
         if s in scenes:
             return scenes[s]
+        if os.path.exists(s):  # a local file or folder without a slash: say what is wrong with it
+            return scene_from_file(s)
         import difflib
 
         close = difflib.get_close_matches(s, list(scenes), n=1)

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from lfbench.aperture import Aperture
-from lfbench.render import NoiseTargetWarning, cache_key, psnr, render_lightfield
+import lfbench
+from lfbench.render import NoiseTargetWarning, cache_key, check_fits, estimate_bytes, psnr, render_lightfield
 from lfbench.scene import resolve_scene, with_params
 from lfbench.shift import shift_views
 from tests.test_scenes import write_scene, write_sidecar
@@ -67,6 +68,69 @@ def test_misses_are_marked(tmp_path, cache):
     np.testing.assert_allclose(lf.disparity[miss], lf.geometry.disparity_at_infinity, rtol=1e-6)
     assert np.isfinite(lf.disparity).all()
     assert lf.views[miss].max() == 0.0  # nothing emits there
+    # The recorded centre range covers the hit pixels only, as LightField.disparity_range() does.
+    ci, cj = lf.centre_index
+    d_hit = lf.disparity[ci, cj][np.isfinite(lf.depth[ci, cj])]
+    assert lf.meta["disparity_range_centre"] == pytest.approx([d_hit.min(), d_hit.max()])
+    assert lf.meta["disparity_range_centre"] == pytest.approx(list(lf.disparity_range()))
+    assert lf.disparity_range()[0] > lf.geometry.disparity_at_infinity + 0.1  # misses left out
+    again = lfbench.load(lf.meta["cache_folder"])  # what was written says the same
+    assert again.meta["disparity_range_centre"] == pytest.approx(list(again.disparity_range()))
+
+
+def test_centre_view_that_hits_nothing_records_no_range(tmp_path, cache):
+    xml = write_scene(tmp_path / "away.xml", [(2.0, 0.1, "noise", 50.0, 0.0)])  # far outside the fov
+    write_sidecar(tmp_path / "away.toml", purpose="all misses", views=2, size=8, baseline=0.01,
+                  focus_distance=2.0)
+    lf = render_lightfield(xml, cache_dir=cache, progress=False)
+    assert not np.isfinite(lf.depth).any() and lf.meta["miss_count"] == lf.depth.size
+    assert lf.meta["disparity_range_centre"] is None
+
+
+def test_scene_file_frame_image_right_is_world_minus_x(tmp_path, cache):
+    """scenes/README.md: world +x (Mitsuba) is the image LEFT; a grid column to the right sees it shift left."""
+    xml = write_scene(tmp_path / "side.xml", [(3.0, 0.2, "noise", 0.5, 0.3)])  # world x > 0, y > 0
+    write_sidecar(tmp_path / "side.toml", purpose="frame", views=3, size=32, baseline=0.05,
+                  focus_distance=100.0)
+    lf = render_lightfield(xml, cache_dir=cache, progress=False, view_target_db=30.0)
+    ci, cj = lf.centre_index
+    rows, cols = np.nonzero(np.isfinite(lf.depth[ci, cj]))
+    assert rows.size and cols.max() < 16 and rows.max() < 16  # top-left quadrant: world +x is left, +y is up
+    # README convention: the next column's camera sits at README x + b, so the point moves left (d > 0 here)
+    _, cols_right = np.nonzero(np.isfinite(lf.depth[ci, cj + 1]))
+    assert cols_right.mean() < cols.mean()
+
+
+def test_scene_without_integrator_renders_with_path(tmp_path, cache):
+    """A user's XML with no <integrator> and no sidecar (crashed the process before: None in load_dict)."""
+    planes = [(2.0, 0.5, "checker")]
+    bare = write_scene(tmp_path / "bare.xml", planes, integrator=False)
+    lf = render_lightfield(bare, views=2, size=16, cache_dir=cache, progress=False)
+    assert lf.meta["integrator"].startswith("default (path")
+    assert lf.meta["scene_params"]["source"] == "bounding box"
+    hit = np.isfinite(lf.depth)
+    assert hit.any() and np.isfinite(lf.views).all() and lf.views[hit].mean() > 0.1
+    # One emitter and nothing to bounce off: the default path tracer gives exactly what the
+    # explicit path integrator gives (same seeds, same spp).
+    explicit = write_scene(tmp_path / "explicit.xml", planes)
+    ref = render_lightfield(explicit, views=2, size=16, cache_dir=cache, progress=False)
+    assert ref.meta["integrator"] == "scene" and ref.meta["spp_views"] == lf.meta["spp_views"]
+    np.testing.assert_allclose(lf.views, ref.views, atol=1e-6)
+
+
+def test_grid_too_big_for_memory_is_refused_before_rendering(cache, monkeypatch):
+    # 20 B per grid pixel (views RGB + depth + disparity, float32) twice, plus 256 B per pixel of one view
+    assert estimate_bytes(3, 10) == 9 * 100 * 40 + 100 * 256
+    with pytest.raises(ValueError, match=r"views 100000 and size 100000 need about .* GiB"):
+        render_lightfield("planes", views=100000, size=100000, cache_dir=cache, progress=False)
+    import lfbench.render as R
+
+    monkeypatch.setattr(R, "available_bytes", lambda: 10**6)
+    with pytest.raises(ValueError, match="--views 9 and --size 512 need about"):
+        check_fits(9, 512, names=("--views", "--size"))
+    check_fits(2, 8)  # 2x2 @ 8 px: 26 kB
+    monkeypatch.setattr(R, "available_bytes", lambda: None)  # unknown: no refusal
+    check_fits(9, 512)
 
 
 def test_thin_lens_consistency(cache):

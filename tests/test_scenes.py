@@ -20,12 +20,16 @@ from lfbench.scene import (
 REQUIRED = {"planes", "fence", "spheres", "slanted", "wide"}
 
 
-def write_scene(path: Path, planes, *, background=None):
-    """Write a scene of emissive rectangles [(z, half_size, texture)] as XML via ElementTree (no string formatting)."""
+def write_scene(path: Path, planes, *, background=None, integrator=True):
+    """Write a scene of emissive rectangles [(z, half_size, texture[, x, y])] as XML via ElementTree.
+
+    ``integrator=False`` writes no ``<integrator>`` (a user's minimal file).
+    """
     root = ET.Element("scene", version="3.0.0")
     ET.SubElement(root, "default", name="texdir", value=".")
-    integ = ET.SubElement(root, "integrator", type="path")
-    ET.SubElement(integ, "integer", name="max_depth", value="1")
+    if integrator:
+        integ = ET.SubElement(root, "integrator", type="path")
+        ET.SubElement(integ, "integer", name="max_depth", value="1")
     for z, half, tex, *xy in list(planes) + ([background] if background else []):
         x, y = xy if xy else (0.0, 0.0)
         sh = ET.SubElement(root, "shape", type="rectangle")
@@ -149,6 +153,18 @@ def test_resolve_scene_errors(tmp_path):
         resolve_scene(tex)
     with pytest.raises(TypeError):
         resolve_scene(3)
+
+
+def test_folder_as_scene_is_not_a_file(tmp_path, monkeypatch):
+    with pytest.raises(ValueError, match="is not a file"):
+        resolve_scene(str(tmp_path))
+    # a local folder named without a slash is also a path, not an unknown built-in
+    (tmp_path / "myscene").mkdir()
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ValueError, match="'myscene' is not a file"):
+        resolve_scene("myscene")
+    with pytest.raises(ValueError, match="unknown scene"):
+        resolve_scene("nosuch")  # neither built-in nor on disk
 
 
 def test_sidecar_validation(tmp_path):

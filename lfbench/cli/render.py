@@ -8,6 +8,7 @@ line and exits with code 2.
 from __future__ import annotations
 
 import os
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -39,13 +40,27 @@ def register(sub) -> None:
                    help="hci: 9x9 @ 512; stanford: 17x17 @ 512 (1024 with --full)")
     p.add_argument("--full", action="store_true", help="Stanford-like 17x17 @ 1024x1024")
     p.add_argument("--ref", action="append", default=[], metavar="DF,RHO",
-                   help="add a thin-lens reference at focus d_F and aperture rho_A (repeatable)")
+                   help="add a thin-lens reference at focus d_F and aperture rho_A (repeatable); "
+                        "a negative d_F works as --ref -0.5,2 or --ref=-0.5,2")
     p.add_argument("--cache", default=None, help="cache folder (default $LFBENCH_CACHE or ~/.cache/lfbench)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_render)
+    _accept_negative_values(p)
 
     p = sub.add_parser("doctor", help="print the Mitsuba variant, LLVM path, versions and threads")
     p.set_defaults(func=cmd_doctor)
+
+
+def _accept_negative_values(parser) -> None:
+    """Let ``--ref -0.5,2`` pass: an argument starting with ``-`` and a digit is a value.
+
+    Why: argparse (before Python 3.13) takes a string for an option unless it
+    is a plain negative number, so ``-0.5,2`` ("expected one argument") was
+    rejected.  No option of ``render`` starts with a digit, so this is safe;
+    it is the rule Python 3.13's argparse itself uses.
+    """
+    if hasattr(parser, "_negative_number_matcher"):
+        parser._negative_number_matcher = re.compile(r"^-\.?\d")
 
 
 def cmd_scenes(args) -> int:
@@ -61,21 +76,55 @@ def cmd_scenes(args) -> int:
     return 0
 
 
-def _check_out(out: str) -> Path:
-    """Fail before rendering if `--out` cannot be written."""
-    path = Path(out)
+def _check_writable(text: str, name: str, *, replaced: bool) -> Path:
+    """Fail before rendering if the folder `text` (option `name`) cannot be written.
+
+    ``replaced=True`` (``--out``): the folder is replaced as a whole (written
+    beside it, then renamed), so its PARENT must be writable, it cannot be the
+    root, and an existing non-empty folder must already hold a light field.
+    ``replaced=False`` (``--cache``): files are created inside the folder.
+    Returns the resolved path.
+    """
+    try:
+        path = Path(text).expanduser().resolve()
+    except (OSError, RuntimeError) as e:
+        raise UsageError(f"{name} {text!r} is not a usable path: {e}") from None
     if path.exists() and not path.is_dir():
-        raise UsageError(f"--out {out!r} exists and is not a folder")
-    parent = path if path.exists() else path.parent
+        raise UsageError(f"{name} {text!r} exists and is not a folder")
+    if replaced:
+        if path.parent == path:
+            raise UsageError(f"{name} {text!r} is the root folder, which cannot be replaced; give a new folder")
+        if path.is_dir():
+            try:
+                non_empty = any(path.iterdir())
+            except OSError as e:
+                raise UsageError(f"{name} {text!r} cannot be read: {e.strerror}") from None
+            if non_empty and not (path / "lightfield.json").is_file():
+                raise UsageError(f"{name} {text!r} is a non-empty folder without lightfield.json; "
+                                 "refusing to replace it (give a new or empty folder)")
+        parent = path.parent
+    else:
+        parent = path
     while not parent.exists() and parent != parent.parent:
         parent = parent.parent
     if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise UsageError(f"--out {out!r} is not writable (no write permission in {str(parent)!r})")
+        raise UsageError(f"{name} {text!r} is not writable (no write permission in {str(parent)!r})")
     try:
         tempfile.TemporaryFile(dir=parent).close()
     except OSError as e:
-        raise UsageError(f"--out {out!r} is not writable: {e.strerror}") from None
+        raise UsageError(f"{name} {text!r} is not writable: cannot create a file in {str(parent)!r}: "
+                         f"{e.strerror}") from None
     return path
+
+
+def _mitsuba_message(e: BaseException) -> str:
+    """The innermost cause of a Mitsuba/Dr.Jit RuntimeError, as one line."""
+    seen = {id(e)}
+    while isinstance(e.__cause__ or e.__context__, Exception) and id(e.__cause__ or e.__context__) not in seen:
+        e = e.__cause__ or e.__context__
+        seen.add(id(e))
+    lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
+    return lines[-1] if lines else type(e).__name__
 
 
 def _parse_focus(text):
@@ -97,14 +146,16 @@ def _parse_refs(items):
             f, a = (float(v) for v in t.split(","))
         except ValueError:
             raise UsageError(f"--ref must be 'd_F,rho_A' (two numbers), got {t!r}") from None
-        if not a > 0:
+        if not (f == f and abs(f) < float("inf")):
+            raise UsageError(f"--ref focus d_F must be a finite number, got {t!r}")
+        if not (a > 0 and a < float("inf")):
             raise UsageError(f"--ref aperture rho_A must be > 0, got {t!r}")
         refs.append((f, a))
     return refs
 
 
 def cmd_render(args) -> int:
-    from lfbench.render import render_lightfield
+    from lfbench.render import check_fits, render_lightfield, resolve_grid
     from lfbench.scene import resolve_scene
 
     views = _int_arg("--views", args.views)
@@ -120,15 +171,23 @@ def cmd_render(args) -> int:
     preset = "stanford_full" if args.full else args.preset
     focus = _parse_focus(args.focus)
     refs = _parse_refs(args.ref)
-    out = _check_out(args.out) if args.out else None
+    out = _check_writable(args.out, "--out", replaced=True) if args.out else None
     try:
         scene = resolve_scene(args.scene)
     except (ValueError, FileNotFoundError) as e:
         raise UsageError(f"SCENE: {e}") from None
     if args.cache:
-        _check_out(args.cache)
-    lf = render_lightfield(scene, views=views, size=size, preset=preset, focus=focus, references=refs,
-                           cache_dir=args.cache, progress=not args.quiet)
+        _check_writable(args.cache, "--cache", replaced=False)
+    v, sz = resolve_grid(scene, views, size, preset)
+    try:
+        check_fits(v, sz, names=("--views", "--size"))
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    try:
+        lf = render_lightfield(scene, views=views, size=size, preset=preset, focus=focus, references=refs,
+                               cache_dir=args.cache, progress=not args.quiet)
+    except RuntimeError as e:  # Mitsuba/Dr.Jit: long multi-line messages
+        raise UsageError(f"rendering {scene.name!r} failed in Mitsuba: {_mitsuba_message(e)}") from None
     folder = Path(lf.meta["cache_folder"])
     where = folder
     if out is not None:
@@ -136,9 +195,10 @@ def cmd_render(args) -> int:
         where = out
     m = lf.meta
     S, T, H, W, _ = lf.views.shape
-    d0, d1 = lf.disparity_range()
+    rng = m.get("disparity_range_centre")  # hit pixels of the centre view, = lf.disparity_range()
+    disp = f"disparity {rng[0]:.2f}..{rng[1]:.2f} px/view" if rng else "no centre-view ray hits the scene"
     hit = "cached" if m.get("cache_hit") else f"rendered in {m.get('render_seconds', 0):.1f} s"
-    print(f"{m['scene']}: {S}x{T} views of {H}x{W}, disparity {d0:.2f}..{d1:.2f} px/view, "
+    print(f"{m['scene']}: {S}x{T} views of {H}x{W}, {disp}, "
           f"{m['spp_views']} spp, noise floor {m['noise_psnr_views']:.1f} dB, {hit}")
     for r in lf.references:
         print(f"  reference d_F={r.focus:g} rho_A={r.aperture:g}: {r.meta.get('spp')} spp, "
