@@ -50,11 +50,33 @@ layers : tuple of float or None
 disparity_range : (dmin, dmax) or None
     Range for the uniform layers; default the light field's centre disparity
     range.  Required when the light field has no disparity.
-lambdas : (lam1, lam2) = (1.0, 0.1)
-    Regularisation of Eq. 3 (``Demo_FDL_Simple.m``: lambdaConstruct_L2 = 1,
-    lambdaConstruct_2ndOrderView = 0.1; ``ComputeFDL_cpu.m`` alone defaults to
-    [1, 1]).  lam1 > 0 keeps Eq. 2 positive definite.  lam1 biases the layers
-    by about 1 / (1 + 0.005 lam1) at low frequencies (0.5 % at lam1 = 1).
+lambdas : (lam1, lam2) = (0.01, 0.01)
+    Regularisation of Eq. 3.  lam1 > 0 keeps Eq. 2 positive definite.  Not
+    the toolbox demo's ``TOOLBOX_LAMBDAS = (1, 0.1)`` (``Demo_FDL_Simple.m``:
+    lambdaConstruct_L2 = 1, lambdaConstruct_2ndOrderView = 0.1;
+    ``ComputeFDL_cpu.m`` alone defaults to [1, 1]), because the lam1 term is a
+    ridge that shrinks every layer combination, DC included: for a single layer
+    (and nearly so at low frequencies, where the layers' columns of A coincide)
+    the gain is 1 / (1 + 0.005 lam1), a 0.5 % loss at lam1 = 1.  The toolbox
+    has the same loss (its renders normalise the aperture's transform to 1 at
+    DC, not the layers), so there is no renormalisation to copy, and exempting
+    DC alone would leave the bias at the low frequencies next to it.  Measured
+    (``tests/test_fdl.py``), defaults vs TOOLBOX_LAMBDAS:
+
+    * plane at d_F (5x5 x 64^2, one layer), max interior error: 9.8e-5 vs 4.9e-3
+      (with 20-21 layers spanning 2-3 px of disparity the error is set by the
+      borders instead, ~1e-2 at 7 px from the edge falling to ~1e-3 at 30 px,
+      at either setting);
+    * rendered "planes" scene (5x5 x 128^2, 20 layers), worst / mean view
+      reconstruction: 36.3 / 37.9 dB vs 33.0 / 35.5 dB;
+    * occluding disk (5x5 x 64^2): 36.1 / 39.2 dB vs 33.7 / 37.0 dB;
+    * dense 9x9 grid against the registered ``sas``: 49.3 dB vs 47.2 dB;
+    * 5x5 x 512^2, 20 layers, 2 workers: build 0.8-0.9 s, render 0.06 s at both
+      (the lambdas only change numbers on the diagonal of Eq. 3).
+
+    The issue asks 1e-3 and 35 dB; the brief's run of the toolbox itself gave
+    35 dB at (0.01, 0.01) and 32 dB at (1, 0.1).  Alain & Smolic ran FDL "with
+    the recommended parameters": pass ``lambdas=TOOLBOX_LAMBDAS`` to match them.
 pad : int = 15
     Symmetric padding on each side before the FFT (toolbox: 15 px), tapered by
     a Hann window over the padded band and cropped after rendering.  The far
@@ -67,9 +89,13 @@ color_space : "linear" | "srgb"
 aperture_shape, blades, rotation :
     The :class:`lfbench.Aperture` of Eq. 4 (the request gives its radius rho_A).
 max_block_bytes : int = 256 MiB
-    Working memory of the frequency blocks of the solve, all workers together
-    (see :func:`solve_block_rows`, :func:`working_memory_bytes`).  Toolbox:
-    freqBlockSz = 4096 frequencies.
+    Working memory of the frequency blocks of the solve, all workers together,
+    and of the chunk of views padded and transformed at once (see
+    :func:`block_bytes_per_frequency`, :func:`working_memory_bytes`).
+    Toolbox: freqBlockSz = 4096 frequencies.  17x17 views of 1024^2 with 20
+    layers: 4.35 GiB besides the 3.39 GiB input (7.74 GiB, inside the issue's
+    8 GiB; the light field's disparity/depth arrays are the caller's and not
+    counted).
 workers : int = 2
     Threads for scipy.fft, for the frequency blocks of the solve and for the
     per-layer aperture weights of the render (numpy/LAPACK release the GIL).
@@ -94,6 +120,9 @@ from lfbench.registry import register_method
 __all__ = [
     "FDLParams",
     "FDLState",
+    "TOOLBOX_LAMBDAS",
+    "GRAMS",
+    "block_bytes_per_frequency",
     "FDL",
     "DegenerateLayersWarning",
     "layer_disparities",
@@ -103,6 +132,11 @@ __all__ = [
     "working_memory_bytes",
     "regulariser",
 ]
+
+
+#: The FDL-Toolbox demo's construction lambdas (``Demo_FDL_Simple.m``), which Alain &
+#: Smolic call "the recommended parameters"; pass ``lambdas=TOOLBOX_LAMBDAS`` to use them.
+TOOLBOX_LAMBDAS = (1.0, 0.1)
 
 
 class DegenerateLayersWarning(UserWarning):
@@ -115,7 +149,7 @@ class FDLParams:
     n_layers: int = 20
     layers: tuple | None = None
     disparity_range: tuple | None = None
-    lambdas: tuple = (1.0, 0.1)
+    lambdas: tuple = (0.01, 0.01)  # not the toolbox demo's TOOLBOX_LAMBDAS: see the module docstring
     pad: int = 15
     window: str = "hann"
     color_space: str = "linear"
@@ -226,26 +260,77 @@ def regulariser(fy, fx, d, lambdas, n_views) -> np.ndarray:
     return lam1 + lam2 * w4[:, :, None] * dd4
 
 
-def solve_block_rows(n_rows: int, n_cols: int, n_views: int, n_layers: int, n_channels: int, max_bytes: int) -> int:
+GRAMS = ("real", "complex", "general")
+_TABLE_CHUNK = 2**19  # elements of one float64 phase chunk of the tables (4 MiB)
+
+
+def block_bytes_per_frequency(n_views: int, n_layers: int, n_channels: int, gram: str = "real") -> int:
+    """Peak bytes per frequency (per solved row x column) of one block of the solve.
+
+    The largest of the stages of ``solve_rows`` in :func:`build_layers`, every
+    array alive at that stage counted (N views, K layers, C channels):
+
+    * ``"real"`` (views symmetric about the origin on a rectangular grid; a
+      block row is solved with its mirror row): real Gram G 8KK and the
+      right-hand sides b (4C real columns) 32KC held throughout; while b is
+      filled, A^H (K x N complex64) 8KN, the mirror rows' copy of the spectra
+      8NC and A^H V 8KC; during the solve, the solution 32KC.
+    * ``"complex"`` (rectangular grid, not symmetric): A^H 8KN and A^H V 8KC;
+      then G complex128 16KK with A^H V in complex64 and complex128 24KC; during
+      the solve G, A^H V in complex128 and the solution 32KC.
+    * ``"general"`` (any positions): A^H 8KN with its real and imaginary parts in
+      float64 16KN and A^H V 8KC; then the parts, the Gram's real and imaginary
+      parts and a product 24KK; then those and G 32KK; the solve as ``"complex"``.
+
+    Not per frequency: NumPy's casting buffers (``np.getbufsize()`` elements of
+    source and destination), counted once per block by :func:`working_memory_bytes`.
+    """
+    N, K, C = int(n_views), int(n_layers), int(n_channels)
+    if gram == "real":
+        return 8 * K * K + 32 * K * C + max(8 * K * N + 8 * N * C + 8 * K * C, 32 * K * C)
+    if gram == "complex":
+        return max(8 * K * N + 8 * K * C, 16 * K * K + 32 * K * C)
+    if gram == "general":
+        return max(24 * K * N + 8 * K * C, 16 * K * N + 8 * K * C + 24 * K * K, 32 * K * K + 8 * K * C, 16 * K * K + 32 * K * C)
+    raise ValueError(f"gram must be one of {GRAMS}, got {gram!r}")
+
+
+def solve_block_rows(n_rows: int, n_cols: int, n_views: int, n_layers: int, n_channels: int, max_bytes: int, gram: str = "real") -> int:
     """Rows of the half spectrum solved at once so that a block's arrays fit `max_bytes`.
 
-    Per frequency a block holds A (N x K complex64), its conjugate transpose,
-    the Gram matrix (K x K, complex and real copies), the right-hand side and
-    solution (K x C complex + 2C real) and LAPACK's copy: about
-    ``8 (2 N K + 3 K K + 4 K C)`` bytes.  At least one row.
+    ``rows * n_cols * block_bytes_per_frequency(...) <= max_bytes``, at least
+    one row and at most `n_rows`.  For ``gram="real"`` a row is solved with its
+    mirror row and `n_rows` counts the rows wy >= 0 only.
     """
-    per_freq = 8 * (2 * n_views * n_layers + 3 * n_layers * n_layers + 4 * n_layers * n_channels)
+    per_freq = block_bytes_per_frequency(n_views, n_layers, n_channels, gram)
     rows = max_bytes // max(1, per_freq * n_cols)
     return int(min(n_rows, max(1, rows)))
 
 
-def working_memory_bytes(S: int, T: int, H: int, W: int, n_layers: int, n_channels: int = 3, params: FDLParams | None = None) -> int:
-    """Peak bytes :func:`build_layers` allocates besides its input (an upper estimate).
+def working_memory_bytes(S: int, T: int, H: int, W: int, n_layers: int, n_channels: int = 3, params: FDLParams | None = None, gram: str | None = None) -> int:
+    """Peak bytes that :func:`build_layers` allocates (the layers it returns included).
 
-    View spectra ``Hp Wr N C`` complex64, layers ``Hp Wr K C`` complex64, the
-    regulariser ``Hp Wr K`` float64, the phase tables, one FFT chunk and one
-    solve block per worker.  17x17 views of 1024^2 px with 20 layers: 4.4 GiB,
-    so that with the 3.4 GiB float32 input the whole stays under 8 GiB.
+    Included: the view spectra ``Hp Wr N C`` complex64, the layers ``Hp Wr K C``
+    complex64 (the result), the phase tables of A^H ``(Hp + Wr) K N`` complex64,
+    the separable Gram factors ``(Hp + Wr) K K`` complex128 and their building
+    chunks, one solve block per worker (:func:`block_bytes_per_frequency`, plus
+    NumPy's casting buffers), and in the FFT stage the taper and one chunk of
+    padded views, their spectra and (sRGB) the encoding's temporaries.  The
+    stages do not overlap, so the peak is the largest of their sums.
+    Excluded: the input views themselves (the caller's, float32: a different
+    dtype adds one float32 copy), the light field's disparity and depth arrays,
+    the interpreter and libraries, and the per-matrix scratch of LAPACK and
+    pocketfft (kilobytes).  `gram` None takes the largest of the three paths.
+
+    Checked against tracemalloc in tests/test_fdl.py (estimate / traced peak
+    1.01-1.09 on small cases, the slack being the casting allowance; 1.005 at
+    17x17 x 256^2 with the defaults, where the process's peak RSS grew by
+    557.5 MiB against the 562.7 MiB estimate).  17x17 views of 1024^2 with 20
+    layers and the default parameters: 4.35 GiB, which with the 3.39 GiB
+    float32 input is 7.74 GiB, inside the issue's 8 GiB.  Measured once on
+    that case (random views, 2 workers): traced peak 4456.5 MiB against the
+    4457.1 MiB estimate, peak RSS of the whole process 7.8 GiB (input and
+    interpreter included), build 27.9 s on the shared 2 cores.
     """
     p = params or FDLParams()
     N, K, C = S * T, n_layers, n_channels
@@ -254,14 +339,38 @@ def working_memory_bytes(S: int, T: int, H: int, W: int, n_layers: int, n_channe
     Wr = Wp // 2 + 1
     spectra = Hp * Wr * N * C * 8
     layers = Hp * Wr * K * C * 8
-    reg = Hp * Wr * K * 8
-    tables = (Hp + Wr) * K * (N * 8 + K * 16)
-    rows = solve_block_rows(Hp, Wr, N, K, C, p.max_block_bytes // p.workers)
-    per_freq = 8 * (2 * N * K + 3 * K * K + 4 * K * C)
-    blocks = p.workers * rows * Wr * per_freq
-    chunk = max(1, p.max_block_bytes // (Hp * Wp * C * 4 * 3))
-    fft = min(chunk, N) * Hp * Wp * C * 4 * 3  # padded chunk, its spectrum and the transpose
-    return int(spectra + layers + reg + tables + max(blocks, fft))
+    tables = (Hp + Wr) * K * N * 8
+    table_chunk = 2 * 8 * min(max(Hp, Wr) * K * N, max(_TABLE_CHUNK, K * N))  # phase + cos/sin
+    gram_tables = (Hp + Wr) * K * K * 16
+    gram_chunk = 2 * 8 * max(Hp, Wr) * K * K
+    chunk = _fft_chunk(N, H, W, Hp, Wp, C, p)
+    taper = 12 * Hp * Wp if p.window == "hann" else 0  # float32 taper, built in float64
+    fft = taper + chunk * _fft_bytes_per_view(H, W, Hp, Wp, C, p)
+    cast = 32 * np.getbufsize()  # NumPy's casting buffers (<= 16 + 16 bytes an element)
+    solve = 0
+    for g in GRAMS if gram is None else (gram,):
+        n_rows = Hp // 2 + 1 if g == "real" else Hp
+        rows = solve_block_rows(n_rows, Wr, N, K, C, p.max_block_bytes // p.workers, g)
+        # + the block's rows of the phase table EyH[rows], a temporary of the A^H product
+        per_worker = rows * Wr * block_bytes_per_frequency(N, K, C, g) + rows * K * N * 8 + cast
+        blocks = min(p.workers, -(-n_rows // rows)) * per_worker
+        gt = 0 if g == "general" else gram_tables  # the separable Gram factors
+        solve = max(solve, table_chunk, gt + gram_chunk * (g != "general"), gt + layers + blocks)
+    return int(spectra + max(fft, tables + solve))
+
+
+def _fft_bytes_per_view(H, W, Hp, Wp, C, p) -> int:
+    """One view in the FFT stage: padded float32 and its rfft2 complex64; with sRGB, the
+    encoding (its input clipped, a mask and the encoded copy) and the encoded copy while padding."""
+    b = Hp * Wp * C * 4 + Hp * (Wp // 2 + 1) * C * 8
+    if p.color_space == "srgb":
+        b = max(b, 9 * H * W * C, 4 * H * W * C + Hp * Wp * C * 4)
+    return b
+
+
+def _fft_chunk(N, H, W, Hp, Wp, C, p) -> int:
+    """Views padded and transformed at once: within max_block_bytes, at least one."""
+    return int(min(N, max(1, p.max_block_bytes // _fft_bytes_per_view(H, W, Hp, Wp, C, p))))
 
 
 def _pad_lengths(n: int, pad: int) -> tuple[int, int]:
@@ -280,8 +389,14 @@ def _taper(n: int, before: int, after: int) -> np.ndarray:
 
 
 def _srgb_encode(x):
+    """float32 in, float32 out, two temporaries of the input's size (see _fft_bytes_per_view)."""
     x = np.clip(x, 0, None)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+    lo = x <= 0.0031308
+    y = np.power(x, np.float32(1 / 2.4))
+    y *= np.float32(1.055)
+    y -= np.float32(0.055)
+    y[lo] = np.float32(12.92) * x[lo]
+    return y
 
 
 def _srgb_decode(y):
@@ -295,8 +410,35 @@ def _separable(pos: np.ndarray, S: int, T: int) -> bool:
     return bool(np.allclose(p[:, :, 0], p[:, :1, 0]) and np.allclose(p[:, :, 1], p[:1, :, 1]))
 
 
+def _phase_table(f: np.ndarray, d: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``exp(-2 pi i f d_k p_v)``: (len f, K, N) complex64, built in chunks of rows (phase in float64)."""
+    out = np.empty((f.size, d.size, p.size), dtype=np.complex64)
+    step = max(1, _TABLE_CHUNK // (d.size * p.size))
+    for a in range(0, f.size, step):
+        ph = (-2 * np.pi) * f[a : a + step, None, None] * d[None, :, None] * p[None, None, :]
+        out[a : a + step].real = np.cos(ph)
+        out[a : a + step].imag = np.sin(ph)
+        del ph
+    return out
+
+
+def _gram_axis(f: np.ndarray, u: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """``G[f, k, l] = sum_i exp(2 pi i f u_i (d_l - d_k))``: (len f, K, K) complex128, one view row at a time."""
+    dd = d[None, :] - d[:, None]
+    G = np.zeros((f.size, d.size, d.size), dtype=np.complex128)
+    for ui in u:
+        ph = (2 * np.pi * ui) * f[:, None, None] * dd
+        G.real += np.cos(ph)
+        G.imag += np.sin(ph)
+        del ph
+    return G
+
+
 def build_layers(views: np.ndarray, view_coords: np.ndarray, disparities, params: FDLParams) -> FDLState:
-    """Construct the FDL (Eq. 2-3) from ``(S, T, H, W, C)`` views at ``(S, T, 2)`` positions."""
+    """Construct the FDL (Eq. 2-3) from ``(S, T, H, W, C)`` views at ``(S, T, 2)`` positions.
+
+    Memory: :func:`working_memory_bytes` (checked against tracemalloc in the tests).
+    """
     views = np.asarray(views, dtype=np.float32)
     S, T, H, W, C = views.shape
     N = S * T
@@ -337,90 +479,107 @@ def build_layers(views: np.ndarray, view_coords: np.ndarray, disparities, params
     # contiguous for the solve; padded and transformed a few views at a time so
     # that no full padded copy of the light field is held (see working_memory_bytes).
     spec = np.empty((Hp, Wr, N, C), dtype=np.complex64)
-    chunk = max(1, params.max_block_bytes // (Hp * Wp * C * 4 * 3))
+    chunk = _fft_chunk(N, H, W, Hp, Wp, C, params)
     for v0 in range(0, N, chunk):
         part = data[v0 : v0 + chunk]
         if params.color_space == "srgb":
-            part = _srgb_encode(part).astype(np.float32)
+            part = _srgb_encode(part)
         padded = np.pad(part, ((0, 0), (top, bottom), (left, right), (0, 0)), mode="symmetric")
+        del part
         if taper is not None:
             padded *= taper[None, :, :, None]
         spec[:, :, v0 : v0 + chunk] = sfft.rfft2(padded, axes=(1, 2), workers=params.workers).transpose(1, 2, 0, 3)
-    del padded
+        del padded  # before the next chunk is padded
+    del taper
     fy = sfft.fftfreq(Hp)
     fx = sfft.rfftfreq(Wp)
 
     # Per-axis phase tables of A^H (Eq. 2): conj(A)[y, x, k, v] = EyH[y, k, v] * ExH[x, k, v],
     # exact for any view positions (the exponent is a sum of a wy and a wx term).
-    EyH = np.exp(-2j * np.pi * fy[:, None, None] * d[:, None] * pos[None, None, :, 0]).astype(np.complex64)
-    ExH = np.exp(-2j * np.pi * fx[:, None, None] * d[:, None] * pos[None, None, :, 1]).astype(np.complex64)
+    EyH = _phase_table(fy, d, pos[:, 0])
+    ExH = _phase_table(fx, d, pos[:, 1])
     separable = _separable(pos, S, T)
-    real_gram = False
+    gram = "general"
     if separable:
         # A^H A = Gy * Gx elementwise on a rectangular grid:
         # G[k, l] = sum_i exp(2 pi i wy u_i (d_l - d_k)) * sum_j exp(2 pi i wx t_j (d_l - d_k)).
-        dd = d[None, :] - d[:, None]  # (K, K): d_l - d_k
-        ui = pos.reshape(S, T, 2)[:, 0, 0]
-        tj = pos.reshape(S, T, 2)[0, :, 1]
-        Gy = np.exp(2j * np.pi * fy[:, None, None, None] * ui[None, :, None, None] * dd).sum(1)  # (Hp, K, K)
-        Gx = np.exp(2j * np.pi * fx[:, None, None, None] * tj[None, :, None, None] * dd).sum(1)  # (Wr, K, K)
+        Gy = _gram_axis(fy, pos.reshape(S, T, 2)[:, 0, 0], d)  # (Hp, K, K)
+        Gx = _gram_axis(fx, pos.reshape(S, T, 2)[0, :, 1], d)  # (Wr, K, K)
         # Views symmetric about the origin make G real (imaginary parts cancel pairwise):
         # then one real solve with 2C right-hand sides replaces a complex one (4x fewer flops).
-        real_gram = bool(np.abs(Gy.imag).max() <= 1e-9 * N and np.abs(Gx.imag).max() <= 1e-9 * N)
-        if real_gram:
+        gram = "complex"
+        if np.abs(Gy.imag).max() <= 1e-9 * N and np.abs(Gx.imag).max() <= 1e-9 * N:
+            gram = "real"
             Gy, Gx = Gy.real, Gx.real
-    reg = regulariser(fy, fx, d, params.lambdas, N)  # diagonal of Eq. 3: (Hp, Wr, K)
 
     out = np.empty((Hp, Wr, K, C), dtype=np.complex64)
-    rows = solve_block_rows(Hp, Wr, N, K, C, params.max_block_bytes // params.workers)
-    diag = np.arange(K)
+    n_rows = Hp // 2 + 1 if gram == "real" else Hp
+    rows = solve_block_rows(n_rows, Wr, N, K, C, params.max_block_bytes // params.workers, gram)
 
-    def solve_rows(ys: np.ndarray) -> None:
-        """Eq. 2 for the frequencies of the rows `ys`, batched (no per-frequency loop).
+    def gamma(a: int, b: int) -> np.ndarray:
+        return regulariser(fy[a:b], fx, d, params.lambdas, N)  # diagonal of Eq. 3, this block only
 
-        With a real Gram (views symmetric about the origin) G(-wy, wx) = G(wy, wx):
-        each row is solved together with its mirror row -wy, one factorisation
-        for both (4C real right-hand sides).
+    def solve_rows(a: int, b: int) -> None:
+        """Eq. 2 for the frequencies of rows a..b-1, batched (no per-frequency loop).
+
+        The arrays alive at each stage are those that block_bytes_per_frequency counts.
         """
-        if real_gram:
-            ys = np.unique(np.concatenate([ys, (-ys) % Hp]))
-        AH = EyH[ys, None] * ExH[None]  # (R, Wr, K, N)
-        rhs = AH @ spec[ys]  # A^H V: (R, Wr, K, C)
-        if not real_gram:
-            if separable:
-                G = Gy[ys, None] * Gx[None]  # (R, Wr, K, K) complex128
-            else:
-                AH2 = AH.astype(np.complex128)  # the Gram in double: its small eigenvalues matter
-                G = AH2 @ np.conj(AH2).swapaxes(-1, -2)
-            del AH
-            G[..., diag, diag] += reg[ys]
-            out[ys] = np.linalg.solve(G, rhs.astype(np.complex128))
+        sl = slice(a, b)
+        if gram == "real":
+            # G(-wy, wx) = G(wy, wx): rows a..b-1 (wy >= 0) are solved together with
+            # their mirror rows -wy, one factorisation for 4C real right-hand sides.
+            mirror = (-np.arange(a, b)) % Hp
+            G = Gy[sl, None] * Gx[None]  # (R, Wr, K, K) float64
+            G.reshape(b - a, Wr, K * K)[..., :: K + 1] += gamma(a, b)
+            rhs = np.empty((b - a, Wr, K, 4 * C))
+            for j, ys in enumerate((sl, mirror)):
+                AH = EyH[ys, None] * ExH[None]  # (R, Wr, K, N) complex64
+                r = AH @ spec[ys]  # A^H V: (R, Wr, K, C)
+                del AH
+                rhs[..., 2 * j * C : (2 * j + 1) * C] = r.real
+                rhs[..., (2 * j + 1) * C : (2 * j + 2) * C] = r.imag
+                del r
+            x = np.linalg.solve(G, rhs)  # (R, Wr, K, 4C)
+            del G, rhs
+            o = out[sl]
+            o.real, o.imag = x[..., :C], x[..., C : 2 * C]
+            o = np.empty((b - a, Wr, K, C), dtype=np.complex64)
+            o.real, o.imag = x[..., 2 * C : 3 * C], x[..., 3 * C :]
+            out[mirror] = o
             return
-        del AH
-        # Pair each row with its mirror (a row that is its own mirror pairs with itself).
-        pos_rows = ys[ys <= Hp // 2]
-        mirror = np.searchsorted(ys, (-pos_rows) % Hp)
-        here = np.searchsorted(ys, pos_rows)
-        G = Gy[pos_rows, None] * Gx[None]  # (P, Wr, K, K) float64
-        G[..., diag, diag] += reg[pos_rows]
-        b = np.concatenate([rhs[here].real, rhs[here].imag, rhs[mirror].real, rhs[mirror].imag], axis=-1)
-        x = np.linalg.solve(G, b.astype(np.float64))  # (P, Wr, K, 4C)
-        out[pos_rows] = x[..., :C] + 1j * x[..., C : 2 * C]
-        out[(-pos_rows) % Hp] = x[..., 2 * C : 3 * C] + 1j * x[..., 3 * C :]
+        AH = EyH[sl, None] * ExH[None]  # (R, Wr, K, N) complex64
+        r = AH @ spec[sl]  # A^H V: (R, Wr, K, C) complex64
+        if gram == "complex":
+            del AH
+            G = Gy[sl, None] * Gx[None]  # (R, Wr, K, K) complex128
+        else:
+            # The Gram in double (its small eigenvalues matter), by real products:
+            # A^H A = (Xr + i Xi)(Xr - i Xi)^T with X = A^H.
+            Xr = AH.real.astype(np.float64)
+            Xi = AH.imag.astype(np.float64)
+            del AH
+            Gr = Xr @ Xr.swapaxes(-1, -2)
+            Gr += Xi @ Xi.swapaxes(-1, -2)
+            Gi = Xi @ Xr.swapaxes(-1, -2)
+            Gi -= Xr @ Xi.swapaxes(-1, -2)
+            del Xr, Xi
+            G = np.empty(Gr.shape, dtype=np.complex128)
+            G.real, G.imag = Gr, Gi
+            del Gr, Gi
+        G.reshape(b - a, Wr, K * K)[..., :: K + 1] += gamma(a, b)
+        rb = r.astype(np.complex128)
+        del r
+        out[sl] = np.linalg.solve(G, rb)
 
     # Frequency blocks bound the memory (solve_block_rows); numpy releases the GIL in
     # the batched products and LAPACK calls, so `workers` threads share the blocks.
-    if real_gram:
-        half = np.arange(Hp // 2 + 1)  # rows wy >= 0; their mirrors come with them
-        blocks = [half[i : i + max(1, rows // 2)] for i in range(0, half.size, max(1, rows // 2))]
-    else:
-        blocks = [np.arange(y0, min(Hp, y0 + rows)) for y0 in range(0, Hp, rows)]
+    blocks = [(a, min(n_rows, a + rows)) for a in range(0, n_rows, rows)]
     if params.workers > 1 and len(blocks) > 1:
         with ThreadPoolExecutor(params.workers) as pool:
-            list(pool.map(solve_rows, blocks))
+            list(pool.map(lambda ab: solve_rows(*ab), blocks))
     else:
-        for ys in blocks:
-            solve_rows(ys)
+        for ab in blocks:
+            solve_rows(*ab)
     return FDLState(
         spectra=out,
         disparities=d,

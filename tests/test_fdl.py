@@ -18,11 +18,11 @@ import pytest
 
 import lfbench
 from lfbench.aperture import Aperture
+from lfbench.render import render_lightfield
 from lfbench.shift import shift_views
+from lfbench_methods import fdl
 
-fdl = pytest.importorskip("lfbench_methods.fdl")
-
-from .conftest import plane_lightfield  # noqa: E402
+from .conftest import plane_lightfield
 
 
 def psnr(a, b, peak=1.0):
@@ -90,19 +90,19 @@ def _reconstruction_psnr(lf, state, margin):
 
 
 # ---------------------------------------------------------------- reconstruction
-@pytest.mark.parametrize("lambdas, worst, mean", [((0.01, 0.01), 35.0, 37.0), ((1.0, 0.1), 32.0, 35.0)])
+@pytest.mark.parametrize("lambdas, worst, mean", [(None, 35.0, 37.0), (fdl.TOOLBOX_LAMBDAS, 32.0, 35.0)], ids=["defaults", "toolbox"])
 def test_reconstructs_every_view_two_planes(lambdas, worst, mean):
     """Pinhole rendering at each view (Eq. 4 with rho_A = 0) gives that view back.
 
     Measured (5x5, 64 px, occluding disk at +0.5 over a background at -0.5,
-    20 layers): worst / mean view 36.1 / 39.2 dB at lambdas (0.01, 0.01) and
-    33.7 / 37.0 dB at the toolbox's (1, 0.1).  The shortfall is the occlusion
+    20 layers): worst / mean view 36.1 / 39.2 dB at the default lambdas
+    (0.01, 0.01) and 33.7 / 37.0 dB at the toolbox's (1, 0.1).  The shortfall is the occlusion
     edge, which the linear layer model cannot fit (at +-1 px/view: 30.4 / 33.0
     dB even at lambdas 1e-6); the brief's toolbox run gave 32 / 35 dB on a
     real scene at the same two settings.
     """
     lf = two_plane_lightfield(d_back=-0.5, d_front=0.5)
-    p = fdl.FDLParams(lambdas=lambdas)
+    p = fdl.FDLParams() if lambdas is None else fdl.FDLParams(lambdas=lambdas)
     state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
     ps = _reconstruction_psnr(lf, state, _margin(lf, [-0.5, 0.5]))
     assert ps.min() >= worst and ps.mean() >= mean, ps.round(1)
@@ -162,29 +162,18 @@ def test_reconstruction_srgb_space():
     assert _reconstruction_psnr(lf, state, _margin(lf, [-0.5, 0.5])).min() >= 35.0
 
 
-def _render_lightfield():
-    try:
-        from lfbench.render import render_lightfield
-    except Exception as e:  # the renderer is built in parallel (issue 2)
-        pytest.skip(f"lfbench.render is not available yet: {type(e).__name__}: {e}")
-    return render_lightfield
-
-
-@pytest.mark.parametrize("lambdas, worst", [((0.01, 0.01), 35.0), ((1.0, 0.1), 32.0)])
+@pytest.mark.parametrize("lambdas, worst", [(None, 35.0), (fdl.TOOLBOX_LAMBDAS, 32.0)], ids=["defaults", "toolbox"])
 def test_reconstructs_rendered_scene(lambdas, worst):
     """The built-in "planes" scene, 5x5 at 128 px (Mitsuba, cached after the first run).
 
-    Measured (disparity -0.37 .. 0.29, 20 layers): worst / mean view 36.4 /
-    37.9 dB at lambdas (0.01, 0.01), 33.0 / 35.4 dB at the toolbox's (1, 0.1).
+    The issue's >= 35 dB holds at the defaults.  Measured (disparity -0.37 ..
+    0.29, 20 layers): worst / mean view 36.3 / 37.9 dB at the default lambdas
+    (0.01, 0.01), 33.0 / 35.5 dB at the toolbox's (1, 0.1) (the brief's run of
+    the toolbox itself: 35 / 32 dB at the same two settings).
     """
-    render_lightfield = _render_lightfield()
-    try:
-        lf = render_lightfield("planes", views=5, size=128, progress=False)
-    except (TypeError, KeyError, ValueError, FileNotFoundError) as e:
-        pytest.skip(f"render_lightfield('planes', views=5, size=128) is not available: {type(e).__name__}: {e}")
-    if lf.centre_disparity is None:
-        pytest.skip("the rendered light field has no disparity for the default layer range")
-    p = fdl.FDLParams(lambdas=lambdas)
+    lf = render_lightfield("planes", views=5, size=128, progress=False)
+    assert lf.centre_disparity is not None, "the rendered light field must carry its disparity"
+    p = fdl.FDLParams() if lambdas is None else fdl.FDLParams(lambdas=lambdas)
     state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
     ps = _reconstruction_psnr(lf, state, _margin(lf, lf.disparity_range()))
     assert ps.min() >= worst, ps.round(1)
@@ -194,16 +183,29 @@ def test_reconstructs_rendered_scene(lambdas, worst):
 def test_plane_at_focus_returns_centre_view():
     """A plane refocused at its own disparity is the centre view, whatever the aperture.
 
-    With lam1 = 1e-4 the interior error is 4e-5 (measured).  At the toolbox's
-    lam1 = 1 the l2 term biases every layer by 1/(1 + 0.005 lam1) (DC gain of
-    Eq. 2-3 for coincident columns), 0.5 % of the value, which is why this
-    algebraic check uses a small lam1.
+    At the defaults (one layer for a one-disparity scene, lambdas (0.01,
+    0.01)) the interior error is 9.8e-5 (measured; the issue asks 1e-3).
     """
     lf = plane_lightfield(5, 5, 64, 64, d=1.5)
     m = _margin(lf, [1.5])
     for radius in (0.5, 2.0):
-        img = lfbench.refocus(lf, "fdl", focus=1.5, aperture=radius, lambdas=(1e-4, 0.1))
+        img = lfbench.refocus(lf, "fdl", focus=1.5, aperture=radius)
         assert np.abs(img - lf.centre)[m:-m, m:-m].max() < 1e-3
+
+
+@pytest.mark.parametrize("lambdas", [(0.01, 0.01), fdl.TOOLBOX_LAMBDAS], ids=["defaults", "toolbox"])
+def test_plane_gain_is_the_l2_bias(lambdas):
+    """Why the defaults are not the toolbox's: with one layer, Eq. 2-3 reduce to
+    L = A^H V / (N + lam1') with lam1' = 0.005 lam1 N (the lam2 term vanishes at
+    d' = d'_0), so every frequency, DC included, has the gain 1 / (1 + 0.005
+    lam1): a 0.5 % loss (4.9e-3 measured max error) at the toolbox's lam1 = 1.
+    Undoing that gain leaves 7.7e-5 at either setting (measured; the border
+    and float32), against 4.9e-3 without the correction at lam1 = 1."""
+    lf = plane_lightfield(5, 5, 64, 64, d=1.5)
+    m = _margin(lf, [1.5])
+    img = lfbench.refocus(lf, "fdl", focus=1.5, aperture=2.0, lambdas=lambdas)
+    gain = 1 / (1 + 0.005 * lambdas[0])
+    assert np.abs(img / gain - lf.centre)[m:-m, m:-m].max() < 2e-4
 
 
 def _sas(lf, focus, radius, ap: Aperture):
@@ -236,13 +238,15 @@ def test_dense_grid_matches_shift_and_sum(ap):
         assert psnr(bad[m:-m, m:-m], ref[m:-m, m:-m]) < psnr(img[m:-m, m:-m], ref[m:-m, m:-m]) - 1.0
 
 
-def test_dense_grid_matches_registered_sas():
-    if "sas" not in lfbench.METHODS:
-        pytest.skip("method 'sas' is not registered yet (methods/sas.py is written in parallel)")
+@pytest.mark.parametrize("lambdas", [None, fdl.TOOLBOX_LAMBDAS], ids=["defaults", "toolbox"])
+def test_dense_grid_matches_registered_sas(lambdas):
+    """The issue's check against the registered `sas`; measured 49.3 dB at the
+    defaults, 47.2 dB at the toolbox's lambdas."""
     lf = two_plane_lightfield(9, 9, 64, 64, d_back=-0.4, d_front=0.4)
     m = _margin(lf, [0.4]) + 4
-    img = lfbench.refocus(lf, "fdl", focus=-0.4, aperture=4.0)
-    ref = lfbench.refocus(lf, "sas", focus=-0.4, aperture=4.0)  # measured 47.2 dB
+    kw = {} if lambdas is None else {"lambdas": lambdas}
+    img = lfbench.refocus(lf, "fdl", focus=-0.4, aperture=4.0, **kw)
+    ref = lfbench.refocus(lf, "sas", focus=-0.4, aperture=4.0)
     assert psnr(img[m:-m, m:-m], ref[m:-m, m:-m]) >= 35.0
 
 
@@ -314,15 +318,37 @@ def test_one_disparity_scene_gets_one_layer():
 
 # ---------------------------------------------------------------- memory
 def test_block_rows_small_case():
-    # per frequency 8 (2 N K + 3 K^2 + 4 K C) = 8 (24 + 27 + 36) = 696 bytes; 6 columns per row.
-    assert fdl.solve_block_rows(10, 6, 4, 3, 3, 2 * 6 * 696) == 2
-    assert fdl.solve_block_rows(10, 6, 4, 3, 3, 2 * 6 * 696 - 1) == 1
-    assert fdl.solve_block_rows(10, 6, 4, 3, 3, 1) == 1  # never zero rows
-    assert fdl.solve_block_rows(10, 6, 4, 3, 3, 10**12) == 10  # never more than there are
+    # N = 4 views, K = 3 layers, C = 3 channels, by hand from block_bytes_per_frequency:
+    # real    8 KK + 32 KC + max(8 KN + 8 NC + 8 KC, 32 KC) = 72 + 288 + max(264, 288) = 648
+    # complex max(8 KN + 8 KC, 16 KK + 32 KC)               = max(168, 432)           = 432
+    # general max(24 KN + 8 KC, 16 KN + 8 KC + 24 KK, 32 KK + 8 KC, 16 KK + 32 KC)
+    #                                                       = max(360, 480, 360, 432) = 480
+    for gram, per_freq in (("real", 648), ("complex", 432), ("general", 480)):
+        assert fdl.block_bytes_per_frequency(4, 3, 3, gram) == per_freq
+        # 6 columns per row
+        assert fdl.solve_block_rows(10, 6, 4, 3, 3, 2 * 6 * per_freq, gram) == 2
+        assert fdl.solve_block_rows(10, 6, 4, 3, 3, 2 * 6 * per_freq - 1, gram) == 1
+        assert fdl.solve_block_rows(10, 6, 4, 3, 3, 1, gram) == 1  # never zero rows
+        assert fdl.solve_block_rows(10, 6, 4, 3, 3, 10**12, gram) == 10  # never more than there are
+    with pytest.raises(ValueError, match="gram"):
+        fdl.block_bytes_per_frequency(4, 3, 3, "dense")
 
 
-def test_blocked_equals_unblocked():
-    lf = two_plane_lightfield(3, 3, 32, 32)
+def _coords(gram, S, T, seed=0):
+    """View positions that take each path of the solve: a regular grid (real Gram),
+    a separable grid that is not symmetric about its mean (complex), jittered (general)."""
+    ii, jj = np.meshgrid(np.arange(S, dtype=float), np.arange(T, dtype=float), indexing="ij")
+    if gram == "complex":
+        ii, jj = ii**1.3, jj**1.2
+    c = np.stack([ii, jj], -1)
+    if gram == "general":
+        c = c + np.random.default_rng(seed).uniform(-0.2, 0.2, c.shape)
+    return c
+
+
+@pytest.mark.parametrize("gram", fdl.GRAMS)
+def test_blocked_equals_unblocked(gram):
+    lf = two_plane_lightfield(3, 3, 32, 32, coords=_coords(gram, 3, 3))
     one = _build(lf, n_layers=6, max_block_bytes=1, workers=1)  # one row per block
     two = _build(lf, n_layers=6, max_block_bytes=1000, workers=2)  # threaded small blocks
     full = _build(lf, n_layers=6, max_block_bytes=2**40, workers=1)  # a single block
@@ -330,20 +356,59 @@ def test_blocked_equals_unblocked():
     np.testing.assert_allclose(two.spectra, full.spectra, rtol=0, atol=1e-4 * np.abs(full.spectra).max())
 
 
-def test_working_memory_estimate_bounds_the_build_and_17x17_1024_fits():
-    lf = two_plane_lightfield(4, 4, 48, 48)
-    p = fdl.FDLParams(n_layers=8, max_block_bytes=2**20)
+def _traced_peak(lf, p):
     d = fdl.layer_disparities(lf, p)
     tracemalloc.start()
     try:
         fdl.build_layers(lf.views, lf.view_coords, d, p)
-        peak = tracemalloc.get_traced_memory()[1]
+        return tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert peak <= fdl.working_memory_bytes(4, 4, 48, 48, 8, 3, p) * 1.5
-    # The target case: 17x17 views of 1024^2 with 20 layers, input (3.6 GiB) included.
-    est = fdl.working_memory_bytes(17, 17, 1024, 1024, 20, 3) + 17 * 17 * 1024 * 1024 * 3 * 4
-    assert est < 8 * 2**30
+
+
+@pytest.mark.parametrize("gram", fdl.GRAMS)
+def test_working_memory_estimate_bounds_the_build(gram):
+    """working_memory_bytes is an upper bound of the traced peak, and a tight one.
+
+    Measured est / peak (4x4 x 48^2, 8 layers, 1 MiB blocks): 1.084 real, 1.085
+    complex, 1.089 general with one worker (the slack is mostly the 256 KiB
+    casting allowance); 1.03-1.12 with two workers, whose blocks need not peak
+    together; 1.005 at 17x17 x 256^2 with the defaults (20 layers, 256 MiB).
+    """
+    S, H, K = 4, 48, 8
+    lf = two_plane_lightfield(S, S, H, H, coords=_coords(gram, S, S))
+    for workers, tight in ((1, 1.12), (2, 1.25)):
+        p = fdl.FDLParams(n_layers=K, max_block_bytes=2**20, workers=workers)
+        peak = _traced_peak(lf, p)
+        est = fdl.working_memory_bytes(S, S, H, H, K, 3, p, gram=gram)
+        assert peak <= est <= tight * peak, (workers, peak, est)
+        assert est <= fdl.working_memory_bytes(S, S, H, H, K, 3, p)  # gram=None: the worst path
+
+
+@pytest.mark.parametrize("color_space, pad", [("linear", 15), ("srgb", 15), ("srgb", 0)])
+def test_fft_stage_within_estimate(color_space, pad):
+    """One layer and large blocks make the FFT stage the peak (all 25 views padded
+    and transformed at once; without padding the sRGB encoding's temporaries are the
+    largest part).  Measured est / peak: 1.008 in all three cases."""
+    lf = two_plane_lightfield(5, 5, 64, 64)
+    p = fdl.FDLParams(layers=(0.0,), max_block_bytes=2**30, workers=1, color_space=color_space, pad=pad)
+    peak = _traced_peak(lf, p)
+    est = fdl.working_memory_bytes(5, 5, 64, 64, 1, 3, p, gram="real")
+    assert peak <= est <= 1.03 * peak, (peak, est, est / peak)
+
+
+def test_17x17_1024_fits_8_gib():
+    """The issue's target, input included: 17x17 views of 1024^2 (3.39 GiB float32)
+    with 20 layers, the default 256 MiB blocks and 2 workers: 4.35 GiB of working
+    memory and layers, 7.74 GiB in all (a run of that case, not repeated here:
+    traced peak 4456.5 MiB against the 4457.1 MiB estimate, process peak RSS
+    7.8 GiB).  Smaller blocks lower it (the blocks and the FFT chunk are the
+    only parts that max_block_bytes controls)."""
+    views = 17 * 17 * 1024 * 1024 * 3 * 4
+    est = fdl.working_memory_bytes(17, 17, 1024, 1024, 20, 3)
+    assert est + views < 8 * 2**30
+    small = fdl.working_memory_bytes(17, 17, 1024, 1024, 20, 3, fdl.FDLParams(max_block_bytes=64 * 2**20))
+    assert est - 256 * 2**20 < small < est
 
 
 # ---------------------------------------------------------------- parameters
