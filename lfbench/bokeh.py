@@ -31,10 +31,21 @@ a half-width of |Delta| every pixel would be claimed by about four views.
 Kernels are rasterised with supersampling and normalised by their *discrete*
 total mass, so that the energy of a point is preserved to rounding.
 
-Performance: the cells entirely inside the aperture all have the same box
-kernel, so their masked views are summed first and convolved once; only the
-views with clipped cells are convolved separately (direct taps when small,
-else FFT accumulated in the Fourier domain, one inverse per bin).  Each bin
+Sub-pixel positions: the views are shifted by whole pixels (``round(o
+d_F)``); the rest of the shift and the fraction of ``o Delta`` are applied
+by the kernels: each view's content is read at its copy's exact position (a
+bilinear read folded into the kernel) and its cell rasterised at that exact
+position, so all cells are one partition of a shared sub-sample grid and
+tile the CoC exactly (:func:`copy_residuals`; for cells under 2.5 px the
+draw position is blended towards the read pixel, :func:`exact_weight`).  Drawing the cells around
+whole pixels of interpolated views misplaced them by up to 1/2 px: at Delta
+= 4.5 a point's disk had max/min 1.65 (bilinear) to 4.0 (nearest).
+
+Performance: a cell entirely inside the aperture has a separable kernel, so
+views with the same sub-pixel residuals are summed first and convolved
+once (an x pass per group, a y pass per row key); only the views with
+clipped cells are convolved separately (direct taps when small, else FFT
+accumulated in the Fourier domain, one inverse per bin).  Each bin
 works on the bounding box of its mask, grown by the largest copy offset and
 kernel reach, and the three colour channels and the mask (numerator and
 denominator of Eq. 11) are one 4-channel array.
@@ -51,6 +62,7 @@ import scipy.fft as sfft
 from .aperture import Aperture
 from .shift import sample_shifted
 
+_SPARSE_MAX_TAPS = 2  # clipped kernels: sparse scatter up to this many taps, else the accumulator (measured fastest on 5x5 and 9x9 x 512^2)
 _DIRECT_MAX_TAPS = 12  # kernels with at most this many non-zero taps are applied by direct sums
 _EPS = 1e-6  # masses below this are numerical noise (kernel masses sum to 1)
 
@@ -144,53 +156,174 @@ def view_kernels(
     aperture: float,
     shape: Aperture,
     *,
+    residuals: np.ndarray | None = None,
     supersample: int = 4,
     whole_disk: bool = False,
-) -> tuple[list[np.ndarray | None], np.ndarray]:
-    """Eq. 10 for every view: ``h_o^d`` rasterised on a ``(2h+1)^2`` pixel grid centred on the copy.
+    read_frac: np.ndarray | None = None,
+) -> tuple[list[np.ndarray | None], list]:
+    """Eq. 10 for every view: ``h_o^d`` rasterised on a ``(2h+1)^2`` pixel grid around the view's pixel.
 
-    Returns ``(kernels, box)``: one kernel per row of ``offsets`` (``(N, 2)``),
-    None for views with no mass, all normalised together so that their masses
-    sum to 1 (the discrete ``|C|``), and the kernel of a cell entirely inside
-    the aperture (``box``, same normalisation) so that callers can batch the
-    views whose kernel equals it.  ``whole_disk=True`` (single-image bokeh)
-    drops the cell condition: one view at ``o = 0`` carries the whole CoC.
+    ``residuals`` (N, 2), px: where each view's copy sits relative to the
+    integer pixel its content is gathered at (in [-1/2, 1/2]).  The cell is
+    rasterised at that exact sub-pixel position, so the cells of all views
+    are one partition of the same sub-sample grid: neighbouring cells neither
+    overlap nor leave gaps whatever the fraction of ``o Delta`` (a cell drawn
+    around the rounded position would be off by up to 1/2 px: seams of
+    +-12 % and max/min 1.65 inside a point's disk at Delta = 4.5).
+
+    Returns ``(kernels, groups)``: one kernel per row of ``offsets``, None
+    for views with no mass, all normalised together so that their masses sum
+    to 1 (the discrete ``|C|``); ``groups[n]`` is ``(key, c, ky, kx)`` when
+    kernel n equals ``c * outer(ky, kx)`` with ``(ky, kx)`` the whole
+    (unclipped) cell at that residual - views of equal ``key`` can be summed
+    and convolved once, separably - else None.  ``whole_disk=True``
+    (single-image bokeh) drops the cell condition: one view at ``o = 0``
+    carries the whole CoC.  ``read_frac`` (N, 2): the view's content is to be
+    read at ``+read_frac`` px from the gathered pixel (the copy's exact
+    position); that bilinear read is folded into the kernel, so callers gather
+    whole pixels only.
     """
     offsets = np.asarray(offsets, dtype=np.float64).reshape(-1, 2)
+    N = len(offsets)
     ad = abs(float(delta))
     if ad <= 0:
         raise ValueError("view_kernels needs delta != 0 (in-focus points are not blurred)")
     if whole_disk:
         reach = aperture * ad * math.sqrt(2.0)  # circumradius of any shape of `radius` <= r sqrt 2
-    else:
-        reach = ad / 2.0
-    h = max(0, int(math.ceil(reach - 0.5)))
-    n = 2 * h + 1
-    s = _supersample(ad if not whole_disk else 2 * aperture * ad, supersample)
-    u = (np.arange(n * s) + 0.5) / s - 0.5 - h  # sub-sample positions, px relative to the copy
-    uy, ux = np.meshgrid(u, u, indexing="ij")
-    ry, rx = -uy / delta, -ux / delta  # a - o, in offset units
-    if whole_disk:
-        cell = np.ones_like(ry, dtype=bool)
-    else:
-        # round(a) == o  <=>  floor(-u/Delta + 1/2) == 0: one view per sample, ties broken alike.
-        cell = (np.floor(ry + 0.5) == 0) & (np.floor(rx + 0.5) == 0)
-    kernels: list[np.ndarray | None] = []
-    total = 0.0
-    for oy, ox in offsets:
-        inside = cell & shape.contains(oy + ry, ox + rx, aperture)
-        k = inside.reshape(n, s, n, s).sum(axis=(1, 3)).astype(np.float64)
+        h = max(0, int(math.ceil(reach - 0.5)))
+        n = 2 * h + 1
+        s = _supersample(2 * aperture * ad, supersample)
+        u = (np.arange(n * s) + 0.5) / s - 0.5 - h
+        uy, ux = np.meshgrid(u, u, indexing="ij")
+        # In pixels: the CoC of radius rho_C = rho_A |Delta| (point-reflected for Delta > 0).
+        # Why not ``contains(-u / Delta, rho_A)``: that depends on how rho_C is split into
+        # rho_A and |Delta| (grid units), so a subsampled light field would round differently.
+        sgn = -1.0 if delta > 0 else 1.0
+        disk = shape.contains(sgn * uy, sgn * ux, float(coc_radius(delta, aperture)))
+        k = disk.reshape(n, s, n, s).sum(axis=(1, 3)).astype(np.float64)
         m = k.sum()
         if m == 0:
-            kernels.append(None)
+            raise ValueError(f"empty CoC for delta={delta}, rho_A={aperture}")
+        return [k / m] + [None] * (N - 1), [None] * N
+    res = np.zeros((N, 2)) if residuals is None else np.asarray(residuals, dtype=np.float64).reshape(N, 2)
+    s = _supersample(ad, supersample)
+    rf = np.zeros((N, 2)) if read_frac is None else np.asarray(read_frac, dtype=np.float64).reshape(N, 2)
+    reach = ad / 2.0 + float(np.max(np.abs(res), initial=0.0))
+    h = max(0, int(math.ceil(reach - 0.5))) + (1 if np.any(rf != 0) else 0)
+    n = 2 * h + 1
+    u = (np.arange(n * s) + 0.5) / s - 0.5 - h  # sub-sample positions, px relative to the view's pixel
+
+    def cell_1d(e):
+        # round(a) == o  <=>  floor(-(u - e)/Delta + 1/2) == 0: one view per sub-sample, ties alike.
+        r = -(u - e) / delta  # a - o along one axis, offset units
+        return r, np.floor(r + 0.5) == 0
+
+    corners = np.array([[-0.5, -0.5], [-0.5, 0.5], [0.5, -0.5], [0.5, 0.5]])
+    raw: list = []
+    total = 0.0
+    def fold(k, f, axis):
+        # Bilinear read at +f folded into the kernel: out(y + v) gets (1-|f|) k(v) V(y) + |f| k(v + sign f) V(y).
+        if f == 0:
+            return k
+        sh = int(np.sign(f))
+        kk = np.moveaxis(k, axis, 0)
+        out = (1 - abs(f)) * kk
+        moved = np.zeros_like(kk)
+        if sh > 0:
+            moved[:-1] = kk[1:]
+        else:
+            moved[1:] = kk[:-1]
+        return np.moveaxis(out + abs(f) * moved, 0, axis)
+
+    for (oy, ox), (ey, ex), (fy, fx) in zip(offsets, res, rf):
+        ry, cy = cell_1d(ey)
+        rx, cx = cell_1d(ex)
+        ky = fold(cy.reshape(n, s).sum(axis=1).astype(np.float64), fy, 0)
+        kx = fold(cx.reshape(n, s).sum(axis=1).astype(np.float64), fx, 0)
+        key = (round(ey, 9), round(ex, 9), round(fy, 9), round(fx, 9))
+        whole = float(ky.sum() * kx.sum())
+        # The shapes are convex: a cell whose four corners are inside lies inside.
+        if shape.contains(oy + corners[:, 0], ox + corners[:, 1], aperture).all():
+            raw.append((np.outer(ky, kx), key, 1.0, ky, kx))
+            total += whole
+            continue
+        inside = cy[:, None] & cx[None, :] & shape.contains(oy + ry[:, None], ox + rx[None, :], aperture)
+        k = fold(fold(inside.reshape(n, s, n, s).sum(axis=(1, 3)).astype(np.float64), fy, 0), fx, 1)
+        k[k < 1e-9 * max(k.max(), 1e-300)] = 0.0  # filter round-off, not mass
+        m = k.sum()
+        if m == 0:
+            raw.append(None)
             continue
         total += m
-        kernels.append(k)
+        full = np.outer(ky, kx)
+        nz = full > 0
+        grp = None
+        if np.array_equal(k > 0, nz):  # clipped but proportional (cells under a pixel): join the group
+            c = k[nz] / full[nz]
+            if np.allclose(c, c[0], rtol=1e-12, atol=0):
+                grp = float(c[0])
+        raw.append((k, key, grp, ky, kx))
     if total == 0:
         raise ValueError(f"no view of the grid lies inside the aperture rho_A={aperture}")
-    kernels = [None if k is None else k / total for k in kernels]
-    box = cell.reshape(n, s, n, s).sum(axis=(1, 3)).astype(np.float64) / total
-    return kernels, box
+    kernels: list = []
+    groups: list = []
+    norm = math.sqrt(total)
+    for r in raw:
+        if r is None:
+            kernels.append(None)
+            groups.append(None)
+            continue
+        k, key, c, ky, kx = r
+        kernels.append(k / total)
+        groups.append(None if c is None else (key, c, ky / norm, kx / norm))
+    return kernels, groups
+
+
+def exact_weight(delta: float) -> float:
+    """How much of a copy's sub-pixel position its cell is drawn at: 0 for cells <= 1.5 px, 1 from 2.5 px.
+
+    Why not always 1: a small cell drawn at its exact position is area-sampled
+    into mostly one pixel, which places the content to the nearest pixel (the
+    dense rendered test fell from 43.2 to 39.0 dB against SAS with 1
+    everywhere); drawn around the pixel its content is read at (0), the
+    content stays registered, as with an interpolated shift.  Large cells
+    must tile exactly (uniform bokeh: max/min 1.000 at |Delta| = 2.5 ... 4.5
+    instead of up to 1.65); in between the two are blended (1.06 at 2.2).
+    Thresholds chosen on the two-plane tests (dense 5x5 against SAS and
+    against a 17x17 reference: every case as good as or better than before).
+    """
+    return float(min(max(abs(float(delta)) - 1.5, 0.0), 1.0))
+
+
+def copy_residuals(offsets: np.ndarray, delta: float, frac: np.ndarray | None, read: str = "bilinear"):
+    """Where view o's content of a bin is read, where its cell is drawn, and the sub-pixel rests.
+
+    The views are shifted by the integer ``round(o d_F)``, leaving ``frac = o
+    d_F - round(o d_F)``; the copy of centre pixel p at ``Delta`` belongs at
+    ``p - o Delta`` in the output (the exactly shifted frame of Eq. 9).  The
+    cell is drawn around pixel ``p - t`` (``t = round(o Delta)``) at the
+    residual ``r = lam (t - o Delta)`` (``lam`` = :func:`exact_weight`: 1 =
+    the exact position), and the content is read where the cell is drawn:
+    at ``p - w`` in the integer-shifted view, ``w = t - r + frac``, i.e. at
+    pixel ``p - g`` (``g = round(w)``) plus the fraction ``f = g - w`` (0 for
+    ``read="nearest"``), which :func:`view_kernels` folds into the kernel.
+    Returns ``(g, t, r, f)``: two integer and two float (N, 2) arrays.
+    """
+    od = np.asarray(offsets, np.float64) * float(delta)
+    t = np.round(od)
+    r = exact_weight(delta) * (t - od)
+    w = t - r if frac is None else t - r + frac
+    g = np.round(w)
+    f = np.zeros_like(w) if read == "nearest" else g - w
+    return g.astype(np.int64), t.astype(np.int64), r, f
+
+
+def _sep_conv(M: np.ndarray, ky: np.ndarray, kx: np.ndarray) -> np.ndarray:
+    """Convolve (h, w, C) with ``outer(ky, kx)`` (centred, zero outside)."""
+    from scipy.ndimage import convolve1d
+
+    out = convolve1d(M, ky, axis=0, mode="constant")
+    return convolve1d(out, kx, axis=1, mode="constant")
 
 
 # ------------------------------------------------------------ convolutions
@@ -273,6 +406,8 @@ def dispblur(
     level_of=None,
     max_level: int = 0,
     workers: int | None = None,
+    frac: np.ndarray | None = None,
+    read: str = "bilinear",
 ) -> dict[int, dict[int, tuple[np.ndarray, np.ndarray]]]:
     """DISPBLUR of Algorithm 1 (Eq. 11) for both sides, optionally multi-scale.
 
@@ -287,6 +422,14 @@ def dispblur(
     bins : from :func:`disparity_bins`.
     level_of : callable(delta) -> int, optional
         Pyramid level for a bin (multi-scale); None = level 0 for all.
+    frac : (N, 2), optional
+        What the views' integer shift left out, ``o d_F - round(o d_F)`` px
+        (full resolution): the kernels draw each copy's cell at its exact
+        sub-pixel position (:func:`copy_residuals`), so no interpolation of
+        the views is needed and the cells tile exactly.
+
+    read : {"bilinear", "nearest"}
+        How a view's content is read at its copy's sub-pixel position.
 
     Returns ``{side: {level: (numerator (h, w, 3), denominator (h, w))}}`` at
     each level's resolution; :func:`collapse` brings them to full size.
@@ -314,87 +457,89 @@ def dispblur(
             s = 2**lvl
             box0 = (r0 // s, -(-r1 // s), c0 // s, -(-c1 // s))
         h_, w_ = V.shape[1:3]
-        kernels, boxk = view_kernels(offsets, delta, aperture, shape, supersample=supersample, whole_disk=whole_disk)
-        half = boxk.shape[0] // 2
+        fr = None if frac is None else np.asarray(frac, np.float64) * 2.0**-lvl  # px scale with the level
+        _, _, resid, rfrac = copy_residuals(offsets, delta, fr, read)
+        kernels, groups = view_kernels(
+            offsets, delta, aperture, shape, residuals=resid, supersample=supersample, whole_disk=whole_disk,
+            read_frac=None if whole_disk else rfrac,
+        )
+        half = kernels_half(kernels)
         # Crop: the mask's box grown by the largest copy offset |o Delta| and the kernel reach.
-        reach = 0.0 if whole_disk else float(np.max(np.abs(offsets)) + 0.5) * abs(delta)
+        reach = 0.0 if whole_disk else float(np.max(np.abs(offsets)) + 0.5) * abs(delta) + 1.0
         m = int(math.ceil(reach)) + half + 2
         r0, r1, c0, c1 = box0
         box = (max(r0 - m, 0), min(r1 + m, h_), max(c0 - m, 0), min(c1 + m, w_))
         if mask_interpolation == "nearest":
-            res = _blur_bin_sparse(V, offsets, delta, mask, box0, box, kernels, boxk, whole_disk, workers)
+            res = _blur_bin_sparse(V, offsets, delta, fr, mask, box0, box, kernels, groups, workers, read)
         else:
-            res = _blur_bin_dense(V, offsets, delta, mask, box, kernels, boxk, whole_disk, mask_interpolation, workers)
+            res = _blur_bin_dense(V, offsets, delta, fr, mask, box, kernels, groups, mask_interpolation, workers, read)
         slot = out[b.side].setdefault(lvl, [np.zeros((h_, w_, 3), np.float32), np.zeros((h_, w_), np.float32)])
         slot[0][box[0] : box[1], box[2] : box[3]] += res[..., :3]
         slot[1][box[0] : box[1], box[2] : box[3]] += res[..., 3]
     return {side: {l: (v[0], v[1]) for l, v in d.items()} for side, d in out.items()}
 
 
-def _box_factor(k, boxk, whole_disk) -> float | None:
-    """``c`` when ``k == c * boxk`` (the cell kernel scaled), else None.
-
-    Inner cells give c = 1; a clipped cell whose kernel is a single pixel (cells
-    under a pixel wide, |Delta| < 1) is also a multiple of it, so all such views
-    join the one box convolution with weight c.
-    """
-    if whole_disk or k.shape != boxk.shape:
-        return None
-    if np.array_equal(k, boxk):
-        return 1.0
-    nz = boxk > 0
-    if np.array_equal(k > 0, nz):
-        c = k[nz] / boxk[nz]
-        if np.allclose(c, c[0], rtol=1e-12, atol=0):
-            return float(c[0])
-    return None
-
-
-def _box_conv(M: np.ndarray, boxk: np.ndarray) -> np.ndarray:
-    """Convolve (h, w, C) with the cell kernel, which is separable (an outer product of two 1-D boxes)."""
-    from scipy.ndimage import convolve1d
-
-    ky = boxk.sum(axis=1)
-    kx = boxk.sum(axis=0) / max(ky.sum(), 1e-300)
-    out = convolve1d(M, ky, axis=0, mode="constant")
-    return convolve1d(out, kx, axis=1, mode="constant")
-
-
-def _blur_bin_dense(V, offsets, delta, mask, box, kernels, boxk, whole_disk, mask_interpolation, workers):
+def _blur_bin_dense(V, offsets, delta, frac, mask, box, kernels, groups, mask_interpolation, workers, read="bilinear"):
     """One bin of Eq. 11 with dense per-view arrays (any mask interpolation)."""
     ch, cw = box[1] - box[0], box[3] - box[2]
-    acc = _Accumulator((ch, cw, 4), boxk.shape[0] // 2, workers)
-    interior = None
+    acc = _Accumulator((ch, cw, 4), kernels_half(kernels), workers)
+    g, t, _, _ = copy_residuals(offsets, delta, frac, read)
+    gb, _, _, fb = copy_residuals(offsets, delta, frac, "bilinear")
+    z = gb - fb  # w: where the content is read (the mask moves there)
+    grouped: dict = {}
     for n, k in enumerate(kernels):
         if k is None:
             continue
-        oy, ox = offsets[n]
-        a = _shift_mask(mask, oy * delta, ox * delta, box, mask_interpolation)  # alpha_d(y + o Delta)
+        # alpha_d(y + z): the mask moved onto view n's copy (rounded with "nearest")
+        a = _shift_mask(mask, z[n, 0], z[n, 1], box, mask_interpolation)
         if not a.any():
             continue
         M = np.empty((ch, cw, 4), dtype=np.float32)
         np.multiply(V[n, box[0] : box[1], box[2] : box[3]], a[..., None], out=M[..., :3])  # I^{d_F}_{ij} x alpha_d
         M[..., 3] = a  # and alpha_d itself (denominator of Eq. 11)
-        c = _box_factor(k, boxk, whole_disk)
-        if c is not None:
-            if c != 1.0:
-                M *= np.float32(c)
-            interior = M if interior is None else interior + M
+        M = _int_shift(M, int(g[n, 0] - t[n, 0]), int(g[n, 1] - t[n, 1]))  # around p - round(o Delta)
+        gr = groups[n]
+        if gr is not None:
+            key, c, ky, kx = gr
+            M *= np.float32(c)
+            if key in grouped:
+                grouped[key][0] += M
+            else:
+                grouped[key] = [M, ky, kx]
         else:
             acc.add(M, k)  # * h^d_{ij}
     res = acc.result()
-    if interior is not None:
-        res = res + _box_conv(interior, boxk)
+    for M, ky, kx in grouped.values():
+        res = res + _sep_conv(M, ky, kx)
     return res
 
 
-def _blur_bin_sparse(V, offsets, delta, mask, box0, box, kernels, boxk, whole_disk, workers):
+def _int_shift(M: np.ndarray, dy: int, dx: int) -> np.ndarray:
+    """``out(x) = M(x - (dy, dx))`` with zeros brought in (moves content by (dy, dx))."""
+    if dy == 0 and dx == 0:
+        return M
+    out = np.zeros_like(M)
+    h, w = M.shape[:2]
+    out[max(dy, 0) : h + min(dy, 0), max(dx, 0) : w + min(dx, 0)] = M[max(-dy, 0) : h - max(dy, 0), max(-dx, 0) : w - max(dx, 0)]
+    return out
+
+
+def kernels_half(kernels) -> int:
+    for k in kernels:
+        if k is not None:
+            return k.shape[0] // 2
+    return 0
+
+
+def _blur_bin_sparse(V, offsets, delta, frac, mask, box0, box, kernels, groups, workers, read="bilinear"):
     """One bin of Eq. 11 touching only the mask's pixels (nearest-moved masks).
 
     Why: a bin's mask covers a small part of the image, and every pixel lies
     in one bin, so gathering the masked pixels of each view (at the mask
-    moved by round(o Delta)) and scattering them through the kernel's taps
-    costs O(H W taps) per view over *all* bins, instead of O(H W) per bin.
+    moved by round(z), z = o Delta + frac) and scattering them through the
+    kernel's taps costs O(H W taps) per view over *all* bins, instead of
+    O(H W) per bin.  Views whose kernel is a (scaled) whole cell at the same
+    residual are scattered into one buffer and convolved once, separably.
     Within one view and tap the target pixels are distinct, so ``+=`` on a
     fancy index is exact.  Large kernels go through the FFT instead.
     """
@@ -407,15 +552,14 @@ def _blur_bin_sparse(V, offsets, delta, mask, box0, box, kernels, boxk, whole_di
     py += r0
     px += c0
     flat_out = np.zeros((ch * cw, 4), np.float32)
-    interior = None
+    grouped: dict = {}
     acc = None
     Vf = V.reshape(N, h_ * w_, 3)
+    g, t, _, _ = copy_residuals(offsets, delta, frac, read)
     for n, k in enumerate(kernels):
         if k is None:
             continue
-        oy, ox = offsets[n]
-        sy, sx = int(round(oy * delta)), int(round(ox * delta))
-        y, x = py - sy, px - sx  # the bin's pixels as view n sees them: alpha_d(y + o Delta)
+        y, x = py - g[n, 0], px - g[n, 1]  # the bin's pixels as view n sees them: alpha_d(y + round(z))
         ok = (y >= 0) & (y < h_) & (x >= 0) & (x < w_)
         if not ok.all():
             y, x, wv = y[ok], x[ok], wts[ok]
@@ -424,17 +568,23 @@ def _blur_bin_sparse(V, offsets, delta, mask, box0, box, kernels, boxk, whole_di
         if len(y) == 0:
             continue
         vals = np.empty((len(y), 4), np.float32)
-        np.multiply(Vf[n, y * w_ + x], wv[:, None], out=vals[:, :3])  # I^{d_F}_{ij} x alpha_d
+        # I^{d_F}_{ij} x alpha_d, read at the copy's exact position p - z (fraction g - z)
+        np.multiply(Vf[n, y * w_ + x], wv[:, None], out=vals[:, :3])  # (the fraction is in the kernel)
         vals[:, 3] = wv
-        yc, xc = y - box[0], x - box[2]
-        c = _box_factor(k, boxk, whole_disk)
-        if c is not None:
-            if interior is None:
-                interior = np.zeros((ch * cw, 4), np.float32)
-            interior[yc * cw + xc] += vals if c == 1.0 else np.float32(c) * vals
+        # scattered around p - round(o Delta), the cell drawn at the residual
+        yc = y + (g[n, 0] - t[n, 0]) - box[0]
+        xc = x + (g[n, 1] - t[n, 1]) - box[2]
+        if (g[n] != t[n]).any():
+            inb = (yc >= 0) & (yc < ch) & (xc >= 0) & (xc < cw)
+            if not inb.all():
+                yc, xc, vals = yc[inb], xc[inb], vals[inb]
+        gr = groups[n]
+        if gr is not None:
+            key, c, ky, kx = gr
+            grouped.setdefault(key, [ky, kx, []])[2].append((yc * cw + xc, vals if c == 1.0 else np.float32(c) * vals))
             continue
         taps = np.argwhere(k > 0)
-        if len(taps) <= 4 * _DIRECT_MAX_TAPS:
+        if len(taps) <= _SPARSE_MAX_TAPS:
             hk = k.shape[0] // 2
             for ty, tx in taps:  # * h^d_{ij}: out(x + u) += h(u) M(x)
                 uy, ux = ty - hk, tx - hk
@@ -453,9 +603,27 @@ def _blur_bin_sparse(V, offsets, delta, mask, box0, box, kernels, boxk, whole_di
             acc.add(M.reshape(ch, cw, 4), k)
     res = flat_out.reshape(ch, cw, 4)
     if acc is not None:
-        res = res + acc.result()
-    if interior is not None:
-        res = res + _box_conv(interior.reshape(ch, cw, 4), boxk)
+        res += acc.result()
+    if grouped:
+        from scipy.ndimage import convolve1d
+
+        # Separable: sum_g ky_g (x) kx_g * B_g = sum over row keys of ky * (sum of kx_g * B_g):
+        # one x-pass per group, one y-pass per distinct (residual, fraction) along y.
+        buf = np.zeros((ch * cw, 4), np.float32)  # one buffer, reused group after group
+        rows: dict = {}
+        for key, (ky, kx, items) in grouped.items():
+            for idx, v in items:
+                buf[idx] += v
+            xs = convolve1d(buf.reshape(ch, cw, 4), kx, axis=1, mode="constant")
+            ykey = (key[0], key[2], ky.tobytes())
+            if ykey in rows:
+                rows[ykey][1] += xs
+            else:
+                rows[ykey] = [ky, xs]
+            for idx, _ in items:
+                buf[idx] = 0
+        for ky, xs in rows.values():
+            res += convolve1d(xs, ky, axis=0, mode="constant")
     return res
 
 
@@ -601,6 +769,8 @@ def pyramid_round_trip(img: np.ndarray, level: int) -> np.ndarray:
 def level_for(delta: float, max_cell_px: float) -> int:
     """Multi-scale level of a bin: the smallest l >= 0 with ``|Delta| 2^-l <= max_cell_px``.
 
+    (``sibr`` passes the CoC radius rho_C in px instead of Delta, and its bound.)
+
     The paper's ``l = log_sigma(d)`` with sigma = 1/2 (read as ``log_{1/sigma}``,
     the only reading that gives l >= 0) reduces the disparity to ``d sigma^l ~
     1``; we round up so that every view's cell is at most ``max_cell_px``
@@ -660,6 +830,7 @@ def check_params(p) -> None:
     integer("supersample", 1, 64)
     number("bin_px", 0, 16)
     number("max_cell_px", 0.5, 64)
+    number("max_radius_px", 0.5, 256)
     v = getattr(p, "rotation", 0.0)
     if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not math.isfinite(v):
         raise ValueError(f"rotation must be a finite number (radians), got {v!r}")
@@ -696,16 +867,31 @@ def lf_refocus(lf, request, params, *, multiscale: bool = False, single_image: b
         use = views_touching(request.offsets, rho_A, shape)
         idx = np.argwhere(use)
         offsets = request.offsets[use]
-        # line 5, Eq. 9 (our sign): I^{d_F}_{ij}(k, l) = I_{ij}(k - (i - i_r) d_F, l - (j - j_r) d_F)
+        # line 5, Eq. 9 (our sign): I^{d_F}_{ij}(k, l) = I_{ij}(k - (i - i_r) d_F, l - (j - j_r) d_F),
+        # split into an integer shift here (exact, no interpolation) and the sub-pixel
+        # rest ``frac``, which the kernels of DISPBLUR apply by drawing each view's
+        # cell at its exact position: interpolating the views and then drawing the
+        # cells around whole pixels misplaced them by up to 1/2 px (non-uniform bokeh).
+        shift = offsets * d_F
+        q = np.round(shift)
+        frac = shift - q
         views = np.empty((len(idx), H, W, 3), np.float32)
         for n, (i, j) in enumerate(idx):
-            oy, ox = request.offsets[i, j]
             views[n] = sample_shifted(
-                lf.views[i, j], -oy * d_F, -ox * d_F, interpolation=params.interpolation, border=params.border
+                lf.views[i, j], -q[n, 0], -q[n, 1], interpolation="nearest", border=params.border
             )
     parts = {-1: {}, 1: {}}
     if bins:
-        level_of = (lambda dl: level_for(dl, params.max_cell_px)) if multiscale else None
+        if multiscale and single_image:
+            # One view carries the whole CoC: its kernel is a disk of rho_C = rho_A |Delta| px,
+            # so the level follows rho_C (pixels), never |Delta| (grid units): the same physical
+            # refocus on a subsampled light field (d_F alpha, rho_A / alpha) picks the same level.
+            level_of = lambda dl: level_for(coc_radius(dl, rho_A), params.max_radius_px)  # noqa: E731
+        elif multiscale:
+            # Each view's cell is |Delta| px wide: the level bounds that cell (grid-dependent by nature).
+            level_of = lambda dl: level_for(dl, params.max_cell_px)  # noqa: E731
+        else:
+            level_of = None
         # lines 6-7: DISPBLUR (Eq. 10-11) for the background and the foreground
         parts = dispblur(
             views, offsets, bins, rho_A, shape,
@@ -714,6 +900,8 @@ def lf_refocus(lf, request, params, *, multiscale: bool = False, single_image: b
             supersample=params.supersample,
             level_of=level_of,
             max_level=max_level_for((H, W)) if multiscale else 0,
+            frac=None if single_image else frac,
+            read="nearest" if getattr(params, "interpolation", "bilinear") == "nearest" else "bilinear",
         )
     bg = collapse(parts[-1], (H, W))
     fg = collapse(parts[1], (H, W))

@@ -15,7 +15,12 @@ How the paper's ambiguities are resolved (details next to the code in
 * Eq. 10 kernel: view o's lattice cell of side |d - d_F| around its copy,
   intersected with the CoC, normalised by the CoC area: the cells tile the
   CoC, the masses of all views sum to 1, and views whose cell crosses the
-  aperture rim contribute their clipped part.  "|k - i| <= |d - d_F|" is read
+  aperture rim contribute their clipped part.  Each cell is rasterised at its
+  copy's exact sub-pixel position (one partition of a shared sub-sample grid),
+  so a point's bokeh is uniform also when o (d - d_F) is no whole pixel
+  (max/min inside the disk 1.000 at d - d_F = 4.5 and 3.3, tested); cells
+  under 2.5 px are drawn partly around the pixel their content is read at,
+  which keeps fine texture registered (``lfbench.bokeh.exact_weight``).  "|k - i| <= |d - d_F|" is read
   as that cell (half-width |d - d_F| / 2).
 * Disparity loop: half-open bins of width ``bin_px / rho_A`` in |d - d_F|
   counted outwards from 1/(2 rho_A) (CoC radius step ``bin_px`` px; the paper's
@@ -42,7 +47,14 @@ How the paper's ambiguities are resolved (details next to the code in
 Parameters
 ----------
 interpolation : {"bilinear", "nearest", "bicubic", "fourier"}
-    Sub-pixel interpolation of the refocusing shift (Eq. 9).
+    How the sub-pixel part of the refocusing shift (Eq. 9) reads a view's
+    content.  The views are shifted by whole pixels only; each view's copy of
+    a bin is read at its exact position by a bilinear read folded into the
+    kernel ("nearest": the nearest pixel), and its cell is drawn at that exact
+    sub-pixel position (cells of 2.5 px and more), so the cells tile the CoC
+    whatever the fraction (uniform bokeh; :func:`lfbench.bokeh.copy_residuals`).  "bicubic" and
+    "fourier" read bilinearly too (accepted for a common parameter set with
+    ``sas``).  In-focus pixels are the centre view's and are never resampled.
 border : {"edge", "zero", "reflect"}
     What a shift brings in at the image border (see :mod:`lfbench.shift`).
 aperture_shape : {"disk", "polygon", "square"}; blades (polygon), rotation (radians)

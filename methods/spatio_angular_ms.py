@@ -25,7 +25,7 @@ lost); alpha_d is averaged to a soft mask and moved to the nearest level-l
 pixel, so depth edges are placed to ~2^(l-1) px and blur across them leaks
 over that band; each view's copy of a point is moved to the level-l grid
 by the box average, so for an isolated bright point the cells no longer
-tile exactly and the bokeh disk is uneven (max/min 5.1 inside a 12 px disk
+tile exactly and the bokeh disk is uneven (max/min 5.3 inside a 12 px disk
 at level 2, measured in tests/test_methods_ms.py; textured regions average
 this out); and the bins keep their full-resolution width, so the CoC
 radius within a bin is quantised as in single scale.

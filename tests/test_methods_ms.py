@@ -35,7 +35,7 @@ def test_ms_differs_but_keeps_energy_on_large_defocus():
     assert b[r > 12 + 8 + 1].sum() < 1e-6
     assert b[r <= 12 + 4].sum() > 0.97
     # Not uniform: box-downsampling moves each view's copy to the level-2 grid
-    # (4 px), so the cells no longer tile exactly (max/min inside 5.1 measured);
+    # (4 px), so the cells no longer tile exactly (max/min inside 5.3 measured);
     # documented as a loss of the multi-scale variant.  Single scale is uniform.
     inner = a[r <= 10]
     assert inner.max() / inner.min() < 1.1
@@ -96,13 +96,51 @@ def test_sibr_point_is_a_disk_from_the_centre_view_alone(focus):
 
 
 def test_sibr_hides_what_the_centre_view_cannot_see():
-    """Behind a blurred foreground edge SAS sees the background; SIBR only has the centre view's pixels."""
-    lf = two_planes(d_near=1.0, d_far=-1.0)
-    ref = lfbench.refocus(lf, "sas", focus=-1.0, aperture=2.0)
-    sa = lfbench.refocus(lf, "spatio_angular", focus=-1.0, aperture=2.0)
-    si = lfbench.refocus(lf, "sibr", focus=-1.0, aperture=2.0)
+    """Just inside a blurred foreground edge the background is seen by side views only.
 
-    def psnr(a, b):
-        return 10 * np.log10(1 / np.mean((a - b) ** 2))
+    Reference: SAS on a dense 17x17 grid (|d| = 0.25 px/view, alias-free); the
+    methods run on its alpha_s = 4 subsampling (5x5, |d| = 1, rho_A = 2), focus on
+    the background, the square blurred (rho_C = 4 px).  In the 4 px band inside
+    the square's edge (centre view: foreground) SAS on 5x5 sees the background
+    through its side views, SIBR cannot.  Measured when written (PSNR in the
+    band): SAS 43.9, sibr 27.5, spatio_angular 27.8 dB: the filter shares the
+    limitation, because its masks alpha_d come from the centre view's disparity
+    (Algorithm 1), so the hidden background is in no bin.  Elsewhere (> 4 px
+    from the edge) both are fine.  Bounds: the measured values with 3 dB margin.
+    """
+    dense = two_planes(S=17, d_near=0.25, d_far=-0.25)
+    lf = dense.subsample(4)
+    ref = lfbench.refocus(dense, "sas", focus=-0.25, aperture=8.0)
+    out = {m: lfbench.refocus(lf, m, focus=-1.0, aperture=2.0) for m in ("sas", "spatio_angular", "sibr")}
+    yy, xx = np.mgrid[:64, :64] + 0.5
+    outside = np.maximum(np.maximum(20 - yy, yy - 44), np.maximum(20 - xx, xx - 44))  # > 0 outside the square
+    inner = (yy > 8) & (yy < 56) & (xx > 8) & (xx < 56)
+    band = (outside > -4) & (outside <= 0) & inner
+    away = (np.abs(outside) > 4) & inner
 
-    assert psnr(sa, ref) > 35 and psnr(si, ref) > 30
+    def psnr(a, m):
+        return 10 * np.log10(1 / np.mean((a[m].astype(np.float64) - ref[m]) ** 2))
+
+    assert psnr(out["sas"], band) > 40.9  # 43.9 measured
+    assert psnr(out["sibr"], band) < 30.5  # 27.5 measured: the hidden background is missing
+    assert psnr(out["sas"], band) - psnr(out["sibr"], band) > 10  # the effect itself: 16.4 dB
+    assert abs(psnr(out["spatio_angular"], band) - psnr(out["sibr"], band)) < 1.5  # 0.3 dB measured
+    assert psnr(out["sibr"], away) > psnr(out["sibr"], band) + 5  # the loss is at the edge
+
+
+@pytest.mark.parametrize("focus,rho", [(-0.5, 4.0), (0.75, 4.0), (0.1, 2.0)], ids=["bg-focus", "fg-focus", "between"])
+def test_sibr_is_invariant_to_subsampling(focus, rho):
+    """sibr sees only the centre view, and rho_C = rho_A |d - d_F| is the same for
+    (d_F alpha, rho_A / alpha, D alpha): the image must not depend on alpha.
+
+    Before the fix the pyramid level came from |d - d_F| in grid units (sibr
+    at alpha 4 differed from alpha 1 by up to 0.11, 34 dB, on these cases);
+    now the level follows rho_C in px.  Powers of two scale floats exactly, so
+    the tolerance is round-off only.
+    """
+    lf = two_planes(S=9, H=64, d_near=0.75, d_far=-0.5)  # rho_C up to 5 px at alpha 1: levels 0 and 1 both used
+    want = refocus_quiet(lf, "sibr", focus=focus, aperture=rho)
+    for a in (2, 4):
+        got = refocus_quiet(lf.subsample(a), "sibr", focus=focus * a, aperture=rho / a)
+        assert np.abs(got - want).max() < 1e-5, a
+    assert not np.allclose(want, lf.centre, atol=1e-3)  # something is blurred

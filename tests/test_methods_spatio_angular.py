@@ -1,4 +1,4 @@
-"""Analytic tests of the spatio-angular filter (Eq. 9-12) against shift-and-sum; no rendering except one skippable case."""
+"""Analytic tests of the spatio-angular filter (Eq. 9-12) against shift-and-sum; one rendered case (lfbench.render)."""
 
 from __future__ import annotations
 
@@ -70,12 +70,23 @@ def test_point_source_sas_gives_one_copy_per_view(focus):
     assert set(np.abs(ys - 32)) <= {0, 4, 8}
 
 
-@pytest.mark.parametrize("focus", [4.0, -4.0], ids=["behind", "in-front"])
+@pytest.mark.parametrize(
+    "focus", [4.0, -4.0, 4.5, -4.5, 3.3, -3.3],
+    ids=["behind", "in-front", "behind-4.5", "in-front-4.5", "behind-3.3", "in-front-3.3"],
+)
 @pytest.mark.parametrize("S,rho", [(5, 2.0), (3, 1.0)])
-def test_point_source_spatio_angular_fills_disk(focus, S, rho):
+@pytest.mark.parametrize("interpolation", ["bilinear", "nearest"])
+def test_point_source_spatio_angular_fills_disk(focus, S, rho, interpolation):
+    """A point's bokeh is a filled uniform disk, also when |d - d_F| is no integer.
+
+    Non-integer cases: the copies sit at fractions of a pixel; before each
+    view's cell was drawn at its exact sub-pixel position the cells overlapped
+    or left gaps by the fraction (max/min inside the disk at Delta = 4.5 on
+    5x5, rho_A = 2: 1.65 bilinear, 4.0 nearest; now 1.000).
+    """
     lf = point_lightfield(S=S, d=0.0)
-    img = refocus_quiet(lf, "spatio_angular", focus=focus, aperture=rho)[..., 0]
-    rho_c = rho * 4.0  # Eq. 6
+    img = refocus_quiet(lf, "spatio_angular", focus=focus, aperture=rho, interpolation=interpolation)[..., 0]
+    rho_c = rho * abs(focus)  # Eq. 6 (the point is at d = 0)
     yy, xx = np.mgrid[:64, :64]
     r = np.hypot(yy - 32, xx - 32)
     lit = img > 1e-6
@@ -160,13 +171,11 @@ def test_dense_rendered_lightfield_matches_sas(tmp_path):
     SAS's interpolation softens the in-focus plane that the filter takes sharp
     from the centre view, and occlusion edges differ.
     """
-    render = pytest.importorskip("lfbench.render", reason="renderer module lfbench.render not importable")
-    try:
-        lf = render.render_lightfield(
-            "planes", views=5, size=160, focus="middle", cache_dir=tmp_path, progress=False, view_target_db=45.0
-        )
-    except Exception as e:  # pragma: no cover - depends on Mitsuba being usable
-        pytest.skip(f"renderer not usable here: {type(e).__name__}: {e}")
+    from lfbench.render import render_lightfield
+
+    lf = render_lightfield(
+        "planes", views=5, size=160, focus="middle", cache_dir=tmp_path, progress=False, view_target_db=45.0
+    )
     ref = lfbench.refocus(lf, "sas", focus=0.0, aperture=2.0)
     img = lfbench.refocus(lf, "spatio_angular", focus=0.0, aperture=2.0)
     assert psnr(lf.centre, ref) < 37.0  # something is defocused

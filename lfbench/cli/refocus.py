@@ -98,6 +98,7 @@ def parse_params(spec, items: list[str]) -> dict:
             out[key] = value  # unknown keys: make_params names them with the valid ones
             continue
         tname = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+        expected = _expected(default, tname)
         try:
             if value.lower() == "none" and (default is None or "None" in tname):
                 out[key] = None
@@ -115,10 +116,25 @@ def parse_params(spec, items: list[str]) -> dict:
             else:
                 out[key] = value
         except ValueError:
-            raise UsageError(
-                f"--param {key}={value!r}: expected {type(default).__name__} (default {default!r})"
-            ) from None
+            raise UsageError(f"--param {key}={value!r}: expected {expected} (default {default!r})") from None
     return out
+
+
+def _expected(default, tname: str) -> str:
+    """What a parameter's value must look like, in words (a None default says nothing by its type)."""
+    if isinstance(default, (tuple, list)) or "tuple" in tname:
+        kind = "a comma-separated list of numbers"
+    elif isinstance(default, bool) or "bool" in tname:
+        kind = "true or false"
+    elif isinstance(default, int) or tname.startswith("int"):
+        kind = "an integer (int)"
+    elif isinstance(default, float) or tname.startswith("float"):
+        kind = "a number (float)"
+    else:
+        kind = "a string"
+    if default is None or "None" in tname:
+        kind += " or none"
+    return kind
 
 
 def _number(v: str):
@@ -184,7 +200,15 @@ def cmd_refocus(args) -> int:
     lf = lfbench.load(folder)
     A = args.subsample
     if A > 1:
+        S0, T0 = lf.grid_shape
         lf = lf.subsample(A)
+        if lf.grid_shape == (1, 1):
+            # A 1x1 grid is one pinhole view: no aperture, no refocusing.  Methods
+            # may accept it (rho_A is then 0 views), but for the CLI it is a mistake.
+            raise UsageError(
+                f"--subsample {A} leaves a 1x1 grid of the {S0}x{T0} light field: nothing to refocus; "
+                f"use --subsample <= {max((min(S0, T0) - 1) // 2, 1)}"
+            )
     focus, aperture = args.focus * A, args.aperture / A
     if spec.needs is not Needs.NONE:
         if args.disparity == "none":
