@@ -41,6 +41,14 @@ draw position is blended towards the read pixel, :func:`exact_weight`).  Drawing
 whole pixels of interpolated views misplaced them by up to 1/2 px: at Delta
 = 4.5 a point's disk had max/min 1.65 (bilinear) to 4.0 (nearest).
 
+Masks (Eq. 11's alpha_d): by default each view's own pixels at the bin's
+disparity, from the centre map forward-warped into that view
+(:func:`warp_disparity`, :func:`view_pixel_index`; ``masks="warped"``); the
+centre view's mask moved to the copies (``masks="centre"``) blurs occluders
+seen at a side view's copy position into the background (see
+:func:`dispblur`).  The warp costs one z-buffered scatter, a hole fill and
+a sort per view (about 13 ms per 512^2 view).
+
 Performance: a cell entirely inside the aperture has a separable kernel, so
 views with the same sub-pixel residuals are summed first and convolved
 once (an x pass per group, a y pass per row key); only the views with
@@ -130,6 +138,106 @@ def disparity_bins(D: np.ndarray, focus: float, aperture: float, *, bin_px: floa
                     (int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1))
             )
     return bins
+
+
+def bin_codes(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1.0) -> np.ndarray:
+    """Per-pixel bin of :func:`disparity_bins` as one int16 code: ``2 n + (side > 0)``, -1 in focus.
+
+    The same half-open rule as :func:`disparity_bins` (so a warped view's
+    pixels fall in the bins of the centre's), for labelling each view's own
+    disparity map (``masks="warped"``).
+    """
+    delta = np.asarray(D, dtype=np.float64) - float(focus)
+    t = in_focus_threshold(aperture)
+    w = float(bin_px) / float(aperture)
+    mag = np.abs(delta)
+    out = np.full(delta.shape, -1, dtype=np.int16)
+    sel = mag > t
+    n = np.maximum(np.ceil((mag[sel] - t) / w).astype(np.int64) - 1, 0)
+    out[sel] = (2 * n + (delta[sel] > 0)).astype(np.int16)
+    return out
+
+
+def bin_code(b: "Bin") -> int:
+    return 2 * b.index + (1 if b.side > 0 else 0)
+
+
+def _fill_line(buf: np.ndarray, axis: int) -> np.ndarray:
+    """Holes (-inf) take the farther (smaller d) of their nearest valid neighbours along ``axis``."""
+    a = np.moveaxis(buf, axis, -1)
+    L = a.shape[-1]
+    valid = np.isfinite(a)
+    ar = np.arange(L, dtype=np.int32)
+    left = np.maximum.accumulate(np.where(valid, ar, -1), axis=-1)
+    right = np.minimum.accumulate(np.where(valid, ar, L)[..., ::-1], axis=-1)[..., ::-1]
+    lv = np.where(left >= 0, np.take_along_axis(a, np.clip(left, 0, L - 1), -1), np.inf)
+    rv = np.where(right < L, np.take_along_axis(a, np.clip(right, 0, L - 1), -1), np.inf)
+    fill = np.minimum(lv, rv)
+    out = np.where(valid, a, np.where(np.isfinite(fill), fill, -np.inf))
+    return np.moveaxis(out, -1, axis)
+
+
+def warp_disparity(D: np.ndarray, offset, shift) -> np.ndarray:
+    """View ``offset``'s own disparity map, forward-warped from the centre's ``D`` (the view synthesis of Sec. 3).
+
+    Coordinates are those of the view shifted by the integer ``shift`` (px;
+    ``J(k) = I(k - shift)``, as in :func:`lf_refocus`): centre pixel ``p`` of
+    disparity ``d`` lands at ``round(p - o d + shift)``.  Where several land
+    on one pixel the nearest (largest d) wins (z-buffer: it occludes the
+    others).  Holes - pixels the centre cannot see (disocclusions, the image
+    border) and rounding cracks - take the farther of their nearest filled
+    neighbours along the offset's main axis (disoccluded content is
+    background), then along the other axis; what is left (no neighbour) takes
+    the centre's value at that pixel.
+    """
+    D = np.asarray(D, dtype=np.float64)
+    H, W = D.shape
+    oy, ox = (float(v) for v in offset)
+    sy, sx = (float(v) for v in shift)
+    D32 = D.astype(np.float32)
+    ty = np.rint(np.arange(H, dtype=np.float32)[:, None] + np.float32(sy) - np.float32(oy) * D32).astype(np.int32)
+    tx = np.rint(np.arange(W, dtype=np.float32)[None, :] + np.float32(sx) - np.float32(ox) * D32).astype(np.int32)
+    ok = (ty >= 0) & (ty < H) & (tx >= 0) & (tx < W)
+    if oy == 0 and ox == 0 and sy == 0 and sx == 0:
+        return D.copy()
+    buf = np.full(H * W, -np.inf)  # float64: the values stay D's own, so they fall in D's bins
+    np.maximum.at(buf, (ty * W + tx)[ok], D[ok])
+    buf = buf.reshape(H, W)
+    first, second = (1, 0) if abs(ox) >= abs(oy) else (0, 1)
+    buf = _fill_line(buf, first)
+    if not np.isfinite(buf).all():
+        buf = _fill_line(buf, second)
+    return np.where(np.isfinite(buf), buf, D)
+
+
+def view_pixel_index(D, offsets, shifts, focus, aperture, *, bin_px: float = 1.0) -> list[dict[int, np.ndarray]]:
+    """For each view: ``{bin code: flat pixel indices}`` of its warped disparity (:func:`warp_disparity`).
+
+    These are the views' own alpha_d (``masks="warped"``): sorted once per
+    view, so a bin costs only its pixels.
+    """
+    out = []
+    for o, q in zip(np.asarray(offsets, np.float64), np.asarray(shifts, np.float64)):
+        codes = bin_codes(warp_disparity(D, o, q), focus, aperture, bin_px=bin_px).ravel()
+        order = np.argsort(codes, kind="stable").astype(np.int32)  # radix sort on int16
+        ends = np.cumsum(np.bincount(codes.astype(np.int64) + 1))  # code c ends at ends[c + 1]
+        out.append({c - 1: order[ends[c - 1]:ends[c]] for c in np.nonzero(np.bincount(codes.astype(np.int64) + 1))[0] if c > 0})
+    return out
+
+
+def _level_pixels(idx: np.ndarray, shape: tuple[int, int], lvl: int):
+    """(y, x, weight) of a full-resolution pixel set at pyramid level ``lvl`` (box averages of the binary mask)."""
+    H, W = shape
+    y, x = idx // W, idx % W
+    if lvl == 0:
+        return y, x, np.ones(len(idx), np.float32)
+    h, w = H, W
+    for _ in range(lvl):
+        h, w = -(-h // 2), -(-w // 2)
+    ly, lx = y >> lvl, x >> lvl
+    cnt = np.bincount(ly.astype(np.int64) * w + lx, minlength=h * w)
+    nz = np.nonzero(cnt)[0]
+    return nz // w, nz % w, (cnt[nz] / 4.0**lvl).astype(np.float32)
 
 
 # ------------------------------------------------------------------ Eq. 10
@@ -408,6 +516,7 @@ def dispblur(
     workers: int | None = None,
     frac: np.ndarray | None = None,
     read: str = "bilinear",
+    view_pixels: list[dict[int, np.ndarray]] | None = None,
 ) -> dict[int, dict[int, tuple[np.ndarray, np.ndarray]]]:
     """DISPBLUR of Algorithm 1 (Eq. 11) for both sides, optionally multi-scale.
 
@@ -430,6 +539,10 @@ def dispblur(
 
     read : {"bilinear", "nearest"}
         How a view's content is read at its copy's sub-pixel position.
+    view_pixels : from :func:`view_pixel_index`, optional
+        Each view's own alpha_d (``masks="warped"``): view o contributes the
+        pixels that *it* sees at the bin's disparity, at their own position,
+        instead of whatever lies at its copy of the centre mask.
 
     Returns ``{side: {level: (numerator (h, w, 3), denominator (h, w))}}`` at
     each level's resolution; :func:`collapse` brings them to full size.
@@ -442,8 +555,17 @@ def dispblur(
     channel mask instead of re-shifting the 3-channel view keeps Eq. 9's
     single shift.  With ``nearest`` the mask stays binary (as the paper says)
     and its edge is placed to within 1/2 px.
+
+    That moved centre mask is the paper-literal reading (``masks="centre"``,
+    ``view_pixels=None``).  Its defect: where view o's copy position of a
+    background point shows an occluder (a fence bar), the bar's colour is
+    blurred into the background (ghost bars, measured 28.1 dB against dense
+    SAS on the rendered HCI fence), and background that side views see behind
+    the occluder never contributes.  ``view_pixels`` (each view's own pixels
+    at the bin, from its warped disparity) avoids both, as SAS does.
     """
     pyr = _Pyramid(views) if max_level > 0 else None
+    full_shape = views.shape[1:3]
     out: dict[int, dict[int, list]] = {-1: {}, 1: {}}
     for b in bins:
         lvl = 0 if level_of is None else int(min(max(level_of(b.delta), 0), max_level))
@@ -458,29 +580,47 @@ def dispblur(
             box0 = (r0 // s, -(-r1 // s), c0 // s, -(-c1 // s))
         h_, w_ = V.shape[1:3]
         fr = None if frac is None else np.asarray(frac, np.float64) * 2.0**-lvl  # px scale with the level
-        _, _, resid, rfrac = copy_residuals(offsets, delta, fr, read)
+        g_, t_, resid, rfrac = copy_residuals(offsets, delta, fr, read)
+        pix = None
+        if view_pixels is not None:
+            # each view's own pixels of this bin at this level: (y, x, weight), view coordinates
+            code = bin_code(b)
+            empty = np.zeros(0, np.int32)
+            pix = [_level_pixels(vp.get(code, empty), full_shape, lvl) for vp in view_pixels]
+            # the crop holds where the views' pixels are drawn (they lie within ~|o Delta| of the centre's);
+            # y is sorted (row-major pixel order), x is not
+            ext = [(p_[0][0] + dy, p_[0][-1] + dy, p_[1].min() + dx, p_[1].max() + dx)
+                   for p_, dy, dx in zip(pix, g_[:, 0] - t_[:, 0], g_[:, 1] - t_[:, 1]) if len(p_[0])]
+            if not ext:
+                continue
+            e = np.array(ext)
+            r0, r1, c0, c1 = box0
+            box0 = (min(r0, int(e[:, 0].min())), max(r1, int(e[:, 1].max()) + 1),
+                    min(c0, int(e[:, 2].min())), max(c1, int(e[:, 3].max()) + 1))
+            box0 = (max(box0[0], 0), min(box0[1], V.shape[1]), max(box0[2], 0), min(box0[3], V.shape[2]))
         kernels, groups = view_kernels(
             offsets, delta, aperture, shape, residuals=resid, supersample=supersample, whole_disk=whole_disk,
             read_frac=None if whole_disk else rfrac,
         )
         half = kernels_half(kernels)
         # Crop: the mask's box grown by the largest copy offset |o Delta| and the kernel reach.
-        reach = 0.0 if whole_disk else float(np.max(np.abs(offsets)) + 0.5) * abs(delta) + 1.0
+        reach = 0.0 if whole_disk or pix is not None else float(np.max(np.abs(offsets)) + 0.5) * abs(delta) + 1.0
         m = int(math.ceil(reach)) + half + 2
         r0, r1, c0, c1 = box0
         box = (max(r0 - m, 0), min(r1 + m, h_), max(c0 - m, 0), min(c1 + m, w_))
         if mask_interpolation == "nearest":
-            res = _blur_bin_sparse(V, offsets, delta, fr, mask, box0, box, kernels, groups, workers, read)
+            res = _blur_bin_sparse(V, offsets, delta, fr, mask, box0, box, kernels, groups, workers, read, pix)
         else:
-            res = _blur_bin_dense(V, offsets, delta, fr, mask, box, kernels, groups, mask_interpolation, workers, read)
+            res = _blur_bin_dense(V, offsets, delta, fr, mask, box, kernels, groups, mask_interpolation, workers, read, pix)
         slot = out[b.side].setdefault(lvl, [np.zeros((h_, w_, 3), np.float32), np.zeros((h_, w_), np.float32)])
         slot[0][box[0] : box[1], box[2] : box[3]] += res[..., :3]
         slot[1][box[0] : box[1], box[2] : box[3]] += res[..., 3]
     return {side: {l: (v[0], v[1]) for l, v in d.items()} for side, d in out.items()}
 
 
-def _blur_bin_dense(V, offsets, delta, frac, mask, box, kernels, groups, mask_interpolation, workers, read="bilinear"):
-    """One bin of Eq. 11 with dense per-view arrays (any mask interpolation)."""
+def _blur_bin_dense(V, offsets, delta, frac, mask, box, kernels, groups, mask_interpolation, workers, read="bilinear",
+                    pix=None):
+    """One bin of Eq. 11 with dense per-view arrays (any mask interpolation; ``pix``: the views' own masks)."""
     ch, cw = box[1] - box[0], box[3] - box[2]
     acc = _Accumulator((ch, cw, 4), kernels_half(kernels), workers)
     g, t, _, _ = copy_residuals(offsets, delta, frac, read)
@@ -491,7 +631,14 @@ def _blur_bin_dense(V, offsets, delta, frac, mask, box, kernels, groups, mask_in
         if k is None:
             continue
         # alpha_d(y + z): the mask moved onto view n's copy (rounded with "nearest")
-        a = _shift_mask(mask, z[n, 0], z[n, 1], box, mask_interpolation)
+        if pix is None:
+            a = _shift_mask(mask, z[n, 0], z[n, 1], box, mask_interpolation)
+        else:  # view n's own alpha_d (already in its coordinates)
+            a = np.zeros((ch, cw), np.float32)
+            y, x, wv = pix[n]
+            y, x = y - box[0], x - box[2]
+            ok = (y >= 0) & (y < ch) & (x >= 0) & (x < cw)
+            a[y[ok], x[ok]] = wv[ok]
         if not a.any():
             continue
         M = np.empty((ch, cw, 4), dtype=np.float32)
@@ -531,7 +678,7 @@ def kernels_half(kernels) -> int:
     return 0
 
 
-def _blur_bin_sparse(V, offsets, delta, frac, mask, box0, box, kernels, groups, workers, read="bilinear"):
+def _blur_bin_sparse(V, offsets, delta, frac, mask, box0, box, kernels, groups, workers, read="bilinear", pix=None):
     """One bin of Eq. 11 touching only the mask's pixels (nearest-moved masks).
 
     Why: a bin's mask covers a small part of the image, and every pixel lies
@@ -546,11 +693,12 @@ def _blur_bin_sparse(V, offsets, delta, frac, mask, box0, box, kernels, groups, 
     N, h_, w_, _ = V.shape
     ch, cw = box[1] - box[0], box[3] - box[2]
     r0, r1, c0, c1 = box0
-    sub = mask[r0:r1, c0:c1]
-    py, px = np.nonzero(sub)
-    wts = sub[py, px].astype(np.float32)
-    py += r0
-    px += c0
+    if pix is None:  # the centre's mask (masks="centre"), moved to each view below
+        sub = mask[r0:r1, c0:c1]
+        py, px = np.nonzero(sub)
+        wts = sub[py, px].astype(np.float32)
+        py += r0
+        px += c0
     flat_out = np.zeros((ch * cw, 4), np.float32)
     grouped: dict = {}
     acc = None
@@ -559,12 +707,15 @@ def _blur_bin_sparse(V, offsets, delta, frac, mask, box0, box, kernels, groups, 
     for n, k in enumerate(kernels):
         if k is None:
             continue
-        y, x = py - g[n, 0], px - g[n, 1]  # the bin's pixels as view n sees them: alpha_d(y + round(z))
-        ok = (y >= 0) & (y < h_) & (x >= 0) & (x < w_)
-        if not ok.all():
-            y, x, wv = y[ok], x[ok], wts[ok]
-        else:
+        if pix is None:
+            y, x = py - g[n, 0], px - g[n, 1]  # the bin's pixels as view n sees them: alpha_d(y + round(z))
             wv = wts
+        else:
+            y, x, wv = pix[n]  # view n's own pixels of the bin (masks="warped"), inside the view
+        if pix is None:
+            ok = (y >= 0) & (y < h_) & (x >= 0) & (x < w_)
+            if not ok.all():
+                y, x, wv = y[ok], x[ok], wv[ok]
         if len(y) == 0:
             continue
         vals = np.empty((len(y), 4), np.float32)
@@ -574,7 +725,9 @@ def _blur_bin_sparse(V, offsets, delta, frac, mask, box0, box, kernels, groups, 
         # scattered around p - round(o Delta), the cell drawn at the residual
         yc = y + (g[n, 0] - t[n, 0]) - box[0]
         xc = x + (g[n, 1] - t[n, 1]) - box[2]
-        if (g[n] != t[n]).any():
+        if pix is not None and (yc[0] < 0 or yc[-1] >= ch or xc.min() < 0 or xc.max() >= cw) or (
+            pix is None and (g[n] != t[n]).any()
+        ):
             inb = (yc >= 0) & (yc < ch) & (xc >= 0) & (xc < cw)
             if not inb.all():
                 yc, xc, vals = yc[inb], xc[inb], vals[inb]
@@ -805,6 +958,7 @@ def check_params(p) -> None:
         "mask_interpolation": ("nearest", "bilinear"),
         "denominator": ("alpha_F", "one"),
         "foreground_alpha": ("binary", "coverage"),
+        "masks": ("warped", "centre"),
     }
     for field, options in choices.items():
         if hasattr(p, field) and getattr(p, field) not in options:
@@ -881,6 +1035,11 @@ def lf_refocus(lf, request, params, *, multiscale: bool = False, single_image: b
                 lf.views[i, j], -q[n, 0], -q[n, 1], interpolation="nearest", border=params.border
             )
     parts = {-1: {}, 1: {}}
+    view_pixels = None
+    if bins and not single_image and getattr(params, "masks", "centre") == "warped":
+        # alpha_d per view: each view's own disparity, forward-warped from D (z-buffer, holes
+        # from the background), in the integer-shifted frame; see dispblur and warp_disparity.
+        view_pixels = view_pixel_index(D, offsets, q, d_F, rho_A, bin_px=params.bin_px)
     if bins:
         if multiscale and single_image:
             # One view carries the whole CoC: its kernel is a disk of rho_C = rho_A |Delta| px,
@@ -902,6 +1061,7 @@ def lf_refocus(lf, request, params, *, multiscale: bool = False, single_image: b
             max_level=max_level_for((H, W)) if multiscale else 0,
             frac=None if single_image else frac,
             read="nearest" if getattr(params, "interpolation", "bilinear") == "nearest" else "bilinear",
+            view_pixels=view_pixels,
         )
     bg = collapse(parts[-1], (H, W))
     fg = collapse(parts[1], (H, W))

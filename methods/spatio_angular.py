@@ -25,9 +25,22 @@ How the paper's ambiguities are resolved (details next to the code in
 * Disparity loop: half-open bins of width ``bin_px / rho_A`` in |d - d_F|
   counted outwards from 1/(2 rho_A) (CoC radius step ``bin_px`` px; the paper's
   unit step at rho_A = 1); each bin uses the mean disparity of its pixels.
-* alpha_d: the bin's pixels of the centre view's D, moved to each view's copy
-  of them (``alpha_d(y + o (d - d_F))``) before multiplying; binary with
-  ``mask_interpolation="nearest"``.
+* alpha_d (``masks``): Eq. 11 multiplies view (i, j) by "a binary mask
+  identifying pixels corresponding to the disparity value d"; we read it as
+  *that view's own* pixels at d (default ``"warped"``): each view's disparity
+  is the centre's D forward-warped into it (z-buffer, nearer wins; holes -
+  what the centre cannot see - filled from the farther neighbour, i.e. the
+  paper's view synthesis by disparity warping; ``lfbench.bokeh.warp_disparity``),
+  so still ``needs="centre"``.  ``"centre"`` keeps the first reading: the
+  centre view's bin mask moved to each view's copy of it (``alpha_d(y + o
+  (d - d_F))``).  Where a side view's copy of a background point shows an
+  occluder, that reading blurs the occluder's colour into the background
+  (ghost bars) and never uses the background the side views see behind it:
+  on the rendered HCI fence (9x9 at 512 px, subsampled by 2, rho_A = 2,
+  d_F = 0) 28.1 dB against dense SAS with ``"centre"``, 46.9 dB with
+  ``"warped"`` (SAS on the same 5x5: 37.4 dB); planes 36.4 -> 47.8 dB.
+  In-focus pixels stay the centre view's (alpha_F, Eq. 12), so background
+  hidden in the centre view but *in focus* is still missing (as in sibr).
 * Sides, our sign (d > 0 near): background d - d_F < -1/(2 rho_A), foreground
   d - d_F > 1/(2 rho_A), in focus otherwise (Eq. 8).  The paper's d_end =
   -1/(2 rho_A) for the background and d_start = 1/(2 rho_A) for the foreground
@@ -61,7 +74,12 @@ aperture_shape : {"disk", "polygon", "square"}; blades (polygon), rotation (radi
 bin_px : float > 0
     CoC-radius step between disparity bins, px (default 1).
 mask_interpolation : {"nearest", "bilinear"}
-    How alpha_d is moved to each view's copy (nearest keeps it binary).
+    With ``masks="centre"``: how alpha_d is moved to each view's copy
+    (nearest keeps it binary).  With ``"warped"`` the masks are the views'
+    own, binary; "bilinear" then only selects the dense code path.
+masks : {"warped", "centre"}
+    alpha_d per view from its warped disparity (default) or the centre's
+    mask moved to the copies (the paper-literal reading, for comparison).
 denominator : {"alpha_F", "one"}
     Eq. 12 denominator term: our reading (default) or as printed.
 foreground_alpha : {"coverage", "binary"}
@@ -86,6 +104,7 @@ class SpatioAngularParams:
     rotation: float = 0.0
     bin_px: float = 1.0
     mask_interpolation: str = "nearest"
+    masks: str = "warped"
     denominator: str = "alpha_F"
     foreground_alpha: str = "coverage"
     supersample: int = 4

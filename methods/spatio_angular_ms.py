@@ -21,8 +21,9 @@ result equals ``spatio_angular`` exactly (tested).
 What it loses against single scale: at level l the content is box-averaged
 over 2^l px and re-interpolated (the round trip is a low-pass; a bright
 point's bokeh gets a rim softened over ~2^l px and its sharp disk edge is
-lost); alpha_d is averaged to a soft mask and moved to the nearest level-l
-pixel, so depth edges are placed to ~2^(l-1) px and blur across them leaks
+lost); alpha_d (each view's own warped mask with the default
+``masks="warped"``, see ``spatio_angular``) is averaged to a soft mask at
+level l, so depth edges are placed to ~2^(l-1) px and blur across them leaks
 over that band; each view's copy of a point is moved to the level-l grid
 by the box average, so for an isolated bright point the cells no longer
 tile exactly and the bokeh disk is uneven (max/min 5.3 inside a 12 px disk
@@ -33,8 +34,8 @@ radius within a bin is quantised as in single scale.
 Parameters
 ----------
 As ``spatio_angular`` (interpolation, border, aperture_shape, blades,
-rotation, bin_px, mask_interpolation, denominator, foreground_alpha,
-supersample), plus
+rotation, bin_px, mask_interpolation, masks, denominator,
+foreground_alpha, supersample), plus
 
 max_cell_px : float
     Largest per-view cell (kernel side) filtered at any level, px (default 2).
@@ -58,6 +59,7 @@ class SpatioAngularMSParams:
     rotation: float = 0.0
     bin_px: float = 1.0
     mask_interpolation: str = "nearest"
+    masks: str = "warped"
     denominator: str = "alpha_F"
     foreground_alpha: str = "coverage"
     supersample: int = 4

@@ -10,7 +10,7 @@ import pytest
 import lfbench
 from lfbench import bokeh
 from tests.conftest import plane_lightfield
-from tests.test_methods_spatio_angular import point_lightfield, refocus_quiet, two_planes
+from tests.test_methods_spatio_angular import bar_neighbourhood, bars, point_lightfield, refocus_quiet, two_planes
 
 
 def test_ms_equals_single_scale_where_kernels_fit_level_0():
@@ -104,8 +104,10 @@ def test_sibr_hides_what_the_centre_view_cannot_see():
     the square's edge (centre view: foreground) SAS on 5x5 sees the background
     through its side views, SIBR cannot.  Measured when written (PSNR in the
     band): SAS 43.9, sibr 27.5, spatio_angular 27.8 dB: the filter shares the
-    limitation, because its masks alpha_d come from the centre view's disparity
-    (Algorithm 1), so the hidden background is in no bin.  Elsewhere (> 4 px
+    limitation, because the hidden background is in focus and in-focus pixels
+    are the centre view's (alpha_F from its disparity, Eq. 12): it is in no
+    blurred bin, so the per-view (warped) masks do not bring it back either
+    (27.8 dB with masks="warped" and "centre" alike, measured).  Elsewhere (> 4 px
     from the edge) both are fine.  Bounds: the measured values with 3 dB margin.
     """
     dense = two_planes(S=17, d_near=0.25, d_far=-0.25)
@@ -144,3 +146,22 @@ def test_sibr_is_invariant_to_subsampling(focus, rho):
         got = refocus_quiet(lf.subsample(a), "sibr", focus=focus * a, aperture=rho / a)
         assert np.abs(got - want).max() < 1e-5, a
     assert not np.allclose(want, lf.centre, atol=1e-3)  # something is blurred
+
+
+def test_ms_thin_bars_leave_no_ghosts_at_level_1():
+    """As the single-scale ghost test, with the background bin at level 1 (Delta = -4 px, max_cell_px = 2).
+
+    Dense 9x9 SAS reference (d = 0.5 / -1.5 px/view, rho_A = 4) against the
+    5x5 subsampling.  Measured when written, PSNR in the 0.5-10 px band beside
+    the bars: warped masks 59.1 dB (max error 0.005), centre masks 21.9 dB
+    (0.22), SAS on 5x5 51.7 dB.  Bounds: > 50 dB; centre < 30 dB.
+    """
+    lf = bars(H=128, d_far=-1.5)
+    ref = lfbench.refocus(lf, "sas", focus=0.5, aperture=4.0)
+    sub = lf.subsample(2)
+    region = bar_neighbourhood(128, 10, 20)
+    warped = lfbench.refocus(sub, "spatio_angular_ms", focus=1.0, aperture=2.0)
+    centre = lfbench.refocus(sub, "spatio_angular_ms", focus=1.0, aperture=2.0, masks="centre")
+    err = lambda img: 10 * np.log10(1 / np.mean((img[region].astype(np.float64) - ref[region]) ** 2))  # noqa: E731
+    assert err(warped) > 50.0
+    assert err(centre) < 30.0

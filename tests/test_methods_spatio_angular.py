@@ -143,6 +143,104 @@ def test_plane_at_focus_gives_centre_view(method):
     assert np.abs(img[m:-m, m:-m] - lf.centre[m:-m, m:-m]).max() < 1e-5
 
 
+def bars(S=9, H=96, d_near=0.5, d_far=-0.5, width=3.0, period=16, seed=3):
+    """Thin bright vertical bars (3 px every 16 px, area-antialiased) in front of a dark textured plane.
+
+    Exact per-view geometry (each layer moved by its disparity), with the
+    true per-view disparity (bar where its coverage >= 1/2).
+    """
+    far = 0.3 * plane_lightfield(S, S, H, H, d_far, seed=seed).views
+    c = (S - 1) // 2
+    xx = np.arange(H, dtype=np.float64)
+    views = np.empty_like(far)
+    disp = np.empty((S, S, H, H), np.float32)
+    for i in range(S):
+        for j in range(S):
+            ph = np.mod(xx + (j - c) * d_near - 4.0, period)  # phase in the centre view's frame
+            m = np.clip(np.minimum(ph + 0.5, width - (ph - 0.5)), 0, 1) + np.clip(ph + 0.5 - period, 0, 1)
+            m = np.broadcast_to(m[None, :], (H, H))
+            views[i, j] = far[i, j] * (1 - m[..., None]) + 0.9 * m[..., None]
+            disp[i, j] = np.where(m >= 0.5, d_near, d_far)
+    return lfbench.LightField.from_arrays(views, disparity=disp)
+
+
+def bar_neighbourhood(H, reach, margin, period=16):
+    """Background pixels 0.5 ... ``reach`` px from a bar's edge (centre view), ``margin`` px from the border."""
+    ph = np.mod(np.arange(H) - 4.0, period)
+    dist = np.minimum(np.abs(ph - 1.0) - 1.5, np.abs(ph - period - 1.0) - 1.5)
+    region = np.zeros((H, H), bool)
+    region[margin:-margin, margin:-margin] = ((dist > 0.5) & (dist < reach))[None, margin:-margin]
+    return region
+
+
+def test_thin_bars_leave_no_ghosts_in_the_background():
+    """Bars in focus over a blurred background: the background next to a bar must not take the bar's colour.
+
+    Reference: SAS on the dense 9x9 grid (|d| = 0.5 px/view, rho_A = 4); the
+    filter runs on its alpha_s = 2 subsampling (5x5, background Delta = -2 px,
+    rho_A = 2).  A side view's copy position of a background point next to a
+    bar shows the bar; the paper-literal centre mask moved to the copies
+    (masks="centre") blurs that bar colour into the background.  Measured when
+    written, PSNR in the 0.5-6 px band beside the bars: warped 67.8 dB (max
+    error 0.001), centre 32.4 dB (max error 0.11), SAS on 5x5 57.4 dB.
+    Bounds: warped > 55 dB and max error < 0.01; centre < 40 dB.
+    """
+    lf = bars()
+    ref = lfbench.refocus(lf, "sas", focus=0.5, aperture=4.0)
+    sub = lf.subsample(2)
+    region = bar_neighbourhood(96, 6, 12)
+    warped = lfbench.refocus(sub, "spatio_angular", focus=1.0, aperture=2.0)  # default masks="warped"
+    centre = lfbench.refocus(sub, "spatio_angular", focus=1.0, aperture=2.0, masks="centre")
+    assert psnr(warped[region], ref[region]) > 55.0
+    assert np.abs(warped - ref)[region].max() < 0.01
+    assert psnr(centre[region], ref[region]) < 40.0  # the defect the warped masks remove
+    # the dense path (bilinear mask interpolation) uses the same per-view masks
+    dense = lfbench.refocus(sub, "spatio_angular", focus=1.0, aperture=2.0, mask_interpolation="bilinear")
+    assert np.abs(dense - warped).max() < 1e-5
+
+
+def test_warped_disparity_is_each_views_own_on_exact_bars():
+    """Forward warping the centre map with a z-buffer gives every view's true map (array-built, exact).
+
+    Away from the border (where content enters that the centre never saw) it
+    must match exactly; the centre map itself is wrong on 12-25 % of pixels.
+    """
+    lf = bars(H=64, d_far=-1.5).subsample(2)  # d = 1 and -3 px/view, views up to 2 steps out
+    D = lf.centre_disparity
+    offs = lf.view_offsets(lf.centre_index)
+    b = 2 * 3 + 1
+    for ij in [(0, 0), (0, 4), (2, 3), (4, 1), (3, 3)]:
+        w = bokeh.warp_disparity(D, offs[ij], np.zeros(2))
+        gt = lf.disparity[ij]
+        assert np.array_equal(w[b:-b, b:-b], gt[b:-b, b:-b]), ij
+        assert (D != gt)[b:-b, b:-b].mean() > 0.1
+
+
+def test_warped_disparity_on_rendered_fence(tmp_path):
+    """The warped maps against the renderer's per-view ground truth (used here only, never in the method).
+
+    Rendered fence, 5x5 at 128 px (|d| <= 0.34 px/view): pixels off by more
+    than 1/2 px (outside a border of the largest shift), mean over the views,
+    measured 2.8 % warped against 4.3 % for the centre map unwarped; the rest
+    are sub-pixel edge positions that a nearest-pixel warp cannot place.
+    Bounds: < 3.5 % and at least 1 point below the unwarped map.
+    """
+    from lfbench.render import render_lightfield
+
+    lf = render_lightfield("fence", views=5, size=128, cache_dir=tmp_path, progress=False)
+    D = lf.centre_disparity
+    offs = lf.view_offsets(lf.centre_index)
+    wrong = []
+    for ij in np.ndindex(5, 5):
+        b = int(np.ceil(np.abs(offs[ij]).max() * np.abs(D).max())) + 1
+        w = bokeh.warp_disparity(D, offs[ij], np.zeros(2))
+        gt = lf.disparity[ij]
+        wrong.append(((np.abs(w - gt) > 0.5)[b:-b, b:-b].mean(), (np.abs(D - gt) > 0.5)[b:-b, b:-b].mean()))
+    warped, unwarped = np.mean(wrong, axis=0) * 100
+    assert warped < 3.5
+    assert warped < unwarped - 1.0
+
+
 # ------------------------------------------------------------------ dense grid
 @pytest.mark.parametrize("focus", [-0.6, 0.8], ids=["background-in-focus", "square-in-focus"])
 def test_dense_two_planes_match_sas(focus):
@@ -270,6 +368,8 @@ def test_request_errors_through_refocus():
         ("spatio_angular", {"foreground_alpha": "soft"}, "foreground_alpha"),
         ("spatio_angular", {"supersample": 0}, "supersample"),
         ("spatio_angular", {"mask_interpolation": "fourier"}, "mask_interpolation"),
+        ("spatio_angular", {"masks": "view"}, "masks"),
+        ("spatio_angular_ms", {"masks": "own"}, "masks"),
         ("spatio_angular_ms", {"sigma": 0.25}, "sigma"),
         ("spatio_angular_ms", {"max_cell_px": 0}, "max_cell_px"),
         ("sibr", {"rotation": float("inf")}, "rotation"),
