@@ -111,8 +111,25 @@ def two_plane_lightfield(views: int, size: int, alpha_s: int = 1, seed: int = 0)
     return LightField.from_arrays(views_arr, disparity=disp, meta={"bench": "two_plane", "alpha_s": alpha_s})
 
 
-def run_bench(cases=PAPER_CASES, methods: list[str] | None = None, *, repeats: int = 3, progress: bool = True):
-    """Time every method on every case; returns a DataFrame (one row per case and method)."""
+DEFAULT_FOCUS = 0.41  # px per view step: a generic fractional refocus, so that every shift interpolates
+
+
+def run_bench(
+    cases=PAPER_CASES,
+    methods: list[str] | None = None,
+    *,
+    repeats: int = 3,
+    progress: bool = True,
+    focus: float = DEFAULT_FOCUS,
+):
+    """Time every method on every case; returns a DataFrame (one row per case and method).
+
+    `focus` (d_F, px per view step of each benchmarked grid) defaults to a
+    fractional value: at d_F = 0 (the suites' protocol) shift-and-sum shifts
+    nothing and would be timed as a plain mean, not as refocusing.
+    """
+    if not np.isfinite(focus):
+        raise ValueError(f"focus must be finite, got {focus!r}")
     import pandas as pd
     from tqdm import tqdm
 
@@ -135,7 +152,7 @@ def run_bench(cases=PAPER_CASES, methods: list[str] | None = None, *, repeats: i
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
-                    req = make_request(lf, spec, focus=0.0, aperture=case.aperture)
+                    req = make_request(lf, spec, focus=focus, aperture=case.aperture)
                     run_method(spec, lf, req, params)  # warm-up
                 jobs.append((spec, req, params, []))
             except Exception as e:
@@ -154,7 +171,7 @@ def run_bench(cases=PAPER_CASES, methods: list[str] | None = None, *, repeats: i
             rows.append({"case": case.name, "shape": case.shape, "method": spec.name, "status": "ok", "error": "",
                          "seconds": float(np.median(t[:, 0])), "spread": float(t[:, 0].max() - t[:, 0].min()),
                          "prepare_seconds": float(np.median(t[:, 1])), "render_seconds": float(np.median(t[:, 2])),
-                         "repeats": repeats, "two_phase": spec.two_phase, "aperture": case.aperture,
+                         "repeats": repeats, "two_phase": spec.two_phase, "aperture": case.aperture, "focus": focus,
                          "alpha_s": case.alpha_s, "paper_column": f"{case.paper[0]} a={case.paper[1]}" if case.paper else "",
                          **rec})
         del lf
@@ -191,7 +208,8 @@ def render_markdown(df, cases) -> str:
     rec = df.iloc[0] if len(df) else {}
     lines = ["# lfbench bench: time per refocus", "",
              f"Machine: {rec.get('machine', '?')}, threads {rec.get('threads', '?')}, commit {rec.get('commit', '?')}. "
-             "Two-plane light field from arrays; median (spread = max - min) of the repeats after one warm-up, "
+             f"Two-plane light field from arrays, refocused at d_F = {rec.get('focus', '?')} px/view with rho_A = half the grid; "
+             "median (spread = max - min) of the repeats after one warm-up, "
              "methods run round-robin so that ratios are side by side. Seconds; two-phase methods show build + render.", ""]
     methods = list(dict.fromkeys(df["method"]))
     header = ["Method"] + [f"{c.name} ({c.shape})" for c in cases]

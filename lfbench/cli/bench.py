@@ -17,6 +17,8 @@ def register(sub) -> None:
     p.add_argument("--methods", nargs="+", metavar="NAME", help="only these methods (default: every registered one)")
     p.add_argument("--repeats", type=int, default=3, metavar="N", help="timed repeats after one warm-up (default 3)")
     p.add_argument("--out", default="reports/bench", metavar="DIR", help="output folder (default reports/bench)")
+    p.add_argument("--focus", type=float, default=None, metavar="D",
+                   help="refocus disparity d_F in px per view step of each grid (default 0.41: fractional, so shifts interpolate)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_bench)
 
@@ -30,7 +32,10 @@ def _bench(args) -> int:
     cases = [parse_size(s) for s in args.sizes] if args.sizes else list(PAPER_CASES)
     for m in args.methods or []:
         METHODS.get(m)
-    df = run_bench(cases, args.methods, repeats=args.repeats, progress=not args.no_progress)
+    from lfbench.bench import DEFAULT_FOCUS
+
+    focus = DEFAULT_FOCUS if args.focus is None else args.focus
+    df = run_bench(cases, args.methods, repeats=args.repeats, progress=not args.no_progress, focus=focus)
     for p in write_bench(df, cases, Path(args.out)):
         print(p)
     print(fdl_target_line(df))
