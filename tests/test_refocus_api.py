@@ -83,6 +83,6 @@ def test_nan_output_is_caught():
 
     try:
         with pytest.raises(RuntimeError, match="NaN"):
-            lfbench.refocus(plane_lightfield(3, 3, 4, 4), "_nan", focus=0.0, aperture=1.0)
+            lfbench.refocus(plane_lightfield(3, 3, 4, 4), "_nan", focus=1.5, aperture=1.0)
     finally:
         lfbench.METHODS.unregister("_nan")
