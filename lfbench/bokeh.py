@@ -946,6 +946,36 @@ def max_level_for(shape: tuple[int, int], min_size: int = 8) -> int:
 
 
 # ---------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class BokehParams:
+    """Parameters shared by every disparity-based filter (spatio_angular, _ms, sibr).
+
+    Each method's parameter dataclass extends this one; the method files
+    document every field.
+    """
+
+    aperture_shape: str = "disk"
+    blades: int = 6
+    rotation: float = 0.0
+    bin_px: float = 1.0
+    mask_interpolation: str = "nearest"
+    denominator: str = "alpha_F"
+    foreground_alpha: str = "coverage"
+    supersample: int = 4
+
+    def __post_init__(self):
+        check_params(self)
+
+
+@dataclass(frozen=True)
+class ViewFilterParams(BokehParams):
+    """Adds what filtering every view of the light field needs (spatio_angular, _ms)."""
+
+    interpolation: str = "bilinear"
+    border: str = "edge"
+    masks: str = "warped"
+
+
 def check_params(p) -> None:
     """Validation shared by the filter methods' parameter dataclasses; errors name the field."""
     from .aperture import SHAPES

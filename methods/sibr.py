@@ -29,20 +29,9 @@ from lfbench import bokeh, register_method
 
 
 @dataclass(frozen=True)
-class SIBRParams:
-    aperture_shape: str = "disk"
-    blades: int = 6
-    rotation: float = 0.0
-    bin_px: float = 1.0
-    mask_interpolation: str = "nearest"
-    denominator: str = "alpha_F"
-    foreground_alpha: str = "coverage"
-    supersample: int = 4
+class SIBRParams(bokeh.BokehParams):
     max_radius_px: float = 4.0
     sigma: float = 0.5
-
-    def __post_init__(self):
-        bokeh.check_params(self)
 
 
 @register_method("sibr", params=SIBRParams, needs="centre",

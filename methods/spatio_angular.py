@@ -96,21 +96,8 @@ from lfbench import bokeh, register_method
 
 
 @dataclass(frozen=True)
-class SpatioAngularParams:
-    interpolation: str = "bilinear"
-    border: str = "edge"
-    aperture_shape: str = "disk"
-    blades: int = 6
-    rotation: float = 0.0
-    bin_px: float = 1.0
-    mask_interpolation: str = "nearest"
-    masks: str = "warped"
-    denominator: str = "alpha_F"
-    foreground_alpha: str = "coverage"
-    supersample: int = 4
-
-    def __post_init__(self):
-        bokeh.check_params(self)
+class SpatioAngularParams(bokeh.ViewFilterParams):
+    """All fields are shared with spatio_angular_ms (see the module docstring)."""
 
 
 @register_method("spatio_angular", params=SpatioAngularParams, needs="centre",

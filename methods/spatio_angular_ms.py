@@ -51,23 +51,9 @@ from lfbench import bokeh, register_method
 
 
 @dataclass(frozen=True)
-class SpatioAngularMSParams:
-    interpolation: str = "bilinear"
-    border: str = "edge"
-    aperture_shape: str = "disk"
-    blades: int = 6
-    rotation: float = 0.0
-    bin_px: float = 1.0
-    mask_interpolation: str = "nearest"
-    masks: str = "warped"
-    denominator: str = "alpha_F"
-    foreground_alpha: str = "coverage"
-    supersample: int = 4
+class SpatioAngularMSParams(bokeh.ViewFilterParams):
     max_cell_px: float = 2.0
     sigma: float = 0.5
-
-    def __post_init__(self):
-        bokeh.check_params(self)
 
 
 @register_method("spatio_angular_ms", params=SpatioAngularMSParams, needs="centre",
