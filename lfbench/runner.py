@@ -426,12 +426,12 @@ def run_suite(
         raise ValueError(f"repeats must be an integer >= 1, got {repeats!r}")
     reps = repeats or suite.repeats
     out = Path(out)
+    cases = plan(suite, methods)  # first: bad methods or scenes fail before anything is written
     cases_dir = out / "cases"
     cases_dir.mkdir(parents=True, exist_ok=True)
     gi_path = cases_dir / ".gitignore"
     if not gi_path.exists():
         gi_path.write_text("# per-case cache of `lfbench run` (images, JSON): never committed\n*\n")
-    cases = plan(suite, methods)
     records: dict[str, dict] = {}
     todo = []
     for c in cases:

@@ -262,6 +262,15 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
                     raise err(skey, f"scene file {p} does not exist")
                 scenes.append(SceneSpec(p.stem, "file", str(p)))
             else:
+                from .scene import builtin_scenes
+
+                known = builtin_scenes()
+                if s not in known:
+                    import difflib
+
+                    close = difflib.get_close_matches(s, known, n=1)
+                    hint = f" (did you mean {close[0]!r}?)" if close else ""
+                    raise err(skey, f"unknown built-in scene {s!r}{hint}; known: {', '.join(sorted(known))}")
                 scenes.append(SceneSpec(s, "builtin", s))
         elif isinstance(s, dict):
             if set(s) - {"lightfield", "name"} or "lightfield" not in s:

@@ -265,6 +265,10 @@ def write_tables(df, out: str | Path) -> list[Path]:
         md += _md_table(["Method (published)"] + [f"{p} alpha_s = {a}" for p, a in pc],
                         [[label] + ["x" if v is None else f"{v:g}" for v in vals] for label, vals in PUBLISHED_TIMES["rows"]])
         md.append("")
+        tex += _tex_table("Table 3 (published, seconds; C++ on CPU, FDL in Matlab on a GPU, 1024x1024 Stanford)",
+                          ["Method (published)"] + [f"{p} $\\alpha_s = {a}$" for p, a in pc],
+                          [[_tex_escape(label)] + ["x" if v is None else f"{v:g}" for v in vals]
+                           for label, vals in PUBLISHED_TIMES["rows"]])
     paths = []
     for name, lines in (("tables.md", md), ("tables.tex", tex)):
         with atomic_file(out / name) as f:

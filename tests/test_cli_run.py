@@ -62,3 +62,21 @@ def test_bad_arguments_exit_2(tmp_path, capsys):
 def test_bench_command(tmp_path, capsys):
     assert main(["bench", "--sizes", "3x3x32", "--methods", "t_mean", "--repeats", "3", "--out", str(tmp_path), "--no-progress"]) == 0
     assert (tmp_path / "bench.csv").is_file() and "t_mean" in (tmp_path / "bench.md").read_text()
+
+
+def test_failed_cases_exit_1_and_bad_methods_write_nothing(tmp_path, capsys):
+    import lfbench
+
+    @lfbench.register_method("t_boom", needs="none")
+    def _boom(lf, request, params):
+        raise RuntimeError("planted failure")
+
+    try:
+        suite = write_suite(tmp_path)
+        suite.write_text(suite.read_text().replace('methods = ["t_mean", "t_centre"]', 'methods = ["t_mean", "t_boom"]'))
+        assert main(["run", str(suite), "--out", str(tmp_path / "out"), "--no-progress"]) == 1
+        assert "planted failure" in capsys.readouterr().out
+    finally:
+        lfbench.METHODS.unregister("t_boom")
+    assert main(["run", str(suite), "--out", str(tmp_path / "none"), "--methods", "nope"]) == 2
+    assert not (tmp_path / "none").exists()

@@ -55,6 +55,7 @@ def test_write_tables_has_every_method_and_the_published_numbers(tmp_path):
     assert "Processing time" in md
     tex = (tmp_path / "tables.tex").read_text()
     assert r"\textbf{40.00}" in tex and r"\begin{tabular}" in tex and "x" in tex
+    assert "Table 3 (published" in tex and "17.33" in tex
 
 
 def test_published_transcription():

@@ -59,6 +59,7 @@ def _run(args) -> int:
         for _, r in df[df["status"] == "failed"].drop_duplicates("case_key").head(10).iterrows():
             print(f"  failed: {r['scene']} {r['method']} alpha_s={r['alpha_s']} {r['disparity']}: {r['error']}")
         print("  (failed cases are cached with their error; rerun with --retry-failed to compute them again)")
+        return 1
     return 0
 
 
