@@ -240,6 +240,70 @@ def _level_pixels(idx: np.ndarray, shape: tuple[int, int], lvl: int):
     return nz // w, nz % w, (cnt[nz] / 4.0**lvl).astype(np.float32)
 
 
+_ALIGNED_SPLAT = "box"  # how aligned pixels reach level l: "box" (default), "bilinear" or "nearest" (see _aligned_level_pixels)
+MS_ALIGNED = True  # multi-scale bins read aligned content (:func:`_aligned_level_pixels`); False = the old box-pyramid path, kept for comparison
+
+
+def _aligned_level_pixels(idx: np.ndarray, view: np.ndarray, lvl: int, a, lshape: tuple[int, int]):
+    """View pixels ``idx`` (its own alpha_d) moved to where they belong in the centre frame, at level ``lvl``.
+
+    Why: box-downsampling each view and then placing its copy snaps every
+    copy to the 2^l grid on its own, so the cells no longer tile the CoC (a
+    point's disk had max/min 5.3 at level 2).  Here each full-resolution
+    pixel ``y`` of the view goes to its centre position ``p = y + a`` (``a =
+    o Delta + frac``, exact, fractional), split bilinearly over the two
+    full-res pixels around it along each axis, and box-averaged to level l
+    (weight ``1 / 4^l``: a level pixel stands for 4^l full-res pixels), i.e.
+    the pyramid's box downsampling of the *aligned* content.  All views'
+    copies of a point then land on the same level pixels with the same
+    weights, and the kernels (cells at ``-o Delta 2^-l``, exact) tile.
+    ``_ALIGNED_SPLAT="bilinear"`` splats onto the level grid with a tent
+    instead (exact centroid, point disk max/min 1.16 instead of 1.27 at level
+    2, but a wider prefilter: 0.3-1 dB lower on the rendered HCI scenes);
+    "nearest" rounds to the nearest level pixel.
+    Returns ``(y, x, vals (K, 4))`` on level coordinates that may lie outside
+    the image (their cells can still reach in); y sorted.
+    """
+    H, W = view.shape[:2]
+    y, x = idx // W, idx % W
+    s = float(2**lvl)
+    uy = (y + float(a[0]) + 0.5) / s - 0.5
+    ux = (x + float(a[1]) + 0.5) / s - 0.5
+    if _ALIGNED_SPLAT == "box":
+        # bilinear at full resolution (the same fraction for every pixel of the view), then the 2^l box
+        fay, fax = math.floor(float(a[0])), math.floor(float(a[1]))
+        y1, x1 = y + fay, x + fax
+        fy = np.full(len(y), float(a[0]) - fay, np.float32)
+        fx = np.full(len(x), float(a[1]) - fax, np.float32)
+        iy, ix = y1 >> lvl, x1 >> lvl
+        jy, jx = (y1 + 1) >> lvl, (x1 + 1) >> lvl
+    else:
+        if _ALIGNED_SPLAT == "nearest":
+            uy, ux = np.round(uy), np.round(ux)
+        iy = np.floor(uy)
+        ix = np.floor(ux)
+        fy = (uy - iy).astype(np.float32)
+        fx = (ux - ix).astype(np.float32)
+        iy = iy.astype(np.int64)
+        ix = ix.astype(np.int64)
+        jy, jx = iy + 1, ix + 1
+    y0, x0 = int(iy.min()), int(ix.min())
+    gh, gw = int(iy.max()) - y0 + 2, int(ix.max()) - x0 + 2
+    ry, rx, sy, sx = (iy - y0) * gw, ix - x0, (jy - y0) * gw, jx - x0
+    tgt = np.concatenate([ry + rx, ry + sx, sy + rx, sy + sx])
+    inv = np.float32(1.0 / s**2)
+    wt = np.concatenate([(1 - fy) * (1 - fx), (1 - fy) * fx, fy * (1 - fx), fy * fx]) * inv
+    v = view.reshape(-1, 3)[idx]
+    cols = [np.bincount(tgt, weights=wt * np.tile(v[:, c], 4), minlength=gh * gw) for c in range(3)]
+    den = np.bincount(tgt, weights=wt, minlength=gh * gw)
+    nz = np.nonzero(den > 0)[0]
+    vals = np.empty((len(nz), 4), np.float32)
+    for c in range(3):
+        vals[:, c] = cols[c][nz]
+    vals[:, 3] = den[nz]
+    return nz // gw + y0, nz % gw + x0, vals
+
+
 # ------------------------------------------------------------------ Eq. 10
 def views_touching(offsets: np.ndarray, aperture: float, shape: Aperture, *, samples: int = 16) -> np.ndarray:
     """(S, T) bool: views whose lattice cell ``o + [-1/2, 1/2)^2`` meets the aperture."""
@@ -567,9 +631,13 @@ def dispblur(
     pyr = _Pyramid(views) if max_level > 0 else None
     full_shape = views.shape[1:3]
     out: dict[int, dict[int, list]] = {-1: {}, 1: {}}
+    aligned = MS_ALIGNED and view_pixels is not None and not whole_disk and mask_interpolation == "nearest"
     for b in bins:
         lvl = 0 if level_of is None else int(min(max(level_of(b.delta), 0), max_level))
         delta = b.delta * 2.0**-lvl  # the bin's disparity at its level: (d - d_F) sigma^l
+        if lvl > 0 and aligned:
+            _aligned_bin(out, b, lvl, delta, views, offsets, frac, aperture, shape, supersample, view_pixels, workers)
+            continue
         if lvl == 0:
             V, mask, box0 = views, b.mask.astype(np.float32), b.bbox
         else:
@@ -616,6 +684,58 @@ def dispblur(
         slot[0][box[0] : box[1], box[2] : box[3]] += res[..., :3]
         slot[1][box[0] : box[1], box[2] : box[3]] += res[..., 3]
     return {side: {l: (v[0], v[1]) for l, v in d.items()} for side, d in out.items()}
+
+
+def _aligned_bin(out, b, lvl, delta, views, offsets, frac, aperture, shape, supersample, view_pixels, workers):
+    """One multi-scale bin (level ``lvl`` > 0) with the exact sub-pixel geometry of level 0.
+
+    Each view's own pixels of the bin are read at full resolution and moved
+    to their centre positions (:func:`_aligned_level_pixels`), then blurred at
+    level l by the view's cell drawn at its exact level-l offset ``-o Delta
+    2^-l`` (integer part ``t = round(o Delta 2^-l)`` by scattering, the rest
+    ``r = t - o Delta 2^-l`` in the kernel, as :func:`copy_residuals` with
+    weight 1): only the blur is coarse, not the placement.
+    """
+    N, H, W = views.shape[:3]
+    h_, w_ = H, W
+    for _ in range(lvl):
+        h_, w_ = -(-h_ // 2), -(-w_ // 2)
+    a_full = offsets * b.delta + (0.0 if frac is None else np.asarray(frac, np.float64))  # where p's copy is: p - a
+    od = offsets * delta
+    t_ = np.round(od)
+    resid = t_ - od
+    kernels, groups = view_kernels(offsets, delta, aperture, shape, residuals=resid, supersample=supersample)
+    code = bin_code(b)
+    empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4), np.float32))
+    pix, pvals, ext = [], [], []
+    for n, vp in enumerate(view_pixels):
+        idx = vp.get(code)
+        if kernels[n] is None or idx is None or len(idx) == 0:
+            pix.append(empty[:2] + (None,))
+            pvals.append(empty[2])
+            continue
+        y, x, v = _aligned_level_pixels(idx, views[n], lvl, a_full[n], (h_, w_))
+        pix.append((y, x, None))
+        pvals.append(v)
+        ext.append((y[0] - t_[n, 0], y[-1] - t_[n, 0], x.min() - t_[n, 1], x.max() - t_[n, 1]))
+    if not ext:
+        return
+    e = np.array(ext)
+    half = kernels_half(kernels)
+    m = half + 2
+    box0 = (max(int(e[:, 0].min()), 0), min(int(e[:, 1].max()) + 1, h_),
+            max(int(e[:, 2].min()), 0), min(int(e[:, 3].max()) + 1, w_))
+    if box0[0] >= box0[1] or box0[2] >= box0[3]:
+        box0 = (0, 0, 0, 0)
+    box = (max(box0[0] - m, 0), min(box0[1] + m, h_), max(box0[2] - m, 0), min(box0[3] + m, w_))
+    if box[0] >= box[1] or box[2] >= box[3]:
+        return
+    g0 = np.zeros_like(t_, dtype=np.int64)
+    res = _blur_bin_sparse(np.empty((N, h_, w_, 0), np.float32), offsets, delta, None, None, box0, box, kernels,
+                           groups, workers, pix=pix, pvals=pvals, gt=(g0, t_.astype(np.int64)))
+    slot = out[b.side].setdefault(lvl, [np.zeros((h_, w_, 3), np.float32), np.zeros((h_, w_), np.float32)])
+    slot[0][box[0] : box[1], box[2] : box[3]] += res[..., :3]
+    slot[1][box[0] : box[1], box[2] : box[3]] += res[..., 3]
 
 
 def _blur_bin_dense(V, offsets, delta, frac, mask, box, kernels, groups, mask_interpolation, workers, read="bilinear",
@@ -678,7 +798,8 @@ def kernels_half(kernels) -> int:
     return 0
 
 
-def _blur_bin_sparse(V, offsets, delta, frac, mask, box0, box, kernels, groups, workers, read="bilinear", pix=None):
+def _blur_bin_sparse(V, offsets, delta, frac, mask, box0, box, kernels, groups, workers, read="bilinear", pix=None,
+                     pvals=None, gt=None):
     """One bin of Eq. 11 touching only the mask's pixels (nearest-moved masks).
 
     Why: a bin's mask covers a small part of the image, and every pixel lies
@@ -702,8 +823,8 @@ def _blur_bin_sparse(V, offsets, delta, frac, mask, box0, box, kernels, groups, 
     flat_out = np.zeros((ch * cw, 4), np.float32)
     grouped: dict = {}
     acc = None
-    Vf = V.reshape(N, h_ * w_, 3)
-    g, t, _, _ = copy_residuals(offsets, delta, frac, read)
+    Vf = V.reshape(N, h_ * w_, 3) if pvals is None else None  # pvals: values given (aligned multi-scale)
+    g, t = gt if gt is not None else copy_residuals(offsets, delta, frac, read)[:2]
     for n, k in enumerate(kernels):
         if k is None:
             continue
@@ -718,10 +839,13 @@ def _blur_bin_sparse(V, offsets, delta, frac, mask, box0, box, kernels, groups, 
                 y, x, wv = y[ok], x[ok], wv[ok]
         if len(y) == 0:
             continue
-        vals = np.empty((len(y), 4), np.float32)
-        # I^{d_F}_{ij} x alpha_d, read at the copy's exact position p - z (fraction g - z)
-        np.multiply(Vf[n, y * w_ + x], wv[:, None], out=vals[:, :3])  # (the fraction is in the kernel)
-        vals[:, 3] = wv
+        if pvals is not None:
+            vals = pvals[n]
+        else:
+            vals = np.empty((len(y), 4), np.float32)
+            # I^{d_F}_{ij} x alpha_d, read at the copy's exact position p - z (fraction g - z)
+            np.multiply(Vf[n, y * w_ + x], wv[:, None], out=vals[:, :3])  # (the fraction is in the kernel)
+            vals[:, 3] = wv
         # scattered around p - round(o Delta), the cell drawn at the residual
         yc = y + (g[n, 0] - t[n, 0]) - box[0]
         xc = x + (g[n, 1] - t[n, 1]) - box[2]

@@ -18,18 +18,21 @@ linear interpolation before Eq. 12 (:func:`lfbench.bokeh.upsample`).
 Where every bin has |d - d_F| <= max_cell_px all bins sit at level 0 and the
 result equals ``spatio_angular`` exactly (tested).
 
-What it loses against single scale: at level l the content is box-averaged
-over 2^l px and re-interpolated (the round trip is a low-pass; a bright
-point's bokeh gets a rim softened over ~2^l px and its sharp disk edge is
-lost); alpha_d (each view's own warped mask with the default
-``masks="warped"``, see ``spatio_angular``) is averaged to a soft mask at
-level l, so depth edges are placed to ~2^(l-1) px and blur across them leaks
-over that band; each view's copy of a point is moved to the level-l grid
-by the box average, so for an isolated bright point the cells no longer
-tile exactly and the bokeh disk is uneven (max/min 5.3 inside a 12 px disk
-at level 2, measured in tests/test_methods_ms.py; textured regions average
-this out); and the bins keep their full-resolution width, so the CoC
-radius within a bin is quantised as in single scale.
+Placement stays exact at every level (default ``masks="warped"``,
+``mask_interpolation="nearest"``): for a bin at level l, each view's own
+pixels of the bin are read at full resolution, moved to their exact
+(fractional) centre-frame position ``y + o Delta + frac`` and splatted
+bilinearly onto the level-l grid, so every view's copy of a point lands on
+the same level pixels; each view's cell is then drawn at its exact level-l
+offset ``-o Delta 2^-l`` (:func:`lfbench.bokeh._aligned_bin`, :func:`lfbench.bokeh._aligned_level_pixels`).  Only the blur
+is coarse: the cells tile the CoC as at level 0 (an isolated point's disk:
+max/min 1.16 at level 1, 1.27-1.34 at level 2 inside rho_C - 2^l; the old
+box-pyramid path, which snapped each view's copy to the 2^l grid on its own,
+gave 3.8 and up to 5.1), and what remains lost is the rim and depth edges
+softened over ~2^l px (splat + coarse rasterisation + linear upsampling) and
+the CoC radius quantised to the bins as in single scale.  With
+``masks="centre"`` or ``mask_interpolation="bilinear"`` the old path (box
+pyramid of the shifted views) is used.
 
 Parameters
 ----------
@@ -38,7 +41,13 @@ rotation, bin_px, mask_interpolation, masks, denominator,
 foreground_alpha, supersample), plus
 
 max_cell_px : float
-    Largest per-view cell (kernel side) filtered at any level, px (default 2).
+    Largest per-view cell (kernel side) filtered at any level, px (default 3).
+    Why 3 and not the paper's ~1: a level-l bin is blurred by the box
+    prefilter and the linear upsampling (variance ~ 4^l / 4 px^2) on top of
+    its CoC (rho_C^2 / 4 = rho_A^2 (Delta_l 2^l)^2 / 4), so cells under ~1.5
+    level px roughly double the blur; measured against dense SAS on the
+    rendered HCI fence / planes (3x3, rho_A = 1): 28.8 / 33.0 dB with 2, 36.9
+    / 42.1 dB with 3 (single scale 41.3 / 44.4), still faster than single scale.
 sigma : float
     Pyramid factor; only 0.5 (the paper's) is supported.
 """
@@ -52,7 +61,7 @@ from lfbench import bokeh, register_method
 
 @dataclass(frozen=True)
 class SpatioAngularMSParams(bokeh.ViewFilterParams):
-    max_cell_px: float = 2.0
+    max_cell_px: float = 3.0
     sigma: float = 0.5
 
 

@@ -34,11 +34,29 @@ def test_ms_differs_but_keeps_energy_on_large_defocus():
     # softens the rim over about 2 level pixels.
     assert b[r > 12 + 8 + 1].sum() < 1e-6
     assert b[r <= 12 + 4].sum() > 0.97
-    # Not uniform: box-downsampling moves each view's copy to the level-2 grid
-    # (4 px), so the cells no longer tile exactly (max/min inside 5.3 measured);
-    # documented as a loss of the multi-scale variant.  Single scale is uniform.
     inner = a[r <= 10]
-    assert inner.max() / inner.min() < 1.1
+    assert inner.max() / inner.min() < 1.1  # single scale is uniform
+
+
+@pytest.mark.parametrize("focus", [3.0, 4.5, 6.0, -6.0])
+def test_ms_point_disk_is_uniform_at_levels_1_and_2(focus):
+    # Each view's pixels are moved to their exact centre position at full
+    # resolution before the level-l blur (bokeh._aligned_level_pixels), so the
+    # cells tile the CoC at every level.  Measured max/min inside r <= rho_C -
+    # 2^l (max_cell_px = 2): 1.16 (level 1), 1.27-1.34 (level 2; what is left
+    # is the coarse rasterisation of the rim, the box prefilter's placement of
+    # the point to its level pixel and the linear upsampling).  The old path
+    # (box pyramid of each view, copies snapped to the 2^l grid one by one)
+    # gave 3.8 (level 1) and 2.2-5.1 (level 2).
+    lf = point_lightfield(S=5, d=0.0)
+    lvl = bokeh.level_for(focus, 2.0)
+    assert lvl in (1, 2)
+    b = refocus_quiet(lf, "spatio_angular_ms", focus=focus, aperture=2.0, max_cell_px=2.0)[..., 0]
+    assert np.isfinite(b).all() and abs(b.sum() - 1) < 1e-3
+    yy, xx = np.mgrid[:64, :64]
+    r = np.hypot(yy - 32, xx - 32)
+    inner = b[r <= 2.0 * abs(focus) - 2**lvl]
+    assert inner.max() / inner.min() < 1.5
 
 
 def test_level_choice():
