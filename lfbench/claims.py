@@ -54,6 +54,12 @@ def _means(df, value: str):
     return out
 
 
+# A speed-up must exceed the timing noise of these machines (repeats spread by a
+# few per cent) and a quality loss must be more than rounding to count.
+TIME_MARGIN = 1.05
+PSNR_MARGIN_DB = 0.01
+
+
 def evaluate(df) -> list[Claim]:
     claims: list[Claim] = []
     psnr = _means(df, "psnr")
@@ -103,8 +109,9 @@ def evaluate(df) -> list[Claim]:
             if s1 is None or sm is None:
                 claims.append(Claim("ms_faster", text, scope, "MISSING", f"needs {PROPOSED} and {PROPOSED_MS} timings"))
             else:
-                claims.append(Claim("ms_faster", text, scope, "PASS" if sm < s1 else "FAIL",
-                                    f"{PROPOSED_MS} {sm:.3g} s vs {PROPOSED} {s1:.3g} s ({s1 / sm:.2f}x)"))
+                claims.append(Claim("ms_faster", text, scope, "PASS" if sm * TIME_MARGIN < s1 else "FAIL",
+                                    f"{PROPOSED_MS} {sm:.3g} s vs {PROPOSED} {s1:.3g} s ({s1 / sm:.2f}x; "
+                                    f"PASS needs > {TIME_MARGIN:.2f}x)"))
             ss, sb = secs.get((p, a, "sas")), secs.get((p, a, "sibr"))
             text = "the proposed filter is slower than SAS but faster than SIBR (single scale)"
             if s1 is None or ss is None or sb is None:
@@ -119,8 +126,10 @@ def evaluate(df) -> list[Claim]:
                 if q1 is None or qm is None:
                     claims.append(Claim("ms_quality", text, sc, "MISSING", f"needs {PROPOSED} and {PROPOSED_MS}"))
                 else:
-                    claims.append(Claim("ms_quality", text, sc, "PASS" if qm <= q1 else "FAIL",
-                                        f"{PROPOSED_MS} {qm:.2f} dB vs {PROPOSED} {q1:.2f} dB"))
+                    same = abs(qm - q1) <= PSNR_MARGIN_DB
+                    claims.append(Claim("ms_quality", text, sc, "PASS" if qm < q1 - PSNR_MARGIN_DB else "FAIL",
+                                        f"{PROPOSED_MS} {qm:.2f} dB vs {PROPOSED} {q1:.2f} dB"
+                                        + (" (identical: every bin at pyramid level 0)" if same else "")))
     return claims
 
 

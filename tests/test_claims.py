@@ -62,3 +62,14 @@ def test_missing_methods_are_not_pass():
     spec = {k: v for k, v in PAPER_LIKE.items() if k[0] != "spatio_angular"}
     s = by_id(evaluate(rows(spec)))
     assert set(s["sparsest"]) == {"MISSING"} and set(s["between"]) == {"MISSING"}
+
+
+def test_ties_within_noise_do_not_pass():
+    # Multi-scale identical to single scale (every bin at level 0) and 2 % faster: within noise.
+    spec = dict(PAPER_LIKE)
+    spec[("spatio_angular_ms", 2)] = (42.0, 0.52)
+    s = by_id(evaluate(rows(spec)))
+    assert s["ms_quality"][:2] == ["FAIL", "FAIL"]
+    assert s["ms_faster"][0] == "FAIL"
+    claims = [c for c in evaluate(rows(spec)) if c.id == "ms_quality"]
+    assert "identical" in claims[0].detail
