@@ -240,10 +240,6 @@ def _level_pixels(idx: np.ndarray, shape: tuple[int, int], lvl: int):
     return nz // w, nz % w, (cnt[nz] / 4.0**lvl).astype(np.float32)
 
 
-_ALIGNED_SPLAT = "box"  # how aligned pixels reach level l: "box" (default), "bilinear" or "nearest" (see _aligned_level_pixels)
-MS_ALIGNED = True  # multi-scale bins read aligned content (:func:`_aligned_level_pixels`); False = the old box-pyramid path, kept for comparison
-
-
 def _aligned_level_pixels(idx: np.ndarray, view: np.ndarray, lvl: int, a, lshape: tuple[int, int]):
     """View pixels ``idx`` (its own alpha_d) moved to where they belong in the centre frame, at level ``lvl``.
 
@@ -257,36 +253,23 @@ def _aligned_level_pixels(idx: np.ndarray, view: np.ndarray, lvl: int, a, lshape
     the pyramid's box downsampling of the *aligned* content.  All views'
     copies of a point then land on the same level pixels with the same
     weights, and the kernels (cells at ``-o Delta 2^-l``, exact) tile.
-    ``_ALIGNED_SPLAT="bilinear"`` splats onto the level grid with a tent
-    instead (exact centroid, point disk max/min 1.16 instead of 1.27 at level
-    2, but a wider prefilter: 0.3-1 dB lower on the rendered HCI scenes);
-    "nearest" rounds to the nearest level pixel.
+    (Measured alternatives, not kept: a tent splat onto the level grid gives
+    an exact centroid, point disk max/min 1.16 instead of 1.27 at level 2, but
+    a wider prefilter, 0.3-1 dB lower on the rendered HCI scenes; rounding to
+    the nearest level pixel was better on fence and worse on planes.)
     Returns ``(y, x, vals (K, 4))`` on level coordinates that may lie outside
     the image (their cells can still reach in); y sorted.
     """
     H, W = view.shape[:2]
     y, x = idx // W, idx % W
     s = float(2**lvl)
-    uy = (y + float(a[0]) + 0.5) / s - 0.5
-    ux = (x + float(a[1]) + 0.5) / s - 0.5
-    if _ALIGNED_SPLAT == "box":
-        # bilinear at full resolution (the same fraction for every pixel of the view), then the 2^l box
-        fay, fax = math.floor(float(a[0])), math.floor(float(a[1]))
-        y1, x1 = y + fay, x + fax
-        fy = np.full(len(y), float(a[0]) - fay, np.float32)
-        fx = np.full(len(x), float(a[1]) - fax, np.float32)
-        iy, ix = y1 >> lvl, x1 >> lvl
-        jy, jx = (y1 + 1) >> lvl, (x1 + 1) >> lvl
-    else:
-        if _ALIGNED_SPLAT == "nearest":
-            uy, ux = np.round(uy), np.round(ux)
-        iy = np.floor(uy)
-        ix = np.floor(ux)
-        fy = (uy - iy).astype(np.float32)
-        fx = (ux - ix).astype(np.float32)
-        iy = iy.astype(np.int64)
-        ix = ix.astype(np.int64)
-        jy, jx = iy + 1, ix + 1
+    # bilinear at full resolution (the same fraction for every pixel of the view), then the 2^l box
+    fay, fax = math.floor(float(a[0])), math.floor(float(a[1]))
+    y1, x1 = y + fay, x + fax
+    fy = np.full(len(y), float(a[0]) - fay, np.float32)
+    fx = np.full(len(x), float(a[1]) - fax, np.float32)
+    iy, ix = y1 >> lvl, x1 >> lvl
+    jy, jx = (y1 + 1) >> lvl, (x1 + 1) >> lvl
     y0, x0 = int(iy.min()), int(ix.min())
     gh, gw = int(iy.max()) - y0 + 2, int(ix.max()) - x0 + 2
     ry, rx, sy, sx = (iy - y0) * gw, ix - x0, (jy - y0) * gw, jx - x0
@@ -631,7 +614,7 @@ def dispblur(
     pyr = _Pyramid(views) if max_level > 0 else None
     full_shape = views.shape[1:3]
     out: dict[int, dict[int, list]] = {-1: {}, 1: {}}
-    aligned = MS_ALIGNED and view_pixels is not None and not whole_disk and mask_interpolation == "nearest"
+    aligned = view_pixels is not None and not whole_disk and mask_interpolation == "nearest"
     for b in bins:
         lvl = 0 if level_of is None else int(min(max(level_of(b.delta), 0), max_level))
         delta = b.delta * 2.0**-lvl  # the bin's disparity at its level: (d - d_F) sigma^l
