@@ -128,30 +128,35 @@ def _mitsuba_message(e: BaseException) -> str:
 
 
 def _parse_focus(text):
-    if text is None or text == "middle":
-        return text
+    """Text to a number; the library's `_check_focus` says what is valid, named here as --focus."""
+    from lfbench.render import _check_focus
+
+    if text is not None and text != "middle":
+        try:
+            text = float(text)
+        except ValueError:
+            raise UsageError(f"--focus must be a depth > 0 or 'middle', got {text!r}") from None
     try:
-        v = float(text)
-    except ValueError:
-        raise UsageError(f"--focus must be a depth > 0 or 'middle', got {text!r}") from None
-    if not (v > 0 and v < float("inf")):
-        raise UsageError(f"--focus must be a depth > 0 or 'middle', got {text!r}")
-    return v
+        return _check_focus(text)
+    except ValueError as e:
+        raise UsageError(f"--{e}") from None
 
 
 def _parse_refs(items):
+    """'d_F,rho_A' texts to pairs; validated by the library's `_check_references`, named as --ref."""
+    from lfbench.render import _check_references
+
     refs = []
     for t in items:
         try:
             f, a = (float(v) for v in t.split(","))
         except ValueError:
             raise UsageError(f"--ref must be 'd_F,rho_A' (two numbers), got {t!r}") from None
-        if not (f == f and abs(f) < float("inf")):
-            raise UsageError(f"--ref focus d_F must be a finite number, got {t!r}")
-        if not (a > 0 and a < float("inf")):
-            raise UsageError(f"--ref aperture rho_A must be > 0, got {t!r}")
         refs.append((f, a))
-    return refs
+    try:
+        return _check_references(refs)
+    except ValueError as e:
+        raise UsageError(f"--ref: {e}") from None
 
 
 def cmd_render(args) -> int:
