@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_dir
+from .atomic import atomic_dir, write_json
 from .geometry import GridGeometry, centre_index
 
 FORMAT = "lfbench.lightfield"
@@ -301,9 +301,7 @@ class LightField:
                 "references": refs,
                 "meta": self.meta,
             }
-            from .atomic import _json_default
-
-            (tmp / META_FILE).write_text(json.dumps(doc, indent=2, default=_json_default) + "\n")
+            write_json(tmp / META_FILE, doc)
         return folder
 
     def __repr__(self) -> str:

@@ -107,9 +107,9 @@ def make_request(
             f"the nearest is {nearest:.3g} view steps away"
         )
     d = _resolve_disparity(lf, spec, disparity, c)
-    dr = d if d is not None else lf.centre_disparity
-    if dr is not None:
-        dmin, dmax = float(np.min(dr)), float(np.max(dr))
+    d_range = _scene_range(lf, disparity)
+    if d_range is not None:
+        dmin, dmax = d_range
         if not (dmin - 1e-6 <= focus <= dmax + 1e-6):
             warnings.warn(
                 f"focus d_F={focus:g} lies outside the disparity range [{dmin:g}, {dmax:g}] of the scene",
@@ -117,6 +117,15 @@ def make_request(
                 stacklevel=3,
             )
     return Request(focus=focus, aperture=aperture, centre=c, offsets=offsets, disparity=d)
+
+
+def _scene_range(lf: LightField, disparity) -> tuple[float, float] | None:
+    """(d_min, d_max) of the given disparity, else of the light field's (misses left out), else None."""
+    if disparity is not None:
+        return float(np.min(disparity)), float(np.max(disparity))
+    if lf.centre_disparity is not None:
+        return lf.disparity_range()
+    return None
 
 
 def _finite(name: str, v) -> float:
