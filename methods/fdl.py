@@ -114,8 +114,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft as sfft
 
-from lfbench.aperture import SHAPES, Aperture
-from lfbench.registry import register_method
+from lfbench.ops.aperture import SHAPES, Aperture
+from lfbench.refocus.registry import register_method
 
 __all__ = [
     "FDLParams",

@@ -30,8 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfbench import Aperture, register_method
-from lfbench import bokeh
-from lfbench.shift import sample_shifted
+from lfbench.ops import layered as bokeh
+from lfbench.ops.shift import sample_shifted
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from lfbench import bokeh, register_method
+from lfbench import register_method
+from lfbench.ops import layered as bokeh
 
 
 @dataclass(frozen=True)

@@ -4,13 +4,13 @@ Shift-and-sum with a disparity-dependent blur applied to every shifted view
 *after* the shift and *before* the sum, so that each view fills its own part
 of the circle of confusion and a sparse grid gives a filled bokeh instead of
 separate copies.  The kernel geometry and the per-bin machinery live in
-:mod:`lfbench.bokeh` (shared with ``spatio_angular_ms`` and ``sibr``); this
+:mod:`lfbench.ops.layered` (shared with ``spatio_angular_ms`` and ``sibr``); this
 file is Algorithm 1 step by step.
 
 Needs the refocus (centre) view's disparity D (``needs="centre"``).
 
 How the paper's ambiguities are resolved (details next to the code in
-:mod:`lfbench.bokeh`):
+:mod:`lfbench.ops.layered`):
 
 * Eq. 10 kernel: view o's lattice cell of side |d - d_F| around its copy,
   intersected with the CoC, normalised by the CoC area: the cells tile the
@@ -20,7 +20,7 @@ How the paper's ambiguities are resolved (details next to the code in
   so a point's bokeh is uniform also when o (d - d_F) is no whole pixel
   (max/min inside the disk 1.000 at d - d_F = 4.5 and 3.3, tested); cells
   under 2.5 px are drawn partly around the pixel their content is read at,
-  which keeps fine texture registered (``lfbench.bokeh.exact_weight``).  "|k - i| <= |d - d_F|" is read
+  which keeps fine texture registered (``lfbench.ops.layered.exact_weight``).  "|k - i| <= |d - d_F|" is read
   as that cell (half-width |d - d_F| / 2).
 * Disparity loop: half-open bins of width ``bin_px / rho_A`` in |d - d_F|
   counted outwards from 1/(2 rho_A) (CoC radius step ``bin_px`` px; the paper's
@@ -30,7 +30,7 @@ How the paper's ambiguities are resolved (details next to the code in
   *that view's own* pixels at d (default ``"warped"``): each view's disparity
   is the centre's D forward-warped into it (z-buffer, nearer wins; holes -
   what the centre cannot see - filled from the farther neighbour, i.e. the
-  paper's view synthesis by disparity warping; ``lfbench.bokeh.warp_disparity``),
+  paper's view synthesis by disparity warping; ``lfbench.ops.layered.warp_disparity``),
   so still ``needs="centre"``.  ``"centre"`` keeps the first reading: the
   centre view's bin mask moved to each view's copy of it (``alpha_d(y + o
   (d - d_F))``).  Where a side view's copy of a background point shows an
@@ -53,7 +53,7 @@ How the paper's ambiguities are resolved (details next to the code in
   that SAS (and a real lens) shows through it (29.7 dB against SAS on the
   dense two-plane test, against 41.4 dB otherwise).  Default ``"coverage"``:
   the normalised foreground composited with opacity ``min(I_f^d, 1)``;
-  ``"binary"`` keeps the paper's.  See :func:`lfbench.bokeh.composite`.
+  ``"binary"`` keeps the paper's.  See :func:`lfbench.ops.layered.composite`.
 * The refocus position must be a view (the all-in-focus image of line 2);
   the paper's view synthesis for other positions is not implemented.
 
@@ -65,11 +65,11 @@ interpolation : {"bilinear", "nearest", "bicubic", "fourier"}
     a bin is read at its exact position by a bilinear read folded into the
     kernel ("nearest": the nearest pixel), and its cell is drawn at that exact
     sub-pixel position (cells of 2.5 px and more), so the cells tile the CoC
-    whatever the fraction (uniform bokeh; :func:`lfbench.bokeh.copy_residuals`).  "bicubic" and
+    whatever the fraction (uniform bokeh; :func:`lfbench.ops.layered.copy_residuals`).  "bicubic" and
     "fourier" read bilinearly too (accepted for a common parameter set with
     ``sas``).  In-focus pixels are the centre view's and are never resampled.
 border : {"edge", "zero", "reflect"}
-    What a shift brings in at the image border (see :mod:`lfbench.shift`).
+    What a shift brings in at the image border (see :mod:`lfbench.ops.shift`).
 aperture_shape : {"disk", "polygon", "square"}; blades (polygon), rotation (radians)
 bin_px : float > 0
     CoC-radius step between disparity bins, px (default 1).
@@ -92,7 +92,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from lfbench import bokeh, register_method
+from lfbench import register_method
+from lfbench.ops import layered as bokeh
 
 
 @dataclass(frozen=True)
@@ -103,6 +104,6 @@ class SpatioAngularParams(bokeh.ViewFilterParams):
 @register_method("spatio_angular", params=SpatioAngularParams, needs="centre",
                  summary="Alain & Smolic 2021 spatio-angular filter, single scale (Eq. 9-12, Alg. 1)")
 def spatio_angular(lf, request, params):
-    # Algorithm 1 (lines 2-10) is lfbench.bokeh.lf_refocus: all-in-focus centre view,
+    # Algorithm 1 (lines 2-10) is lfbench.ops.layered.lf_refocus: all-in-focus centre view,
     # Eq. 9 shift, DISPBLUR (Eq. 10-11) per side, alpha_F / alpha_f, Eq. 12.
     return bokeh.lf_refocus(lf, request, params)

@@ -4,7 +4,7 @@ Same as ``spatio_angular`` (Eq. 9-12, Algorithm 1) except where each
 disparity bin is blurred: per shifted view a box pyramid with factor sigma =
 1/2 (level l halves l times), and bin d is processed at level
 
-    l = min l >= 0 with |d - d_F| 2^-l <= max_cell_px          (lfbench.bokeh.level_for)
+    l = min l >= 0 with |d - d_F| 2^-l <= max_cell_px          (lfbench.ops.layered.level_for)
 
 where its disparity is ``(d - d_F) sigma^l`` and the kernels are
 ``h^{(d - d_F) sigma^l}`` (Eq. 10 at that level): every view's cell is at
@@ -13,7 +13,7 @@ The paper's ``l = log_sigma(d)`` is read as ``log_{1/sigma}|d - d_F|`` (its
 only non-negative reading) rounded up so that the cell bound holds; the
 number of levels follows from the largest |d - d_F| (the paper's n).  Each
 level's numerator/denominator (Eq. 11) is brought back to full resolution by
-linear interpolation before Eq. 12 (:func:`lfbench.bokeh.upsample`).
+linear interpolation before Eq. 12 (:func:`lfbench.ops.layered.upsample`).
 
 Where every bin has |d - d_F| <= max_cell_px all bins sit at level 0 and the
 result equals ``spatio_angular`` exactly (tested).
@@ -24,7 +24,7 @@ pixels of the bin are read at full resolution, moved to their exact
 (fractional) centre-frame position ``y + o Delta + frac`` and splatted
 bilinearly onto the level-l grid, so every view's copy of a point lands on
 the same level pixels; each view's cell is then drawn at its exact level-l
-offset ``-o Delta 2^-l`` (:func:`lfbench.bokeh._aligned_bin`, :func:`lfbench.bokeh._aligned_level_pixels`).  Only the blur
+offset ``-o Delta 2^-l`` (:func:`lfbench.ops.layered._aligned_bin`, :func:`lfbench.ops.layered._aligned_level_pixels`).  Only the blur
 is coarse: the cells tile the CoC as at level 0 (an isolated point's disk:
 max/min 1.16 at level 1, 1.27-1.34 at level 2 inside rho_C - 2^l; the old
 box-pyramid path, which snapped each view's copy to the 2^l grid on its own,
@@ -56,7 +56,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from lfbench import bokeh, register_method
+from lfbench import register_method
+from lfbench.ops import layered as bokeh
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from lfbench.aperture import Aperture
+from lfbench.ops.aperture import Aperture
 
 SHAPES = [
     Aperture("disk"),

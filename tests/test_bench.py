@@ -4,8 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lfbench.bench import FDL_TARGETS, fdl_target_line, parse_size, render_markdown, run_bench, two_plane_lightfield
-from lfbench.registry import METHODS, register_method
+from lfbench.evaluate.bench import FDL_TARGETS, fdl_target_line, parse_size, render_markdown, run_bench, two_plane_lightfield
+from lfbench.refocus.registry import METHODS, register_method
 
 CALLS = []
 

@@ -5,8 +5,8 @@ import math
 import pandas as pd
 import pytest
 
-from lfbench.check import compare, check_files
-from lfbench.runner import write_csv
+from lfbench.evaluate.check import compare, check_files
+from lfbench.evaluate.runner import write_csv
 
 
 def baseline():

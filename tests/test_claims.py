@@ -2,7 +2,7 @@
 
 import pandas as pd
 
-from lfbench.claims import evaluate
+from lfbench.report.claims import evaluate
 
 
 def rows(spec):

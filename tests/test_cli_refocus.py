@@ -27,7 +27,7 @@ def test_methods_lists_name_needs_params_source(capsys):
 
 
 def test_methods_lists_failed_plugins(tmp_path, monkeypatch, capsys):
-    from lfbench.registry import METHODS, PATH_VARIABLE
+    from lfbench.refocus.registry import METHODS, PATH_VARIABLE
 
     (tmp_path / "kaputt.py").write_text("import not_a_module_xyz\n")
     monkeypatch.setenv(PATH_VARIABLE, str(tmp_path))
@@ -59,7 +59,7 @@ def test_refocus_writes_image_and_time(lf_dir, tmp_path, capsys, ext):
         lin = (png / 255.0) ** 2.2  # close to the sRGB curve
         assert np.abs(lin - np.clip(want, 0, 1)).mean() < 0.03
     else:
-        from lfbench._mitsuba import mitsuba
+        from lfbench.render.mitsuba import mitsuba
 
         exr = np.array(mitsuba().Bitmap(str(out)))
         assert np.array_equal(exr, want)

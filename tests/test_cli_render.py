@@ -95,7 +95,7 @@ def test_grid_too_big_is_one_line(capsys, tmp_path):
 
 
 def test_mitsuba_runtime_error_is_one_line(capsys, tmp_path, monkeypatch):
-    import lfbench.render as R
+    import lfbench.render.grid as R
 
     def fail(*args, **kwargs):
         try:

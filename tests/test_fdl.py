@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 import lfbench
-from lfbench.aperture import Aperture
-from lfbench.render import render_lightfield
-from lfbench.shift import shift_views
+from lfbench.ops.aperture import Aperture
+from lfbench.render.grid import render_lightfield
+from lfbench.ops.shift import shift_views
 from lfbench_methods import fdl
 
 from .conftest import plane_lightfield

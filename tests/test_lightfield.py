@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import lfbench
-from lfbench.atomic import atomic_dir
-from lfbench.geometry import GridGeometry, grid_positions
+from lfbench.core.atomic import atomic_dir
+from lfbench.core.geometry import GridGeometry, grid_positions
 from tests.conftest import plane_lightfield
 
 

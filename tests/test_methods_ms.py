@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import lfbench
-from lfbench import bokeh
+from lfbench.ops import layered as bokeh
 from tests.conftest import plane_lightfield
 from tests.test_methods_spatio_angular import bar_neighbourhood, bars, point_lightfield, refocus_quiet, two_planes
 

@@ -1,4 +1,4 @@
-"""Analytic tests of the spatio-angular filter (Eq. 9-12) against shift-and-sum; one rendered case (lfbench.render)."""
+"""Analytic tests of the spatio-angular filter (Eq. 9-12) against shift-and-sum; one rendered case (lfbench.render.grid)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import lfbench
-from lfbench import bokeh
+from lfbench.ops import layered as bokeh
 from tests.conftest import plane_lightfield
 
 METHODS = ("sas", "spatio_angular", "spatio_angular_ms", "sibr")
@@ -225,7 +225,7 @@ def test_warped_disparity_on_rendered_fence(tmp_path):
     are sub-pixel edge positions that a nearest-pixel warp cannot place.
     Bounds: < 3.5 % and at least 1 point below the unwarped map.
     """
-    from lfbench.render import render_lightfield
+    from lfbench.render.grid import render_lightfield
 
     lf = render_lightfield("fence", views=5, size=128, cache_dir=tmp_path, progress=False)
     D = lf.centre_disparity
@@ -269,7 +269,7 @@ def test_dense_rendered_lightfield_matches_sas(tmp_path):
     SAS's interpolation softens the in-focus plane that the filter takes sharp
     from the centre view, and occlusion edges differ.
     """
-    from lfbench.render import render_lightfield
+    from lfbench.render.grid import render_lightfield
 
     lf = render_lightfield(
         "planes", views=5, size=160, focus="middle", cache_dir=tmp_path, progress=False, view_target_db=45.0

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from lfbench import metrics
+from lfbench.evaluate import metrics
 
 
 def test_srgb_curve_known_values():

@@ -1,4 +1,4 @@
-"""LLVM discovery and the variant fallback (lfbench._mitsuba)."""
+"""LLVM discovery and the variant fallback (lfbench.render.mitsuba)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import os
 import subprocess
 import sys
 
-from lfbench._mitsuba import find_llvm
+from lfbench.render.mitsuba import find_llvm
 
 
 def _touch(folder, *names):
@@ -29,7 +29,7 @@ def test_fallback_to_scalar_rgb_warns_once(tmp_path):
     env["LFBENCH_LLVM_DIRS"] = str(tmp_path)  # an empty folder: no libLLVM anywhere
     code = (
         "import warnings; warnings.simplefilter('always')\n"
-        "from lfbench._mitsuba import info\n"
+        "from lfbench.render.mitsuba import info\n"
         "with warnings.catch_warnings(record=True) as w:\n"
         "    i = info(); info()\n"
         "print(i.variant, sum('libllvm19' in str(x.message) for x in w))\n"

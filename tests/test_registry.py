@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import lfbench
-from lfbench import registry
-from lfbench.registry import METHODS, Registry
+from lfbench.refocus import registry
+from lfbench.refocus.registry import METHODS, Registry
 from tests.conftest import plane_lightfield
 
 README = Path(__file__).resolve().parent.parent / "methods" / "README.md"

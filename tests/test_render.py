@@ -9,11 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lfbench.aperture import Aperture
+from lfbench.ops.aperture import Aperture
 import lfbench
-from lfbench.render import NoiseTargetWarning, cache_key, check_fits, estimate_bytes, psnr, render_lightfield
-from lfbench.scene import resolve_scene, with_params
-from lfbench.shift import shift_views
+from lfbench.render.grid import NoiseTargetWarning, cache_key, check_fits, estimate_bytes, psnr, render_lightfield
+from lfbench.render.scene import resolve_scene, with_params
+from lfbench.ops.shift import shift_views
 from tests.test_scenes import write_scene, write_sidecar
 
 
@@ -123,7 +123,7 @@ def test_grid_too_big_for_memory_is_refused_before_rendering(cache, monkeypatch)
     assert estimate_bytes(3, 10) == 9 * 100 * 40 + 100 * 256
     with pytest.raises(ValueError, match=r"views 100000 and size 100000 need about .* GiB"):
         render_lightfield("planes", views=100000, size=100000, cache_dir=cache, progress=False)
-    import lfbench.render as R
+    import lfbench.render.grid as R
 
     monkeypatch.setattr(R, "available_bytes", lambda: 10**6)
     with pytest.raises(ValueError, match="--views 9 and --size 512 need about"):
@@ -226,7 +226,7 @@ def test_cache_hit_is_identical_and_key_tracks_the_xml(tmp_path, cache, monkeypa
     kw = dict(views=2, size=24, cache_dir=cache, progress=False)
     a = render_lightfield(xml, **kw)
     assert a.meta["cache_hit"] is False
-    import lfbench.render as R
+    import lfbench.render.grid as R
 
     def boom(*args, **kwargs):
         raise AssertionError("a cache hit must not render")

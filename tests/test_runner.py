@@ -11,10 +11,10 @@ import pandas as pd
 import pytest
 
 import lfbench
-from lfbench.bench import two_plane_lightfield
-from lfbench.registry import METHODS, register_method
-from lfbench.runner import COLUMNS, plan, run_suite
-from lfbench.suite import parse_suite
+from lfbench.evaluate.bench import two_plane_lightfield
+from lfbench.refocus.registry import METHODS, register_method
+from lfbench.evaluate.runner import COLUMNS, plan, run_suite
+from lfbench.evaluate.suite import parse_suite
 
 from .conftest import plane_lightfield
 
@@ -216,9 +216,9 @@ def test_unknown_method_is_an_error(tmp_path):
 
 
 def test_rendered_end_to_end(tmp_path):
-    """Optional: a 3x3 grid of 24 px rendered by Mitsuba (skips without lfbench.render)."""
-    pytest.importorskip("lfbench.render")
-    from lfbench.scene import builtin_scenes
+    """Optional: a 3x3 grid of 24 px rendered by Mitsuba (skips without lfbench.render.grid)."""
+    pytest.importorskip("lfbench.render.grid")
+    from lfbench.render.scene import builtin_scenes
 
     if "planes" not in builtin_scenes():
         pytest.skip("no built-in scene 'planes'")

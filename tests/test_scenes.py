@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lfbench.scene import (
+from lfbench.render.scene import (
     LightFieldParams,
     builtin_scenes,
     default_params,
@@ -65,8 +65,8 @@ def test_builtin_scenes_have_purpose_and_params():
 
 def _gt_centre_range(scene, size):
     """Disparity range of the centre view from pixel-centre rays (no rendering)."""
-    from lfbench._mitsuba import mitsuba
-    from lfbench.render import _GridRenderer
+    from lfbench.render.mitsuba import mitsuba
+    from lfbench.render.grid import _GridRenderer
 
     mi = mitsuba()
     p = scene.params

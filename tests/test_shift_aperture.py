@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from lfbench.aperture import Aperture
-from lfbench.shift import INTERPOLATIONS, sample_shifted
+from lfbench.ops.aperture import Aperture
+from lfbench.ops.shift import INTERPOLATIONS, sample_shifted
 
 
 def smooth(H=64, W=64):

@@ -2,7 +2,7 @@
 
 import pytest
 
-from lfbench.suite import SuiteError, builtin_suites, load_suite, parse_suite
+from lfbench.evaluate.suite import SuiteError, builtin_suites, load_suite, parse_suite
 
 
 def _doc(**over):
@@ -27,7 +27,7 @@ def test_shipped_suites_load():
 
 
 def test_shipped_scene_names_exist():
-    scene = pytest.importorskip("lfbench.scene")
+    scene = pytest.importorskip("lfbench.render.scene")
     names = set(scene.builtin_scenes())
     for s in ("paper", "ci", "hard"):
         for g in load_suite(s).groups:

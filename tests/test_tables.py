@@ -4,7 +4,7 @@ import math
 
 import pandas as pd
 
-from lfbench import tables
+from lfbench.report import tables
 
 
 def hand_made():

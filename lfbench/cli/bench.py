@@ -24,15 +24,15 @@ def register(sub) -> None:
 
 
 def _bench(args) -> int:
-    from lfbench.bench import PAPER_CASES, fdl_target_line, parse_size, run_bench, write_bench
-    from lfbench.registry import METHODS
+    from lfbench.evaluate.bench import PAPER_CASES, fdl_target_line, parse_size, run_bench, write_bench
+    from lfbench.refocus.registry import METHODS
 
     if args.repeats < 1:
         raise UsageError(f"--repeats must be >= 1, got {args.repeats}")
     cases = [parse_size(s) for s in args.sizes] if args.sizes else list(PAPER_CASES)
     for m in args.methods or []:
         METHODS.get(m)
-    from lfbench.bench import DEFAULT_FOCUS
+    from lfbench.evaluate.bench import DEFAULT_FOCUS
 
     focus = DEFAULT_FOCUS if args.focus is None else args.focus
     df = run_bench(cases, args.methods, repeats=args.repeats, progress=not args.no_progress, focus=focus)

@@ -61,7 +61,7 @@ def register(sub) -> None:
 
 # ------------------------------------------------------------------ methods
 def cmd_methods(args) -> int:
-    from lfbench.registry import METHODS
+    from lfbench.refocus.registry import METHODS
 
     specs = METHODS.specs()
     for spec in specs:
@@ -153,7 +153,7 @@ def _srgb8(img: np.ndarray) -> np.ndarray:
 
 def write_image(path: Path, img: np.ndarray) -> None:
     """Write `img` (H, W, 3) float32 linear RGB atomically, format by extension."""
-    from lfbench.atomic import atomic_file
+    from lfbench.core.atomic import atomic_file
 
     ext = path.suffix.lower()
     if ext not in OUTPUT_FORMATS:
@@ -167,7 +167,7 @@ def write_image(path: Path, img: np.ndarray) -> None:
 
             iio.imwrite(f, _srgb8(img), extension=".png")
         else:
-            from lfbench._mitsuba import mitsuba
+            from lfbench.render.mitsuba import mitsuba
 
             mi = mitsuba()
             # The temporary name has no .exr suffix: name the format.
@@ -176,8 +176,8 @@ def write_image(path: Path, img: np.ndarray) -> None:
 
 def cmd_refocus(args) -> int:
     import lfbench
-    from lfbench.refocus import make_request, run_method
-    from lfbench.registry import METHODS, Needs
+    from lfbench.refocus.request import make_request, run_method
+    from lfbench.refocus.registry import METHODS, Needs
 
     out = Path(args.out)
     if out.suffix.lower() not in OUTPUT_FORMATS:

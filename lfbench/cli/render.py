@@ -64,7 +64,7 @@ def _accept_negative_values(parser) -> None:
 
 
 def cmd_scenes(args) -> int:
-    from lfbench.scene import builtin_scenes
+    from lfbench.render.scene import builtin_scenes
 
     scenes = builtin_scenes()
     width = max(len(n) for n in scenes)
@@ -129,7 +129,7 @@ def _mitsuba_message(e: BaseException) -> str:
 
 def _parse_focus(text):
     """Text to a number; the library's `_check_focus` says what is valid, named here as --focus."""
-    from lfbench.render import _check_focus
+    from lfbench.render.grid import _check_focus
 
     if text is not None and text != "middle":
         try:
@@ -144,7 +144,7 @@ def _parse_focus(text):
 
 def _parse_refs(items):
     """'d_F,rho_A' texts to pairs; validated by the library's `_check_references`, named as --ref."""
-    from lfbench.render import _check_references
+    from lfbench.render.grid import _check_references
 
     refs = []
     for t in items:
@@ -160,8 +160,8 @@ def _parse_refs(items):
 
 
 def cmd_render(args) -> int:
-    from lfbench.render import check_fits, render_lightfield, resolve_grid
-    from lfbench.scene import resolve_scene
+    from lfbench.render.grid import check_fits, render_lightfield, resolve_grid
+    from lfbench.render.scene import resolve_scene
 
     views = _int_arg("--views", args.views)
     size = _int_arg("--size", args.size)
@@ -214,7 +214,7 @@ def cmd_render(args) -> int:
 
 def cmd_doctor(args) -> int:
     import lfbench
-    from lfbench._mitsuba import find_llvm, info
+    from lfbench.render.mitsuba import find_llvm, info
 
     inf = info()
     print(f"lfbench  {lfbench.__version__}")
@@ -224,7 +224,7 @@ def cmd_doctor(args) -> int:
     print(f"llvm     {inf.llvm_path or 'none (found: ' + str(find_llvm()) + ')'}")
     print(f"threads  {inf.threads}")
     print(f"python   {sys.version.split()[0]}")
-    from lfbench.render import cache_root
+    from lfbench.render.grid import cache_root
 
     print(f"cache    {cache_root()}")
     return 0

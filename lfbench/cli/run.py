@@ -42,8 +42,8 @@ def register(sub) -> None:
 
 
 def _run(args) -> int:
-    from lfbench.runner import run_suite
-    from lfbench.suite import load_suite
+    from lfbench.evaluate.runner import run_suite
+    from lfbench.evaluate.suite import load_suite
 
     if args.repeats is not None and args.repeats < 1:
         raise UsageError(f"--repeats must be >= 1, got {args.repeats}")
@@ -64,7 +64,7 @@ def _run(args) -> int:
 
 
 def _report(args) -> int:
-    from lfbench.runner import build_reports, read_results
+    from lfbench.evaluate.runner import build_reports, read_results
 
     csv = Path(args.results)
     df = read_results(csv)
@@ -79,7 +79,7 @@ def _report(args) -> int:
 
 
 def _check(args) -> int:
-    from lfbench.check import check_files
+    from lfbench.evaluate.check import check_files
 
     if args.psnr_tol < 0 or args.ssim_tol < 0:
         raise UsageError("--psnr-tol and --ssim-tol must be >= 0")

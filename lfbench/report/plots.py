@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_file
-from .tables import METHOD_ORDER, row_label
+from lfbench.core.atomic import atomic_file
+from lfbench.report.tables import METHOD_ORDER, row_label
 
 MARKERS = "osD^vP*Xhp<>"
 

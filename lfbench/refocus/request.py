@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .lightfield import LightField
-from .registry import METHODS, MethodSpec, Needs
+from lfbench.core.lightfield import LightField
+from lfbench.refocus.registry import METHODS, MethodSpec, Needs
 
 
 class FocusOutsideRangeWarning(UserWarning):

@@ -12,7 +12,7 @@ Protocol: one warm-up run per method, then ``repeats`` rounds; in each
 round every method runs once, in turn (round-robin), so that load from
 other processes hits all methods alike and the ratios are measured side by
 side.  Prepare and render are timed apart through
-:func:`lfbench.refocus.run_method`.  Median and spread (max - min) are
+:func:`lfbench.refocus.request.run_method`.  Median and spread (max - min) are
 reported with the machine and thread count.
 """
 
@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import machine as _machine
-from .atomic import atomic_file
-from .lightfield import LightField
-from .registry import METHODS
+from lfbench.evaluate import machine as _machine
+from lfbench.core.atomic import atomic_file
+from lfbench.core.lightfield import LightField
+from lfbench.refocus.registry import METHODS
 
 # FDL's targets from issue 4 (5x5 x 512x512 on this 2-core machine).
 FDL_TARGETS = {"case": "5x5x512", "prepare": 2.0, "render": 0.1}
@@ -133,7 +133,7 @@ def run_bench(
     import pandas as pd
     from tqdm import tqdm
 
-    from .refocus import make_request, run_method
+    from lfbench.refocus.request import make_request, run_method
 
     if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
         raise ValueError(f"repeats must be an integer >= 1, got {repeats!r}")
@@ -182,7 +182,7 @@ def run_bench(
 
 
 def _published(method: str, paper_col):
-    from .tables import PAPER_NAMES, PUBLISHED_TIMES
+    from lfbench.report.tables import PAPER_NAMES, PUBLISHED_TIMES
 
     if paper_col is None:
         return None
@@ -257,7 +257,7 @@ def render_markdown(df, cases) -> str:
 
 def write_bench(df, cases, out: str | Path) -> list[Path]:
     out = Path(out)
-    from .runner import write_csv
+    from lfbench.evaluate.runner import write_csv
 
     write_csv(df, out / "bench.csv")
     with atomic_file(out / "bench.md") as f:

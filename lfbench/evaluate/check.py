@@ -96,7 +96,7 @@ def compare(results, baseline, *, psnr_tol: float = PSNR_TOL, ssim_tol: float = 
 
 def check_files(results_csv, baseline_csv, *, update: bool = False, psnr_tol=PSNR_TOL, ssim_tol=SSIM_TOL):
     """(CheckResult or None, message).  With `update`, the baseline becomes the results (atomically)."""
-    from .runner import read_results, write_csv
+    from lfbench.evaluate.runner import read_results, write_csv
 
     results = read_results(results_csv)
     baseline_csv = Path(baseline_csv)

@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-SCENE_DIR = Path(__file__).resolve().parent.parent / "scenes"
+SCENE_DIR = Path(__file__).resolve().parents[2] / "scenes"
 DEFAULT_VIEWS = 9
 DEFAULT_SIZE = 512
 DEFAULT_FOV = 40.0  # degrees, horizontal (= vertical: views are square)
@@ -280,7 +280,7 @@ class Scene:
         """Write the textures the XML references into `texdir` (skipped when present and equal)."""
         texdir = Path(texdir)
         texdir.mkdir(parents=True, exist_ok=True)
-        from .atomic import atomic_file
+        from lfbench.core.atomic import atomic_file
 
         for name in self.textures:
             data = texture_png(name)
@@ -292,7 +292,7 @@ class Scene:
 
     def load(self, texdir: Path | None = None):
         """Load the XML with Mitsuba (variant chosen by lfbench); returns the ``mi.Scene``."""
-        from ._mitsuba import mitsuba
+        from lfbench.render.mitsuba import mitsuba
 
         mi = mitsuba()
         kwargs = {}

@@ -12,7 +12,7 @@ Protocol (the reasons are in ``reports/README.md``):
   the focus, so that d_F matches the thin-lens render exactly;
 * references ``dense_sas`` (``sas`` on the full grid, the paper's protocol)
   and ``thin_lens`` (the Mitsuba render stored in the light field);
-* scores through :mod:`lfbench.metrics` (one colour pipeline, one crop);
+* scores through :mod:`lfbench.evaluate.metrics` (one colour pipeline, one crop);
 * time: ``warmup`` runs (the first one's image is scored) then the median of
   ``repeats`` runs of :func:`lfbench.refocus_timed` (method alone, no I/O).
 
@@ -42,12 +42,12 @@ from typing import Callable
 
 import numpy as np
 
-from . import machine as _machine
-from . import metrics
-from .atomic import atomic_file, write_json
-from .lightfield import LightField
-from .registry import METHODS, Needs
-from .suite import Suite, load_suite
+from lfbench.evaluate import machine as _machine
+from lfbench.evaluate import metrics
+from lfbench.core.atomic import atomic_file, write_json
+from lfbench.core.lightfield import LightField
+from lfbench.refocus.registry import METHODS, Needs
+from lfbench.evaluate.suite import Suite, load_suite
 
 PROTOCOL_VERSION = 1
 COLUMNS = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference", "psnr", "ssim", "seconds"]
@@ -131,14 +131,14 @@ def preset_views(render_preset: str, views: int | None, scene=None) -> int | Non
         return views
     if render_preset == "scene":
         try:
-            from .scene import resolve_scene
+            from lfbench.render.scene import resolve_scene
 
             p = resolve_scene(scene).params
             return int(p.views) if p is not None else None
         except Exception:
             return None
     try:
-        from . import render  # noqa: F401
+        from lfbench.render import grid as render  # noqa: F401
 
         presets = getattr(render, "PRESETS", {})
         p = presets.get(render_preset)
@@ -150,7 +150,7 @@ def preset_views(render_preset: str, views: int | None, scene=None) -> int | Non
                 return int(v)
     except ImportError:
         pass
-    from .suite import PRESET_VIEWS
+    from lfbench.evaluate.suite import PRESET_VIEWS
 
     return PRESET_VIEWS.get(render_preset)
 
@@ -163,7 +163,7 @@ def scene_key(suite: Suite, gi: int, scene, references=()) -> str:
         files = sorted((p.name, p.stat().st_size, int(p.stat().st_mtime)) for p in folder.iterdir() if p.is_file())
         return _h({"kind": "lightfield", "path": str(folder), "json": _file_hash(folder / "lightfield.json"), "files": files})
     try:
-        from .scene import resolve_scene
+        from lfbench.render.scene import resolve_scene
 
         content = resolve_scene(scene.source).content_hash()
     except Exception as e:  # unknown scene: the case records the failure
@@ -237,13 +237,13 @@ def load_lightfield(suite: Suite, gi: int, scene, *, cache_dir=None, progress=Tr
     """Render (cached by the renderer) or load the light field of a scene."""
     g = suite.groups[gi]
     if scene.kind == "lightfield":
-        from .lightfield import load
+        from lfbench.core.lightfield import load
 
         return load(scene.source)
     try:
-        from .render import render_lightfield
+        from lfbench.render.grid import render_lightfield
     except ImportError as e:
-        raise RuntimeError(f"scene {scene.name!r} needs lfbench.render, which cannot be imported ({e})") from None
+        raise RuntimeError(f"scene {scene.name!r} needs lfbench.render.grid, which cannot be imported ({e})") from None
     n = preset_views(g.render_preset, g.views, scene.source)
     rho = (n - 1) / 2 if n else None
     refs = [(0.0, rho)] if rho else []
@@ -297,7 +297,7 @@ def prepare_scene(suite: Suite, gi: int, lf: LightField, *, cases_dir: Path, ske
             if path.is_file():
                 refs[name] = np.load(path)
             else:
-                from .refocus import refocus
+                from lfbench.refocus.request import refocus
 
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
@@ -322,7 +322,7 @@ def _save_png(path: Path, image: np.ndarray) -> None:
 # -------------------------------------------------------------------- cases
 def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: int, cases_dir: Path) -> dict:
     """Compute one case (image, timing, scores) and return its record (not yet saved)."""
-    from .refocus import refocus_timed
+    from lfbench.refocus.request import refocus_timed
 
     g = suite.groups[case.group]
     lf = prep.lf.subsample(case.alpha_s) if case.alpha_s > 1 else prep.lf
@@ -508,7 +508,7 @@ def _read_record(path: Path) -> dict | None:
 
 def _fractional_study(suite: Suite, prep: Prepared, out: Path, cases_dir: Path, skey: str) -> None:
     """dense_sas vs thin_lens at d_F = 0 and at a fractional d_F (what interpolation costs the reference)."""
-    from .refocus import refocus
+    from lfbench.refocus.request import refocus
 
     ff = suite.fractional_focus
     rows = []
@@ -563,7 +563,9 @@ def read_results(path: str | Path):
 
 def build_reports(df, out: str | Path, *, cases_dir: Path | None = None) -> list[Path]:
     """tables.md/.tex, speed_vs_error.png, visual_<scene>.png (when case images exist), claims.md."""
-    from . import claims, plots, tables
+    from lfbench.report import claims
+    from lfbench.report import plots
+    from lfbench.report import tables
 
     out = Path(out)
     written = tables.write_tables(df, out)

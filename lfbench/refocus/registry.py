@@ -166,7 +166,7 @@ class Registry:
             pkg = importlib.import_module("lfbench_methods")
         except ImportError:
             # Running from a checkout without installing: use the folder itself.
-            folder = Path(__file__).resolve().parent.parent / "methods"
+            folder = Path(__file__).resolve().parents[2] / "methods"
             if folder.is_dir():
                 self._import_folder(folder, source_prefix="builtin")
             return

@@ -46,7 +46,7 @@ from typing import Any
 
 REFERENCES = ("dense_sas", "thin_lens")
 FOCUS_MODES = ("middle", "near", "far")
-# Grid size per renderer preset, used when lfbench.render is absent or a preset is
+# Grid size per renderer preset, used when lfbench.render.grid is absent or a preset is
 # only a label (the renderer's own table wins when it exists).
 PRESET_VIEWS = {"hci": 9, "stanford": 17, "stanford_full": 17}
 PRESET_SIZES = {"hci": 512, "stanford": 512, "stanford_full": 1024}
@@ -98,7 +98,7 @@ class Suite:
     references: tuple[str, ...]
     repeats: int
     warmup: int
-    crop: int | None  # None: automatic (lfbench.metrics.border_crop)
+    crop: int | None  # None: automatic (lfbench.evaluate.metrics.border_crop)
     slow_seconds: float
     groups: tuple[Group, ...]
     params: dict = field(default_factory=dict)
@@ -110,7 +110,7 @@ class Suite:
 
 def builtin_suites() -> list[str]:
     """Names of the suites shipped with lfbench."""
-    folder = resources.files("lfbench") / "suites"
+    folder = resources.files("lfbench.evaluate") / "suites"
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
 
 
@@ -122,7 +122,7 @@ def suite_path(name_or_path: str | Path) -> Path:
         if not p.is_file():
             raise FileNotFoundError(f"suite file {s} does not exist")
         return p.resolve()
-    folder = resources.files("lfbench") / "suites"
+    folder = resources.files("lfbench.evaluate") / "suites"
     cand = folder / f"{s}.toml"
     if not cand.is_file():
         raise SuiteError(f"unknown suite {s!r}: expected one of {', '.join(builtin_suites())} or a path to a .toml file")
@@ -262,7 +262,7 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
                     raise err(skey, f"scene file {p} does not exist")
                 scenes.append(SceneSpec(p.stem, "file", str(p)))
             else:
-                from .scene import builtin_scenes
+                from lfbench.render.scene import builtin_scenes
 
                 known = builtin_scenes()
                 if s not in known:

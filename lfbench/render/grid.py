@@ -4,7 +4,7 @@ What it renders (issue #2, paper Fig. 1 and Eq. 2):
 
 * An S x T grid of ``perspective`` pinhole cameras with parallel optical axes
   along +z, camera (i, j) at ``origin + (-(j - c_j) b, -(i - c_i) b, 0)``
-  (image right is world -x in Mitsuba's frame, see :mod:`lfbench.scene`),
+  (image right is world -x in Mitsuba's frame, see :mod:`lfbench.render.scene`),
   with principal-point offsets so that every frustum coincides on the plane
   ``Z = Z_F``.  A camera moved by ``s`` to the image right and ``u`` up
   needs ``ppx = -f_px s / (W Z_F)`` and ``ppy = +f_px u / (H Z_F)``
@@ -60,9 +60,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .geometry import GridGeometry, centre_index
-from .lightfield import LightField, load
-from .scene import Scene, default_params, resolve_scene
+from lfbench.core.geometry import GridGeometry, centre_index
+from lfbench.core.lightfield import LightField, load
+from lfbench.render.scene import Scene, default_params, resolve_scene
 
 RENDER_VERSION = 1  # bump when the rendering changes what a cached light field contains
 
@@ -346,8 +346,8 @@ def _noise_matched(render, target_db: float, pilot_spp, cap: int, seed: int, wha
 
 
 def _versions():
-    from . import __version__
-    from ._mitsuba import info
+    from lfbench import __version__
+    from lfbench.render.mitsuba import info
 
     inf = info()
     return {"mitsuba_variant": inf.variant, "mitsuba_version": inf.mitsuba_version,
@@ -479,7 +479,7 @@ def render_lightfield(
         lf.meta["cache_folder"] = str(folder)
         return lf
 
-    from ._mitsuba import mitsuba
+    from lfbench.render.mitsuba import mitsuba
 
     mi = mitsuba()
     base = scene.load(root / "textures")

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_file
+from lfbench.core.atomic import atomic_file
 
 PROPOSED = "spatio_angular"
 PROPOSED_MS = "spatio_angular_ms"

@@ -32,7 +32,7 @@ def cpu_model() -> str:
 @functools.lru_cache(maxsize=1)
 def commit() -> str:
     """The checkout's commit (with '+dirty' when files changed), or 'unknown'."""
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     try:
         sha = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, timeout=10)
         if sha.returncode != 0:

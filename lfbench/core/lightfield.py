@@ -4,7 +4,7 @@ A :class:`LightField` is what every other part of lfbench passes around:
 scene -> render -> **LightField** -> method -> score -> report.
 
 * ``views``: float32 linear RGB, shape ``(S, T, H, W, 3)``, indexed
-  ``[row, col]`` with row 0 at the top (see :mod:`lfbench.geometry`).
+  ``[row, col]`` with row 0 at the top (see :mod:`lfbench.core.geometry`).
 * ``disparity``: pixels per view step *of this grid*, ``d > 0`` nearer than
   the focal plane; either every view's ``(S, T, H, W)`` or the centre view's
   ``(H, W)`` only.
@@ -26,10 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_dir, write_json
-from .geometry import GridGeometry, centre_index
+from lfbench.core.atomic import atomic_dir, write_json
+from lfbench.core.geometry import GridGeometry, centre_index
 
-FORMAT = "lfbench.lightfield"
+FORMAT = "lfbench.core.lightfield"
 FORMAT_VERSION = 1
 META_FILE = "lightfield.json"
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_file
+from lfbench.core.atomic import atomic_file
 
 # Our method names -> the paper's row labels.
 PAPER_NAMES = {"sas": "SAS", "fdl": "FDL", "sibr": "SIBR", "spatio_angular": "Ours", "spatio_angular_ms": "Ours w/ MS"}

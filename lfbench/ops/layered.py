@@ -3,7 +3,7 @@
 Shared by ``methods/spatio_angular.py``, ``methods/spatio_angular_ms.py`` and
 ``methods/sibr.py``; nothing here imports a plugin.
 
-Notation (lfbench's sign convention, see :mod:`lfbench.geometry`): Delta =
+Notation (lfbench's sign convention, see :mod:`lfbench.core.geometry`): Delta =
 d - d_F is a disparity relative to the focal plane, ``o = (i - i_r, j -
 j_r)`` a view's offset, rho_A the aperture radius in view steps, ``A`` the
 aperture shape of radius rho_A in offset units.
@@ -67,8 +67,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft as sfft
 
-from .aperture import Aperture
-from .shift import sample_shifted
+from lfbench.ops.aperture import Aperture
+from lfbench.ops.shift import sample_shifted
 
 _SPARSE_MAX_TAPS = 2  # clipped kernels: sparse scatter up to this many taps, else the accumulator (measured fastest on 5x5 and 9x9 x 512^2)
 _DIRECT_MAX_TAPS = 12  # kernels with at most this many non-zero taps are applied by direct sums
@@ -1085,8 +1085,8 @@ class ViewFilterParams(BokehParams):
 
 def check_params(p) -> None:
     """Validation shared by the filter methods' parameter dataclasses; errors name the field."""
-    from .aperture import SHAPES
-    from .shift import BORDERS, INTERPOLATIONS
+    from lfbench.ops.aperture import SHAPES
+    from lfbench.ops.shift import BORDERS, INTERPOLATIONS
 
     choices = {
         "interpolation": INTERPOLATIONS,
