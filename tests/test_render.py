@@ -11,7 +11,8 @@ import pytest
 
 from lfbench.ops.aperture import Aperture
 import lfbench
-from lfbench.render.grid import NoiseTargetWarning, cache_key, check_fits, estimate_bytes, psnr, render_lightfield
+from lfbench.core.imaging import psnr
+from lfbench.render.grid import NoiseTargetWarning, cache_key, check_fits, estimate_bytes, render_lightfield
 from lfbench.render.scene import resolve_scene, with_params
 from lfbench.ops.shift import shift_views
 from tests.test_scenes import write_scene, write_sidecar

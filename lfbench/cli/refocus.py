@@ -145,15 +145,10 @@ def _number(v: str):
         return float(v)
 
 
-def _srgb8(img: np.ndarray) -> np.ndarray:
-    x = np.clip(np.asarray(img, np.float64), 0.0, 1.0)
-    s = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-    return np.round(s * 255.0).astype(np.uint8)
-
-
 def write_image(path: Path, img: np.ndarray) -> None:
     """Write `img` (H, W, 3) float32 linear RGB atomically, format by extension."""
     from lfbench.core.atomic import atomic_file
+    from lfbench.core.imaging import srgb8
 
     ext = path.suffix.lower()
     if ext not in OUTPUT_FORMATS:
@@ -165,7 +160,7 @@ def write_image(path: Path, img: np.ndarray) -> None:
         elif ext == ".png":
             import imageio.v3 as iio
 
-            iio.imwrite(f, _srgb8(img), extension=".png")
+            iio.imwrite(f, srgb8(img), extension=".png")
         else:
             from lfbench.render.mitsuba import mitsuba
 

@@ -213,6 +213,15 @@ class LightField:
                 raise ValueError(f"centre must be a pair (i_r, j_r) of finite numbers, got {centre!r}")
         return self.view_coords - c
 
+    def view_index(self, position) -> tuple[int, int] | None:
+        """``(i, j)`` of the view whose camera sits at grid position ``position`` (view steps), else None.
+
+        Positions match to ``np.isclose`` (a subsampled grid's coordinates are
+        exact multiples); the first match in row-major order wins.
+        """
+        hits = np.argwhere(np.all(np.isclose(self.view_coords, np.asarray(position, np.float64)), axis=-1))
+        return (int(hits[0][0]), int(hits[0][1])) if len(hits) else None
+
     def reference(self, focus: float, aperture: float, *, tol: float = 1e-6) -> Reference | None:
         """The stored reference at (focus, aperture), or None."""
         for r in self.references:

@@ -23,14 +23,11 @@ import math
 
 import numpy as np
 
+from lfbench.core.imaging import psnr as _psnr
+from lfbench.core.imaging import srgb_encode
+
 DATA_RANGE = 1.0
 PIPELINE = "linear float -> clip [0,1] -> sRGB-encoded float64, data_range=1, no quantisation"
-
-
-def srgb_encode(x: np.ndarray) -> np.ndarray:
-    """IEC 61966-2-1 transfer function on values in [0, 1]."""
-    x = np.asarray(x, dtype=np.float64)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(np.maximum(x, 0.0031308), 1 / 2.4) - 0.055)
 
 
 def to_display(image: np.ndarray) -> np.ndarray:
@@ -40,7 +37,7 @@ def to_display(image: np.ndarray) -> np.ndarray:
         raise ValueError(f"image must have shape (H, W, 3), got {image.shape} ({image.dtype})")
     if not np.isfinite(image).all():
         raise ValueError("image contains NaN or Inf values")
-    return srgb_encode(np.clip(image, 0.0, 1.0))
+    return srgb_encode(np.clip(image.astype(np.float64), 0.0, 1.0))
 
 
 def border_crop(aperture: float, focus: float, disparity_range: tuple[float, float]) -> int:
@@ -71,14 +68,8 @@ def prepare(image: np.ndarray, width: int) -> np.ndarray:
 
 
 def psnr(reference: np.ndarray, test: np.ndarray) -> float:
-    """PSNR in dB of prepared images (skimage, data_range=1); inf for identical images."""
-    from skimage.metrics import peak_signal_noise_ratio
-
-    _same_shape(reference, test)
-    mse = float(np.mean((reference - test) ** 2))
-    if mse == 0.0:
-        return float("inf")
-    return float(peak_signal_noise_ratio(reference, test, data_range=DATA_RANGE))
+    """PSNR in dB of prepared images (data_range=1, :func:`lfbench.core.imaging.psnr`); inf for identical images."""
+    return _psnr(reference, test, data_range=DATA_RANGE)
 
 
 def ssim(reference: np.ndarray, test: np.ndarray) -> float:

@@ -168,13 +168,13 @@ def _resolve_disparity(lf: LightField, spec: MethodSpec, disparity, centre) -> n
     # Needs.CENTRE: the map of the refocus view.
     if d.ndim == 4:
         i, j = centre
-        hits = np.argwhere(np.all(np.isclose(lf.view_coords, (i, j)), axis=-1))
-        if len(hits) == 0:
+        hit = lf.view_index((i, j))
+        if hit is None:
             raise ValueError(
                 f"method {spec.name!r} needs the disparity at the refocus position {centre}, which is no view; "
                 "pass disparity= as an (H, W) map"
             )
-        d = d[tuple(hits[0])]
+        d = d[hit]
     return d
 
 

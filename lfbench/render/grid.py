@@ -60,6 +60,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lfbench.core.imaging import psnr
 from lfbench.core.geometry import GridGeometry, centre_index
 from lfbench.core.lightfield import LightField, load
 from lfbench.render.scene import Scene, default_params, resolve_scene
@@ -103,12 +104,6 @@ def cache_root(cache_dir=None) -> Path:
         return Path(cache_dir)
     env = os.environ.get("LFBENCH_CACHE")
     return Path(env) if env else Path.home() / ".cache" / "lfbench"
-
-
-def psnr(a: np.ndarray, b: np.ndarray, data_range: float = 1.0) -> float:
-    """PSNR in dB with a fixed data range (1 for linear RGB in [0, 1]); inf when equal."""
-    mse = float(np.mean((np.asarray(a, np.float64) - np.asarray(b, np.float64)) ** 2))
-    return math.inf if mse == 0 else 10.0 * math.log10(data_range**2 / mse)
 
 
 def _spp_for(target_db: float, pilots, cap: int) -> int:
