@@ -1,4 +1,4 @@
-"""``lfbench methods`` and ``lfbench refocus``: list the registered methods, refocus one light field.
+"""``lfbench refocus``: refocus one stored light field with one method.
 
 ``lfbench refocus LF_DIR --method NAME --focus D --aperture R [--subsample A]
 [--disparity gt|estimated|none] [--param key=value ...] --out image.png``
@@ -29,14 +29,6 @@ OUTPUT_FORMATS = (".png", ".exr", ".npy")
 
 
 def register(sub) -> None:
-    m = sub.add_parser(
-        "methods",
-        help="list the refocusing methods",
-        description="List the registered refocusing methods: name, needed disparity, parameters "
-        "with defaults, and where each was loaded from; plugins that failed to load are listed too.",
-    )
-    m.set_defaults(func=cmd_methods)
-
     r = sub.add_parser(
         "refocus",
         help="refocus a stored light field with one method",
@@ -57,28 +49,6 @@ def register(sub) -> None:
     r.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="a method parameter (repeatable)")
     r.add_argument("--out", required=True, help="output image: .png (8-bit sRGB), .exr or .npy (float32 linear)")
     r.set_defaults(func=cmd_refocus)
-
-
-# ------------------------------------------------------------------ methods
-def cmd_methods(args) -> int:
-    from lfbench.refocus.registry import METHODS
-
-    specs = METHODS.specs()
-    for spec in specs:
-        print(f"{spec.name}  (needs: {spec.needs.value}; source: {spec.source})")
-        if spec.summary:
-            print(f"    {spec.summary}")
-        rows = spec.parameter_table()
-        if rows:
-            for name, t, default in rows:
-                print(f"    --param {name}={default!s}   [{t}]")
-        else:
-            print("    (no parameters)")
-    if METHODS.errors:
-        print("\nfailed to load:")
-        for source, err in sorted(METHODS.errors.items()):
-            print(f"  {source}: {err}")
-    return 0
 
 
 # ------------------------------------------------------------------ refocus

@@ -1,4 +1,4 @@
-"""``lfbench scenes``, ``lfbench render`` and ``lfbench doctor``.
+"""``lfbench render SCENE``: render (cached) a scene's light field and say where it went.
 
 Bad arguments raise :class:`lfbench.cli.UsageError` (or ValueError from the
 library) naming the argument; :func:`lfbench.cli.main` prints them as one
@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 import re
-import sys
 import tempfile
 from pathlib import Path
 
@@ -27,9 +26,6 @@ def _int_arg(name: str, text):
 
 
 def register(sub) -> None:
-    p = sub.add_parser("scenes", help="list the built-in scenes with their purpose")
-    p.set_defaults(func=cmd_scenes)
-
     p = sub.add_parser("render", help="render a scene's light field (cached) and print where it went")
     p.add_argument("scene", help="built-in scene name (see `lfbench scenes`) or path to a Mitsuba 3 XML file")
     p.add_argument("--views", default=None, help="N for an N x N grid (>= 2)")
@@ -47,9 +43,6 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_render)
     _accept_negative_values(p)
 
-    p = sub.add_parser("doctor", help="print the Mitsuba variant, LLVM path, versions and threads")
-    p.set_defaults(func=cmd_doctor)
-
 
 def _accept_negative_values(parser) -> None:
     """Let ``--ref -0.5,2`` pass: an argument starting with ``-`` and a digit is a value.
@@ -61,19 +54,6 @@ def _accept_negative_values(parser) -> None:
     """
     if hasattr(parser, "_negative_number_matcher"):
         parser._negative_number_matcher = re.compile(r"^-\.?\d")
-
-
-def cmd_scenes(args) -> int:
-    from lfbench.render.scene import builtin_scenes
-
-    scenes = builtin_scenes()
-    width = max(len(n) for n in scenes)
-    for name, s in scenes.items():
-        p = s.params
-        grid = f"{p.views}x{p.views}@{p.size}" if p else "bbox defaults"
-        print(f"{name:<{width}}  {grid:<11}  {s.purpose}")
-        print(f"{'':<{width}}  {'':<11}  {s.path}")
-    return 0
 
 
 def _check_writable(text: str, name: str, *, replaced: bool) -> Path:
@@ -209,22 +189,4 @@ def cmd_render(args) -> int:
         print(f"  reference d_F={r.focus:g} rho_A={r.aperture:g}: {r.meta.get('spp')} spp, "
               f"noise floor {r.meta.get('noise_psnr', float('nan')):.1f} dB")
     print(f"light field: {where}")
-    return 0
-
-
-def cmd_doctor(args) -> int:
-    import lfbench
-    from lfbench.render.mitsuba import find_llvm, info
-
-    inf = info()
-    print(f"lfbench  {lfbench.__version__}")
-    print(f"mitsuba  {inf.mitsuba_version}")
-    print(f"drjit    {inf.drjit_version}")
-    print(f"variant  {inf.variant}")
-    print(f"llvm     {inf.llvm_path or 'none (found: ' + str(find_llvm()) + ')'}")
-    print(f"threads  {inf.threads}")
-    print(f"python   {sys.version.split()[0]}")
-    from lfbench.render.grid import cache_root
-
-    print(f"cache    {cache_root()}")
     return 0

@@ -1,4 +1,4 @@
-"""``lfbench run SUITE``, ``lfbench report RESULTS.csv``, ``lfbench check RESULTS.csv --baseline B``."""
+"""``lfbench run SUITE``: run (or resume) a benchmark suite and write its report."""
 
 from __future__ import annotations
 
@@ -22,24 +22,6 @@ def register(sub) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
 
-    p = sub.add_parser("report", help="rebuild tables, plots and claims from a results.csv (no recomputing)",
-                       description="Rebuild tables.md/.tex, speed_vs_error.png, claims.md and, when the run's "
-                                   "cases/ folder sits next to the CSV, visual_<scene>.png.")
-    p.add_argument("results", help="results.csv written by `lfbench run`")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: the CSV's folder)")
-    p.set_defaults(func=_report)
-
-    p = sub.add_parser("check", help="fail (exit 1) when quality regressed against a baseline",
-                       description="Compare PSNR/SSIM per (suite, preset, scene, method, alpha_s, disparity, "
-                                   "reference) row with a baseline: exit 1 when PSNR drops > 0.1 dB, SSIM > 0.002, "
-                                   "or a row disappears. --update rewrites the baseline instead.")
-    p.add_argument("results", help="results.csv")
-    p.add_argument("--baseline", required=True, help="baseline CSV (e.g. reports/ci/baseline.csv)")
-    p.add_argument("--update", action="store_true", help="replace the baseline with these results")
-    p.add_argument("--psnr-tol", type=float, default=0.1, help="allowed PSNR drop in dB (default 0.1)")
-    p.add_argument("--ssim-tol", type=float, default=0.002, help="allowed SSIM drop (default 0.002)")
-    p.set_defaults(func=_check)
-
 
 def _run(args) -> int:
     from lfbench.evaluate.runner import run_suite
@@ -61,28 +43,3 @@ def _run(args) -> int:
         print("  (failed cases are cached with their error; rerun with --retry-failed to compute them again)")
         return 1
     return 0
-
-
-def _report(args) -> int:
-    from lfbench.evaluate.runner import build_reports, read_results
-
-    csv = Path(args.results)
-    df = read_results(csv)
-    out = Path(args.out) if args.out else csv.parent
-    cases = csv.parent / "cases"
-    written = build_reports(df, out, cases_dir=cases if cases.is_dir() else None)
-    for p in written:
-        print(p)
-    if not cases.is_dir():
-        print(f"note: no {cases} folder next to the CSV: visual_<scene>.png skipped (they need the run's case images)")
-    return 0
-
-
-def _check(args) -> int:
-    from lfbench.evaluate.check import check_files
-
-    if args.psnr_tol < 0 or args.ssim_tol < 0:
-        raise UsageError("--psnr-tol and --ssim-tol must be >= 0")
-    res, msg = check_files(args.results, args.baseline, update=args.update, psnr_tol=args.psnr_tol, ssim_tol=args.ssim_tol)
-    print(msg)
-    return 0 if res is None or res.ok else 1

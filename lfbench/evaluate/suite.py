@@ -266,11 +266,9 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
 
                 known = builtin_scenes()
                 if s not in known:
-                    import difflib
+                    from lfbench.core.validate import did_you_mean
 
-                    close = difflib.get_close_matches(s, known, n=1)
-                    hint = f" (did you mean {close[0]!r}?)" if close else ""
-                    raise err(skey, f"unknown built-in scene {s!r}{hint}; known: {', '.join(sorted(known))}")
+                    raise err(skey, f"unknown built-in scene {s!r}{did_you_mean(s, known)}; known: {', '.join(sorted(known))}")
                 scenes.append(SceneSpec(s, "builtin", s))
         elif isinstance(s, dict):
             if set(s) - {"lightfield", "name"} or "lightfield" not in s:

@@ -25,7 +25,6 @@ benchmark time the two phases apart.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import enum
 import importlib
 import importlib.util
@@ -38,6 +37,8 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable
+
+from lfbench.core.validate import did_you_mean
 
 ENTRY_POINT_GROUP = "lfbench.methods"
 PATH_VARIABLE = "LFBENCH_METHODS_PATH"
@@ -75,8 +76,7 @@ class MethodSpec:
         if unknown:
             hints = []
             for u in unknown:
-                close = difflib.get_close_matches(u, fields, n=1)
-                hints.append(f"{u!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+                hints.append(f"{u!r}{did_you_mean(u, fields)}")
             raise TypeError(
                 f"method {self.name!r} has no parameter {', '.join(hints)}; "
                 f"its parameters are: {', '.join(sorted(fields)) or 'none'}"
@@ -194,9 +194,9 @@ class Registry:
         try:
             return self._methods[name]
         except KeyError:
-            close = difflib.get_close_matches(name, self._methods, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise KeyError(f"unknown method {name!r}{hint}; known: {', '.join(sorted(self._methods))}") from None
+            raise KeyError(
+                f"unknown method {name!r}{did_you_mean(name, self._methods)}; known: {', '.join(sorted(self._methods))}"
+            ) from None
 
     def names(self) -> list[str]:
         self.load_plugins()

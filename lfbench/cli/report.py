@@ -1,0 +1,29 @@
+"""``lfbench report RESULTS.csv``: rebuild tables, plots and claims from raw results."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("report", help="rebuild tables, plots and claims from a results.csv (no recomputing)",
+                       description="Rebuild tables.md/.tex, speed_vs_error.png, claims.md and, when the run's "
+                                   "cases/ folder sits next to the CSV, visual_<scene>.png.")
+    p.add_argument("results", help="results.csv written by `lfbench run`")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: the CSV's folder)")
+    p.set_defaults(func=_report)
+
+
+def _report(args) -> int:
+    from lfbench.evaluate.runner import build_reports, read_results
+
+    csv = Path(args.results)
+    df = read_results(csv)
+    out = Path(args.out) if args.out else csv.parent
+    cases = csv.parent / "cases"
+    written = build_reports(df, out, cases_dir=cases if cases.is_dir() else None)
+    for p in written:
+        print(p)
+    if not cases.is_dir():
+        print(f"note: no {cases} folder next to the CSV: visual_<scene>.png skipped (they need the run's case images)")
+    return 0
