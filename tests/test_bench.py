@@ -4,7 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lfbench.evaluate.bench import FDL_TARGETS, fdl_target_line, parse_size, render_markdown, run_bench, two_plane_lightfield
+from lfbench.evaluate.bench import parse_size, run_bench, two_plane_lightfield
+from lfbench.report.bench import FDL_TARGETS, fdl_target_line, render_markdown
 from lfbench.refocus.registry import METHODS, register_method
 
 CALLS = []

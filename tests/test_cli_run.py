@@ -4,7 +4,7 @@ import pandas as pd
 import pytest
 
 from lfbench.cli import main
-from lfbench.evaluate.runner import write_csv
+from lfbench.evaluate.results import write_csv
 
 from .test_runner import make_lightfields, plugins  # noqa: F401  (registers the test methods)
 

@@ -116,3 +116,25 @@ def test_entry_point_plugin(tmp_path, monkeypatch):
         assert np.allclose(lfbench.refocus(lf, "ep_demo", focus=0.0, aperture=1.0), 0.25)
     finally:
         METHODS.unregister("ep_demo")
+
+
+def test_builtin_plugins_have_one_import_identity():
+    """`methods` (the checkout folder) and `lfbench_methods` (installed) are one package: no double registration."""
+    import subprocess
+    import sys
+
+    code = (
+        "import lfbench\n"
+        "names = lfbench.METHODS.names()\n"
+        "import methods.sas, lfbench_methods.sas\n"
+        "from methods import fdl\n"
+        "import lfbench_methods.fdl\n"
+        "assert methods.sas is lfbench_methods.sas and fdl is lfbench_methods.fdl\n"
+        "lfbench.METHODS.load_plugins(force=True)\n"
+        "assert lfbench.METHODS.names() == names, lfbench.METHODS.names()\n"
+        "assert not lfbench.METHODS.errors, lfbench.METHODS.errors\n"
+        "print('ok', len(names))\n"
+    )
+    root = Path(__file__).resolve().parent.parent
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.startswith("ok"), out.stderr[-2000:]

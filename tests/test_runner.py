@@ -13,7 +13,9 @@ import pytest
 import lfbench
 from lfbench.evaluate.bench import two_plane_lightfield
 from lfbench.refocus.registry import METHODS, register_method
-from lfbench.evaluate.runner import COLUMNS, plan, run_suite
+from lfbench.evaluate.results import COLUMNS
+from lfbench.evaluate.runner import plan, run_suite
+from lfbench.report import build_reports
 from lfbench.evaluate.suite import parse_suite
 
 from .conftest import plane_lightfield
@@ -104,6 +106,7 @@ def test_results_columns_and_rows(tmp_path):
     suite = tiny_suite(tmp_path)
     CALLS.clear()
     df = run_suite(suite, out=tmp_path / "out", progress=False)
+    build_reports(df, tmp_path / "out", cases_dir=tmp_path / "out" / "cases")
     csv = pd.read_csv(tmp_path / "out" / "results.csv")
     assert list(csv.columns[: len(COLUMNS)]) == COLUMNS
     # 2 scenes x 2 methods x 2 alphas x 1 reference; t_centre gets "gt", t_mean "none"
@@ -156,7 +159,7 @@ def test_resume_recomputes_nothing_done(tmp_path):
 def test_params_change_the_key_and_failures_are_recorded(tmp_path):
     suite = tiny_suite(tmp_path, methods=("t_centre", "t_broken"), params={"t_centre": {"weight": 0.5}})
     CALLS.clear()
-    df = run_suite(suite, out=tmp_path / "out", progress=False, write_reports=False)
+    df = run_suite(suite, out=tmp_path / "out", progress=False)
     broken = df[df["method"] == "t_broken"]
     assert (broken["status"] == "failed").all()
     assert broken["error"].str.contains("planted failure").all()
@@ -167,9 +170,9 @@ def test_params_change_the_key_and_failures_are_recorded(tmp_path):
     assert not keys & {c.key for c in plan(other) if c.method == "t_centre"}
     # failed cases are not retried by default, but are with retry_failed
     CALLS.clear()
-    run_suite(suite, out=tmp_path / "out", progress=False, write_reports=False)
+    run_suite(suite, out=tmp_path / "out", progress=False)
     assert CALLS == []
-    run_suite(suite, out=tmp_path / "out", progress=False, write_reports=False, retry_failed=True)
+    run_suite(suite, out=tmp_path / "out", progress=False, retry_failed=True)
     assert set(CALLS) == {"t_broken"}
 
 
@@ -181,19 +184,19 @@ def test_skipped_when_disparity_source_or_reference_is_missing(tmp_path):
     # no disparity and no reference: methods needing disparity are skipped; focus needs a range -> failed
     doc = {"name": "t", "methods": ["t_centre"], "references": ["thin_lens"], "repeats": 1, "disparity": ["gt", "estimated"],
            "groups": [{"preset": "hci", "alpha_s": [1], "scenes": [{"lightfield": str(folders["twoplane"])}]}]}
-    df = run_suite(parse_suite(doc), out=tmp_path / "o1", progress=False, write_reports=False)
+    df = run_suite(parse_suite(doc), out=tmp_path / "o1", progress=False)
     est = df[df["disparity"] == "estimated"]
     assert len(est) == 1 and est["status"].iloc[0] == "skipped" and math.isnan(est["psnr"].iloc[0])
     assert "estimated" in est["error"].iloc[0]
     assert df[df["disparity"] == "gt"]["status"].iloc[0] == "ok"
     doc["groups"][0]["scenes"] = [{"lightfield": str(tmp_path / "nodisp")}]
-    df = run_suite(parse_suite(doc), out=tmp_path / "o2", progress=False, write_reports=False)
+    df = run_suite(parse_suite(doc), out=tmp_path / "o2", progress=False)
     assert (df["status"] == "failed").all() and df["error"].str.contains("disparity").all()
 
 
 def test_dense_sas_reference_skipped_or_scored(tmp_path):
     suite = tiny_suite(tmp_path, methods=("t_mean",), references=("dense_sas", "thin_lens"))
-    df = run_suite(suite, out=tmp_path / "out", progress=False, write_reports=False)
+    df = run_suite(suite, out=tmp_path / "out", progress=False)
     dense = df[df["reference"] == "dense_sas"]
     if "sas" in METHODS:
         assert (dense["status"] == "ok").all()
@@ -224,7 +227,7 @@ def test_rendered_end_to_end(tmp_path):
         pytest.skip("no built-in scene 'planes'")
     doc = {"name": "r", "methods": ["t_mean"], "references": ["thin_lens"], "repeats": 1,
            "groups": [{"preset": "hci", "views": 3, "size": 24, "alpha_s": [1, 2], "scenes": ["planes"]}]}
-    df = run_suite(parse_suite(doc), out=tmp_path / "out", progress=False, cache_dir=tmp_path / "cache", write_reports=False)
+    df = run_suite(parse_suite(doc), out=tmp_path / "out", progress=False, cache_dir=tmp_path / "cache")
     assert (df["status"] == "ok").all(), df[["status", "error"]]
     # rendered with its focal plane at the middle: d_F = 0 and the thin-lens reference exists there
     assert (df["focus"] == 0).all()
@@ -239,7 +242,7 @@ def test_fractional_focus_study_is_written(tmp_path):
     doc = {"name": "f", "methods": ["t_mean"], "references": ["thin_lens"], "repeats": 1,
            "groups": [{"preset": "hci", "alpha_s": [2], "scenes": [{"lightfield": str(tmp_path / "lf_frac"), "name": "frac"}]}],
            "fractional_focus": {"group": 0, "scene": "frac", "focus": 0.41}}
-    run_suite(parse_suite(doc), out=tmp_path / "out", progress=False, write_reports=False)
+    run_suite(parse_suite(doc), out=tmp_path / "out", progress=False)
     text = (tmp_path / "out" / "fractional_focus.md").read_text()
     assert "| 0.000 |" in text and "| 0.410 |" in text
     if "sas" in METHODS:

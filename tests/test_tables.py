@@ -4,7 +4,7 @@ import math
 
 import pandas as pd
 
-from lfbench.report import tables
+from lfbench.report import published, tables
 
 
 def hand_made():
@@ -60,10 +60,10 @@ def test_write_tables_has_every_method_and_the_published_numbers(tmp_path):
 
 def test_published_transcription():
     """Spot checks against /work/shared/paper.md Tables 1-3 (typed twice, compared)."""
-    hci = dict(tables.PUBLISHED["hci"]["rows"])
+    hci = dict(published.PUBLISHED["hci"]["rows"])
     assert hci["Ours - GT"] == {2: (42.64, 0.995), 4: (39.84, 0.991)}
     assert hci["SLFR - GT"][2] is None and hci["SIBR"][4] == (33.92, 0.970)
-    st = dict(tables.PUBLISHED["stanford"]["rows"])
+    st = dict(published.PUBLISHED["stanford"]["rows"])
     assert st["Ours w/ MS"][8] == (31.20, 0.961) and st["FDL"][2] == (42.40, 0.986)
-    times = dict(tables.PUBLISHED_TIMES["rows"])
+    times = dict(published.PUBLISHED_TIMES["rows"])
     assert times["SIBR"] == [0.46, 0.31, 5.66, 3.74, 3.22] and times["SLFR"][0] is None

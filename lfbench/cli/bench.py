@@ -24,7 +24,8 @@ def register(sub) -> None:
 
 
 def _bench(args) -> int:
-    from lfbench.evaluate.bench import PAPER_CASES, fdl_target_line, parse_size, run_bench, write_bench
+    from lfbench.evaluate.bench import DEFAULT_FOCUS, PAPER_CASES, parse_size, run_bench
+    from lfbench.report.bench import fdl_target_line, write_bench
     from lfbench.refocus.registry import METHODS
 
     if args.repeats < 1:
@@ -32,8 +33,6 @@ def _bench(args) -> int:
     cases = [parse_size(s) for s in args.sizes] if args.sizes else list(PAPER_CASES)
     for m in args.methods or []:
         METHODS.get(m)
-    from lfbench.evaluate.bench import DEFAULT_FOCUS
-
     focus = DEFAULT_FOCUS if args.focus is None else args.focus
     df = run_bench(cases, args.methods, repeats=args.repeats, progress=not args.no_progress, focus=focus)
     for p in write_bench(df, cases, Path(args.out)):

@@ -15,7 +15,8 @@ def register(sub) -> None:
 
 
 def _report(args) -> int:
-    from lfbench.evaluate.runner import build_reports, read_results
+    from lfbench.evaluate.results import read_results
+    from lfbench.report import build_reports
 
     csv = Path(args.results)
     df = read_results(csv)

@@ -26,6 +26,7 @@ def register(sub) -> None:
 def _run(args) -> int:
     from lfbench.evaluate.runner import run_suite
     from lfbench.evaluate.suite import load_suite
+    from lfbench.report import build_reports
 
     if args.repeats is not None and args.repeats < 1:
         raise UsageError(f"--repeats must be >= 1, got {args.repeats}")
@@ -33,6 +34,7 @@ def _run(args) -> int:
     out = Path(args.out) if args.out else Path("reports") / suite.name
     df = run_suite(suite, out=out, methods=args.methods, full=args.full, repeats=args.repeats,
                    progress=not args.no_progress, cache_dir=args.cache_dir, retry_failed=args.retry_failed)
+    build_reports(df, out, cases_dir=out / "cases")
     n_ok = int((df["status"] == "ok").sum())
     n_fail = int((df["status"] == "failed").sum())
     n_skip = int((df["status"] == "skipped").sum())

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import inspect
 import json
 import math
 import sys
@@ -44,19 +43,15 @@ import numpy as np
 
 from lfbench.evaluate import machine as _machine
 from lfbench.evaluate import metrics
+from lfbench.evaluate.codeversion import module_version, object_version
+from lfbench.evaluate.results import COLUMNS, EXTRA_COLUMNS, read_results, rows_from_record, write_csv  # noqa: F401
 from lfbench.core.atomic import atomic_file, write_json
 from lfbench.core.lightfield import LightField
 from lfbench.refocus.registry import METHODS, Needs
-from lfbench.evaluate.suite import Suite, load_suite
+from lfbench.evaluate.suite import Suite, load_suite, preset_grid_views
+from lfbench.render.scene import resolve_scene
 
 PROTOCOL_VERSION = 1
-COLUMNS = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference", "psnr", "ssim", "seconds"]
-EXTRA_COLUMNS = [
-    "status", "error", "seconds_spread", "prepare_seconds", "render_seconds", "repeats", "params",
-    "focus", "aperture", "focus_full", "aperture_full", "focus_midpoint", "crop", "grid", "size",
-    "render_preset", "d_min", "d_max", "scene_key", "case_key", "lfbench_version", "commit", "machine", "threads",
-]
-CORE_FILES = ("refocus.py", "shift.py", "aperture.py", "bokeh.py", "lightfield.py", "geometry.py", "metrics.py", "runner.py")
 
 
 # ------------------------------------------------------------ disparity sources
@@ -93,24 +88,22 @@ def _file_hash(path: Path) -> str:
 
 
 def method_version(spec) -> str:
-    """Hash of the plugin's source file (asv-style): edited code never reuses old results."""
+    """Version of the code a method runs (asv-style): its module's import closure, or its whole package
+    for a method family (:func:`lfbench.evaluate.codeversion.object_version`); edited code never reuses old results."""
     try:
-        src = inspect.getsourcefile(spec.impl)
-        if src:
-            return _file_hash(Path(src))
-    except (TypeError, OSError):
-        pass
-    return _h(spec.source)
+        return object_version(spec.impl)
+    except (ValueError, OSError, SyntaxError):
+        return _h(spec.source)
 
 
 def core_version() -> str:
-    here = Path(__file__).resolve().parent
-    return _h([_file_hash(here / f) for f in CORE_FILES if (here / f).is_file()])
+    """Version of the protocol code every case runs through (this runner's import closure: metrics,
+    light field, request validation, ...)."""
+    return module_version(__name__)
 
 
 def _renderer_version() -> str:
-    here = Path(__file__).resolve().parent
-    return _h([_file_hash(here / f) for f in ("render.py", "scene.py") if (here / f).is_file()])
+    return module_version("lfbench.render.grid")
 
 
 # --------------------------------------------------------------------- plan
@@ -131,28 +124,11 @@ def preset_views(render_preset: str, views: int | None, scene=None) -> int | Non
         return views
     if render_preset == "scene":
         try:
-            from lfbench.render.scene import resolve_scene
-
             p = resolve_scene(scene).params
-            return int(p.views) if p is not None else None
-        except Exception:
+        except (ValueError, OSError):
             return None
-    try:
-        from lfbench.render import grid as render  # noqa: F401
-
-        presets = getattr(render, "PRESETS", {})
-        p = presets.get(render_preset)
-        if p is not None:
-            v = p.get("views") if isinstance(p, dict) else getattr(p, "views", None)
-            if isinstance(v, (tuple, list)):
-                v = v[0]
-            if v:
-                return int(v)
-    except ImportError:
-        pass
-    from lfbench.evaluate.suite import PRESET_VIEWS
-
-    return PRESET_VIEWS.get(render_preset)
+        return int(p.views) if p is not None else None
+    return preset_grid_views(render_preset)
 
 
 def scene_key(suite: Suite, gi: int, scene, references=()) -> str:
@@ -163,8 +139,6 @@ def scene_key(suite: Suite, gi: int, scene, references=()) -> str:
         files = sorted((p.name, p.stat().st_size, int(p.stat().st_mtime)) for p in folder.iterdir() if p.is_file())
         return _h({"kind": "lightfield", "path": str(folder), "json": _file_hash(folder / "lightfield.json"), "files": files})
     try:
-        from lfbench.render.scene import resolve_scene
-
         content = resolve_scene(scene.source).content_hash()
     except Exception as e:  # unknown scene: the case records the failure
         content = f"unresolved: {e}"
@@ -385,27 +359,6 @@ def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: 
     return rec
 
 
-def rows_from_record(rec: dict, references) -> list[dict]:
-    base = {k: rec.get(k) for k in COLUMNS if k in rec}
-    extra = {k: rec.get(k) for k in EXTRA_COLUMNS if k in rec}
-    extra["params"] = json.dumps(rec.get("params", {}), sort_keys=True)
-    extra["case_key"] = rec.get("key")
-    rows = []
-    for ref in references:
-        row = {**base, **extra, "reference": ref, "psnr": math.nan, "ssim": math.nan}
-        row.setdefault("seconds", math.nan)
-        if rec.get("status") == "ok":
-            s = rec.get("scores", {}).get(ref, {"status": "skipped", "error": f"reference {ref!r} was not scored"})
-            if s["status"] == "ok":
-                row.update(psnr=s["psnr"], ssim=s["ssim"])
-            else:
-                row.update(status="skipped", error=s["error"])
-        else:
-            row["seconds"] = math.nan
-        rows.append(row)
-    return rows
-
-
 # --------------------------------------------------------------------- run
 def run_suite(
     suite: Suite | str,
@@ -417,9 +370,11 @@ def run_suite(
     progress: bool = True,
     cache_dir: str | Path | None = None,
     retry_failed: bool = False,
-    write_reports: bool = True,
 ):
-    """Run (or resume) a suite into `out`; returns the results DataFrame."""
+    """Run (or resume) a suite into `out`: ``cases/``, ``results.csv``, ``run.json``; returns the results DataFrame.
+
+    The tables, plots and claims are the report stage's (:func:`lfbench.report.build_reports`).
+    """
     if not isinstance(suite, Suite):
         suite = load_suite(suite, full=full)
     if repeats is not None and (isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1):
@@ -427,20 +382,8 @@ def run_suite(
     reps = repeats or suite.repeats
     out = Path(out)
     cases = plan(suite, methods)  # first: bad methods or scenes fail before anything is written
-    cases_dir = out / "cases"
-    cases_dir.mkdir(parents=True, exist_ok=True)
-    gi_path = cases_dir / ".gitignore"
-    if not gi_path.exists():
-        gi_path.write_text("# per-case cache of `lfbench run` (images, JSON): never committed\n*\n")
-    records: dict[str, dict] = {}
-    todo = []
-    for c in cases:
-        p = cases_dir / f"{c.key}.json"
-        rec = _read_record(p)
-        if rec is not None and (not retry_failed or rec.get("status") != "failed"):
-            records[c.key] = rec
-        else:
-            todo.append(c)
+    cases_dir = _cases_dir(out)
+    records, todo = _resume(cases, cases_dir, retry_failed)
     from tqdm import tqdm
 
     bar = tqdm(total=len(cases), initial=len(cases) - len(todo), desc=f"lfbench run {suite.name}", unit="case",
@@ -451,34 +394,8 @@ def run_suite(
         for c in todo:
             by_scene.setdefault((c.group, c.scene.name), []).append(c)
         for (gi, _), group_cases in by_scene.items():
-            sc = group_cases[0].scene
-            skey = scene_key(suite, gi, sc)
-            bar.set_postfix_str(f"{sc.name}: loading")
-            try:
-                lf = load_lightfield(suite, gi, sc, cache_dir=cache_dir, progress=progress)
-                prep = prepare_scene(suite, gi, lf, cases_dir=cases_dir, skey=skey)
-            except KeyboardInterrupt:
-                raise
-            except Exception as e:
-                err = f"{type(e).__name__}: {e}"
-                for c in group_cases:
-                    rec = {"key": c.key, "suite": suite.name, "preset": suite.groups[gi].preset, "scene": sc.name,
-                           "method": c.method, "alpha_s": c.alpha_s, "disparity": c.disparity, "params": c.params,
-                           "status": "failed", "error": err, "scene_key": skey, **_machine.record()}
-                    write_json(cases_dir / f"{c.key}.json", rec)
-                    records[c.key] = rec
-                    bar.update(1)
-                continue
-            if suite.fractional_focus and suite.fractional_focus.group == gi and suite.fractional_focus.scene == sc.name:
-                _fractional_study(suite, prep, out, cases_dir, skey)
-            for c in group_cases:
-                bar.set_postfix_str(f"{sc.name} {c.method} a={c.alpha_s} {c.disparity}")
-                rec = run_case(suite, c, prep, repeats=reps, warmup=suite.warmup, cases_dir=cases_dir)
-                rec["scene_key"] = skey
-                write_json(cases_dir / f"{c.key}.json", rec)  # the completion marker, written last
-                records[c.key] = rec
-                bar.update(1)
-            del prep, lf
+            _run_scene(suite, gi, group_cases, records, bar, out=out, cases_dir=cases_dir, repeats=reps,
+                       cache_dir=cache_dir, progress=progress)
     finally:
         bar.close()
     rows = []
@@ -492,9 +409,66 @@ def run_suite(
     write_json(out / "run.json", {"suite": suite.name, "suite_path": suite.path, "full": full, "repeats": reps,
                                   "cases": len(cases), "computed": len(todo),
                                   "wall_seconds": time.perf_counter() - t_start, **_machine.record()})
-    if write_reports:
-        build_reports(df, out, cases_dir=cases_dir)
     return df
+
+
+def _cases_dir(out: Path) -> Path:
+    """``OUT/cases``, created with a .gitignore (the per-case cache is never committed)."""
+    cases_dir = out / "cases"
+    cases_dir.mkdir(parents=True, exist_ok=True)
+    gi_path = cases_dir / ".gitignore"
+    if not gi_path.exists():
+        gi_path.write_text("# per-case cache of `lfbench run` (images, JSON): never committed\n*\n")
+    return cases_dir
+
+
+def _resume(cases: list[Case], cases_dir: Path, retry_failed: bool) -> tuple[dict[str, dict], list[Case]]:
+    """(records already computed, cases still to run): a complete case's JSON is its completion marker."""
+    records: dict[str, dict] = {}
+    todo = []
+    for c in cases:
+        rec = _read_record(cases_dir / f"{c.key}.json")
+        if rec is not None and (not retry_failed or rec.get("status") != "failed"):
+            records[c.key] = rec
+        else:
+            todo.append(c)
+    return records, todo
+
+
+def _run_scene(suite: Suite, gi: int, group_cases: list[Case], records: dict, bar, *, out: Path, cases_dir: Path,
+               repeats: int, cache_dir, progress: bool) -> None:
+    """Load (or render) one scene, then run and save each of its cases; a scene that cannot load fails its cases.
+
+    Nine keywords: what the run loop holds, passed through unchanged.
+    """
+    sc = group_cases[0].scene
+    skey = scene_key(suite, gi, sc)
+    bar.set_postfix_str(f"{sc.name}: loading")
+    try:
+        lf = load_lightfield(suite, gi, sc, cache_dir=cache_dir, progress=progress)
+        prep = prepare_scene(suite, gi, lf, cases_dir=cases_dir, skey=skey)
+    except KeyboardInterrupt:
+        raise
+    except Exception as e:
+        err = f"{type(e).__name__}: {e}"
+        for c in group_cases:
+            rec = {"key": c.key, "suite": suite.name, "preset": suite.groups[gi].preset, "scene": sc.name,
+                   "method": c.method, "alpha_s": c.alpha_s, "disparity": c.disparity, "params": c.params,
+                   "status": "failed", "error": err, "scene_key": skey, **_machine.record()}
+            write_json(cases_dir / f"{c.key}.json", rec)
+            records[c.key] = rec
+            bar.update(1)
+        return
+    ff = suite.fractional_focus
+    if ff and ff.group == gi and ff.scene == sc.name:
+        _fractional_study(suite, prep, out, cases_dir, skey)
+    for c in group_cases:
+        bar.set_postfix_str(f"{sc.name} {c.method} a={c.alpha_s} {c.disparity}")
+        rec = run_case(suite, c, prep, repeats=repeats, warmup=suite.warmup, cases_dir=cases_dir)
+        rec["scene_key"] = skey
+        write_json(cases_dir / f"{c.key}.json", rec)  # the completion marker, written last
+        records[c.key] = rec
+        bar.update(1)
 
 
 def _read_record(path: Path) -> dict | None:
@@ -534,43 +508,3 @@ def _fractional_study(suite: Suite, prep: Prepared, out: Path, cases_dir: Path, 
     with atomic_file(out / "fractional_focus.md") as f:
         f.write("\n".join(lines) + "\n")
     write_json(cases_dir / "refs" / f"{skey}-fractional.json", rows)
-
-
-def write_csv(df, path: Path) -> None:
-    with atomic_file(path, "w", newline="") as f:
-        df.to_csv(f, index=False, float_format="%.6g")
-
-
-def read_results(path: str | Path):
-    """Read a results.csv, checking the required columns."""
-    import pandas as pd
-
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"results file {path} does not exist")
-    try:
-        df = pd.read_csv(path, keep_default_na=True)
-    except Exception as e:
-        raise ValueError(f"{path}: cannot read as CSV: {e}") from None
-    missing = [c for c in COLUMNS if c not in df.columns]
-    if missing:
-        raise ValueError(f"{path}: not an lfbench results file; missing columns {missing}")
-    if "status" not in df.columns:
-        df["status"] = np.where(df["psnr"].notna(), "ok", "skipped")
-    df["status"] = df["status"].fillna("ok")
-    return df
-
-
-def build_reports(df, out: str | Path, *, cases_dir: Path | None = None) -> list[Path]:
-    """tables.md/.tex, speed_vs_error.png, visual_<scene>.png (when case images exist), claims.md."""
-    from lfbench.report import claims
-    from lfbench.report import plots
-    from lfbench.report import tables
-
-    out = Path(out)
-    written = tables.write_tables(df, out)
-    written.append(claims.write_claims(df, out / "claims.md"))
-    written.append(plots.speed_vs_error(df, out / "speed_vs_error.png"))
-    if cases_dir is not None and Path(cases_dir).is_dir():
-        written.extend(plots.visuals(df, out, Path(cases_dir)))
-    return written

@@ -42,7 +42,6 @@ import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
 
 REFERENCES = ("dense_sas", "thin_lens")
 FOCUS_MODES = ("middle", "near", "far")
@@ -106,6 +105,16 @@ class Suite:
 
     def n_scenes(self) -> int:
         return sum(len(g.scenes) for g in self.groups)
+
+
+def preset_grid_views(render_preset: str) -> int | None:
+    """N of the N x N grid of a renderer preset (:data:`lfbench.render.grid.PRESETS`, the one table), else None."""
+    from lfbench.render.grid import PRESETS
+
+    p = PRESETS.get(render_preset)
+    if p is None:
+        return None
+    return int(p["views"] if isinstance(p, dict) else p.views)
 
 
 def builtin_suites() -> list[str]:
@@ -279,7 +288,7 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
             scenes.append(SceneSpec(str(s.get("name", p.name)), "lightfield", str(p)))
         else:
             raise err(skey, f"expected a string or a table, got {s!r}")
-    n = views or PRESET_VIEWS.get(render_preset)
+    n = views or preset_grid_views(render_preset)
     if n is not None:
         for a in alphas:
             if (n - 1) % a and all(sc.kind != "lightfield" for sc in scenes):

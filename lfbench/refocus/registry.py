@@ -42,6 +42,7 @@ from lfbench.core.validate import did_you_mean
 
 ENTRY_POINT_GROUP = "lfbench.methods"
 PATH_VARIABLE = "LFBENCH_METHODS_PATH"
+BUILTIN_PACKAGE = "lfbench_methods"
 
 
 class Needs(str, enum.Enum):
@@ -162,31 +163,25 @@ class Registry:
             self._loading_source = previous
 
     def _import_builtin(self) -> None:
-        try:
-            pkg = importlib.import_module("lfbench_methods")
-        except ImportError:
-            # Running from a checkout without installing: use the folder itself.
-            folder = Path(__file__).resolve().parents[2] / "methods"
-            if folder.is_dir():
-                self._import_folder(folder, source_prefix="builtin")
+        pkg = _builtin_package()
+        if pkg is None:
             return
         for mod in sorted(pkgutil.iter_modules(pkg.__path__), key=lambda m: m.name):
             if not mod.name.startswith("_"):
-                self._guarded(f"builtin:{mod.name}", lambda m=mod.name: importlib.import_module(f"lfbench_methods.{m}"))
+                self._guarded(f"builtin:{mod.name}", lambda m=mod.name: importlib.import_module(f"{BUILTIN_PACKAGE}.{m}"))
 
     def _import_entry_points(self) -> None:
         for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
             self._guarded(f"entry point {ep.name} ({ep.value})", ep.load)
 
-    def _import_folder(self, folder: Path, source_prefix: str | None = None) -> None:
+    def _import_folder(self, folder: Path) -> None:
         if not folder.is_dir():
             warnings.warn(f"lfbench: {PATH_VARIABLE} names {folder}, which is not a folder", RuntimeWarning)
             return
         for path in sorted(folder.glob("*.py")):
             if path.name.startswith("_"):
                 continue
-            source = f"{source_prefix}:{path.stem}" if source_prefix else str(path)
-            self._guarded(source, lambda p=path: _import_file(p))
+            self._guarded(str(path), lambda p=path: _import_file(p))
 
     # --------------------------------------------------------------- access
     def get(self, name: str) -> MethodSpec:
@@ -212,6 +207,28 @@ class Registry:
     def __contains__(self, name: str) -> bool:
         self.load_plugins()
         return name in self._methods
+
+
+def _builtin_package():
+    """The package ``lfbench_methods`` (the folder ``methods/``): installed, else the checkout's folder under that name.
+
+    Whatever the route, the built-in plugins have one module name each
+    (``lfbench_methods.<name>``; see ``methods/__init__.py``), so none can be
+    imported, and registered, twice.
+    """
+    try:
+        return importlib.import_module(BUILTIN_PACKAGE)
+    except ImportError:
+        folder = Path(__file__).resolve().parents[2] / "methods"
+        if not (folder / "__init__.py").is_file():
+            return None
+        spec = importlib.util.spec_from_file_location(
+            BUILTIN_PACKAGE, folder / "__init__.py", submodule_search_locations=[str(folder)]
+        )
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[BUILTIN_PACKAGE] = module
+        spec.loader.exec_module(module)
+        return module
 
 
 def _import_file(path: Path) -> None:

@@ -24,9 +24,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 
 from lfbench.core.atomic import atomic_file
+from lfbench.report.published import capped_psnr
 
 PROPOSED = "spatio_angular"
 PROPOSED_MS = "spatio_angular_ms"
@@ -50,7 +50,7 @@ def _means(df, value: str):
     for (p, a, r, m), g in ok.groupby(["preset", "alpha_s", "reference", "method"]):
         srcs = list(g["disparity"].unique())
         src = next((s for s in SOURCES if s in srcs), srcs[0])
-        out[(p, int(a), r, m)] = float(g[g["disparity"] == src][value].replace(np.inf, 99.0).mean())
+        out[(p, int(a), r, m)] = float(capped_psnr(g[g["disparity"] == src][value]).mean())
     return out
 
 

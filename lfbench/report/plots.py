@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from lfbench.core.atomic import atomic_file
-from lfbench.report.tables import METHOD_ORDER, row_label
+from lfbench.report.published import METHOD_ORDER, capped_psnr
+from lfbench.report.tables import row_label
 
 MARKERS = "osD^vP*Xhp<>"
 
@@ -65,7 +66,7 @@ def speed_vs_error(df, path: str | Path) -> Path:
     marker = {lab: MARKERS[i % len(MARKERS)] for i, lab in enumerate(labels)}
     for ax, (p, r) in zip(axes[0], panels):
         sub = ok[(ok["preset"] == p) & (ok["reference"] == r)]
-        g = sub.assign(psnr=sub["psnr"].replace(np.inf, 99.0)).groupby(["method", "disparity", "alpha_s"])[["seconds", "psnr"]].mean().reset_index()
+        g = sub.assign(psnr=capped_psnr(sub["psnr"])).groupby(["method", "disparity", "alpha_s"])[["seconds", "psnr"]].mean().reset_index()
         pts = list(zip(g["seconds"], g["psnr"]))
         for (_, row) in g.iterrows():
             lab = row_label(row["method"], row["disparity"])

@@ -14,59 +14,17 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
 
 from lfbench.core.atomic import atomic_file
 
-# Our method names -> the paper's row labels.
-PAPER_NAMES = {"sas": "SAS", "fdl": "FDL", "sibr": "SIBR", "spatio_angular": "Ours", "spatio_angular_ms": "Ours w/ MS"}
-METHOD_ORDER = ["sas", "fdl", "sibr", "spatio_angular", "spatio_angular_ms"]
-DISPARITY_SUFFIX = {"gt": " - GT", "estimated": "", "none": ""}
-
-# Transcribed from /work/shared/paper.md (Tables 1-3).  (PSNR, SSIM) or None for "x".
-# Rows as the paper labels them; SLFR ([18]) has no lfbench method.
-PUBLISHED = {
-    "hci": {
-        "title": "Table 1 (published, HCI 4D benchmark 'additional' set, 11 light fields, 9x9x512x512)",
-        "alphas": [2, 4],
-        "rows": [
-            ("SAS", {2: (47.23, 0.997), 4: (36.14, 0.971)}),
-            ("FDL", {2: (40.12, 0.977), 4: (33.81, 0.940)}),
-            ("SLFR - GT", {2: None, 4: (36.14, 0.985)}),
-            ("SIBR - GT", {2: (36.85, 0.984), 4: (34.08, 0.973)}),
-            ("Ours - GT", {2: (42.64, 0.995), 4: (39.84, 0.991)}),
-            ("Ours w/ MS - GT", {2: (41.85, 0.994), 4: (37.93, 0.988)}),
-            ("SLFR", {2: None, 4: (35.03, 0.975)}),
-            ("SIBR", {2: (34.80, 0.974), 4: (33.92, 0.970)}),
-            ("Ours", {2: (39.39, 0.987), 4: (37.68, 0.983)}),
-            ("Ours w/ MS", {2: (39.06, 0.986), 4: (36.76, 0.983)}),
-        ],
-    },
-    "stanford": {
-        "title": "Table 2 (published, Stanford gantry, 9 light fields, 17x17x1024x1024, estimated disparity)",
-        "alphas": [2, 4, 8],
-        "rows": [
-            ("SAS", {2: (42.68, 0.988), 4: (36.13, 0.954), 8: (28.85, 0.893)}),
-            ("FDL", {2: (42.40, 0.986), 4: (35.86, 0.950), 8: (28.66, 0.881)}),
-            ("SLFR", {2: None, 4: None, 8: (29.36, 0.931)}),
-            ("SIBR", {2: (31.64, 0.964), 4: (31.48, 0.963), 8: (29.38, 0.951)}),
-            ("Ours", {2: (39.59, 0.987), 4: (38.18, 0.982), 8: (32.97, 0.964)}),
-            ("Ours w/ MS", {2: (39.31, 0.986), 4: (35.01, 0.977), 8: (31.20, 0.961)}),
-        ],
-    },
-}
-# Table 3: seconds; (preset, alpha_s) columns.  FDL ran on a GPU (Matlab), the rest in C++ on CPU.
-PUBLISHED_TIMES = {
-    "columns": [("hci", 2), ("hci", 4), ("stanford", 2), ("stanford", 4), ("stanford", 8)],
-    "rows": [
-        ("SAS", [0.08, 0.05, 0.80, 0.34, 0.20]),
-        ("FDL", [0.01, 0.01, 0.03, 0.02, 0.02]),
-        ("SLFR", [None, 10.79, None, None, 65.35]),
-        ("SIBR", [0.46, 0.31, 5.66, 3.74, 3.22]),
-        ("Ours", [0.53, 0.79, 17.33, 17.72, 22.15]),
-        ("Ours w/ MS", [0.36, 0.21, 3.99, 1.58, 0.85]),
-    ],
-}
+from lfbench.report.published import (  # noqa: F401  (re-exported for the report modules)
+    DISPARITY_SUFFIX,
+    METHOD_ORDER,
+    PAPER_NAMES,
+    PUBLISHED,
+    PUBLISHED_TIMES,
+    capped_psnr,
+)
 
 
 def row_label(method: str, disparity: str) -> str:
@@ -98,7 +56,7 @@ def score_table(df, preset: str, reference: str) -> dict:
             c = sub[(sub["method"] == m) & (sub["disparity"] == d) & (sub["alpha_s"] == a)]
             ok = c[_ok(c) & c["psnr"].notna()]
             if len(ok):
-                cells[a] = {"psnr": float(ok["psnr"].replace(np.inf, 99.0).mean()), "ssim": float(ok["ssim"].mean()),
+                cells[a] = {"psnr": float(capped_psnr(ok["psnr"]).mean()), "ssim": float(ok["ssim"].mean()),
                             "n": int(ok["scene"].nunique()), "N": n_scenes, "state": "ok"}
             elif len(c) and (c["status"] == "failed").any():
                 cells[a] = {"state": "failed"}
