@@ -1,4 +1,10 @@
-"""Shared fixtures: small light fields built from arrays (no rendering)."""
+"""Shared fixtures: small light fields built from arrays (no rendering), and the `render` marker's guard.
+
+Tests that use Mitsuba (render a light field, a reference, or only load it)
+carry ``@pytest.mark.render``, so that ``pytest -m "not render"`` runs the
+rest quickly.  The guard below makes a test without the marker fail the
+moment it reaches Mitsuba, so the marker cannot be forgotten.
+"""
 
 from __future__ import annotations
 
@@ -40,3 +46,15 @@ def plane_lightfield(S=5, T=5, H=48, W=48, d=1.5, seed=0, geometry=None):
 @pytest.fixture
 def plane_lf():
     return plane_lightfield()
+
+
+@pytest.fixture(autouse=True)
+def _mitsuba_needs_render_marker(request, monkeypatch):
+    if request.node.get_closest_marker("render") is not None:
+        return
+    import lfbench.render.mitsuba as M
+
+    def refuse(*args, **kwargs):
+        raise RuntimeError(f"{request.node.nodeid} uses Mitsuba: mark it @pytest.mark.render")
+
+    monkeypatch.setattr(M, "mitsuba", refuse)

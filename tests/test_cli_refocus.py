@@ -41,7 +41,7 @@ def test_methods_lists_failed_plugins(tmp_path, monkeypatch, capsys):
         METHODS.errors.pop(str(tmp_path / "kaputt.py"), None)
 
 
-@pytest.mark.parametrize("ext", [".npy", ".png", ".exr"])
+@pytest.mark.parametrize("ext", [".npy", ".png", pytest.param(".exr", marks=pytest.mark.render)])
 def test_refocus_writes_image_and_time(lf_dir, tmp_path, capsys, ext):
     out = tmp_path / f"img{ext}"
     rc = main(["refocus", str(lf_dir), "--method", "sas", "--focus", "1", "--aperture", "2", "--out", str(out)])

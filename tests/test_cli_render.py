@@ -27,6 +27,7 @@ def test_scenes_lists_builtins(capsys):
     assert "Thin occluders" in out
 
 
+@pytest.mark.render
 def test_doctor(capsys):
     code, out, _ = run(capsys, "doctor")
     assert code == 0
@@ -128,6 +129,7 @@ def test_malformed_and_missing_xml(capsys, tmp_path):
     assert code == 2 and "--out" in err
 
 
+@pytest.mark.render
 def test_mitsuba_rejects_valid_xml_with_one_line(capsys, tmp_path):
     # Well-formed XML that Mitsuba cannot load (unknown plugin).
     xml = tmp_path / "odd.xml"
@@ -139,6 +141,7 @@ def test_mitsuba_rejects_valid_xml_with_one_line(capsys, tmp_path):
     assert "Traceback" not in err
 
 
+@pytest.mark.render
 def test_render_user_file_prints_where_it_went(capsys, tmp_path):
     xml = write_scene(tmp_path / "mine.xml", [(2.0, 0.3, "checker")], background=(4.0, 3.0, "noise"))
     out = tmp_path / "out"

@@ -218,6 +218,7 @@ def test_unknown_method_is_an_error(tmp_path):
                   out=tmp_path / "o", progress=False)
 
 
+@pytest.mark.render
 def test_rendered_end_to_end(tmp_path):
     """Optional: a 3x3 grid of 24 px rendered by Mitsuba (skips without lfbench.render.grid)."""
     pytest.importorskip("lfbench.render.grid")

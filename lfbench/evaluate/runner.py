@@ -393,9 +393,9 @@ def run_suite(
         by_scene: dict = {}
         for c in todo:
             by_scene.setdefault((c.group, c.scene.name), []).append(c)
+        run = _Run(suite, out, cases_dir, reps, cache_dir, progress, records, bar)
         for (gi, _), group_cases in by_scene.items():
-            _run_scene(suite, gi, group_cases, records, bar, out=out, cases_dir=cases_dir, repeats=reps,
-                       cache_dir=cache_dir, progress=progress)
+            _run_scene(run, gi, group_cases)
     finally:
         bar.close()
     rows = []
@@ -435,17 +435,28 @@ def _resume(cases: list[Case], cases_dir: Path, retry_failed: bool) -> tuple[dic
     return records, todo
 
 
-def _run_scene(suite: Suite, gi: int, group_cases: list[Case], records: dict, bar, *, out: Path, cases_dir: Path,
-               repeats: int, cache_dir, progress: bool) -> None:
-    """Load (or render) one scene, then run and save each of its cases; a scene that cannot load fails its cases.
+@dataclass
+class _Run:
+    """What the run loop holds while it works through the scenes."""
 
-    Nine keywords: what the run loop holds, passed through unchanged.
-    """
+    suite: Suite
+    out: Path
+    cases_dir: Path
+    repeats: int
+    cache_dir: str | Path | None
+    progress: bool
+    records: dict  # case key -> record, filled as cases finish
+    bar: object  # the tqdm progress bar
+
+
+def _run_scene(run: _Run, gi: int, group_cases: list[Case]) -> None:
+    """Load (or render) one scene, then run and save each of its cases; a scene that cannot load fails its cases."""
+    suite, cases_dir, records, bar = run.suite, run.cases_dir, run.records, run.bar
     sc = group_cases[0].scene
     skey = scene_key(suite, gi, sc)
     bar.set_postfix_str(f"{sc.name}: loading")
     try:
-        lf = load_lightfield(suite, gi, sc, cache_dir=cache_dir, progress=progress)
+        lf = load_lightfield(suite, gi, sc, cache_dir=run.cache_dir, progress=run.progress)
         prep = prepare_scene(suite, gi, lf, cases_dir=cases_dir, skey=skey)
     except KeyboardInterrupt:
         raise
@@ -461,10 +472,10 @@ def _run_scene(suite: Suite, gi: int, group_cases: list[Case], records: dict, ba
         return
     ff = suite.fractional_focus
     if ff and ff.group == gi and ff.scene == sc.name:
-        _fractional_study(suite, prep, out, cases_dir, skey)
+        _fractional_study(suite, prep, run.out, cases_dir, skey)
     for c in group_cases:
         bar.set_postfix_str(f"{sc.name} {c.method} a={c.alpha_s} {c.disparity}")
-        rec = run_case(suite, c, prep, repeats=repeats, warmup=suite.warmup, cases_dir=cases_dir)
+        rec = run_case(suite, c, prep, repeats=run.repeats, warmup=suite.warmup, cases_dir=cases_dir)
         rec["scene_key"] = skey
         write_json(cases_dir / f"{c.key}.json", rec)  # the completion marker, written last
         records[c.key] = rec
