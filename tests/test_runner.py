@@ -189,9 +189,12 @@ def test_skipped_when_disparity_source_or_reference_is_missing(tmp_path):
     assert len(est) == 1 and est["status"].iloc[0] == "skipped" and math.isnan(est["psnr"].iloc[0])
     assert "estimated" in est["error"].iloc[0]
     assert df[df["disparity"] == "gt"]["status"].iloc[0] == "ok"
+    # a scene without disparity has no protocol focus (the middle of its range): a setup error before any
+    # work, never a cached "failed" case
     doc["groups"][0]["scenes"] = [{"lightfield": str(tmp_path / "nodisp")}]
-    df = run_suite(parse_suite(doc), out=tmp_path / "o2", progress=False)
-    assert (df["status"] == "failed").all() and df["error"].str.contains("disparity").all()
+    with pytest.raises(ValueError, match="no disparity"):
+        run_suite(parse_suite(doc), out=tmp_path / "o2", progress=False)
+    assert not (tmp_path / "o2").exists()
 
 
 def test_dense_sas_reference_skipped_or_scored(tmp_path):

@@ -1,10 +1,17 @@
 """The ``lfbench`` command line.
 
 Each sub-module of this package adds its sub-commands through
-``register(subparsers)``; a command's function returns an exit code.  Bad
-input raises :class:`UsageError` (or ValueError/FileNotFoundError from the
-library), which becomes a one-line ``lfbench: error: ...`` and exit code 2,
-never a traceback.  Set ``LFBENCH_DEBUG=1`` to see the traceback anyway.
+``register(subparsers)``; a command's function returns an exit code.
+
+Exit codes and messages, one line each, never a traceback (``LFBENCH_DEBUG=1``
+shows it anyway):
+
+* 2 - bad input or environment: :class:`UsageError`, the library's
+  ``ValueError`` (bad argument, unknown method or parameter), ``OSError``
+  (missing file, no permission, full disk), ``MemoryError``, argparse errors;
+* 1 - a method failed on valid input (:class:`lfbench.refocus.request.MethodError`),
+  a quality check failed, or a bug in lfbench ("internal error, please report");
+* 130 - interrupted (Ctrl-C); everything finished so far is kept.
 """
 
 from __future__ import annotations
@@ -22,10 +29,17 @@ class UsageError(Exception):
     """Bad command-line input: printed as one line, exit code 2."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: the usage block is what ``--help`` is for."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from lfbench import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="lfbench", description="Benchmark harness for sparse light-field refocusing."
     )
     parser.add_argument("--version", action="version", version=f"lfbench {__version__}")
@@ -45,6 +59,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from lfbench.refocus.request import MethodError
+
+    debug = bool(os.environ.get("LFBENCH_DEBUG"))
+    where = f"lfbench {args.command}"
     try:
         return int(args.func(args) or 0)
     except BrokenPipeError:  # e.g. `lfbench methods | head`
@@ -53,12 +71,34 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("lfbench: interrupted; everything finished so far is saved", file=sys.stderr)
         return 130
-    except (UsageError, ValueError, TypeError, KeyError, OSError) as e:
-        if os.environ.get("LFBENCH_DEBUG"):
+    except (UsageError, ValueError, OSError) as e:
+        if debug:
             raise
-        msg = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
-        print(f"lfbench {args.command}: error: {msg}", file=sys.stderr)
+        print(f"{where}: error: {_one_line(e)}", file=sys.stderr)
         return 2
+    except MemoryError as e:
+        if debug:
+            raise
+        print(f"{where}: error: out of memory{': ' + _one_line(e) if str(e) else ''} "
+              "(try a smaller light field or fewer views)", file=sys.stderr)
+        return 2
+    except MethodError as e:
+        if debug:
+            raise
+        print(f"{where}: error: {_one_line(e)}", file=sys.stderr)
+        return 1
+    except BaseException as e:  # a bug: say so, never a bare traceback
+        if debug:
+            raise
+        print(f"{where}: internal error: {type(e).__name__}: {_one_line(e)} "
+              "(please report it; LFBENCH_DEBUG=1 shows the traceback)", file=sys.stderr)
+        return 1
+
+
+def _one_line(e: BaseException) -> str:
+    msg = str(e.args[0]) if isinstance(e, KeyError) and e.args else str(e)
+    lines = [ln.strip() for ln in msg.splitlines() if ln.strip()]
+    return " / ".join(lines) if lines else type(e).__name__
 
 
 if __name__ == "__main__":  # pragma: no cover

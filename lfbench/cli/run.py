@@ -44,4 +44,8 @@ def _run(args) -> int:
             print(f"  failed: {r['scene']} {r['method']} alpha_s={r['alpha_s']} {r['disparity']}: {r['error']}")
         print("  (failed cases are cached with their error; rerun with --retry-failed to compute them again)")
         return 1
+    if n_ok == 0:
+        reasons = df.drop_duplicates("error")["error"].head(3).tolist()
+        print(f"lfbench run {suite.name}: no case produced a score (all skipped): {'; '.join(map(str, reasons))}")
+        return 1
     return 0

@@ -17,7 +17,7 @@ from lfbench.core.atomic import atomic_file
 
 COLUMNS = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference", "psnr", "ssim", "seconds"]
 EXTRA_COLUMNS = [
-    "status", "error", "seconds_spread", "prepare_seconds", "render_seconds", "repeats", "params",
+    "status", "error", "warnings", "seconds_spread", "prepare_seconds", "render_seconds", "repeats", "params",
     "focus", "aperture", "focus_full", "aperture_full", "focus_midpoint", "crop", "grid", "size",
     "render_preset", "d_min", "d_max", "scene_key", "case_key", "lfbench_version", "commit", "machine", "threads",
 ]
@@ -27,6 +27,7 @@ def rows_from_record(rec: dict, references) -> list[dict]:
     base = {k: rec.get(k) for k in COLUMNS if k in rec}
     extra = {k: rec.get(k) for k in EXTRA_COLUMNS if k in rec}
     extra["params"] = json.dumps(rec.get("params", {}), sort_keys=True)
+    extra["warnings"] = " | ".join(rec.get("warnings") or [])
     extra["case_key"] = rec.get("key")
     rows = []
     for ref in references:

@@ -48,6 +48,7 @@ from lfbench.evaluate.results import COLUMNS, EXTRA_COLUMNS, read_results, rows_
 from lfbench.core.atomic import atomic_file, write_json
 from lfbench.core.lightfield import LightField
 from lfbench.refocus.registry import METHODS, Needs
+from lfbench.refocus.request import MethodError, make_request, run_method
 from lfbench.evaluate.suite import Suite, load_suite, preset_grid_views
 from lfbench.render.scene import resolve_scene
 
@@ -76,6 +77,14 @@ def register_disparity_source(name: str, fn: Callable[[LightField], np.ndarray |
 
 class Skip(Exception):
     """A case that cannot run (recorded as skipped, NaN)."""
+
+
+class SetupError(ValueError):
+    """The run's setup or environment failed (a scene that cannot load, a request the suite makes impossible).
+
+    Never cached as a result: the run stops (``lfbench run`` exits 2) and a rerun
+    after the cause is fixed computes the cases.
+    """
 
 
 # ------------------------------------------------------------------- hashing
@@ -156,6 +165,9 @@ def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
         refs_id["dense_sas"] = method_version(METHODS.get("sas"))
     if "thin_lens" in suite.references:
         refs_id["thin_lens"] = 1
+    for g in suite.groups:
+        for sc in g.scenes:
+            _check_scene_usable(sc)
     cases = []
     core = core_version()
     for m, spec in specs.items():
@@ -175,6 +187,20 @@ def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
                                     "crop": suite.crop, "focus": g.focus, "preset": g.preset})
                         cases.append(c)
     return cases
+
+
+def _check_scene_usable(scene) -> None:
+    """A saved light field must have disparity: the protocol's focus is the middle of its range."""
+    if scene.kind != "lightfield":
+        return
+    meta = Path(scene.source) / "lightfield.json"
+    try:
+        arrays = json.loads(meta.read_text()).get("arrays", {})
+    except (OSError, ValueError, AttributeError) as e:
+        raise SetupError(f"scene {scene.name!r}: {meta} cannot be read: {e}") from None
+    if not isinstance(arrays, dict) or "disparity" not in arrays:
+        raise SetupError(f"scene {scene.name!r}: {scene.source} has no disparity, so the protocol's focus "
+                         "(the middle of the disparity range) is undefined")
 
 
 def _methods(suite: Suite, methods: list[str] | None) -> list[str]:
@@ -296,8 +322,6 @@ def _save_png(path: Path, image: np.ndarray) -> None:
 # -------------------------------------------------------------------- cases
 def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: int, cases_dir: Path) -> dict:
     """Compute one case (image, timing, scores) and return its record (not yet saved)."""
-    from lfbench.refocus.request import refocus_timed
-
     g = suite.groups[case.group]
     lf = prep.lf.subsample(case.alpha_s) if case.alpha_s > 1 else prep.lf
     focus = prep.focus * case.alpha_s
@@ -311,39 +335,30 @@ def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: 
         "render_preset": g.render_preset if case.scene.kind != "lightfield" else "",
         **_machine.record(),
     }
-    kwargs = dict(focus=focus, aperture=aperture, **case.params)
     try:
-        if case.disparity != "none":
-            if case.disparity not in DISPARITY_SOURCES:
-                raise Skip(f"disparity source {case.disparity!r} is not available (known: {', '.join(DISPARITY_SOURCES)})")
-            d = DISPARITY_SOURCES[case.disparity](lf)
-            if d is None:
-                raise Skip(f"the light field has no {case.disparity!r} disparity")
-            kwargs["disparity"] = d
-        times = []
-        image = None
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            first = refocus_timed(lf, case.method, **kwargs)
-            image = first.image
-            n_warm = max(warmup, 1)  # the first run is a warm-up and gives the image
-            for _ in range(n_warm - 1):
-                refocus_timed(lf, case.method, **kwargs)
-            n = repeats if first.seconds <= suite.slow_seconds else 1
-            for _ in range(n):
-                r = refocus_timed(lf, case.method, **kwargs)
-                times.append((r.seconds, r.prepare_seconds, r.render_seconds))
+        request_kwargs = _disparity_for(case, lf)
     except Skip as e:
         rec.update(status="skipped", error=str(e))
         return rec
-    except NotImplementedError as e:
-        rec.update(status="skipped", error=f"NotImplementedError: {e}")
-        return rec
-    except KeyboardInterrupt:
-        raise
-    except Exception as e:
-        rec.update(status="failed", error=f"{type(e).__name__}: {e}", traceback=traceback.format_exc(limit=8))
-        return rec
+    spec = METHODS.get(case.method)
+    params = spec.make_params(**case.params)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            request = make_request(lf, spec, focus=focus, aperture=aperture, **request_kwargs)
+        except ValueError as e:  # the suite asks this light field for something impossible: not a result
+            raise SetupError(f"{case.scene.name} {case.method} alpha_s={case.alpha_s}: {e}") from None
+        try:
+            image, times = _timed_runs(spec, lf, request, params, repeats=repeats, warmup=warmup,
+                                       slow_seconds=suite.slow_seconds)
+        except NotImplementedError as e:
+            rec.update(status="skipped", error=f"NotImplementedError: {e}", warnings=_messages(caught))
+            return rec
+        except (MethodError, ValueError) as e:  # the method's own failure on a valid request: a result
+            rec.update(status="failed", error=f"{type(e).__name__}: {e}", warnings=_messages(caught),
+                       traceback=traceback.format_exc(limit=8))
+            return rec
+    rec["warnings"] = _messages(caught)
     t = np.array(times)
     rec.update(status="ok", error="", seconds=float(np.median(t[:, 0])), seconds_spread=float(t[:, 0].max() - t[:, 0].min()),
                prepare_seconds=float(np.median(t[:, 1])), render_seconds=float(np.median(t[:, 2])), repeats=len(times))
@@ -357,6 +372,36 @@ def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: 
     rec["scores"] = scores
     _save_png(cases_dir / f"{case.key}.png", image)
     return rec
+
+
+def _disparity_for(case: Case, lf: LightField) -> dict:
+    """``{"disparity": map}`` from the case's disparity source, ``{}`` for ``none``; Skip when unavailable."""
+    if case.disparity == "none":
+        return {}
+    if case.disparity not in DISPARITY_SOURCES:
+        raise Skip(f"disparity source {case.disparity!r} is not available (known: {', '.join(DISPARITY_SOURCES)})")
+    d = DISPARITY_SOURCES[case.disparity](lf)
+    if d is None:
+        raise Skip(f"the light field has no {case.disparity!r} disparity")
+    return {"disparity": d}
+
+
+def _timed_runs(spec, lf: LightField, request, params, *, repeats: int, warmup: int, slow_seconds: float):
+    """(image of the first run, [(seconds, prepare, render)] of the timed runs): warm-ups, then the median's samples."""
+    first = run_method(spec, lf, request, params)  # the first run is a warm-up and gives the image
+    for _ in range(max(warmup, 1) - 1):
+        run_method(spec, lf, request, params)
+    n = repeats if first.seconds <= slow_seconds else 1
+    times = []
+    for _ in range(n):
+        r = run_method(spec, lf, request, params)
+        times.append((r.seconds, r.prepare_seconds, r.render_seconds))
+    return first.image, times
+
+
+def _messages(caught) -> list[str]:
+    """Distinct warning messages of a case, in order, with their category."""
+    return list(dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in caught))
 
 
 # --------------------------------------------------------------------- run
@@ -458,18 +503,8 @@ def _run_scene(run: _Run, gi: int, group_cases: list[Case]) -> None:
     try:
         lf = load_lightfield(suite, gi, sc, cache_dir=run.cache_dir, progress=run.progress)
         prep = prepare_scene(suite, gi, lf, cases_dir=cases_dir, skey=skey)
-    except KeyboardInterrupt:
-        raise
-    except Exception as e:
-        err = f"{type(e).__name__}: {e}"
-        for c in group_cases:
-            rec = {"key": c.key, "suite": suite.name, "preset": suite.groups[gi].preset, "scene": sc.name,
-                   "method": c.method, "alpha_s": c.alpha_s, "disparity": c.disparity, "params": c.params,
-                   "status": "failed", "error": err, "scene_key": skey, **_machine.record()}
-            write_json(cases_dir / f"{c.key}.json", rec)
-            records[c.key] = rec
-            bar.update(1)
-        return
+    except (ValueError, RuntimeError) as e:  # OSError, MemoryError and bugs go through as they are
+        raise SetupError(f"scene {sc.name!r} could not be prepared: {type(e).__name__}: {e}") from e
     ff = suite.fractional_focus
     if ff and ff.group == gi and ff.scene == sc.name:
         _fractional_study(suite, prep, run.out, cases_dir, skey)

@@ -45,6 +45,17 @@ PATH_VARIABLE = "LFBENCH_METHODS_PATH"
 BUILTIN_PACKAGE = "lfbench_methods"
 
 
+class UnknownMethodError(KeyError, ValueError):
+    """No method of that name is registered (a ValueError: bad input, not a bug)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+class ParameterError(TypeError, ValueError):
+    """A method was given a parameter it does not have (a ValueError: bad input, not a bug)."""
+
+
 class Needs(str, enum.Enum):
     """Which disparity a method needs."""
 
@@ -78,7 +89,7 @@ class MethodSpec:
             hints = []
             for u in unknown:
                 hints.append(f"{u!r}{did_you_mean(u, fields)}")
-            raise TypeError(
+            raise ParameterError(
                 f"method {self.name!r} has no parameter {', '.join(hints)}; "
                 f"its parameters are: {', '.join(sorted(fields)) or 'none'}"
             )
@@ -150,13 +161,20 @@ class Registry:
             self._import_folder(Path(folder))
 
     def _guarded(self, source: str, fn: Callable[[], Any]) -> None:
+        """Import one plugin; any failure (even ``sys.exit``) becomes a warning naming it, and what it
+        registered before failing is taken back.  Only Ctrl-C goes through."""
         if source in self._imported:
             return
         self._imported.add(source)
         previous, self._loading_source = self._loading_source, source
+        before = set(self._methods)
         try:
             fn()
-        except Exception as e:  # a broken plugin must not break the harness
+        except KeyboardInterrupt:
+            raise
+        except BaseException as e:  # a broken plugin must not break the harness
+            for name in set(self._methods) - before:
+                del self._methods[name]
             self.errors[source] = f"{type(e).__name__}: {e}"
             warnings.warn(f"lfbench: method plugin {source} failed to load: {type(e).__name__}: {e}", RuntimeWarning)
         finally:
@@ -189,7 +207,7 @@ class Registry:
         try:
             return self._methods[name]
         except KeyError:
-            raise KeyError(
+            raise UnknownMethodError(
                 f"unknown method {name!r}{did_you_mean(name, self._methods)}; known: {', '.join(sorted(self._methods))}"
             ) from None
 

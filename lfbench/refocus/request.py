@@ -20,6 +20,10 @@ from lfbench.core.lightfield import LightField
 from lfbench.refocus.registry import METHODS, MethodSpec, Needs
 
 
+class MethodError(RuntimeError):
+    """A method failed on a valid request (raised, crashed, or returned a wrong image); names the method."""
+
+
 class FocusOutsideRangeWarning(UserWarning):
     """The requested focus lies outside the scene's disparity range (allowed)."""
 
@@ -106,7 +110,10 @@ def make_request(
             f"no view lies inside the aperture (rho_A={aperture:g}) around centre {c}: "
             f"the nearest is {nearest:.3g} view steps away"
         )
+    _check_shift_bound(focus, offsets, (H, W))
     d = _resolve_disparity(lf, spec, disparity, c)
+    if d is not None:
+        _check_coc_bound(d, focus, aperture, (H, W))
     d_range = _scene_range(lf, disparity)
     if d_range is not None:
         dmin, dmax = d_range
@@ -117,6 +124,34 @@ def make_request(
                 stacklevel=3,
             )
     return Request(focus=focus, aperture=aperture, centre=c, offsets=offsets, disparity=d)
+
+
+def _check_shift_bound(focus: float, offsets: np.ndarray, image_shape: tuple[int, int]) -> None:
+    """Refuse a refocus shift |o| |d_F| (Eq. 9) larger than the image: it moves every view's content out of it.
+
+    Checked before any work, so that an absurd focus (1e20) is one error, not an
+    allocation of terabytes or an integer overflow inside a method.
+    """
+    reach = float(np.abs(offsets).max(initial=0.0))
+    limit = float(max(image_shape))
+    if reach * abs(focus) > limit:
+        raise ValueError(
+            f"focus d_F={focus:g} px/view shifts the outermost view (|i - i_r| = {reach:g}) by {reach * abs(focus):.3g} px, "
+            f"more than the {image_shape[0]}x{image_shape[1]} image: |d_F| must be at most {limit / max(reach, 1e-12):.4g}"
+        )
+
+
+def _check_coc_bound(d: np.ndarray, focus: float, aperture: float, image_shape: tuple[int, int]) -> None:
+    """Refuse a circle of confusion rho_A |d - d_F| (Eq. 6) larger than the image (every pixel would blur over all of it)."""
+    lo, hi = float(np.min(d)), float(np.max(d))
+    worst = aperture * max(abs(lo - focus), abs(hi - focus))
+    limit = float(max(image_shape))
+    if worst > limit:
+        raise ValueError(
+            f"disparity [{lo:.4g}, {hi:.4g}] px/view with focus d_F={focus:g} and aperture rho_A={aperture:g} gives a "
+            f"circle of confusion of {worst:.3g} px, more than the {image_shape[0]}x{image_shape[1]} image: "
+            f"|d - d_F| must stay within {limit / aperture:.4g} px/view"
+        )
 
 
 def _scene_range(lf: LightField, disparity) -> tuple[float, float] | None:
@@ -179,30 +214,43 @@ def _resolve_disparity(lf: LightField, spec: MethodSpec, disparity, centre) -> n
 
 
 def run_method(spec: MethodSpec, lf: LightField, request: Request, params) -> Result:
-    """Run an already-validated request, timing the method alone."""
-    if spec.two_phase:
-        impl = spec.impl()
-        t0 = time.perf_counter()
-        state = impl.prepare(lf, request, params)
-        t1 = time.perf_counter()
-        image = impl.render(state, request, params)
-        t2 = time.perf_counter()
-    else:
-        t0 = time.perf_counter()
-        image = spec.impl(lf, request, params)
-        t1 = t2 = time.perf_counter()
+    """Run an already-validated request, timing the method alone.
+
+    The method's own ValueError (a request it cannot serve) and
+    NotImplementedError (a case it does not cover) pass through; any other
+    failure, ``sys.exit`` included, becomes a :class:`MethodError` naming it.
+    """
+    try:
+        if spec.two_phase:
+            impl = spec.impl()
+            t0 = time.perf_counter()
+            state = impl.prepare(lf, request, params)
+            t1 = time.perf_counter()
+            image = impl.render(state, request, params)
+            t2 = time.perf_counter()
+        else:
+            t0 = time.perf_counter()
+            image = spec.impl(lf, request, params)
+            t1 = t2 = time.perf_counter()
+    except (KeyboardInterrupt, ValueError, NotImplementedError):
+        raise
+    except BaseException as e:
+        raise MethodError(f"method {spec.name!r} ({spec.source}) failed: {type(e).__name__}: {e}") from e
     image = _check_output(spec, lf, image)
     return Result(image=image, seconds=t2 - t0, prepare_seconds=t1 - t0, render_seconds=t2 - t1)
 
 
 def _check_output(spec: MethodSpec, lf: LightField, image) -> np.ndarray:
-    image = np.asarray(image)
+    try:
+        image = np.asarray(image, dtype=np.float32)
+    except (TypeError, ValueError) as e:
+        raise MethodError(f"method {spec.name!r} returned {type(image).__name__}, not an image array: {e}") from None
     want = (*lf.image_shape, 3)
     if image.shape != want:
-        raise RuntimeError(f"method {spec.name!r} returned shape {image.shape}, expected {want}")
+        raise MethodError(f"method {spec.name!r} returned shape {image.shape}, expected {want}")
     if not np.isfinite(image).all():
-        raise RuntimeError(f"method {spec.name!r} returned NaN or Inf values")
-    return image.astype(np.float32, copy=False)
+        raise MethodError(f"method {spec.name!r} returned NaN or Inf values")
+    return image
 
 
 def refocus_timed(
