@@ -1,27 +1,35 @@
-"""Claims on hand-made results: PASS, FAIL and MISSING cases."""
+"""Claims on hand-made results: the paper's own numbers pass, and FAIL / MISSING are reported with numbers."""
+
+import math
 
 import pandas as pd
 
-from lfbench.report.claims import evaluate
+from lfbench.report.claims import MARGIN, PSNR_MARGIN_DB, evaluate, render_claims
+from lfbench.report.published import PAPER_NAMES, PUBLISHED, PUBLISHED_TIMES
+
+LABEL_TO_METHOD = {v: k for k, v in PAPER_NAMES.items()} | {"SLFR": "slfr"}
 
 
-def rows(spec):
-    """spec: {(method, alpha): (psnr, seconds)} on one preset, two references with the same numbers."""
+def published_rows(scene="paper"):
+    """The paper's Tables 1-3 as results rows (one 'scene' per preset, reference dense_sas as in the paper)."""
+    times = {}
+    for label, vals in PUBLISHED_TIMES["rows"]:
+        for (preset, a), v in zip(PUBLISHED_TIMES["columns"], vals):
+            times[(preset, a, label)] = v
     out = []
-    for (m, a), (p, s) in spec.items():
-        for ref in ("dense_sas", "thin_lens"):
-            out.append({"suite": "t", "preset": "hci", "scene": "A", "method": m, "alpha_s": a,
-                        "disparity": "none" if m in ("sas", "fdl") else "gt", "reference": ref, "psnr": p, "ssim": 0.9,
-                        "seconds": s, "status": "ok"})
+    for preset, table in PUBLISHED.items():
+        for label, cells in table["rows"]:
+            base = label.replace(" - GT", "")
+            method = LABEL_TO_METHOD[base]
+            disparity = "none" if method in ("sas", "fdl") else ("gt" if label.endswith(" - GT") else "estimated")
+            for a, cell in cells.items():
+                if cell is None:
+                    continue
+                t = times.get((preset, a, base))
+                out.append({"suite": "paper", "preset": preset, "scene": scene, "method": method, "alpha_s": a,
+                            "disparity": disparity, "reference": "dense_sas", "psnr": cell[0], "ssim": cell[1],
+                            "seconds": math.nan if t is None else t, "status": "ok"})
     return pd.DataFrame(out)
-
-
-PAPER_LIKE = {  # the paper's ranking (Table 1 / Table 3)
-    ("sas", 2): (47.0, 0.08), ("fdl", 2): (40.0, 0.01), ("sibr", 2): (36.0, 0.46),
-    ("spatio_angular", 2): (42.0, 0.53), ("spatio_angular_ms", 2): (41.0, 0.36),
-    ("sas", 4): (36.0, 0.05), ("fdl", 4): (33.0, 0.01), ("sibr", 4): (34.0, 0.31),
-    ("spatio_angular", 4): (39.0, 0.20), ("spatio_angular_ms", 4): (37.0, 0.21),
-}
 
 
 def by_id(claims):
@@ -31,45 +39,70 @@ def by_id(claims):
     return out
 
 
-def test_paper_like_numbers():
-    s = by_id(evaluate(rows(PAPER_LIKE)))
-    assert s["sparsest"] == ["PASS", "PASS"]
-    assert s["sas_dense"] == ["PASS"]
-    assert s["ms_quality"] == ["PASS"] * 4
-    # ms slower at alpha 4 (0.21 > 0.20): FAIL there
-    assert s["ms_faster"] == ["PASS", "FAIL"]
-    # alpha 2 uses the paper's own HCI times, where Ours (0.53 s) is slower than SIBR (0.46 s): FAIL;
-    # alpha 4: sas 0.05 < ours 0.20 < sibr 0.31: PASS
-    assert s["between"] == ["FAIL", "PASS"]
+def test_the_papers_own_numbers_pass_every_claim():
+    claims = evaluate(published_rows())
+    s = by_id(claims)
+    assert set(s) == {"sparsest", "sas_dense", "ms_quality", "ms_faster", "between"}
+    bad = [(c.id, c.scope, c.status, c.detail) for c in claims if c.status != "PASS"]
+    assert bad == []
+    # 2 presets x 1 reference; HCI alpha 2 only; 5 alpha columns
+    assert len(s["sparsest"]) == 2 and len(s["sas_dense"]) == 1 and len(s["between"]) == 5
+
+
+def test_single_scale_would_fail_between_on_the_papers_table_3():
+    # The sentence's reading matters: with single-scale times in place of MS, Table 3 fails in all columns.
+    df = published_rows()
+    ms = df["method"] == "spatio_angular_ms"
+    single = df[df["method"] == "spatio_angular"].set_index(["preset", "alpha_s", "disparity"])["seconds"]
+    df.loc[ms, "seconds"] = [single.get((p, a, d), math.nan) for p, a, d in zip(df[ms]["preset"], df[ms]["alpha_s"], df[ms]["disparity"])]
+    s = by_id(evaluate(df))
+    assert s["between"] == ["FAIL"] * 5
 
 
 def test_failures_are_reported_with_numbers():
-    spec = dict(PAPER_LIKE)
-    spec[("fdl", 4)] = (40.0, 0.01)  # FDL beats ours at the sparsest setting
-    spec[("fdl", 2)] = (48.0, 0.01)  # and SAS at alpha 2
-    claims = evaluate(rows(spec))
-    s = by_id(claims)
-    assert s["sparsest"] == ["FAIL", "FAIL"] and s["sas_dense"] == ["FAIL"]
-    c = next(c for c in claims if c.id == "sparsest")
-    assert "fdl 40.00 dB" in c.detail and "spatio_angular 39.00 dB" in c.detail
+    df = published_rows()
+    sel = (df["method"] == "fdl") & (df["preset"] == "hci") & (df["alpha_s"] == 4)
+    df.loc[sel, "psnr"] = 45.0  # FDL beats ours at the sparsest setting
+    claims = evaluate(df)
+    c = next(c for c in claims if c.id == "sparsest" and c.scope.startswith("hci"))
+    assert c.status == "FAIL" and "fdl 45.00 dB" in c.detail and "spatio_angular 39.84 dB" in c.detail
+
+
+def test_ties_within_the_margin_do_not_pass():
+    df = published_rows()
+    q = df[(df["method"] == "spatio_angular") & (df["preset"] == "hci") & (df["alpha_s"] == 2) & (df["disparity"] == "gt")]
+    sel = (df["method"] == "spatio_angular_ms") & (df["preset"] == "hci") & (df["alpha_s"] == 2) & (df["disparity"] == "gt")
+    df.loc[sel, "psnr"] = float(q["psnr"].iloc[0]) - 0.9 * PSNR_MARGIN_DB  # lower, but within the margin
+    t = df[(df["method"] == "spatio_angular") & (df["preset"] == "hci") & (df["alpha_s"] == 2)]["seconds"].iloc[0]
+    df.loc[(df["method"] == "spatio_angular_ms") & (df["preset"] == "hci") & (df["alpha_s"] == 2), "seconds"] = t / (1 + 0.9 * MARGIN)
+    s = {(c.id, c.scope): c.status for c in evaluate(df)}
+    assert s[("ms_quality", "hci, alpha_s=2, dense_sas")] == "FAIL"
+    assert s[("ms_faster", "hci, alpha_s=2")] == "FAIL"
+
+
+def test_methods_are_compared_on_common_scenes_only():
+    # Two scenes; the proposed filter fails on the hard one.  Averaged over its own rows it would look best;
+    # on the common scene it is compared fairly and the hard scene is named.
+    a = published_rows("easy")
+    b = published_rows("hard")
+    b.loc[:, "psnr"] = b["psnr"] - 20
+    b.loc[b["method"] == "spatio_angular", "status"] = "failed"
+    b.loc[b["method"] == "spatio_angular", "psnr"] = math.nan
+    claims = evaluate(pd.concat([a, b]))
+    c = next(c for c in claims if c.id == "sparsest" and c.scope.startswith("hci"))
+    assert c.status == "PASS" and "left out: hard" in c.detail
+    assert "sas 36.14 dB" in c.detail  # the easy scene's value, not the mean with the hard one
 
 
 def test_missing_methods_are_not_pass():
-    spec = {k: v for k, v in PAPER_LIKE.items() if k[0] not in ("fdl", "spatio_angular_ms")}
-    s = by_id(evaluate(rows(spec)))
-    assert s["sparsest"] == ["MISSING", "MISSING"]  # beats the others but fdl has no result
-    assert s["ms_faster"] == ["MISSING", "MISSING"] and s["ms_quality"] == ["MISSING"] * 4
-    spec = {k: v for k, v in PAPER_LIKE.items() if k[0] != "spatio_angular"}
-    s = by_id(evaluate(rows(spec)))
-    assert set(s["sparsest"]) == {"MISSING"} and set(s["between"]) == {"MISSING"}
+    df = published_rows()
+    s = by_id(evaluate(df[df["method"] != "spatio_angular_ms"]))
+    assert set(s["ms_faster"]) == {"MISSING"} and set(s["ms_quality"]) == {"MISSING"} and set(s["between"]) == {"MISSING"}
+    s = by_id(evaluate(df[df["method"] != "spatio_angular"]))
+    assert set(s["sparsest"]) == {"MISSING"} and set(s["sas_dense"]) == {"MISSING"}
 
 
-def test_ties_within_noise_do_not_pass():
-    # Multi-scale identical to single scale (every bin at level 0) and 2 % faster: within noise.
-    spec = dict(PAPER_LIKE)
-    spec[("spatio_angular_ms", 2)] = (42.0, 0.52)
-    s = by_id(evaluate(rows(spec)))
-    assert s["ms_quality"][:2] == ["FAIL", "FAIL"]
-    assert s["ms_faster"][0] == "FAIL"
-    claims = [c for c in evaluate(rows(spec)) if c.id == "ms_quality"]
-    assert "identical" in claims[0].detail
+def test_report_quotes_the_sentences_and_the_margin():
+    md = render_claims(evaluate(published_rows()))
+    assert "is faster than the single image depth-based bokeh rendering" in md
+    assert "5%" in md and "0.21 dB" in md

@@ -1,37 +1,59 @@
 """The paper's qualitative claims, checked on our results: PASS / FAIL with the numbers, or MISSING.
 
-Reported, never forced: a claim is evaluated on the mean over scenes per
-(preset, alpha_s, reference), from ok rows only.  The proposed methods use
-the first disparity source present in this order: gt, estimated.  A claim
-whose methods have no result says MISSING (not PASS).
+Each claim is tested on what the paper's sentence is about (quoted in
+:data:`CLAIMS`), never tuned to pass.  The rules, stated once:
 
-Claims (Alain & Smolic 2021, Sec. 4.1 and Table 3):
+* **Scenes.** A claim compares its methods on the scenes where *all* of them
+  have a score (the intersection), so that a method that fails on a hard
+  scene is not averaged over easier ones than its rivals.  Scenes left out
+  are named in the numbers; no common scene at all is MISSING, as is a
+  claim whose methods have no result.
+* **Disparity.** Disparity-based methods use the first source present in
+  this order: ``gt``, ``estimated`` (the paper's "- GT" rows where it has
+  them).
+* **Noise margin.** One margin, :data:`MARGIN` = 5 %, for every comparison:
+  "a is faster than b" needs ``t_b / t_a > 1.05``; "a scores higher than b"
+  needs an MSE ratio above 1.05, i.e. a PSNR difference above
+  ``10 log10(1.05)`` = 0.21 dB.  A tie within the margin is no PASS.  Five per
+  cent is above the spread of repeated timings on these machines and above
+  the PSNR differences that rendering noise moves between seeds.
+* A mean PSNR treats an identical image (inf) as 99 dB
+  (:data:`lfbench.report.published.PSNR_CAP_DB`).
 
-1. ``sparsest``: at the largest alpha_s of each preset, ``spatio_angular``
-   has a higher PSNR than ``sas``, ``fdl`` and ``sibr`` (each reference).
-2. ``sas_dense``: at alpha_s = 2 against ``dense_sas``, ``sas`` has the
-   highest PSNR of all methods.
-3. ``ms_faster``: ``spatio_angular_ms`` is faster than ``spatio_angular``
-   (every preset and alpha_s).
-4. ``between``: ``sas`` < ``spatio_angular`` < ``sibr`` in time, i.e. the
-   proposed filter is slower than SAS but faster than single-image bokeh.
-5. ``ms_quality``: the multi-scale variant loses quality against
-   single-scale (Sec. 4.1: "suffers from a decrease in performance").
+``tests/test_claims.py`` checks that the paper's own published numbers
+(Tables 1-3) PASS every claim.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
-
 
 from lfbench.core.atomic import atomic_file
 from lfbench.report.published import capped_psnr
 
 PROPOSED = "spatio_angular"
 PROPOSED_MS = "spatio_angular_ms"
-COMPETITORS = ("sas", "fdl", "sibr")
+COMPETITORS = ("sas", "fdl", "sibr", "slfr")  # those with results take part
 SOURCES = ("gt", "estimated")
+MARGIN = 0.05
+PSNR_MARGIN_DB = 10 * math.log10(1 + MARGIN)
+
+CLAIMS = {
+    "sparsest": ("Sec. 4.1: \"our proposed approach is still outperforming all other methods for the sparsest "
+                 "input setting\" (and Table 2: \"outperforms existing methods for sparse input light fields\")"),
+    "sas_dense": ("Sec. 4.1 (HCI): \"For alpha_s = 2, our method using ground truth disparity map is second best "
+                  "after the shift-and-sum algorithm\""),
+    "ms_quality": ("Sec. 4.1: \"our multi-scale implementation suffers from a decrease in performance compared to "
+                   "the single scale implementation\""),
+    "ms_faster": ("Sec. 4.1: \"it can be advantageous in terms of computational complexity\" (Table 3: Ours w/ MS "
+                  "below Ours in every column)"),
+    "between": ("Sec. 4.1: \"while the proposed approach has an increased complexity compared to the shift-and-sum "
+                "algorithm, it is faster than the single image depth-based bokeh rendering\" - in Table 3 only the "
+                "multi-scale variant is faster than SIBR (single scale is slower in all five columns), so this is "
+                "tested on spatio_angular_ms"),
+}
 
 
 @dataclass(frozen=True)
@@ -43,108 +65,137 @@ class Claim:
     detail: str
 
 
-def _means(df, value: str):
-    """{(preset, alpha, reference, method): mean value} choosing one disparity source per method."""
-    ok = df[(df["status"].fillna("ok") == "ok") & df[value].notna()]
-    out = {}
-    for (p, a, r, m), g in ok.groupby(["preset", "alpha_s", "reference", "method"]):
-        srcs = list(g["disparity"].unique())
-        src = next((s for s in SOURCES if s in srcs), srcs[0])
-        out[(p, int(a), r, m)] = float(capped_psnr(g[g["disparity"] == src][value]).mean())
-    return out
+def higher(a: float, b: float) -> bool:
+    """PSNR a beats b by more than the noise margin."""
+    return a - b > PSNR_MARGIN_DB
 
 
-# A speed-up must exceed the timing noise of these machines (repeats spread by a
-# few per cent) and a quality loss must be more than rounding to count.
-TIME_MARGIN = 1.05
-PSNR_MARGIN_DB = 0.01
+def faster(a: float, b: float) -> bool:
+    """Time a beats b by more than the noise margin."""
+    return b > a * (1 + MARGIN)
+
+
+class _Scores:
+    """Per (preset, alpha_s, reference, method): {scene: value}, one disparity source per method."""
+
+    def __init__(self, df, value: str):
+        ok = df[(df["status"].fillna("ok") == "ok") & df[value].notna()]
+        self.by: dict[tuple, dict[str, float]] = {}
+        for (p, a, r, m), g in ok.groupby(["preset", "alpha_s", "reference", "method"]):
+            srcs = list(g["disparity"].unique())
+            src = next((s for s in SOURCES if s in srcs), srcs[0])
+            g = g[g["disparity"] == src]
+            vals = capped_psnr(g[value]) if value == "psnr" else g[value]
+            self.by[(p, int(a), r, m)] = {str(s): float(v) for s, v in zip(g["scene"], vals)}
+
+    def methods(self, p, a, r) -> list[str]:
+        return sorted(m for (pp, aa, rr, m) in self.by if (pp, aa, rr) == (p, a, r))
+
+    def common(self, p, a, r, methods) -> tuple[dict[str, float] | None, str]:
+        """({method: mean over the common scenes}, note on left-out scenes) or (None, why MISSING)."""
+        per = {m: self.by.get((p, a, r, m)) for m in methods}
+        absent = [m for m, v in per.items() if not v]
+        if absent:
+            return None, f"no results for {', '.join(absent)}"
+        scenes = set.intersection(*(set(v) for v in per.values()))
+        if not scenes:
+            return None, "no scene has a score for every method"
+        left = sorted(set.union(*(set(v) for v in per.values())) - scenes)
+        note = f"; on {len(scenes)} common scenes, left out: {', '.join(left)}" if left else ""
+        return {m: sum(v[s] for s in scenes) / len(scenes) for m, v in per.items()}, note
+
+
+def _fmt(d: dict, unit: str) -> str:
+    return ", ".join(f"{k} {v:.2f} dB" if unit == "dB" else f"{k} {v:.3g} s" for k, v in d.items())
 
 
 def evaluate(df) -> list[Claim]:
-    claims: list[Claim] = []
-    psnr = _means(df, "psnr")
-    presets = sorted(df["preset"].unique())
-    refs = sorted(df["reference"].unique())
+    psnr = _Scores(df, "psnr")
     # times: one row per case (the reference does not change them)
-    first_ref = df.drop_duplicates(["preset", "scene", "method", "alpha_s", "disparity"])
-    secs = {(p, a, m): v for (p, a, _r, m), v in _means(first_ref.assign(reference="-"), "seconds").items()}
-
-    def fmt(d):
-        return ", ".join(f"{k} {v:.2f} dB" for k, v in d.items())
-
-    for p in presets:
+    first_ref = df.drop_duplicates(["preset", "scene", "method", "alpha_s", "disparity"]).assign(reference="-")
+    secs = _Scores(first_ref, "seconds")
+    claims: list[Claim] = []
+    for p in sorted(df["preset"].unique()):
         alphas = sorted(int(a) for a in df[df["preset"] == p]["alpha_s"].unique())
+        refs = sorted(df[df["preset"] == p]["reference"].unique())
         if not alphas:
             continue
-        amax = alphas[-1]
         for r in refs:
-            scope = f"{p}, alpha_s={amax}, {r}"
-            text = "the proposed filter beats SAS, FDL and SIBR at the sparsest setting (PSNR)"
-            mine = psnr.get((p, amax, r, PROPOSED))
-            others = {m: psnr.get((p, amax, r, m)) for m in COMPETITORS}
-            have = {m: v for m, v in others.items() if v is not None}
-            missing = [m for m, v in others.items() if v is None] + ([PROPOSED] if mine is None else [])
-            if mine is None or not have:
-                claims.append(Claim("sparsest", text, scope, "MISSING", f"no results for {', '.join(missing)}"))
-                continue
-            ok = all(mine > v for v in have.values())
-            detail = f"{PROPOSED} {mine:.2f} dB vs {fmt(have)}"
-            if missing:
-                detail += f"; not run: {', '.join(missing)}"
-            claims.append(Claim("sparsest", text, scope, ("PASS" if ok else "FAIL") if not missing else ("FAIL" if not ok else "MISSING"), detail))
-        if 2 in alphas and "dense_sas" in refs:
-            scope = f"{p}, alpha_s=2, dense_sas"
-            text = "SAS is best at alpha_s = 2 against the dense SAS reference (PSNR)"
-            vals = {m: v for (pp, a, r, m), v in psnr.items() if pp == p and a == 2 and r == "dense_sas"}
-            if "sas" not in vals or len(vals) < 2:
-                claims.append(Claim("sas_dense", text, scope, "MISSING", "needs sas and at least one other method"))
-            else:
-                best = max(vals, key=vals.get)
-                status = "PASS" if all(vals["sas"] >= v for v in vals.values()) else "FAIL"
-                claims.append(Claim("sas_dense", text, scope, status, f"best {best}; " + fmt(vals)))
+            claims.append(_sparsest(psnr, p, alphas[-1], r))
+        if p == "hci" and 2 in alphas and "dense_sas" in refs:
+            claims.append(_sas_dense(psnr, p))
         for a in alphas:
-            scope = f"{p}, alpha_s={a}"
-            s1, sm = secs.get((p, a, PROPOSED)), secs.get((p, a, PROPOSED_MS))
-            text = "the multi-scale variant is faster than single-scale"
-            if s1 is None or sm is None:
-                claims.append(Claim("ms_faster", text, scope, "MISSING", f"needs {PROPOSED} and {PROPOSED_MS} timings"))
-            else:
-                claims.append(Claim("ms_faster", text, scope, "PASS" if sm * TIME_MARGIN < s1 else "FAIL",
-                                    f"{PROPOSED_MS} {sm:.3g} s vs {PROPOSED} {s1:.3g} s ({s1 / sm:.2f}x; "
-                                    f"PASS needs > {TIME_MARGIN:.2f}x)"))
-            ss, sb = secs.get((p, a, "sas")), secs.get((p, a, "sibr"))
-            text = "the proposed filter is slower than SAS but faster than SIBR (single scale)"
-            if s1 is None or ss is None or sb is None:
-                claims.append(Claim("between", text, scope, "MISSING", f"needs sas, {PROPOSED} and sibr timings"))
-            else:
-                claims.append(Claim("between", text, scope, "PASS" if ss < s1 < sb else "FAIL",
-                                    f"sas {ss:.3g} s, {PROPOSED} {s1:.3g} s, sibr {sb:.3g} s"))
             for r in refs:
-                q1, qm = psnr.get((p, a, r, PROPOSED)), psnr.get((p, a, r, PROPOSED_MS))
-                text = "the multi-scale variant loses quality against single-scale (PSNR)"
-                sc = f"{p}, alpha_s={a}, {r}"
-                if q1 is None or qm is None:
-                    claims.append(Claim("ms_quality", text, sc, "MISSING", f"needs {PROPOSED} and {PROPOSED_MS}"))
-                else:
-                    same = abs(qm - q1) <= PSNR_MARGIN_DB
-                    claims.append(Claim("ms_quality", text, sc, "PASS" if qm < q1 - PSNR_MARGIN_DB else "FAIL",
-                                        f"{PROPOSED_MS} {qm:.2f} dB vs {PROPOSED} {q1:.2f} dB"
-                                        + (" (identical: every bin at pyramid level 0)" if same else "")))
+                claims.append(_pair(psnr, "ms_quality", p, a, r, PROPOSED, PROPOSED_MS, "dB"))
+            claims.append(_pair(secs, "ms_faster", p, a, "-", PROPOSED_MS, PROPOSED, "s"))
+            claims.append(_between(secs, p, a))
     return claims
+
+
+def _sparsest(psnr: _Scores, p, a, r) -> Claim:
+    scope = f"{p}, alpha_s={a}, {r}"
+    rivals = [m for m in COMPETITORS if m in psnr.methods(p, a, r)]
+    if not rivals:
+        return Claim("sparsest", CLAIMS["sparsest"], scope, "MISSING", "no competitor has a result")
+    means, note = psnr.common(p, a, r, [PROPOSED, *rivals])
+    if means is None:
+        return Claim("sparsest", CLAIMS["sparsest"], scope, "MISSING", note)
+    ok = all(higher(means[PROPOSED], means[m]) for m in rivals)
+    return Claim("sparsest", CLAIMS["sparsest"], scope, "PASS" if ok else "FAIL", _fmt(means, "dB") + note)
+
+
+def _sas_dense(psnr: _Scores, p) -> Claim:
+    scope = f"{p}, alpha_s=2, dense_sas"
+    methods = psnr.methods(p, 2, "dense_sas")
+    if "sas" not in methods or PROPOSED not in methods or len(methods) < 3:
+        return Claim("sas_dense", CLAIMS["sas_dense"], scope, "MISSING", f"needs sas, {PROPOSED} and another method")
+    means, note = psnr.common(p, 2, "dense_sas", methods)
+    if means is None:
+        return Claim("sas_dense", CLAIMS["sas_dense"], scope, "MISSING", note)
+    others = [m for m in methods if m not in ("sas", PROPOSED)]
+    ok = all(higher(means["sas"], means[m]) for m in methods if m != "sas") and all(
+        higher(means[PROPOSED], means[m]) for m in others)
+    return Claim("sas_dense", CLAIMS["sas_dense"], scope, "PASS" if ok else "FAIL", _fmt(means, "dB") + note)
+
+
+def _pair(scores: _Scores, cid: str, p, a, r, better: str, worse: str, unit: str) -> Claim:
+    """`better` beats `worse` by the margin (higher PSNR for dB, less time for s)."""
+    scope = f"{p}, alpha_s={a}" + (f", {r}" if r != "-" else "")
+    means, note = scores.common(p, a, r, [better, worse])
+    if means is None:
+        return Claim(cid, CLAIMS[cid], scope, "MISSING", note)
+    b, w = means[better], means[worse]
+    ok = higher(b, w) if unit == "dB" else faster(b, w)
+    detail = _fmt(means, unit) + note
+    if unit == "s":
+        detail += f" ({w / b:.2f}x; PASS needs > {1 + MARGIN:.2f}x)"
+    elif abs(b - w) <= 1e-9:
+        detail += " (identical)"
+    return Claim(cid, CLAIMS[cid], scope, "PASS" if ok else "FAIL", detail)
+
+
+def _between(secs: _Scores, p, a) -> Claim:
+    scope = f"{p}, alpha_s={a}"
+    means, note = secs.common(p, a, "-", ["sas", PROPOSED_MS, "sibr"])
+    if means is None:
+        return Claim("between", CLAIMS["between"], scope, "MISSING", note)
+    ok = faster(means["sas"], means[PROPOSED_MS]) and faster(means[PROPOSED_MS], means["sibr"])
+    return Claim("between", CLAIMS["between"], scope, "PASS" if ok else "FAIL", _fmt(means, "s") + note)
 
 
 def render_claims(claims: list[Claim]) -> str:
     n = {s: sum(c.status == s for c in claims) for s in ("PASS", "FAIL", "MISSING")}
     lines = ["# The paper's claims on our data", "",
-             "Alain & Smolic 2021, Sec. 4.1 and Table 3, checked on the means over scenes in results.csv "
-             "(see lfbench/claims.py for the exact tests). Reported as measured, not tuned to pass.", "",
-             f"PASS {n['PASS']}, FAIL {n['FAIL']}, MISSING {n['MISSING']}.", "",
-             "| claim | scope | result | numbers |", "|---|---|---|---|"]
+             "Alain & Smolic 2021, Sec. 4.1 and Table 3, checked on results.csv (`lfbench/report/claims.py` has the "
+             "exact tests). Reported as measured, not tuned to pass.", "",
+             f"Rules: methods are compared on the scenes where all of them have a score; one noise margin of "
+             f"{MARGIN:.0%} for every comparison (times: ratio > {1 + MARGIN:.2f}; PSNR: > {PSNR_MARGIN_DB:.2f} dB, an "
+             "MSE ratio of 1.05); ground-truth disparity where present. The paper's own Tables 1-3 pass every claim.", "",
+             f"PASS {n['PASS']}, FAIL {n['FAIL']}, MISSING {n['MISSING']}.", ""]
+    lines += [f"- `{cid}`: {text}" for cid, text in CLAIMS.items()]
+    lines += ["", "| claim | scope | result | numbers |", "|---|---|---|---|"]
     for c in claims:
-        lines.append(f"| {c.text} | {c.scope} | **{c.status}** | {c.detail} |")
-    lines += ["", "Notes on the paper's own numbers: in its Table 3, Ours (0.53 s) is slower than SIBR (0.46 s) at HCI "
-              "alpha_s = 2, so `between` fails there on the published data too; its Tables 1-2 have SAS best at "
-              "alpha_s = 2 and Ours best at the sparsest setting, and Ours w/ MS below Ours everywhere."]
+        lines.append(f"| `{c.id}` | {c.scope} | **{c.status}** | {c.detail} |")
     return "\n".join(lines) + "\n"
 
 
