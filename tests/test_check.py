@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 from lfbench.evaluate.check import compare, check_files
-from lfbench.evaluate.runner import write_csv
+from lfbench.evaluate.results import write_csv
 
 
 def baseline():

@@ -173,3 +173,12 @@ def test_zero_depth_is_named():
         lfbench.LightField.from_arrays(
             np.zeros((3, 3, 4, 4, 3)), depth=np.zeros((4, 4)), baseline=0.1, focal_px=100, focus_distance=4
         )
+
+
+def test_the_format_id_on_disk_is_stable(tmp_path):
+    """Saved light fields (and the render cache) say format "lfbench.lightfield"; moving code never changes it."""
+    import json
+
+    lf = lfbench.LightField.from_arrays(np.zeros((3, 3, 8, 8, 3), np.float32))
+    lf.save(tmp_path / "lf")
+    assert json.loads((tmp_path / "lf" / "lightfield.json").read_text())["format"] == "lfbench.lightfield"

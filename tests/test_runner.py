@@ -246,7 +246,9 @@ def test_fractional_focus_study_is_written(tmp_path):
     doc = {"name": "f", "methods": ["t_mean"], "references": ["thin_lens"], "repeats": 1,
            "groups": [{"preset": "hci", "alpha_s": [2], "scenes": [{"lightfield": str(tmp_path / "lf_frac"), "name": "frac"}]}],
            "fractional_focus": {"group": 0, "scene": "frac", "focus": 0.41}}
-    run_suite(parse_suite(doc), out=tmp_path / "out", progress=False)
+    df = run_suite(parse_suite(doc), out=tmp_path / "out", progress=False)
+    assert (tmp_path / "out" / "fractional_focus.json").is_file()
+    build_reports(df, tmp_path / "out", cases_dir=tmp_path / "out" / "cases")  # the report renders the .md
     text = (tmp_path / "out" / "fractional_focus.md").read_text()
     assert "| 0.000 |" in text and "| 0.410 |" in text
     if "sas" in METHODS:

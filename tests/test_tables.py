@@ -67,3 +67,26 @@ def test_published_transcription():
     assert st["Ours w/ MS"][8] == (31.20, 0.961) and st["FDL"][2] == (42.40, 0.986)
     times = dict(published.PUBLISHED_TIMES["rows"])
     assert times["SIBR"] == [0.46, 0.31, 5.66, 3.74, 3.22] and times["SLFR"][0] is None
+
+
+def test_duplicate_rows_are_refused_not_averaged(tmp_path):
+    import pytest
+
+    from lfbench.report import build_reports
+
+    df = pd.DataFrame([{"suite": "t", "preset": "hci", "scene": "A", "method": "sas", "alpha_s": 2, "disparity": "none",
+                        "reference": "thin_lens", "psnr": p, "ssim": 0.9, "seconds": 0.1, "status": "ok"} for p in (30.0, 40.0)])
+    with pytest.raises(ValueError, match="results has two rows for suite=t preset=hci scene=A method=sas"):
+        build_reports(df, tmp_path)
+    assert not (tmp_path / "tables.md").exists()
+
+
+def test_warnings_are_counted_in_the_tables(tmp_path):
+    rows = []
+    for scene, w in (("A", "FocusOutsideRangeWarning: focus d_F=9 lies outside"), ("B", "")):
+        rows.append({"suite": "t", "preset": "hci", "scene": scene, "method": "fdl", "alpha_s": 2, "disparity": "none",
+                     "reference": "thin_lens", "psnr": 30.0, "ssim": 0.9, "seconds": 0.1, "status": "ok",
+                     "warnings": w, "case_key": scene})
+    tables.write_tables(pd.DataFrame(rows), tmp_path)
+    md = (tmp_path / "tables.md").read_text()
+    assert "## Warnings" in md and "| fdl | 1 of 2 | FocusOutsideRangeWarning: focus d_F=9 lies outside |" in md

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+import math
 
 from . import UsageError
 
@@ -19,6 +19,7 @@ def register(sub) -> None:
     p.add_argument("--out", default="reports/bench", metavar="DIR", help="output folder (default reports/bench)")
     p.add_argument("--focus", type=float, default=None, metavar="D",
                    help="refocus disparity d_F in px per view step of each grid (default 0.41: fractional, so shifts interpolate)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty --out folder that lfbench did not create")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_bench)
 
@@ -28,14 +29,19 @@ def _bench(args) -> int:
     from lfbench.report.bench import fdl_target_line, write_bench
     from lfbench.refocus.registry import METHODS
 
-    if args.repeats < 1:
-        raise UsageError(f"--repeats must be >= 1, got {args.repeats}")
+    from lfbench.core.outdir import claim_output_dir
+
+    if not 1 <= args.repeats <= 1000:
+        raise UsageError(f"--repeats must be an integer in [1, 1000], got {args.repeats}")
     cases = [parse_size(s) for s in args.sizes] if args.sizes else list(PAPER_CASES)
     for m in args.methods or []:
         METHODS.get(m)
     focus = DEFAULT_FOCUS if args.focus is None else args.focus
+    if not math.isfinite(focus) or abs(focus) > 64:
+        raise UsageError(f"--focus must be a finite number of px per view step in [-64, 64], got {args.focus}")
+    out = claim_output_dir(args.out, force=args.force)
     df = run_bench(cases, args.methods, repeats=args.repeats, progress=not args.no_progress, focus=focus)
-    for p in write_bench(df, cases, Path(args.out)):
+    for p in write_bench(df, cases, out):
         print(p)
     print(fdl_target_line(df))
     return 0

@@ -11,6 +11,7 @@ def register(sub) -> None:
                                    "cases/ folder sits next to the CSV, visual_<scene>.png.")
     p.add_argument("results", help="results.csv written by `lfbench run`")
     p.add_argument("--out", metavar="DIR", help="output folder (default: the CSV's folder)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty --out folder that lfbench did not create")
     p.set_defaults(func=_report)
 
 
@@ -18,9 +19,12 @@ def _report(args) -> int:
     from lfbench.evaluate.results import read_results
     from lfbench.report import build_reports
 
+    from lfbench.core.outdir import claim_output_dir
+
     csv = Path(args.results)
     df = read_results(csv)
-    out = Path(args.out) if args.out else csv.parent
+    out = claim_output_dir(Path(args.out) if args.out else csv.parent, force=args.force,
+                           what="--out" if args.out else "the folder of RESULTS.csv")
     cases = csv.parent / "cases"
     written = build_reports(df, out, cases_dir=cases if cases.is_dir() else None)
     for p in written:

@@ -19,6 +19,7 @@ def register(sub) -> None:
     p.add_argument("--repeats", type=int, metavar="N", help="timed repeats per case (default: the suite's, >= 3)")
     p.add_argument("--cache-dir", metavar="DIR", help="render cache (default: the renderer's)")
     p.add_argument("--retry-failed", action="store_true", help="recompute cases recorded as failed")
+    p.add_argument("--force", action="store_true", help="write into a non-empty --out folder that lfbench did not create")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
 
@@ -28,12 +29,13 @@ def _run(args) -> int:
     from lfbench.evaluate.suite import load_suite
     from lfbench.report import build_reports
 
-    if args.repeats is not None and args.repeats < 1:
-        raise UsageError(f"--repeats must be >= 1, got {args.repeats}")
+    if args.repeats is not None and not 1 <= args.repeats <= 1000:
+        raise UsageError(f"--repeats must be an integer in [1, 1000], got {args.repeats}")
     suite = load_suite(args.suite, full=args.full)
     out = Path(args.out) if args.out else Path("reports") / suite.name
     df = run_suite(suite, out=out, methods=args.methods, full=args.full, repeats=args.repeats,
-                   progress=not args.no_progress, cache_dir=args.cache_dir, retry_failed=args.retry_failed)
+                   progress=not args.no_progress, cache_dir=args.cache_dir, retry_failed=args.retry_failed,
+                   force=args.force)
     build_reports(df, out, cases_dir=out / "cases")
     n_ok = int((df["status"] == "ok").sum())
     n_fail = int((df["status"] == "failed").sum())

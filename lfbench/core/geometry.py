@@ -19,9 +19,13 @@ sign: ``d = b f_px / Z - b f_px / Z_F`` is positive for ``Z < Z_F``.
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
+
+_FIELDS = ("baseline", "focal_px", "focus_distance")
 
 
 @dataclass(frozen=True)
@@ -43,9 +47,13 @@ class GridGeometry:
     focus_distance: float
 
     def __post_init__(self):
-        for name in ("baseline", "focal_px", "focus_distance"):
+        for name in _FIELDS:
             v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
+            try:
+                ok = math.isfinite(float(v)) and v > 0
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
                 raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
 
     @property
@@ -86,6 +94,15 @@ class GridGeometry:
 
     @classmethod
     def from_dict(cls, d: dict) -> "GridGeometry":
+        """The geometry :meth:`to_dict` wrote; anything else raises a ValueError naming the field."""
+        if not isinstance(d, dict):
+            raise ValueError(f"expected an object with {', '.join(_FIELDS)}, got {type(d).__name__} {d!r}")
+        missing = [name for name in _FIELDS if name not in d]
+        if missing:
+            raise ValueError(f"missing {', '.join(missing)}")
+        for name in _FIELDS:
+            if isinstance(d[name], bool) or not isinstance(d[name], numbers.Real):
+                raise ValueError(f"{name} must be a number, got {d[name]!r}")
         return cls(float(d["baseline"]), float(d["focal_px"]), float(d["focus_distance"]))
 
 

@@ -14,12 +14,20 @@ scene -> render -> **LightField** -> method -> score -> report.
   ``(focus d_F, aperture rho_A)`` in this grid's units.
 * ``view_coords``: ``(S, T, 2)`` camera positions in view steps as
   (row, col); a regular grid has ``view_coords[i, j] == (i, j)``.  Kept
-  explicit so that non-grid viewpoints fit later without a new model.
+  explicit so that non-grid viewpoints fit later without a new model; they
+  may sit off the integer grid but keep their row and column order.
+
+The constructor is the one validator of these arrays: :meth:`LightField.from_arrays`
+and :func:`load` go through it, and :func:`load` adds the name of the file
+that held a refused array.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import numbers
+import pickle
 
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,9 +37,18 @@ import numpy as np
 from lfbench.core.atomic import atomic_dir, write_json
 from lfbench.core.geometry import GridGeometry, centre_index
 
-FORMAT = "lfbench.core.lightfield"
+FORMAT = "lfbench.lightfield"  # the on-disk format id (not a module path: it never changes with the code layout)
 FORMAT_VERSION = 1
 META_FILE = "lightfield.json"
+
+
+def _frozen(a: np.ndarray | None) -> np.ndarray | None:
+    """A read-only view of `a` (the array itself stays writable for its owner)."""
+    if a is None:
+        return None
+    v = a.view()
+    v.flags.writeable = False
+    return v
 
 
 @dataclass(frozen=True)
@@ -44,13 +61,120 @@ class Reference:
     meta: dict = field(default_factory=dict)
 
 
-def _check_image_stack(name: str, a, ndim: int, shape_hint: str) -> np.ndarray:
+class _FieldError(ValueError):
+    """A bad value of one field of a light field.
+
+    ``field`` is ``"views"``, ``"disparity"``, ``"depth"``, ``"view_coords"``,
+    ``"geometry"`` or ``"references[n]"``: :func:`load` names the file that
+    holds it; through the API the message alone names the argument.
+    """
+
+    def __init__(self, field: str, message: str):
+        super().__init__(message)
+        self.field = field
+
+
+def _numeric(name: str, a) -> np.ndarray:
     a = np.asarray(a)
-    if a.ndim != ndim:
-        raise ValueError(f"{name} must have shape {shape_hint}, got shape {a.shape} ({a.dtype})")
     if not np.issubdtype(a.dtype, np.number):
-        raise ValueError(f"{name} must be numeric, got dtype {a.dtype}")
+        raise _FieldError(name, f"{name} must be numeric, got dtype {a.dtype}")
     return a
+
+
+def _check_views(views) -> np.ndarray:
+    """``views`` as contiguous float32 ``(S, T, H, W, 3)``, finite."""
+    views = np.asarray(views)
+    if views.ndim != 5:
+        raise _FieldError("views", f"views must have shape (S, T, H, W, 3), got shape {views.shape} ({views.dtype})")
+    if not np.issubdtype(views.dtype, np.floating):
+        raise _FieldError(
+            "views",
+            f"views must be floating-point linear RGB, got dtype {views.dtype}; "
+            "convert 8-bit images with skimage.util.img_as_float and linearise sRGB first",
+        )
+    if views.shape[-1] != 3:
+        raise _FieldError("views", f"views must have 3 colour channels in the last axis, got shape {views.shape}")
+    if min(views.shape[:4]) < 1:
+        raise _FieldError("views", f"views must not be empty, got shape {views.shape}")
+    views = np.ascontiguousarray(views, dtype=np.float32)
+    if not np.isfinite(views).all():
+        raise _FieldError("views", "views contain NaN or Inf values")
+    return views
+
+
+def _check_disparity(disparity, stack: tuple[int, int, int, int]) -> np.ndarray:
+    """Disparity as float32, every view's ``(S, T, H, W)`` or the centre's ``(H, W)``, finite."""
+    S, T, H, W = stack
+    disparity = _numeric("disparity", disparity).astype(np.float32, copy=False)
+    if disparity.shape not in ((S, T, H, W), (H, W)):
+        raise _FieldError(
+            "disparity",
+            f"disparity must have shape (S, T, H, W)={(S, T, H, W)} or (H, W)={(H, W)}, got {disparity.shape}",
+        )
+    if not np.isfinite(disparity).all():
+        raise _FieldError("disparity", "disparity contains NaN or Inf values")
+    return disparity
+
+
+def _check_depth(depth, stack: tuple[int, int, int, int] | None) -> np.ndarray:
+    """Depth as float32, > 0 with ``inf`` for misses; its shape is checked against `stack` when given."""
+    depth = _numeric("depth", depth).astype(np.float32, copy=False)
+    if stack is not None and depth.shape not in (stack, stack[2:]):
+        raise _FieldError("depth", f"depth must have shape {stack} or {stack[2:]}, got {depth.shape}")
+    if np.isnan(depth).any() or (depth <= 0).any():
+        raise _FieldError("depth", "depth must be > 0 (inf for misses), got NaN or non-positive values")
+    return depth
+
+
+def _check_view_coords(view_coords, S: int, T: int) -> np.ndarray:
+    """``(S, T, 2)`` float64 positions, finite and in grid order.
+
+    Views may sit off the integer grid (jittered or irregular spacing, see
+    the module docstring), but each must stay in its row and column: the row
+    coordinate increases down every column of views and the column
+    coordinate along every row, as the ``[row, col]`` index says.
+    """
+    if view_coords is None:
+        ii, jj = np.meshgrid(np.arange(S, dtype=np.float64), np.arange(T, dtype=np.float64), indexing="ij")
+        return np.stack([ii, jj], axis=-1)
+    view_coords = _numeric("view_coords", view_coords).astype(np.float64, copy=False)
+    if view_coords.shape != (S, T, 2):
+        raise _FieldError("view_coords", f"view_coords must have shape {(S, T, 2)}, got {view_coords.shape}")
+    if not np.isfinite(view_coords).all():
+        raise _FieldError("view_coords", "view_coords contain NaN or Inf values")
+    rows_back = np.diff(view_coords[..., 0], axis=0) <= 0
+    cols_back = np.diff(view_coords[..., 1], axis=1) <= 0
+    for back, step, axis in ((rows_back, (1, 0), "row"), (cols_back, (0, 1), "column")):
+        if back.any():
+            i, j = (int(x) for x in np.argwhere(back)[0])
+            i2, j2 = i + step[0], j + step[1]
+            raise _FieldError(
+                "view_coords",
+                f"view_coords leave the grid order: view {(i2, j2)} at {view_coords[i2, j2].tolist()} must have a "
+                f"larger {axis} coordinate than view {(i, j)} at {view_coords[i, j].tolist()}",
+            )
+    return view_coords
+
+
+def _check_reference(n: int, ref, image_shape: tuple[int, int]) -> None:
+    """A :class:`Reference` with finite focus/aperture and a finite float ``(H, W, 3)`` image."""
+    field = f"references[{n}]"
+    if not isinstance(ref, Reference):
+        raise _FieldError(field, f"{field} must be a Reference, got {type(ref).__name__}")
+    for name in ("focus", "aperture"):
+        v = getattr(ref, name)
+        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+            raise _FieldError(field, f"reference {name} must be a finite number, got {v!r}")
+    image = ref.image
+    if not isinstance(image, np.ndarray) or image.shape != (*image_shape, 3):
+        got = image.shape if isinstance(image, np.ndarray) else type(image).__name__
+        raise _FieldError(field, f"reference image must have shape {(*image_shape, 3)}, got {got}")
+    if not np.issubdtype(image.dtype, np.floating):
+        raise _FieldError(field, f"reference image must be floating-point linear RGB, got dtype {image.dtype}")
+    if not np.isfinite(image).all():
+        raise _FieldError(field, "reference image contains NaN or Inf values")
+    if not isinstance(ref.meta, dict):
+        raise _FieldError(field, f"reference meta must be a dict, got {type(ref.meta).__name__}")
 
 
 class LightField:
@@ -67,47 +191,19 @@ class LightField:
         references: list[Reference] | None = None,
         meta: dict | None = None,
     ):
-        views = _check_image_stack("views", views, 5, "(S, T, H, W, 3)")
-        if not np.issubdtype(views.dtype, np.floating):
-            raise ValueError(
-                f"views must be floating-point linear RGB, got dtype {views.dtype}; "
-                "convert 8-bit images with skimage.util.img_as_float and linearise sRGB first"
-            )
-        if views.shape[-1] != 3:
-            raise ValueError(f"views must have 3 colour channels in the last axis, got shape {views.shape}")
-        if min(views.shape[:4]) < 1:
-            raise ValueError(f"views must not be empty, got shape {views.shape}")
-        views = np.ascontiguousarray(views, dtype=np.float32)
-        if not np.isfinite(views).all():
-            raise ValueError("views contain NaN or Inf values")
+        """Check and store the arrays (see the module docstring); bad ones raise ValueError naming them."""
+        views = _check_views(views)
         S, T, H, W, _ = views.shape
+        if geometry is not None and not isinstance(geometry, GridGeometry):
+            raise _FieldError("geometry", f"geometry must be a GridGeometry or None, got {type(geometry).__name__}")
         self.views = views
         self.geometry = geometry
-        if disparity is not None:
-            disparity = np.asarray(disparity, dtype=np.float32)
-            if disparity.shape not in ((S, T, H, W), (H, W)):
-                raise ValueError(
-                    f"disparity must have shape (S, T, H, W)={(S, T, H, W)} or (H, W)={(H, W)}, "
-                    f"got {disparity.shape}"
-                )
-            if not np.isfinite(disparity).all():
-                raise ValueError("disparity contains NaN or Inf values")
-        if depth is not None:
-            depth = np.asarray(depth, dtype=np.float32)
-            if depth.shape not in ((S, T, H, W), (H, W)):
-                raise ValueError(f"depth must have shape {(S, T, H, W)} or {(H, W)}, got {depth.shape}")
-            if np.isnan(depth).any() or (depth <= 0).any():
-                raise ValueError("depth must be > 0 (inf for misses), got NaN or non-positive values")
-        self._disparity = disparity
-        self._depth = depth
-        if view_coords is None:
-            ii, jj = np.meshgrid(np.arange(S, dtype=np.float64), np.arange(T, dtype=np.float64), indexing="ij")
-            view_coords = np.stack([ii, jj], axis=-1)
-        view_coords = np.asarray(view_coords, dtype=np.float64)
-        if view_coords.shape != (S, T, 2):
-            raise ValueError(f"view_coords must have shape {(S, T, 2)}, got {view_coords.shape}")
-        self.view_coords = view_coords
+        self._disparity = None if disparity is None else _check_disparity(disparity, (S, T, H, W))
+        self._depth = None if depth is None else _check_depth(depth, (S, T, H, W))
+        self.view_coords = _check_view_coords(view_coords, S, T)
         self.references: list[Reference] = list(references or [])
+        for n, ref in enumerate(self.references):
+            _check_reference(n, ref, (H, W))
         self.meta: dict = dict(meta or {})
 
     # ------------------------------------------------------------------ build
@@ -137,9 +233,10 @@ class LightField:
             missing = [n for n, g in zip(("baseline", "focal_px", "focus_distance"), given) if not g]
             raise ValueError(f"geometry needs baseline, focal_px and focus_distance together; missing {missing}")
         if depth is not None:
-            z = np.asarray(depth, dtype=np.float64)
-            if np.isnan(z).any() or (z <= 0).any():
-                raise ValueError("depth must be > 0 (inf for misses), got NaN or non-positive values")
+            # Refuse bad depth before Eq. 2 turns it into disparity; the
+            # constructor checks it again with everything else.
+            shape = np.shape(views)
+            _check_depth(depth, tuple(shape[:4]) if len(shape) == 5 else None)
         if depth is not None and disparity is None:
             if geometry is None:
                 raise ValueError("depth without disparity needs baseline, focal_px and focus_distance (Eq. 2)")
@@ -213,6 +310,25 @@ class LightField:
                 raise ValueError(f"centre must be a pair (i_r, j_r) of finite numbers, got {centre!r}")
         return self.view_coords - c
 
+    def read_only(self) -> "LightField":
+        """This light field with every array behind a read-only view (no copy): what a method receives.
+
+        A method that writes into ``views``, the disparity, the depth,
+        ``view_coords`` or a reference image raises ValueError instead of
+        silently corrupting the scores of every method run after it.
+        """
+        import copy
+        import dataclasses
+
+        ro = copy.copy(self)
+        ro.views = _frozen(self.views)
+        ro._disparity = _frozen(self._disparity)
+        ro._depth = _frozen(self._depth)
+        ro.view_coords = _frozen(self.view_coords)
+        ro.references = [dataclasses.replace(r, image=_frozen(r.image)) for r in self.references]
+        ro.meta = copy.deepcopy(self.meta)
+        return ro
+
     def view_index(self, position) -> tuple[int, int] | None:
         """``(i, j)`` of the view whose camera sits at grid position ``position`` (view steps), else None.
 
@@ -230,14 +346,12 @@ class LightField:
         return None
 
     def add_reference(self, focus: float, aperture: float, image, **meta) -> None:
-        image = np.asarray(image, dtype=np.float32)
-        if image.shape != (*self.image_shape, 3):
-            raise ValueError(f"reference image must have shape {(*self.image_shape, 3)}, got {image.shape}")
-        if not np.isfinite(image).all():
-            raise ValueError("reference image contains NaN or Inf values")
+        """Store `image` (converted to float32) as the reference at (focus, aperture), replacing one there."""
+        ref = Reference(float(focus), float(aperture), np.asarray(image, dtype=np.float32), dict(meta))
+        _check_reference(len(self.references), ref, self.image_shape)
         old = self.reference(focus, aperture)
         self.references = [r for r in self.references if r is not old]
-        self.references.append(Reference(float(focus), float(aperture), image, dict(meta)))
+        self.references.append(ref)
 
     # ------------------------------------------------------------- subsample
     def subsample(self, alpha_s: int) -> "LightField":
@@ -322,31 +436,185 @@ class LightField:
         )
 
 
+ARRAY_NAMES = ("views", "view_coords", "disparity", "depth")
+
+
+@dataclass(frozen=True)
+class _Doc:
+    """The checked contents of a ``lightfield.json``."""
+
+    shape: tuple[int, ...] | None
+    geometry: GridGeometry | None
+    arrays: dict  # array name -> file name relative to the folder
+    references: list  # of (focus, aperture, file name, meta)
+    meta: dict
+
+
 def load(folder: str | Path) -> LightField:
-    """Load a light field written by :meth:`LightField.save`."""
+    """Load a light field written by :meth:`LightField.save`.
+
+    Anything that is not such a folder raises one ValueError (FileNotFoundError
+    for a missing file) naming the file, the field and what was expected:
+    malformed JSON, a field of the wrong type, a file outside the folder
+    (``..``, absolute, or a symlink out of it), an unreadable or truncated
+    ``.npy``, or arrays the :class:`LightField` constructor refuses.
+    """
     folder = Path(folder)
     meta_path = folder / META_FILE
     if not meta_path.is_file():
         raise FileNotFoundError(f"{folder} is not a light field folder (no {META_FILE})")
-    doc = json.loads(meta_path.read_text())
+    where = f"light field {meta_path}"
+    doc = _read_doc(meta_path, where)
+    labels = {name: f"arrays.{name} -> {rel}" for name, rel in doc.arrays.items()}
+    labels.update({f"references[{n}]": f"references[{n}].file -> {r[2]}" for n, r in enumerate(doc.references)})
+    arrays = {name: _read_npy(folder, where, labels[name], rel) for name, rel in doc.arrays.items()}
+    refs = [
+        Reference(focus, aperture, _read_npy(folder, where, labels[f"references[{n}]"], rel), meta)
+        for n, (focus, aperture, rel, meta) in enumerate(doc.references)
+    ]
+    views = arrays["views"]
+    if doc.shape is not None and doc.shape != views.shape:
+        raise ValueError(f"{where}: shape {list(doc.shape)} disagrees with {labels['views']} of shape {views.shape}")
+    try:
+        return LightField(
+            views,
+            geometry=doc.geometry,
+            disparity=arrays.get("disparity"),
+            depth=arrays.get("depth"),
+            view_coords=arrays.get("view_coords"),
+            references=refs,
+            meta=doc.meta,
+        )
+    except _FieldError as e:
+        raise ValueError(f"{where}: {labels.get(e.field, e.field)}: {e}") from None
+
+
+def _read_doc(meta_path: Path, where: str) -> _Doc:
+    """Parse and check ``lightfield.json`` (the layout :meth:`LightField.save` writes)."""
+    try:
+        doc = json.loads(meta_path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{where}: not UTF-8 text ({e.reason} at byte {e.start})") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{where}: not valid JSON ({e.msg} at line {e.lineno} column {e.colno})") from None
+    except RecursionError:
+        raise ValueError(f"{where}: not valid JSON (nested too deeply)") from None
+    if not isinstance(doc, dict):
+        raise ValueError(f"{where}: expected a JSON object, got {_json_type(doc)}")
     if doc.get("format") != FORMAT:
         raise ValueError(f"{meta_path} is not an lfbench light field (format={doc.get('format')!r})")
-    if doc.get("version", 0) > FORMAT_VERSION:
-        raise ValueError(f"{meta_path} has format version {doc['version']}, this lfbench reads <= {FORMAT_VERSION}")
-    arrays = {name: np.load(folder / fname, allow_pickle=False) for name, fname in doc["arrays"].items()}
-    refs = [
-        Reference(float(r["focus"]), float(r["aperture"]), np.load(folder / r["file"], allow_pickle=False), r.get("meta", {}))
-        for r in doc.get("references", [])
-    ]
-    geometry = GridGeometry.from_dict(doc["geometry"]) if doc.get("geometry") else None
-    return LightField(
-        arrays["views"],
-        geometry=geometry,
-        disparity=arrays.get("disparity"),
-        depth=arrays.get("depth"),
-        view_coords=arrays.get("view_coords"),
-        references=refs,
-        meta=doc.get("meta", {}),
-    )
+    version = doc.get("version", 0)
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise ValueError(f"{where}: version: expected an integer, got {version!r}")
+    if version > FORMAT_VERSION:
+        raise ValueError(f"{meta_path} has format version {version}, this lfbench reads <= {FORMAT_VERSION}")
+    shape = doc.get("shape")
+    if shape is not None:
+        if not (isinstance(shape, list) and len(shape) == 5 and all(_is_int(s) and s >= 0 for s in shape)):
+            raise ValueError(f"{where}: shape: expected a list of 5 integers (S, T, H, W, 3), got {shape!r}")
+        shape = tuple(shape)
+    geometry = doc.get("geometry")
+    if geometry is not None:
+        try:
+            geometry = GridGeometry.from_dict(geometry)
+        except ValueError as e:
+            raise ValueError(f"{where}: geometry: {e}") from None
+    meta = doc.get("meta", {})
+    if not isinstance(meta, dict):
+        raise ValueError(f"{where}: meta: expected an object, got {_json_type(meta)}")
+    return _Doc(shape, geometry, _doc_arrays(doc, where), _doc_references(doc, where), meta)
 
 
+def _doc_arrays(doc: dict, where: str) -> dict:
+    arrays = doc.get("arrays")
+    if not isinstance(arrays, dict):
+        raise ValueError(f"{where}: arrays: expected an object mapping {list(ARRAY_NAMES)} to .npy files, "
+                         f"got {_json_type(arrays)}")
+    if "views" not in arrays:
+        raise ValueError(f"{where}: arrays: no \"views\" entry")
+    for name, rel in arrays.items():
+        if name not in ARRAY_NAMES:
+            raise ValueError(f"{where}: arrays.{name}: unknown array; expected one of {list(ARRAY_NAMES)}")
+        if not isinstance(rel, str) or not rel:
+            raise ValueError(f"{where}: arrays.{name}: expected a file name, got {rel!r}")
+    return dict(arrays)
+
+
+def _doc_references(doc: dict, where: str) -> list:
+    refs = doc.get("references", [])
+    if not isinstance(refs, list):
+        raise ValueError(f"{where}: references: expected a list, got {_json_type(refs)}")
+    out = []
+    for n, r in enumerate(refs):
+        field = f"references[{n}]"
+        if not isinstance(r, dict):
+            raise ValueError(f"{where}: {field}: expected an object with focus, aperture and file, got {_json_type(r)}")
+        missing = [k for k in ("focus", "aperture", "file") if k not in r]
+        if missing:
+            raise ValueError(f"{where}: {field}: missing {', '.join(missing)}")
+        values = []
+        for k in ("focus", "aperture"):
+            v = r[k]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"{where}: {field}.{k}: expected a finite number, got {v!r}")
+            values.append(float(v))
+        if not isinstance(r["file"], str) or not r["file"]:
+            raise ValueError(f"{where}: {field}.file: expected a file name, got {r['file']!r}")
+        meta = r.get("meta", {})
+        if not isinstance(meta, dict):
+            raise ValueError(f"{where}: {field}.meta: expected an object, got {_json_type(meta)}")
+        out.append((values[0], values[1], r["file"], meta))
+    return out
+
+
+def _read_npy(folder: Path, where: str, label: str, rel: str) -> np.ndarray:
+    """Read the ``.npy`` file `rel` of `folder`, refusing paths that leave it and broken files."""
+    path = folder / rel
+    try:
+        inside = not Path(rel).is_absolute() and path.resolve().is_relative_to(folder.resolve())
+    except (OSError, RuntimeError) as e:  # a symlink loop
+        raise ValueError(f"{where}: {label} cannot be resolved ({e})") from None
+    if not inside or "\x00" in rel:
+        raise ValueError(f"{where}: {label} points outside the folder")
+    if not path.is_file():
+        raise FileNotFoundError(f"{where}: {label} does not exist" + (" as a file" if path.exists() else ""))
+    try:
+        with open(path, "rb") as f:
+            _check_npy_size(f, path.stat().st_size)
+            a = np.load(f, allow_pickle=False)
+    except (ValueError, OSError, EOFError, pickle.UnpicklingError) as e:
+        raise ValueError(f"{where}: {label} is not a readable .npy file ({e})") from None
+    if not isinstance(a, np.ndarray):
+        raise ValueError(f"{where}: {label} is a .npz archive, expected a .npy array")
+    return a
+
+
+def _check_npy_size(f, size: int) -> None:
+    """Refuse an empty or truncated ``.npy`` before numpy allocates what its header promises."""
+    if size == 0:
+        raise ValueError("the file is empty (0 bytes)")
+    if f.read(6) != np.lib.format.MAGIC_PREFIX:
+        f.seek(0)
+        return  # not .npy: np.load says what it is (e.g. a .npz archive)
+    f.seek(0)
+    version = np.lib.format.read_magic(f)
+    if version == (1, 0):
+        shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+    elif version == (2, 0):
+        shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+    else:
+        f.seek(0)
+        return
+    need = f.tell() + math.prod(shape) * dtype.itemsize
+    if size < need:
+        raise ValueError(f"truncated: {size} bytes, its header promises {need}")
+    f.seek(0)
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _json_type(v) -> str:
+    names = {dict: "an object", list: "a list", str: "a string", bool: "a boolean", type(None): "null"}
+    return names.get(type(v), "a number")

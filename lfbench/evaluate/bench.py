@@ -63,10 +63,14 @@ def parse_size(spec: str) -> BenchCase:
     s, t, n, a = int(m[1]), int(m[2]), int(m[3]), int(m[4] or 1)
     if s != t or s < 2 or s % 2 == 0:
         raise ValueError(f"--sizes: the grid must be square with an odd number >= 3 of views per side, got {spec!r}")
-    if n < 16:
-        raise ValueError(f"--sizes: images must be at least 16 px, got {spec!r}")
-    if a < 1:
-        raise ValueError(f"--sizes: alpha must be >= 1, got {spec!r}")
+    if not 16 <= n <= 4096:
+        raise ValueError(f"--sizes: images must be 16 to 4096 px, got {spec!r}")
+    if s > 33:
+        raise ValueError(f"--sizes: at most 33x33 views, got {spec!r}")
+    if not 1 <= a <= 16:
+        raise ValueError(f"--sizes: alpha must be 1 to 16, got {spec!r}")
+    if s * s * n * n * 3 * 4 * 3 > 8 * 2**30:  # views, disparity and the method's working copies
+        raise ValueError(f"--sizes: {spec!r} needs more than 8 GiB for its light field; choose fewer views or pixels")
     return BenchCase(spec, s, n, a, None)
 
 

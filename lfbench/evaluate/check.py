@@ -6,6 +6,12 @@ reference).  It regresses when its PSNR drops by more than ``psnr_tol``
 baseline is missing, or when a case that had a score now has none (skipped
 or failed).  Improvements beyond the tolerances and new rows are reported
 but pass.  Times are not checked (they depend on the machine).
+
+Input that could make a regression pass is refused with a ValueError: a
+tolerance that is NaN, infinite or negative, and a key that appears twice
+in the results or the baseline (one regressed and one good copy).
+``--update`` refuses results with no rows, and results that lack rows of
+an existing baseline.
 """
 
 from __future__ import annotations
@@ -14,7 +20,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-KEY = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference"]
+from lfbench.evaluate.results import KEY, check_unique, read_results, write_csv
+
 PSNR_TOL = 0.1
 SSIM_TOL = 0.002
 
@@ -43,8 +50,33 @@ class CheckResult:
         return "\n".join(lines)
 
 
-def _key(row) -> tuple:
-    return tuple(str(int(row[k])) if k == "alpha_s" else str(row[k]) for k in KEY)
+def _key(row, source: str) -> tuple:
+    a = row["alpha_s"]
+    try:
+        whole = int(a) == float(a)
+    except (TypeError, ValueError, OverflowError):
+        whole = False
+    if not whole:
+        raise ValueError(f"{source}: alpha_s must be an integer, got {a!r} (row of scene={row['scene']} "
+                         f"method={row['method']})")
+    return tuple(str(int(a)) if k == "alpha_s" else str(row[k]) for k in KEY)
+
+
+def _index(df, source: str) -> dict:
+    """Rows of `df` by key; a key that appears twice is an error (which copy would count?)."""
+    check_unique(df, source)
+    return {_key(r, source): r for _, r in df.iterrows()}
+
+
+def _tolerance(flag: str, value) -> float:
+    """A tolerance as a finite float >= 0, else a ValueError naming its command-line flag."""
+    try:
+        t = float(value)
+    except (TypeError, ValueError):
+        t = math.nan
+    if isinstance(value, bool) or not (math.isfinite(t) and t >= 0):
+        raise ValueError(f"{flag} must be a finite number >= 0, got {value!r}")
+    return t
 
 
 def _name(k: tuple) -> str:
@@ -58,14 +90,23 @@ def _f(v) -> float:
         return math.nan
 
 
-def compare(results, baseline, *, psnr_tol: float = PSNR_TOL, ssim_tol: float = SSIM_TOL) -> CheckResult:
-    """Compare two results DataFrames (see module docstring)."""
-    for name, df in (("results", results), ("baseline", baseline)):
+def compare(results, baseline, *, psnr_tol: float = PSNR_TOL, ssim_tol: float = SSIM_TOL,
+            sources: tuple[str, str] = ("results", "baseline")) -> CheckResult:
+    """Compare two results DataFrames (see module docstring).
+
+    `sources` names the two tables in errors (their files, for
+    :func:`check_files`).  A tolerance that is not a finite number >= 0, a
+    missing column, an alpha_s that is not an integer and a key that appears
+    twice in either table raise ValueError.
+    """
+    psnr_tol = _tolerance("--psnr-tol", psnr_tol)
+    ssim_tol = _tolerance("--ssim-tol", ssim_tol)
+    for name, df in zip(sources, (results, baseline)):
         missing = [c for c in KEY + ["psnr", "ssim"] if c not in df.columns]
         if missing:
             raise ValueError(f"{name} lacks columns {missing}")
-    cur = {_key(r): r for _, r in results.iterrows()}
-    base = {_key(r): r for _, r in baseline.iterrows()}
+    cur = _index(results, sources[0])
+    base = _index(baseline, sources[1])
     res = CheckResult()
     for k, b in base.items():
         if k not in cur:
@@ -95,16 +136,39 @@ def compare(results, baseline, *, psnr_tol: float = PSNR_TOL, ssim_tol: float = 
 
 
 def check_files(results_csv, baseline_csv, *, update: bool = False, psnr_tol=PSNR_TOL, ssim_tol=SSIM_TOL):
-    """(CheckResult or None, message).  With `update`, the baseline becomes the results (atomically)."""
-    from lfbench.evaluate.runner import read_results, write_csv
+    """(CheckResult or None, message).  With `update`, the baseline becomes the results (atomically).
 
+    ``update`` refuses a results file with no rows, and one that lacks rows of
+    an existing baseline (a partial run would silently shrink it).
+    """
+    psnr_tol = _tolerance("--psnr-tol", psnr_tol)
+    ssim_tol = _tolerance("--ssim-tol", ssim_tol)
     results = read_results(results_csv)
     baseline_csv = Path(baseline_csv)
     if update:
-        write_csv(results, baseline_csv)
-        return None, f"baseline {baseline_csv} updated from {results_csv} ({len(results)} rows)"
+        return None, _update(results, results_csv, baseline_csv)
     if not baseline_csv.is_file():
         raise FileNotFoundError(f"baseline {baseline_csv} does not exist (create it with --update)")
     baseline = read_results(baseline_csv)
-    res = compare(results, baseline, psnr_tol=psnr_tol, ssim_tol=ssim_tol)
+    res = compare(results, baseline, psnr_tol=psnr_tol, ssim_tol=ssim_tol,
+                  sources=(f"results {results_csv}", f"baseline {baseline_csv}"))
     return res, res.report()
+
+
+def _update(results, results_csv, baseline_csv: Path) -> str:
+    """Replace `baseline_csv` by `results` unless they are empty or lack baseline rows."""
+    refuse = f"refusing to replace baseline {baseline_csv}"
+    if len(results) == 0:
+        raise ValueError(f"results {results_csv} has no rows; {refuse} with an empty one")
+    cur = _index(results, f"results {results_csv}")
+    if baseline_csv.exists():
+        old = {_key(r, f"baseline {baseline_csv}"): None for _, r in read_results(baseline_csv).iterrows()}
+        lacking = [k for k in old if k not in cur]
+        if lacking:
+            shown = "; ".join(_name(k) for k in lacking[:3]) + ("; ..." if len(lacking) > 3 else "")
+            raise ValueError(
+                f"results {results_csv} lack {len(lacking)} of the baseline's {len(old)} rows ({shown}); {refuse} "
+                "with a partial run: run the whole suite, or delete the baseline to start a new one"
+            )
+    write_csv(results, baseline_csv)
+    return f"baseline {baseline_csv} updated from {results_csv} ({len(results)} rows)"

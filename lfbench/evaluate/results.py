@@ -23,6 +23,25 @@ EXTRA_COLUMNS = [
 ]
 
 
+KEY = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference"]
+"""What identifies a row: two rows with the same key are the same measurement twice."""
+
+
+def check_unique(df, what) -> None:
+    """Refuse rows that repeat a key (a CSV holding two copies of a case would be averaged or picked silently)."""
+    missing = [c for c in KEY if c not in df.columns]
+    if missing:
+        raise ValueError(f"{what}: lacks the columns {missing}")
+    dup = df[df.duplicated(KEY, keep=False)]
+    if len(dup):
+        groups = dup.groupby(KEY, sort=False).size()
+        key, n = groups.index[0], int(groups.iloc[0])
+        name = " ".join(f"{k}={v}" for k, v in zip(KEY, key))
+        more = f" (and {len(groups) - 1} more repeated keys)" if len(groups) > 1 else ""
+        count = "two" if n == 2 else str(n)
+        raise ValueError(f"{what} has {count} rows for {name}{more}; each case must appear once")
+
+
 def rows_from_record(rec: dict, references) -> list[dict]:
     base = {k: rec.get(k) for k in COLUMNS if k in rec}
     extra = {k: rec.get(k) for k in EXTRA_COLUMNS if k in rec}

@@ -44,15 +44,17 @@ import numpy as np
 from lfbench.evaluate import machine as _machine
 from lfbench.evaluate import metrics
 from lfbench.evaluate.codeversion import module_version, object_version
-from lfbench.evaluate.results import COLUMNS, EXTRA_COLUMNS, read_results, rows_from_record, write_csv  # noqa: F401
+from lfbench.evaluate.results import COLUMNS, EXTRA_COLUMNS, rows_from_record, write_csv
 from lfbench.core.atomic import atomic_file, write_json
 from lfbench.core.lightfield import LightField
+from lfbench.core.outdir import claim_output_dir
 from lfbench.refocus.registry import METHODS, Needs
 from lfbench.refocus.request import MethodError, make_request, run_method
 from lfbench.evaluate.suite import Suite, load_suite, preset_grid_views
 from lfbench.render.scene import resolve_scene
 
 PROTOCOL_VERSION = 1
+FRACTIONAL_FILE = "fractional_focus.json"  # the fractional-focus study's numbers; the report renders its .md
 
 
 # ------------------------------------------------------------ disparity sources
@@ -415,18 +417,23 @@ def run_suite(
     progress: bool = True,
     cache_dir: str | Path | None = None,
     retry_failed: bool = False,
+    force: bool = False,
 ):
     """Run (or resume) a suite into `out`: ``cases/``, ``results.csv``, ``run.json``; returns the results DataFrame.
 
-    The tables, plots and claims are the report stage's (:func:`lfbench.report.build_reports`).
+    `out` must be lfbench's to write (:func:`lfbench.core.outdir.claim_output_dir`: new, empty, or
+    marked by an earlier run; `force` accepts another non-empty folder).  The tables, plots and
+    claims are the report stage's (:func:`lfbench.report.build_reports`).
     """
     if not isinstance(suite, Suite):
         suite = load_suite(suite, full=full)
-    if repeats is not None and (isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1):
-        raise ValueError(f"repeats must be an integer >= 1, got {repeats!r}")
+    if repeats is not None and (isinstance(repeats, bool) or not isinstance(repeats, int) or not 1 <= repeats <= 1000):
+        raise ValueError(f"repeats must be an integer in [1, 1000], got {repeats!r}")
     reps = repeats or suite.repeats
-    out = Path(out)
     cases = plan(suite, methods)  # first: bad methods or scenes fail before anything is written
+    if cache_dir is not None:
+        _check_writable_folder(cache_dir, "cache_dir")
+    out = claim_output_dir(out, force=force, what="--out")
     cases_dir = _cases_dir(out)
     records, todo = _resume(cases, cases_dir, retry_failed)
     from tqdm import tqdm
@@ -455,6 +462,18 @@ def run_suite(
                                   "cases": len(cases), "computed": len(todo),
                                   "wall_seconds": time.perf_counter() - t_start, **_machine.record()})
     return df
+
+
+def _check_writable_folder(path, what: str) -> None:
+    """Refuse, before any work, a folder that cannot be created or written (an environment error, never a result)."""
+    import tempfile
+
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=p).close()
+    except OSError as e:
+        raise ValueError(f"{what} {str(path)!r} is not a writable folder: {e.strerror or e}") from None
 
 
 def _cases_dir(out: Path) -> Path:
@@ -545,12 +564,6 @@ def _fractional_study(suite: Suite, prep: Prepared, out: Path, cases_dir: Path, 
             p, s = metrics.score(r.image, img, crop)
             row.update(psnr=p, ssim=s, crop=crop, note="")
         rows.append(row)
-    lines = ["# What `dense_sas` loses to interpolation at a fractional focus", "",
-             f"Scene `{ff.scene}`, full {prep.lf.grid_shape[0]}x{prep.lf.grid_shape[1]} grid, rho_A = {prep.aperture:g}: "
-             "`sas` on every view (bilinear shifts) scored against the Mitsuba thin-lens render at the same focus.", "",
-             "| d_F (px/view) | PSNR (dB) | SSIM | note |", "|---:|---:|---:|---|"]
-    for r in rows:
-        lines.append(f"| {r['focus']:.3f} | {r['psnr']:.2f} | {r['ssim']:.4f} | {r['note']} |")
-    with atomic_file(out / "fractional_focus.md") as f:
-        f.write("\n".join(lines) + "\n")
+    S, T = prep.lf.grid_shape
+    write_json(out / FRACTIONAL_FILE, {"scene": ff.scene, "grid": f"{S}x{T}", "aperture": prep.aperture, "rows": rows})
     write_json(cases_dir / "refs" / f"{skey}-fractional.json", rows)

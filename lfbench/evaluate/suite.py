@@ -162,6 +162,7 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
     name = doc.get("name", path.stem if path else "suite")
     if not isinstance(name, str) or not name:
         raise err("name", f"expected a non-empty string, got {name!r}")
+    _safe(name, err, "name")
     methods = doc.get("methods")
     if methods is not None:
         methods = tuple(_str_list(methods, err, "methods"))
@@ -182,8 +183,8 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
     else:
         crop = _int(crop, err, "crop", 0)
     slow = doc.get("slow_seconds", 60.0)
-    if isinstance(slow, bool) or not isinstance(slow, (int, float)) or not slow > 0:
-        raise err("slow_seconds", f"expected a number of seconds > 0, got {slow!r}")
+    if isinstance(slow, bool) or not isinstance(slow, (int, float)) or not 0 < slow < 1e7:
+        raise err("slow_seconds", f"expected a finite number of seconds > 0, got {slow!r}")
 
     groups_doc = doc.get("groups")
     if not isinstance(groups_doc, list) or not groups_doc:
@@ -239,6 +240,7 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
     preset = g.get("preset")
     if not isinstance(preset, str) or not preset:
         raise err(f"{key}.preset", f"expected a preset label such as 'hci' or 'stanford', got {preset!r}")
+    _safe(preset, err, f"{key}.preset")
     render_preset = g.get("render_preset", preset)
     full_preset = g.get("full_preset")
     if full and full_preset:
@@ -285,6 +287,7 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
             p = (base / str(s["lightfield"])).resolve()
             if not (p / "lightfield.json").is_file():
                 raise err(skey, f"{p} is not a saved light-field folder (no lightfield.json)")
+            _safe(str(s.get("name", p.name)), err, skey + ".name")
             scenes.append(SceneSpec(str(s.get("name", p.name)), "lightfield", str(p)))
         else:
             raise err(skey, f"expected a string or a table, got {s!r}")
@@ -294,6 +297,16 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
             if (n - 1) % a and all(sc.kind != "lightfield" for sc in scenes):
                 raise err(f"{key}.alpha_s", f"alpha_s={a} does not divide the {n}x{n} grid's {n - 1} view steps")
     return Group(preset, render_preset, full_preset, views, size, alphas, focus, tuple(scenes))
+
+
+def _safe(text, err, key) -> None:
+    """Names that become file names (suite, preset, scene labels) must be one safe path component."""
+    from lfbench.core.outdir import safe_name
+
+    try:
+        safe_name(text, "the name")
+    except ValueError as e:
+        raise err(key, str(e)) from None
 
 
 def _str_list(v, err, key) -> list[str]:
@@ -306,7 +319,13 @@ def _str_list(v, err, key) -> list[str]:
     return list(v)
 
 
+# Upper bounds of a suite's numbers: far beyond any benchmark, small enough that no value allocates absurdly
+# or runs for ever (the renderer still checks that a grid fits in memory).
+LIMITS = {"repeats": 1000, "warmup": 100, "crop": 4096, "views": 65, "size": 8192, "alpha_s": 64, "group": 10_000}
+
+
 def _int(v, err, key, lo) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise err(key, f"expected an integer >= {lo}, got {v!r}")
+    hi = LIMITS.get(key.rsplit(".", 1)[-1], 10**6)
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise err(key, f"expected an integer in [{lo}, {hi}], got {v!r}")
     return int(v)

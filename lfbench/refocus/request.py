@@ -123,7 +123,15 @@ def make_request(
                 FocusOutsideRangeWarning,
                 stacklevel=3,
             )
-    return Request(focus=focus, aperture=aperture, centre=c, offsets=offsets, disparity=d)
+    return Request(focus=focus, aperture=aperture, centre=c, offsets=_read_only(offsets), disparity=_read_only(d))
+
+
+def _read_only(a):
+    if a is None:
+        return None
+    a = np.array(a, copy=True)  # the method's own copy of what the caller passed, and it cannot write to it
+    a.flags.writeable = False
+    return a
 
 
 def _check_shift_bound(focus: float, offsets: np.ndarray, image_shape: tuple[int, int]) -> None:
@@ -220,6 +228,7 @@ def run_method(spec: MethodSpec, lf: LightField, request: Request, params) -> Re
     NotImplementedError (a case it does not cover) pass through; any other
     failure, ``sys.exit`` included, becomes a :class:`MethodError` naming it.
     """
+    lf = lf.read_only()  # a method cannot corrupt the inputs of the methods run after it
     try:
         if spec.two_phase:
             impl = spec.impl()

@@ -170,6 +170,24 @@ def time_table(df) -> dict:
     return {"columns": cols, "rows": rows}
 
 
+def warning_lines(df) -> list[str]:
+    """Markdown: per method, how many cases raised warnings (focus outside the range, degenerate layers, ...)."""
+    if "warnings" not in df.columns:
+        return []
+    cases = df.drop_duplicates("case_key") if "case_key" in df.columns else df
+    w = cases["warnings"].astype(object).where(cases["warnings"].notna(), "").astype(str)
+    lines = ["## Warnings", ""]
+    hit = cases[w != ""]
+    if hit.empty:
+        return lines + [f"No case of the {len(cases)} raised a warning.", ""]
+    lines += ["| Method | cases with warnings | messages |", "|---|---:|---|"]
+    for m, g in hit.groupby("method"):
+        msgs = list(dict.fromkeys(s for row in g["warnings"] for s in str(row).split(" | ") if s))
+        shown = "; ".join(msgs[:3]) + (f"; and {len(msgs) - 3} more" if len(msgs) > 3 else "")
+        lines.append(f"| {m} | {len(g)} of {int((cases['method'] == m).sum())} | {shown.replace('|', '/')} |")
+    return lines + ["", "Each case's warnings are in the `warnings` column of results.csv.", ""]
+
+
 def _preset_order(p):
     return {"hci": 0, "stanford": 1}.get(p, 2)
 
@@ -227,6 +245,7 @@ def write_tables(df, out: str | Path) -> list[Path]:
                           ["Method (published)"] + [f"{p} $\\alpha_s = {a}$" for p, a in pc],
                           [[_tex_escape(label)] + ["x" if v is None else f"{v:g}" for v in vals]
                            for label, vals in PUBLISHED_TIMES["rows"]])
+    md += warning_lines(df)
     paths = []
     for name, lines in (("tables.md", md), ("tables.tex", tex)):
         with atomic_file(out / name) as f:
