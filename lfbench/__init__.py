@@ -2,14 +2,14 @@
 
 Data flow: scene -> render -> LightField -> method -> score -> report.
 Importing lfbench imports neither Mitsuba nor any method plugin; both load
-on first use (see :mod:`lfbench.render.mitsuba` and :mod:`lfbench.refocus.registry`).
+on first use (see :mod:`lfbench.render.mitsuba` and :mod:`lfbench.refocusing.registry`).
 """
 
 from lfbench.ops.aperture import Aperture
 from lfbench.core.geometry import GridGeometry
 from lfbench.core.lightfield import LightField, Reference, load
-from lfbench.refocus.request import FocusOutsideRangeWarning, Request, Result, refocus, refocus_timed
-from lfbench.refocus.registry import METHODS, Needs, register_method
+from lfbench.refocusing.request import FocusOutsideRangeWarning, Request, Result, refocus, refocus_timed
+from lfbench.refocusing.registry import METHODS, Needs, register_method
 
 __version__ = "0.1.0"
 

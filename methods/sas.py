@@ -9,18 +9,6 @@ position: a view takes part when its *position* lies inside it
 (:meth:`lfbench.Aperture.contains`, boundary included), with equal weight.
 On a sparse grid a defocused point becomes separate copies, one per view,
 |d - d_F| px apart: the angular aliasing the spatio-angular filter removes.
-
-Parameters
-----------
-interpolation : {"bilinear", "nearest", "bicubic", "fourier"}
-    Sub-pixel interpolation of the shift (bilinear default).
-border : {"edge", "zero", "reflect"}
-    Border policy: a shift brings in, at the image border, the nearest edge
-    pixel (``edge``, default: no dark frame in the mean), zeros (``zero``:
-    light leaving the frame is lost and the border darkens), or the mirror
-    image (``reflect``).  The mean is always over the same set of views, so
-    ``zero`` darkens the border rather than renormalising.
-aperture_shape : {"disk", "polygon", "square"}; blades (polygon, >= 3); rotation (radians)
 """
 
 from __future__ import annotations
@@ -30,12 +18,29 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfbench import Aperture, register_method
-from lfbench.ops import layered as bokeh
-from lfbench.ops.shift import sample_shifted
+from lfbench.core.validate import choice
+from lfbench.ops.params import check_aperture
+from lfbench.ops.shift import BORDERS, INTERPOLATIONS, sample_shifted
 
 
 @dataclass(frozen=True)
 class SASParams:
+    """Parameters of shift-and-sum.
+
+    Attributes
+    ----------
+    interpolation : {"bilinear", "nearest", "bicubic", "fourier"}
+        Sub-pixel interpolation of the shift (bilinear default; :mod:`lfbench.ops.shift`).
+    border : {"edge", "zero", "reflect"}
+        Border policy: a shift brings in, at the image border, the nearest edge
+        pixel (``edge``, default: no dark frame in the mean), zeros (``zero``:
+        light leaving the frame is lost and the border darkens), or the mirror
+        image (``reflect``).  The mean is always over the same set of views, so
+        ``zero`` darkens the border rather than renormalising.
+    aperture_shape : {"disk", "polygon", "square"}
+        The aperture A; ``blades`` (polygon, >= 3) and ``rotation`` (radians) as :class:`lfbench.Aperture`.
+    """
+
     interpolation: str = "bilinear"
     border: str = "edge"
     aperture_shape: str = "disk"
@@ -43,7 +48,9 @@ class SASParams:
     rotation: float = 0.0
 
     def __post_init__(self):
-        bokeh.check_params(self)
+        choice("interpolation", self.interpolation, INTERPOLATIONS)
+        choice("border", self.border, BORDERS)
+        check_aperture(self)
 
 
 @register_method("sas", params=SASParams, needs="none", summary="shift-and-sum over the views inside the aperture (Eq. 9 + mean)")

@@ -1,41 +1,121 @@
 """sibr - single-image depth-based bokeh rendering, as compared in Alain & Smolic 2021 (Sec. 4).
 
-The multi-scale filter of ``spatio_angular_ms`` applied to the centre view
-alone: one "view" at offset 0 whose kernel is the whole CoC (Eq. 10 without
-the cell condition), ``C_{rho_C} / |C_{rho_C}|`` with rho_C = rho_A |d - d_F|
-(Eq. 6), in the aperture shape (point-reflected for the foreground, as the
+The multi-scale layered filter applied to the centre view alone: one "view"
+at offset 0 whose kernel is the whole CoC (Eq. 10 without the cell
+condition), ``C_{rho_C} / |C_{rho_C}|`` with rho_C = rho_A |d - d_F| (Eq. 6),
+in the aperture shape (point-reflected for the foreground, as the
 light-field methods produce).  The disparity bins, masks, pyramid (sigma =
-1/2) and the Eq. 12 compositing are the same as ``spatio_angular_ms``, but the
-level of a bin is chosen from its CoC radius in pixels, ``l = min l >= 0 with
-rho_C 2^-l <= max_radius_px``: the whole disk is the kernel, so only rho_C
-matters, and a light field subsampled by alpha (d_F alpha, rho_A / alpha,
-D alpha: the same rho_C) gives the same image at every alpha (tested).  The
-bins are in CoC px too (width bin_px / rho_A in |d - d_F|); only the centre view's pixels exist, so nothing hidden
-behind a foreground edge can show through its blur (the classic
-single-image limitation the light-field methods avoid).
+1/2) and the Eq. 12 compositing are those of the layered filters
+(:mod:`lfbench.ops.defocus`, :mod:`lfbench.ops.masked_blur`,
+:mod:`lfbench.ops.pyramid`, :mod:`lfbench.ops.composite`), but the level of
+a bin is chosen from its CoC radius in pixels, ``l = min l >= 0 with rho_C
+2^-l <= max_radius_px``: the whole disk is the kernel, so only rho_C
+matters, and a light field subsampled by alpha (d_F alpha, rho_A / alpha, D
+alpha: the same rho_C) gives the same image at every alpha (tested).  The
+bins are in CoC px too (width bin_px / rho_A in |d - d_F|); only the centre
+view's pixels exist, so nothing hidden behind a foreground edge can show
+through its blur (the classic single-image limitation the light-field
+methods avoid).
 
-Needs the centre view's disparity.  Parameters: aperture_shape, blades,
-rotation, bin_px, mask_interpolation, denominator, foreground_alpha,
-supersample, max_radius_px (largest CoC radius filtered at any level, px;
-default 4, which at rho_A = 2 is the same level as spatio_angular_ms's
-max_cell_px = 2), sigma (0.5 only).
+Needs the centre view's disparity.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
-from lfbench import register_method
-from lfbench.ops import layered as bokeh
+import numpy as np
+
+from lfbench import Aperture, register_method
+from lfbench.core.validate import number
+from lfbench.ops.composite import all_in_focus_image, composite
+from lfbench.ops.defocus import coc_radius, disparity_bins
+from lfbench.ops.masked_blur import (
+    CentreMask,
+    CopyPlacement,
+    LayerKernels,
+    LayerSums,
+    blur_dense,
+    blur_sparse,
+    crop_around,
+    kernel_subsamples,
+)
+from lfbench.ops.params import LayeredParams
+from lfbench.ops.pyramid import Pyramid, downsample_mask, level_for, max_level_for
 
 
 @dataclass(frozen=True)
-class SIBRParams(bokeh.BokehParams):
+class SIBRParams(LayeredParams):
+    """:class:`lfbench.ops.params.LayeredParams` plus the following.
+
+    The pyramid factor is sigma = 1/2 (each level halves the image); it is no parameter.
+
+    Attributes
+    ----------
+    max_radius_px : float in (0.5, 256]
+        Largest CoC radius filtered at any level, px (default 4, which at
+        rho_A = 2 is the same level as spatio_angular_ms's max_cell_px = 2).
+    """
+
     max_radius_px: float = 4.0
-    sigma: float = 0.5
+
+    def __post_init__(self):
+        super().__post_init__()
+        number("max_radius_px", self.max_radius_px, 0.5, 256)
+
+
+def coc_kernel(delta: float, aperture: float, shape: Aperture, supersample: int) -> np.ndarray:
+    """The whole CoC ``C_{rho_C} / |C_{rho_C}|`` of ``delta = d - d_F`` (at its level), rasterised in pixels.
+
+    Radius rho_C = rho_A |Delta| (Eq. 6), point-reflected for Delta > 0.  Why
+    not ``contains(-u / Delta, rho_A)`` in offset units: that depends on how
+    rho_C is split into rho_A and |Delta| (grid units), so a subsampled light
+    field would round differently.
+    """
+    ad = abs(float(delta))
+    if ad <= 0:
+        raise ValueError("coc_kernel needs delta != 0 (in-focus points are not blurred)")
+    reach = aperture * ad * math.sqrt(2.0)  # circumradius of any shape of `radius` <= r sqrt 2
+    h = max(0, int(math.ceil(reach - 0.5)))
+    n = 2 * h + 1
+    s = kernel_subsamples(2 * aperture * ad, supersample, n)
+    u = (np.arange(n * s) + 0.5) / s - 0.5 - h
+    uy, ux = np.meshgrid(u, u, indexing="ij")
+    sgn = -1.0 if delta > 0 else 1.0
+    disk = shape.contains(sgn * uy, sgn * ux, float(coc_radius(delta, aperture)))
+    k = disk.reshape(n, s, n, s).sum(axis=(1, 3)).astype(np.float64)
+    m = k.sum()
+    if m == 0:
+        raise ValueError(f"empty CoC for delta={delta}, rho_A={aperture}")
+    return k / m
 
 
 @register_method("sibr", params=SIBRParams, needs="centre",
                  summary="single-image depth-based bokeh (multi-scale filter on the centre view)")
 def sibr(lf, request, params):
-    return bokeh.lf_refocus(lf, request, params, multiscale=True, single_image=True)
+    shape = Aperture(params.aperture_shape, blades=params.blades, rotation=params.rotation)
+    rho_A, d_F = request.aperture, request.focus
+    D = np.asarray(request.disparity, dtype=np.float64)
+    centre = all_in_focus_image(lf, request.centre)
+    H, W = lf.image_shape
+    pyramid = Pyramid(centre[None])
+    max_level = max_level_for((H, W))
+    sums = LayerSums()
+    for b in disparity_bins(D, d_F, rho_A, bin_px=params.bin_px):
+        # The level follows rho_C (pixels), never |Delta| (grid units): the same physical
+        # refocus on a subsampled light field (d_F alpha, rho_A / alpha) picks the same level.
+        lvl = min(level_for(coc_radius(b.delta, rho_A), params.max_radius_px), max_level)
+        V = pyramid.level(lvl)
+        mask, box0 = downsample_mask(b.mask, b.bbox, lvl)
+        size = V.shape[1:3]
+        kernels = LayerKernels([coc_kernel(b.delta * 2.0**-lvl, rho_A, shape, params.supersample)], [None])
+        box = crop_around(box0, kernels.half + 2, size)
+        # Eq. 11 with the one view: (I x alpha_d) * h and alpha_d * h
+        if params.mask_interpolation == "nearest":
+            res = blur_sparse(V, CentreMask(mask, box0), kernels, CopyPlacement.zero(1), box)
+        else:
+            res = blur_dense(V, CentreMask(mask, box0, moves=np.zeros((1, 2))), kernels, CopyPlacement.zero(1), box)
+        sums.add(b.side, lvl, size, box, res)
+    return composite(centre, D, d_F, rho_A, sums.collapse(-1, (H, W)), sums.collapse(1, (H, W)),
+                     denominator=params.denominator, foreground_alpha=params.foreground_alpha)

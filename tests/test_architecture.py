@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-STAGES = ("core", "ops", "refocus", "render", "evaluate", "report", "cli")
+STAGES = ("core", "ops", "refocusing", "render", "evaluate", "report", "cli")
 FORBIDDEN_IN_METHODS = ("mitsuba", "drjit", "render", "evaluate", "report", "cli")
 
 
@@ -122,7 +122,7 @@ def _scratch(tmp_path: Path, files: dict[str, str]) -> Path:
     [
         ("lfbench/core/x.py", "def f():\n    from lfbench.render.grid import render_lightfield\n", "'render'"),
         ("lfbench/core/x.py", "import lfbench.evaluate.metrics\n", "'evaluate'"),
-        ("lfbench/ops/x.py", "from lfbench.refocus.registry import METHODS\n", "'refocus'"),
+        ("lfbench/ops/x.py", "from lfbench.refocusing.registry import METHODS\n", "'refocusing'"),
         ("lfbench/evaluate/x.py", "from lfbench.report import build_reports\n", "'report'"),
         ("methods/sas.py", "import mitsuba as mi\n", "methods never import mitsuba"),
         ("methods/sas.py", "from lfbench.render import grid\n", "methods never import render"),

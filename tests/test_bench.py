@@ -6,7 +6,7 @@ import pytest
 
 from lfbench.evaluate.bench import parse_size, run_bench, two_plane_lightfield
 from lfbench.report.bench import FDL_TARGETS, fdl_target_line, render_markdown
-from lfbench.refocus.registry import METHODS, register_method
+from lfbench.refocusing.registry import METHODS, register_method
 
 CALLS = []
 

@@ -27,7 +27,7 @@ def test_methods_lists_name_needs_params_source(capsys):
 
 
 def test_methods_lists_failed_plugins(tmp_path, monkeypatch, capsys):
-    from lfbench.refocus.registry import METHODS, PATH_VARIABLE
+    from lfbench.refocusing.registry import METHODS, PATH_VARIABLE
 
     (tmp_path / "kaputt.py").write_text("import not_a_module_xyz\n")
     monkeypatch.setenv(PATH_VARIABLE, str(tmp_path))

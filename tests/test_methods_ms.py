@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pytest
 
 import lfbench
-from lfbench.ops import layered as bokeh
+from lfbench.ops.pyramid import downsample, level_for, max_level_for, pyramid_round_trip, upsample
 from tests.conftest import plane_lightfield
 from tests.test_methods_spatio_angular import bar_neighbourhood, bars, point_lightfield, refocus_quiet, two_planes
 
@@ -25,7 +23,7 @@ def test_ms_differs_but_keeps_energy_on_large_defocus():
     lf = point_lightfield(S=5, d=0.0)
     a = refocus_quiet(lf, "spatio_angular", focus=6.0, aperture=2.0)[..., 0]
     b = refocus_quiet(lf, "spatio_angular_ms", focus=6.0, aperture=2.0)[..., 0]  # |Delta| = 6 -> level 2
-    assert bokeh.level_for(6.0, 2.0) == 2
+    assert level_for(6.0, 2.0) == 2
     assert not np.allclose(a, b)
     assert abs(b.sum() - 1) < 0.01  # box-down / linear-up keep the point's energy
     yy, xx = np.mgrid[:64, :64]
@@ -41,15 +39,15 @@ def test_ms_differs_but_keeps_energy_on_large_defocus():
 @pytest.mark.parametrize("focus", [3.0, 4.5, 6.0, -6.0])
 def test_ms_point_disk_is_uniform_at_levels_1_and_2(focus):
     # Each view's pixels are moved to their exact centre position at full
-    # resolution before the level-l blur (bokeh._aligned_level_pixels), so the
+    # resolution before the level-l blur (spatio_angular.multiscale.aligned_level_pixels), so the
     # cells tile the CoC at every level.  Measured max/min inside r <= rho_C -
     # 2^l (max_cell_px = 2): 1.16 (level 1), 1.27-1.34 (level 2; what is left
     # is the coarse rasterisation of the rim, the box prefilter's placement of
-    # the point to its level pixel and the linear upsampling).  The old path
-    # (box pyramid of each view, copies snapped to the 2^l grid one by one)
-    # gave 3.8 (level 1) and 2.2-5.1 (level 2).
+    # the point to its level pixel and the linear upsampling).  The box-pyramid
+    # path (box pyramid of each view, copies snapped to the 2^l grid one by one)
+    # gives 3.8 (level 1) and 2.2-5.1 (level 2).
     lf = point_lightfield(S=5, d=0.0)
-    lvl = bokeh.level_for(focus, 2.0)
+    lvl = level_for(focus, 2.0)
     assert lvl in (1, 2)
     b = refocus_quiet(lf, "spatio_angular_ms", focus=focus, aperture=2.0, max_cell_px=2.0)[..., 0]
     assert np.isfinite(b).all() and abs(b.sum() - 1) < 1e-3
@@ -60,36 +58,36 @@ def test_ms_point_disk_is_uniform_at_levels_1_and_2(focus):
 
 
 def test_level_choice():
-    assert [bokeh.level_for(d, 2.0) for d in (0.3, 2.0, 2.1, 4.0, 4.1, -9.0)] == [0, 0, 1, 1, 2, 3]
-    assert bokeh.level_for(3.0, 1.0) == 2  # the paper's l = log_{1/sigma}|d - d_F| rounded up
-    assert bokeh.max_level_for((64, 64)) == 3
+    assert [level_for(d, 2.0) for d in (0.3, 2.0, 2.1, 4.0, 4.1, -9.0)] == [0, 0, 1, 1, 2, 3]
+    assert level_for(3.0, 1.0) == 2  # the paper's l = log_{1/sigma}|d - d_F| rounded up
+    assert max_level_for((64, 64)) == 3
 
 
 def test_pyramid_round_trip():
     H = 64
     const = np.full((H, H, 3), 0.7, np.float32)
     for l in (1, 2, 3):
-        assert np.allclose(bokeh.pyramid_round_trip(const, l), 0.7, atol=1e-6)  # constants exact
+        assert np.allclose(pyramid_round_trip(const, l), 0.7, atol=1e-6)  # constants exact
     yy, xx = np.mgrid[:H, :H].astype(np.float32)
     ramp = 0.01 * yy + 0.005 * xx
-    rt = bokeh.pyramid_round_trip(ramp, 2)
+    rt = pyramid_round_trip(ramp, 2)
     m = 4  # held values beyond the outermost level-2 pixel centres
     assert np.allclose(rt[m:-m, m:-m], ramp[m:-m, m:-m], atol=1e-5)  # linear ramps exact inside
     # A smooth texture loses little, a one-pixel detail is low-passed (what multi-scale gives up).
     smooth = plane_lightfield(1, 1, H, H, 0.0).centre
-    err = np.abs(bokeh.pyramid_round_trip(smooth, 1) - smooth)[2:-2, 2:-2].max()
+    err = np.abs(pyramid_round_trip(smooth, 1) - smooth)[2:-2, 2:-2].max()
     assert err < 0.1  # measured 0.077 for this texture (spectrum sigma 0.08 cycles/px)
     spike = np.zeros((H, H), np.float32)
     spike[32, 32] = 1.0
-    rt = bokeh.pyramid_round_trip(spike, 1)
+    rt = pyramid_round_trip(spike, 1)
     assert rt.max() < 0.5 and abs(rt.sum() - 1) < 1e-5
 
 
 def test_downsample_upsample_shapes_odd_sizes():
     a = np.random.default_rng(0).random((2, 37, 29, 3)).astype(np.float32)
-    d = bokeh._downsample(a, 2)
+    d = downsample(a, 2)
     assert d.shape == (2, 10, 8, 3)
-    u = bokeh.upsample(d[0], 2, (37, 29))
+    u = upsample(d[0], 2, (37, 29))
     assert u.shape == (37, 29, 3) and np.isfinite(u).all()
 
 
@@ -153,10 +151,9 @@ def test_sibr_is_invariant_to_subsampling(focus, rho):
     """sibr sees only the centre view, and rho_C = rho_A |d - d_F| is the same for
     (d_F alpha, rho_A / alpha, D alpha): the image must not depend on alpha.
 
-    Before the fix the pyramid level came from |d - d_F| in grid units (sibr
-    at alpha 4 differed from alpha 1 by up to 0.11, 34 dB, on these cases);
-    now the level follows rho_C in px.  Powers of two scale floats exactly, so
-    the tolerance is round-off only.
+    The pyramid level follows rho_C in px; chosen from |d - d_F| in grid units
+    it made sibr at alpha 4 differ from alpha 1 by up to 0.11 (34 dB) on these
+    cases.  Powers of two scale floats exactly, so the tolerance is round-off only.
     """
     lf = two_planes(S=9, H=64, d_near=0.75, d_far=-0.5)  # rho_C up to 5 px at alpha 1: levels 0 and 1 both used
     want = refocus_quiet(lf, "sibr", focus=focus, aperture=rho)

@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 
 import lfbench
-from lfbench.ops import layered as bokeh
+from lfbench.ops.composite import composite
+from lfbench.ops.defocus import bin_codes, disparity_bins
+from lfbench.ops.forward_warp import warp_disparity
+from lfbench_methods.spatio_angular.kernels import view_kernels
 from tests.conftest import plane_lightfield
 
 METHODS = ("sas", "spatio_angular", "spatio_angular_ms", "sibr")
@@ -79,10 +82,10 @@ def test_point_source_sas_gives_one_copy_per_view(focus):
 def test_point_source_spatio_angular_fills_disk(focus, S, rho, interpolation):
     """A point's bokeh is a filled uniform disk, also when |d - d_F| is no integer.
 
-    Non-integer cases: the copies sit at fractions of a pixel; before each
-    view's cell was drawn at its exact sub-pixel position the cells overlapped
-    or left gaps by the fraction (max/min inside the disk at Delta = 4.5 on
-    5x5, rho_A = 2: 1.65 bilinear, 4.0 nearest; now 1.000).
+    Non-integer cases: the copies sit at fractions of a pixel; cells drawn
+    around whole pixels instead of each view's exact sub-pixel position
+    overlap or leave gaps by the fraction (max/min inside the disk at Delta =
+    4.5 on 5x5, rho_A = 2: 1.65 bilinear, 4.0 nearest; exact placement 1.000).
     """
     lf = point_lightfield(S=S, d=0.0)
     img = refocus_quiet(lf, "spatio_angular", focus=focus, aperture=rho, interpolation=interpolation)[..., 0]
@@ -210,12 +213,13 @@ def test_warped_disparity_is_each_views_own_on_exact_bars():
     offs = lf.view_offsets(lf.centre_index)
     b = 2 * 3 + 1
     for ij in [(0, 0), (0, 4), (2, 3), (4, 1), (3, 3)]:
-        w = bokeh.warp_disparity(D, offs[ij], np.zeros(2))
+        w = warp_disparity(D, offs[ij], np.zeros(2))
         gt = lf.disparity[ij]
         assert np.array_equal(w[b:-b, b:-b], gt[b:-b, b:-b]), ij
         assert (D != gt)[b:-b, b:-b].mean() > 0.1
 
 
+@pytest.mark.render
 def test_warped_disparity_on_rendered_fence(tmp_path):
     """The warped maps against the renderer's per-view ground truth (used here only, never in the method).
 
@@ -233,7 +237,7 @@ def test_warped_disparity_on_rendered_fence(tmp_path):
     wrong = []
     for ij in np.ndindex(5, 5):
         b = int(np.ceil(np.abs(offs[ij]).max() * np.abs(D).max())) + 1
-        w = bokeh.warp_disparity(D, offs[ij], np.zeros(2))
+        w = warp_disparity(D, offs[ij], np.zeros(2))
         gt = lf.disparity[ij]
         wrong.append(((np.abs(w - gt) > 0.5)[b:-b, b:-b].mean(), (np.abs(D - gt) > 0.5)[b:-b, b:-b].mean()))
     warped, unwarped = np.mean(wrong, axis=0) * 100
@@ -260,6 +264,7 @@ def test_dense_binary_foreground_alpha_is_opaque_rim():
     assert psnr(binary, ref) < psnr(cov, ref) - 5  # measured 29.7 vs 41.4 dB
 
 
+@pytest.mark.render
 def test_dense_rendered_lightfield_matches_sas(tmp_path):
     """Rendered `planes` on a dense 5x5 grid (|d| <= 0.41 px/view at 160 px), the paper's middle focus.
 
@@ -300,7 +305,7 @@ def test_composite_never_nan_or_divides_by_zero():
     z3, z = np.zeros((H, H, 3)), np.zeros((H, H))
     for fa in ("binary", "coverage"):
         for den in ("alpha_F", "one"):
-            out = bokeh.composite(centre, D, 0.0, 2.0, (z3, z), (z3, z), denominator=den, foreground_alpha=fa)
+            out = composite(centre, D, 0.0, 2.0, (z3, z), (z3, z), denominator=den, foreground_alpha=fa)
             assert np.isfinite(out).all()
             if den == "alpha_F":  # 0 / 0: falls back to the centre view
                 assert np.allclose(out, 0.3)
@@ -312,7 +317,7 @@ def test_kernels_tile_the_coc():
     shape = lfbench.Aperture()
     offs = np.stack(np.meshgrid(np.arange(-3, 4), np.arange(-3, 4), indexing="ij"), -1).reshape(-1, 2).astype(float)
     for delta in (0.4, 1.0, 2.5, -3.0, 6.0):
-        ks, box = bokeh.view_kernels(offs, delta, 2.8, shape)
+        ks, box = view_kernels(offs, delta, 2.8, shape)
         assert abs(sum(k.sum() for k in ks if k is not None) - 1) < 1e-9
         # views with their centre outside the aperture but their cell crossing it contribute
         used = {tuple(o) for o, k in zip(offs, ks) if k is not None}
@@ -323,7 +328,7 @@ def test_disparity_bins_partition_and_step():
     rng = np.random.default_rng(0)
     D = rng.uniform(-3, 3, (50, 50))
     rho = 2.0
-    bins = bokeh.disparity_bins(D, 0.2, rho, bin_px=1.0)
+    bins = disparity_bins(D, 0.2, rho, bin_px=1.0)
     count = np.zeros(D.shape, int)
     for b in bins:
         count += b.mask
@@ -332,6 +337,24 @@ def test_disparity_bins_partition_and_step():
         assert np.all(np.sign(delta) == b.side)
     in_focus = np.abs(D - 0.2) <= 1 / (2 * rho)
     assert np.array_equal(count, (~in_focus).astype(int))  # every defocused pixel in exactly one bin
+
+
+def test_bin_codes_label_the_pixels_of_disparity_bins():
+    """A view's warped map is labelled with bin_codes, the centre's bins come from disparity_bins: one rule.
+
+    Values on the bins' boundaries t + n w (and just beside them) must fall in the same bin both ways.
+    """
+    rho, focus, bin_px = 2.0, 0.2, 0.7
+    t, w = 1 / (2 * rho), bin_px / rho
+    edges = np.array([t + n * w for n in range(6)])
+    D = np.concatenate([focus + edges, focus - edges, focus + edges + 1e-9, focus - edges - 1e-9,
+                        np.random.default_rng(1).uniform(-3, 3, 2476)]).reshape(50, 50)
+    codes = bin_codes(D, focus, rho, bin_px=bin_px)
+    bins = disparity_bins(D, focus, rho, bin_px=bin_px)
+    assert len(bins) > 8
+    for b in bins:
+        assert np.array_equal(codes == b.code, b.mask), (b.side, b.index)
+    assert np.array_equal(codes == -1, np.abs(D - focus) <= t)
 
 
 # ----------------------------------------------------------------- parameters
@@ -370,7 +393,6 @@ def test_request_errors_through_refocus():
         ("spatio_angular", {"mask_interpolation": "fourier"}, "mask_interpolation"),
         ("spatio_angular", {"masks": "view"}, "masks"),
         ("spatio_angular_ms", {"masks": "own"}, "masks"),
-        ("spatio_angular_ms", {"sigma": 0.25}, "sigma"),
         ("spatio_angular_ms", {"max_cell_px": 0}, "max_cell_px"),
         ("sibr", {"rotation": float("inf")}, "rotation"),
         ("sas", {"border": "wrap"}, "border"),
@@ -386,6 +408,30 @@ def test_unknown_parameter_named():
     lf = plane_lightfield(3, 3, 16, 16, d=1.0)
     with pytest.raises(TypeError, match="bin_px"):
         lfbench.refocus(lf, "spatio_angular", focus=1.0, aperture=1.0, bin_pix=1.0)
+
+
+@pytest.mark.parametrize("method", ["spatio_angular_ms", "sibr"])
+def test_pyramid_factor_is_no_parameter(method):
+    """The pyramid halves each level (the paper's sigma = 1/2); no other factor exists, so none can be asked for."""
+    lf = plane_lightfield(3, 3, 16, 16, d=1.0)
+    with pytest.raises(TypeError, match="sigma"):
+        lfbench.refocus(lf, method, focus=1.0, aperture=1.0, sigma=0.5)
+
+
+@pytest.mark.parametrize("interpolation", ["bicubic", "fourier"])
+@pytest.mark.parametrize("method", ["spatio_angular", "spatio_angular_ms"])
+def test_filters_refuse_reads_they_do_not_implement(method, interpolation):
+    """The kernels read a view's copy bilinearly or at the nearest pixel; sas's other two interpolations are refused.
+
+    One line that names the field and the valid choices; sas itself keeps all four.
+    """
+    lf = plane_lightfield(3, 3, 16, 16, d=1.0)
+    with pytest.raises(ValueError) as err:
+        lfbench.refocus(lf, method, focus=1.0, aperture=1.0, interpolation=interpolation)
+    msg = str(err.value)
+    assert msg.startswith("interpolation must be one of") and "\n" not in msg
+    assert "'bilinear'" in msg and "'nearest'" in msg and repr(interpolation) in msg
+    assert np.isfinite(refocus_quiet(lf, "sas", focus=1.5, aperture=1.0, interpolation=interpolation)).all()
 
 
 @pytest.mark.parametrize("focus", [8.0, -8.0])

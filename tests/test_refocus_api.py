@@ -1,4 +1,4 @@
-"""`lfbench.refocus.request` validates once, for every method: bad input names the argument."""
+"""`lfbench.refocusing.request` validates once, for every method: bad input names the argument."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import lfbench
-from lfbench.refocus.registry import NoParams
+from lfbench.refocusing.registry import NoParams
 from tests.conftest import plane_lightfield
 
 

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import lfbench
-from lfbench.refocus import registry
-from lfbench.refocus.registry import METHODS, Registry
+from lfbench.refocusing import registry
+from lfbench.refocusing.registry import METHODS, Registry
 from tests.conftest import plane_lightfield
 
 README = Path(__file__).resolve().parent.parent / "methods" / "README.md"

@@ -12,7 +12,7 @@ import pytest
 
 import lfbench
 from lfbench.evaluate.bench import two_plane_lightfield
-from lfbench.refocus.registry import METHODS, register_method
+from lfbench.refocusing.registry import METHODS, register_method
 from lfbench.evaluate.results import COLUMNS
 from lfbench.evaluate.runner import plan, run_suite
 from lfbench.report import build_reports

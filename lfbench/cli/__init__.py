@@ -9,7 +9,7 @@ shows it anyway):
 * 2 - bad input or environment: :class:`UsageError`, the library's
   ``ValueError`` (bad argument, unknown method or parameter), ``OSError``
   (missing file, no permission, full disk), ``MemoryError``, argparse errors;
-* 1 - a method failed on valid input (:class:`lfbench.refocus.request.MethodError`),
+* 1 - a method failed on valid input (:class:`lfbench.refocusing.request.MethodError`),
   a quality check failed, or a bug in lfbench ("internal error, please report");
 * 130 - interrupted (Ctrl-C); everything finished so far is kept.
 """
@@ -59,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from lfbench.refocus.request import MethodError
+    from lfbench.refocusing.request import MethodError
 
     debug = bool(os.environ.get("LFBENCH_DEBUG"))
     where = f"lfbench {args.command}"

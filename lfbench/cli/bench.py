@@ -27,7 +27,7 @@ def register(sub) -> None:
 def _bench(args) -> int:
     from lfbench.evaluate.bench import DEFAULT_FOCUS, PAPER_CASES, parse_size, run_bench
     from lfbench.report.bench import fdl_target_line, write_bench
-    from lfbench.refocus.registry import METHODS
+    from lfbench.refocusing.registry import METHODS
 
     from lfbench.core.outdir import claim_output_dir
 

@@ -13,7 +13,7 @@ def register(sub) -> None:
 
 
 def cmd_methods(args) -> int:
-    from lfbench.refocus.registry import METHODS
+    from lfbench.refocusing.registry import METHODS
 
     specs = METHODS.specs()
     for spec in specs:

@@ -141,8 +141,8 @@ def write_image(path: Path, img: np.ndarray) -> None:
 
 def cmd_refocus(args) -> int:
     import lfbench
-    from lfbench.refocus.request import make_request, run_method
-    from lfbench.refocus.registry import METHODS, Needs
+    from lfbench.refocusing.request import make_request, run_method
+    from lfbench.refocusing.registry import METHODS, Needs
 
     out = Path(args.out)
     if out.suffix.lower() not in OUTPUT_FORMATS:

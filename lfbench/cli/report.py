@@ -22,9 +22,9 @@ def _report(args) -> int:
     from lfbench.core.outdir import claim_output_dir
 
     csv = Path(args.results)
-    df = read_results(csv)
     out = claim_output_dir(Path(args.out) if args.out else csv.parent, force=args.force,
                            what="--out" if args.out else "the folder of RESULTS.csv")
+    df = read_results(csv)
     cases = csv.parent / "cases"
     written = build_reports(df, out, cases_dir=cases if cases.is_dir() else None)
     for p in written:

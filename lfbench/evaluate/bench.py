@@ -12,7 +12,7 @@ Protocol: one warm-up run per method, then ``repeats`` rounds; in each
 round every method runs once, in turn (round-robin), so that load from
 other processes hits all methods alike and the ratios are measured side by
 side.  Prepare and render are timed apart through
-:func:`lfbench.refocus.request.run_method`.  Median and spread (max - min) are
+:func:`lfbench.refocusing.request.run_method`.  Median and spread (max - min) are
 reported with the machine and thread count.
 """
 
@@ -26,7 +26,7 @@ import numpy as np
 
 from lfbench.evaluate import machine as _machine
 from lfbench.core.lightfield import LightField
-from lfbench.refocus.registry import METHODS
+from lfbench.refocusing.registry import METHODS
 
 @dataclass(frozen=True)
 class BenchCase:
@@ -129,7 +129,7 @@ def run_bench(
     import pandas as pd
     from tqdm import tqdm
 
-    from lfbench.refocus.request import make_request, run_method
+    from lfbench.refocusing.request import make_request, run_method
 
     if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
         raise ValueError(f"repeats must be an integer >= 1, got {repeats!r}")

@@ -48,8 +48,8 @@ from lfbench.evaluate.results import COLUMNS, EXTRA_COLUMNS, rows_from_record, w
 from lfbench.core.atomic import atomic_file, write_json
 from lfbench.core.lightfield import LightField
 from lfbench.core.outdir import claim_output_dir
-from lfbench.refocus.registry import METHODS, Needs
-from lfbench.refocus.request import MethodError, make_request, run_method
+from lfbench.refocusing.registry import METHODS, Needs
+from lfbench.refocusing.request import MethodError, make_request, run_method
 from lfbench.evaluate.suite import Suite, load_suite, preset_grid_views
 from lfbench.render.scene import resolve_scene
 
@@ -299,7 +299,7 @@ def prepare_scene(suite: Suite, gi: int, lf: LightField, *, cases_dir: Path, ske
             if path.is_file():
                 refs[name] = np.load(path)
             else:
-                from lfbench.refocus.request import refocus
+                from lfbench.refocusing.request import refocus
 
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
@@ -547,7 +547,7 @@ def _read_record(path: Path) -> dict | None:
 
 def _fractional_study(suite: Suite, prep: Prepared, out: Path, cases_dir: Path, skey: str) -> None:
     """dense_sas vs thin_lens at d_F = 0 and at a fractional d_F (what interpolation costs the reference)."""
-    from lfbench.refocus.request import refocus
+    from lfbench.refocusing.request import refocus
 
     ff = suite.fractional_focus
     rows = []

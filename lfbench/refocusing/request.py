@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfbench.core.lightfield import LightField
-from lfbench.refocus.registry import METHODS, MethodSpec, Needs
+from lfbench.refocusing.registry import METHODS, MethodSpec, Needs
 
 
 class MethodError(RuntimeError):

@@ -1,0 +1,90 @@
+"""Eq. 12 of Alain & Smolic 2021: blurred background, all-in-focus image, blurred foreground, back to front.
+
+Shared by the layered methods (``spatio_angular``, ``spatio_angular_ms``,
+``sibr``), which blur the background and the foreground bins apart (Eq. 11's
+numerators and denominators, :class:`lfbench.ops.masked_blur.LayerSums`) and
+composite them over the all-in-focus image (Algorithm 1, lines 2 and 8-10).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lfbench.core.validate import choice
+from lfbench.ops.defocus import in_focus_threshold
+
+DENOMINATORS = ("alpha_F", "one")
+FOREGROUND_ALPHAS = ("binary", "coverage")
+_EPS = 1e-6  # masses below this are numerical noise (kernel masses sum to 1)
+
+
+def all_in_focus_image(lf, position) -> np.ndarray:
+    """Algorithm 1, line 2: the all-in-focus image I_{i_r, j_r} at grid ``position``.
+
+    At a grid view it is that view; between views the paper suggests view
+    synthesis, which is not done here: the refocus position must be a view.
+    """
+    ij = lf.view_index(position)
+    if ij is None:
+        raise ValueError(f"centre {position} is no view of the grid; this method needs the all-in-focus image there")
+    return lf.views[ij]
+
+
+def composite(
+    centre: np.ndarray,
+    D: np.ndarray,
+    focus: float,
+    aperture: float,
+    bg: tuple[np.ndarray, np.ndarray],
+    fg: tuple[np.ndarray, np.ndarray],
+    *,
+    denominator: str = "alpha_F",
+    foreground_alpha: str = "coverage",
+) -> np.ndarray:
+    """Eq. 12: ``bg`` and ``fg`` are the (numerator, denominator) of Eq. 11 at full resolution.
+
+    ``I_r = ((I_b^n (1-a_F) + I a_F)(1-a_f) + I_f^n a_f) / ((I_b^d (1-a_F) + X)(1-a_f) + I_f^d a_f)``
+
+    * ``X``: the paper prints ``+ 1``; we read it as a misprint of ``+ a_F``
+      (``denominator="alpha_F"``, default).  With ``+ 1`` a blurred
+      background pixel (a_F = 0, I_b^d ~ 1) is divided by ~2: the background
+      comes out about half as bright, while the in-focus region is unchanged;
+      ``+ a_F`` makes the background term a proper normalised average.
+      ``denominator="one"`` keeps the printed form for comparison.
+    * ``a_F = |D - d_F| <= 1/(2 rho_A)`` (Eq. 8), binary.
+    * ``a_f``: ``"binary"`` is the paper's ``I_f^d > 0`` (with a 1e-6 floor
+      against FFT round-off): the blurred foreground is opaque wherever any of
+      it lands, so a foreground's soft rim hides the background that SAS (and
+      a real lens) shows through it (29.7 dB against SAS on the dense
+      two-plane test, against 41.4 dB with coverage).  ``"coverage"``
+      (default) composites the normalised foreground ``I_f^n / I_f^d`` over
+      the rest with opacity ``min(I_f^d, 1)``, which lets the background show
+      through a foreground's blurred rim (partial occlusion, as in SAS);
+      inside the foreground (``I_f^d = 1``) both agree.
+    * Never divides by zero: where a denominator is below 1e-6 (no light
+      reaches a pixel: only possible through round-off) the centre view is used.
+    """
+    choice("denominator", denominator, DENOMINATORS)
+    choice("foreground_alpha", foreground_alpha, FOREGROUND_ALPHAS)
+    centre = np.asarray(centre, dtype=np.float64)
+    # line 8: alpha_F (Eq. 8)
+    aF = (np.abs(np.asarray(D, np.float64) - focus) <= in_focus_threshold(aperture) + 1e-12).astype(np.float64)
+    nb, db = (np.asarray(x, np.float64) for x in bg)
+    nf, df = (np.asarray(x, np.float64) for x in fg)
+    X = aF if denominator == "alpha_F" else 1.0
+    back_n = nb * (1 - aF)[..., None] + centre * aF[..., None]
+    back_d = db * (1 - aF) + X
+    if foreground_alpha == "binary":
+        af = (df > _EPS).astype(np.float64)  # line 9: alpha_f = I_f^d > 0
+        num = back_n * (1 - af)[..., None] + nf * af[..., None]
+        den = back_d * (1 - af) + df * af
+        ok = den > _EPS
+        out = np.where(ok[..., None], num / np.where(ok, den, 1.0)[..., None], centre)
+    else:
+        okb = back_d > _EPS
+        B = np.where(okb[..., None], back_n / np.where(okb, back_d, 1.0)[..., None], centre)
+        okf = df > _EPS
+        F = nf / np.where(okf, df, 1.0)[..., None]
+        a = np.where(okf, np.minimum(df, 1.0), 0.0)[..., None]
+        out = B * (1 - a) + F * a
+    return out.astype(np.float32)

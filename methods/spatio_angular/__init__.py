@@ -1,0 +1,54 @@
+"""spatio_angular, spatio_angular_ms - the proposed filter of Alain & Smolic 2021 (Eq. 9-12, Algorithm 1).
+
+Shift-and-sum with a disparity-dependent blur applied to every shifted view
+*after* the shift and *before* the sum, so that each view fills its own part
+of the circle of confusion and a sparse grid gives a filled bokeh instead of
+separate copies.  ``spatio_angular_ms`` is the same filter with each
+disparity bin blurred at a level of a pyramid with sigma = 1/2 (Sec. 3).
+Both need the refocus (centre) view's disparity D (``needs="centre"``).
+
+Where each step is, in the order of Algorithm 1:
+
+* line 2, the all-in-focus image (the refocus position must be a view):
+  :func:`lfbench.ops.composite.all_in_focus_image`;
+* line 4 and the disparity loop, the CoC radius (Eq. 6) and the in-focus
+  threshold (Eq. 8): :mod:`lfbench.ops.defocus` (half-open bins of width
+  ``bin_px / rho_A`` in |d - d_F| counted outwards from 1/(2 rho_A); each bin
+  uses the mean disparity of its pixels);
+* line 5, Eq. 9: :mod:`.shift` (whole-pixel shifts; the rest goes into the kernels);
+* Eq. 10, each view's kernel - its lattice cell of side |d - d_F| around its
+  copy, intersected with the CoC, drawn at the copy's exact sub-pixel
+  position, so the cells tile the CoC (max/min inside a point's disk 1.000 at
+  d - d_F = 4.5 and 3.3, tested): :mod:`.kernels`;
+* Eq. 11's alpha_d, each view's own pixels of a bin (``masks="warped"``) or
+  the centre's moved to the copies (``"centre"``): :mod:`.masks`;
+* lines 11-22, DISPBLUR (Eq. 11): :mod:`.dispblur`, on the machinery of
+  :mod:`lfbench.ops.masked_blur`; the multi-scale levels: :mod:`.multiscale`;
+* lines 8-10, Eq. 12 (``+ 1`` in the denominator read as a misprint of
+  ``+ alpha_F``; alpha_f as the foreground's coverage):
+  :func:`lfbench.ops.composite.composite`;
+* Algorithm 1 itself: :func:`.lfrefocus.lf_refocus`.
+
+Parameters: :class:`.params.SpatioAngularParams`, :class:`.params.SpatioAngularMSParams`.
+"""
+
+from __future__ import annotations
+
+from lfbench import register_method
+
+from .lfrefocus import lf_refocus
+from .params import SpatioAngularMSParams, SpatioAngularParams
+
+__all__ = ["SpatioAngularMSParams", "SpatioAngularParams", "lf_refocus", "spatio_angular", "spatio_angular_ms"]
+
+
+@register_method("spatio_angular", params=SpatioAngularParams, needs="centre",
+                 summary="Alain & Smolic 2021 spatio-angular filter, single scale (Eq. 9-12, Alg. 1)")
+def spatio_angular(lf, request, params):
+    return lf_refocus(lf, request, params)
+
+
+@register_method("spatio_angular_ms", params=SpatioAngularMSParams, needs="centre",
+                 summary="spatio-angular filter, multi-scale (pyramid sigma = 1/2)")
+def spatio_angular_ms(lf, request, params):
+    return lf_refocus(lf, request, params, multiscale=True)

@@ -1,0 +1,121 @@
+"""DISPBLUR of Algorithm 1 (lines 11-22, Eq. 11) for both sides, optionally multi-scale.
+
+Eq. 11, per bin d and summed over the views o of the aperture:
+``I^n += (I^{d_F}_o x alpha_o) * h^d_o`` and ``I^d += alpha_o * h^d_o``
+(lines 18-21), computed together as one 4-channel array
+(:mod:`lfbench.ops.masked_blur`).
+
+Mask alignment (the paper applies the centre-view mask alpha_d to every
+shifted view, which is right only at d = d_F): the content of bin d sits at
+``k0 - o Delta`` in shifted view o, so with ``masks="centre"`` view o is
+multiplied by the mask moved there, ``alpha_o(y) = alpha_d(y + o Delta)``;
+its blur kernel is then its cell around that copy (:func:`.kernels.view_kernels`).
+Moving the 1-channel mask instead of re-shifting the 3-channel view keeps
+Eq. 9's single shift.  With ``mask_interpolation="nearest"`` the mask stays
+binary (as the paper says) and its edge is placed to within 1/2 px.  That
+moved centre mask is the paper-literal reading; its defect (ghost occluders)
+and the default, each view's own pixels of the bin, are in :mod:`.masks`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfbench.ops.aperture import Aperture
+from lfbench.ops.defocus import Bin
+from lfbench.ops.masked_blur import (
+    CentreMask,
+    CopyPlacement,
+    LayerSums,
+    ViewPixels,
+    blur_dense,
+    blur_sparse,
+    crop_around,
+)
+from lfbench.ops.pyramid import Pyramid, downsample_mask, level_for
+
+from .kernels import copy_residuals, view_kernels
+from .masks import own_masks_at_level
+from .multiscale import aligned_bin
+from .shift import ShiftedViews
+
+
+@dataclass(frozen=True)
+class BlurSettings:
+    """How DISPBLUR blurs: the aperture (Eq. 10), the masks' and reads' interpolation, the levels."""
+
+    aperture: float  # rho_A, view steps
+    shape: Aperture
+    supersample: int  # minimum sub-samples per pixel and axis of the kernels
+    mask_interpolation: str  # "nearest" (sparse path) or "bilinear" (dense path)
+    read: str  # "bilinear" or "nearest": how a view's content is read at its copy's sub-pixel position
+    max_cell_px: float | None = None  # multi-scale: largest cell at any level; None = single scale
+    max_level: int = 0
+
+    def level(self, delta: float) -> int:
+        """Pyramid level of a bin of d - d_F = ``delta``: the bound is on each view's cell, |Delta| px wide."""
+        if self.max_cell_px is None:
+            return 0
+        return min(level_for(delta, self.max_cell_px), self.max_level)
+
+
+def dispblur(shifted: ShiftedViews, bins: list[Bin], settings: BlurSettings, view_pixels=None) -> LayerSums:
+    """Lines 6-7 of Algorithm 1: DISPBLUR of the background and the foreground bins.
+
+    ``bins`` from :func:`lfbench.ops.defocus.disparity_bins`; ``view_pixels``
+    from :func:`.masks.view_pixel_index` (each view's own alpha_d,
+    ``masks="warped"``) or None (the centre's mask moved to the copies).
+    Multi-scale bins with the views' own binary masks take the aligned path
+    (:func:`.multiscale.aligned_bin`), the others the box pyramid of the
+    shifted views.
+    """
+    pyramid = Pyramid(shifted.views)
+    aligned = view_pixels is not None and settings.mask_interpolation == "nearest"
+    sums = LayerSums()
+    for b in bins:
+        lvl = settings.level(b.delta)
+        if lvl > 0 and aligned:
+            got = aligned_bin(b, lvl, shifted, settings, view_pixels)
+        else:
+            got = _bin_at_level(b, lvl, shifted, settings, view_pixels, pyramid)
+        if got is not None:
+            box, size, res = got
+            sums.add(b.side, lvl, size, box, res)
+    return sums
+
+
+def _bin_at_level(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettings, view_pixels, pyramid: Pyramid):
+    """Lines 15-19 for one bin at level ``lvl`` of the box pyramid: ``(box, level size, crop)`` or None."""
+    delta = b.delta * 2.0**-lvl  # the bin's disparity at its level: (d - d_F) sigma^l
+    V = pyramid.level(lvl)
+    mask, box0 = downsample_mask(b.mask, b.bbox, lvl)  # alpha_d, line 17 (soft at coarse levels)
+    size = V.shape[1:3]
+    frac = shifted.frac * 2.0**-lvl  # px scale with the level
+    g, t, resid, rfrac = copy_residuals(shifted.offsets, delta, frac, settings.read)
+    place = CopyPlacement(g, t)
+    pix = None
+    if view_pixels is not None:
+        got = own_masks_at_level(view_pixels, b.code, shifted.views.shape[1:3], lvl, g - t, box0, size)
+        if got is None:
+            return None
+        pix, box0 = got
+    # line 16: h^d_{ij} (Eq. 10)
+    kernels = view_kernels(shifted.offsets, delta, settings.aperture, settings.shape, residuals=resid,
+                           supersample=settings.supersample, read_frac=rfrac)
+    # Crop: the mask's box grown by the largest copy offset |o Delta| and the kernel reach.
+    reach = 0.0 if pix is not None else float(np.max(np.abs(shifted.offsets)) + 0.5) * abs(delta) + 1.0
+    box = crop_around(box0, int(math.ceil(reach)) + kernels.half + 2, size)
+    # lines 18-19: (I x alpha_d) * h and alpha_d * h
+    if settings.mask_interpolation == "nearest":
+        masks = CentreMask(mask, box0) if pix is None else ViewPixels(pix)
+        return box, size, blur_sparse(V, masks, kernels, place, box)
+    if pix is None:
+        # alpha_d(y + w): the mask moved onto view n's copy, where its content is read (bilinearly)
+        gb, _, _, fb = copy_residuals(shifted.offsets, delta, frac, "bilinear")
+        masks = CentreMask(mask, box0, moves=gb - fb)
+    else:
+        masks = ViewPixels(pix)
+    return box, size, blur_dense(V, masks, kernels, place, box)

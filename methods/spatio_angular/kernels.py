@@ -1,0 +1,243 @@
+"""Eq. 10: each view's blur kernel ``h_{i,j}^d``, and where each view's copy of a bin is read and drawn.
+
+Notation (lfbench's sign convention, see :mod:`lfbench.core.geometry`): Delta =
+d - d_F is a disparity relative to the focal plane, ``o = (i - i_r, j -
+j_r)`` a view's offset, rho_A the aperture radius in view steps, ``A`` the
+aperture shape of radius rho_A in offset units.
+
+Geometry that everything below rests on.  After the refocusing shift (Eq. 9)
+a point at pixel ``k0`` of the centre view, at disparity ``d``, appears in
+shifted view ``o`` at ``p_o = k0 - o Delta``.  Shift-and-sum therefore paints
+one copy per view on a lattice of spacing ``|Delta|`` px; the copies fill the
+set ``k0 - Delta A`` - the circle of confusion of radius ``rho_C = rho_A
+|Delta|`` (Eq. 6), point-reflected for ``Delta > 0`` (irrelevant for the disk,
+visible for odd polygons).  An output pixel ``x = k0 - Delta a`` "belongs" to
+the aperture point ``a = (k0 - x) / Delta``; the nearest lattice point
+``round(a)`` names the view responsible for it.  So view ``o``'s kernel
+(Eq. 10), relative to its copy at ``p_o`` (``u = x - p_o``, ``a = o - u /
+Delta``), is::
+
+    h_o(u) = [ |u_y|, |u_x| < |Delta| / 2 ]  *  [ o - u / Delta in A ]  /  |C|
+
+- its lattice cell (side ``|Delta|``) intersected with the CoC.  The cells
+tile the plane, so the kernels of all views tile the CoC and their masses sum
+to 1; a view whose cell crosses the aperture boundary contributes its clipped
+part even if its centre lies outside the aperture.  The paper's condition
+"|k - i| <= |d - d_F|" is this cell, read as a half-width of |Delta|/2: with
+a half-width of |Delta| every pixel would be claimed by about four views.
+Kernels are rasterised with supersampling and normalised by their *discrete*
+total mass, so that the energy of a point is preserved to rounding.
+
+Sub-pixel positions: the views are shifted by whole pixels (``round(o
+d_F)``); the rest of the shift and the fraction of ``o Delta`` are applied
+by the kernels: each view's content is read at its copy's exact position (a
+bilinear read folded into the kernel) and its cell rasterised at that exact
+position, so all cells are one partition of a shared sub-sample grid and
+tile the CoC exactly (:func:`copy_residuals`; for cells under 2.5 px the
+draw position is blended towards the read pixel, :func:`exact_weight`).
+Drawing the cells around whole pixels of interpolated views misplaced them
+by up to 1/2 px: at Delta = 4.5 a point's disk had max/min 1.65 (bilinear)
+to 4.0 (nearest).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfbench.ops.aperture import Aperture
+from lfbench.ops.masked_blur import LayerKernels, SeparableGroup, kernel_subsamples
+
+_CORNERS = np.array([[-0.5, -0.5], [-0.5, 0.5], [0.5, -0.5], [0.5, 0.5]])
+
+
+def views_touching(offsets: np.ndarray, aperture: float, shape: Aperture, *, samples: int = 16) -> np.ndarray:
+    """(S, T) bool: views whose lattice cell ``o + [-1/2, 1/2)^2`` meets the aperture (Eq. 10 gives the others no mass)."""
+    offsets = np.asarray(offsets, dtype=np.float64)
+    s = (np.arange(samples) + 0.5) / samples - 0.5
+    sy, sx = np.meshgrid(s, s, indexing="ij")
+    out = np.zeros(offsets.shape[:2], dtype=bool)
+    for idx in np.ndindex(*offsets.shape[:2]):
+        oy, ox = offsets[idx]
+        out[idx] = bool(shape.contains(oy + sy, ox + sx, aperture).any())
+    return out
+
+
+def exact_weight(delta: float) -> float:
+    """How much of a copy's sub-pixel position its cell is drawn at: 0 for cells <= 1.5 px, 1 from 2.5 px.
+
+    Why not always 1: a small cell drawn at its exact position is area-sampled
+    into mostly one pixel, which places the content to the nearest pixel (the
+    dense rendered test fell from 43.2 to 39.0 dB against SAS with 1
+    everywhere); drawn around the pixel its content is read at (0), the
+    content stays registered, as with an interpolated shift.  Large cells
+    must tile exactly (uniform bokeh: max/min 1.000 at |Delta| = 2.5 ... 4.5
+    instead of up to 1.65); in between the two are blended (1.06 at 2.2).
+    Thresholds chosen on the two-plane tests (dense 5x5 against SAS and
+    against a 17x17 reference: every case as good as or better than with
+    every cell drawn around whole pixels of interpolated views).
+    """
+    return float(min(max(abs(float(delta)) - 1.5, 0.0), 1.0))
+
+
+def copy_residuals(offsets: np.ndarray, delta: float, frac: np.ndarray | None, read: str = "bilinear"):
+    """Where view o's content of a bin is read, where its cell is drawn, and the sub-pixel rests.
+
+    The views are shifted by the integer ``round(o d_F)``, leaving ``frac = o
+    d_F - round(o d_F)``; the copy of centre pixel p at ``Delta`` belongs at
+    ``p - o Delta`` in the output (the exactly shifted frame of Eq. 9).  The
+    cell is drawn around pixel ``p - t`` (``t = round(o Delta)``) at the
+    residual ``r = lam (t - o Delta)`` (``lam`` = :func:`exact_weight`: 1 =
+    the exact position), and the content is read where the cell is drawn:
+    at ``p - w`` in the integer-shifted view, ``w = t - r + frac``, i.e. at
+    pixel ``p - g`` (``g = round(w)``) plus the fraction ``f = g - w`` (0 for
+    ``read="nearest"``), which :func:`view_kernels` folds into the kernel.
+    Returns ``(g, t, r, f)``: two integer and two float (N, 2) arrays.
+    """
+    od = np.asarray(offsets, np.float64) * float(delta)
+    t = np.round(od)
+    r = exact_weight(delta) * (t - od)
+    w = t - r if frac is None else t - r + frac
+    g = np.round(w)
+    f = np.zeros_like(w) if read == "nearest" else g - w
+    return g.astype(np.int64), t.astype(np.int64), r, f
+
+
+@dataclass(frozen=True)
+class _Raster:
+    """The grid a bin's kernels are rasterised on: ``n x n`` pixels of ``s x s`` sub-samples."""
+
+    u: np.ndarray  # sub-sample positions along one axis, px relative to the view's pixel
+    n: int  # kernel side, px (2 half + 1)
+    s: int  # sub-samples per pixel and axis
+    delta: float  # the bin's d - d_F at its level
+
+    def cell(self, e: float):
+        """(a - o, inside the cell) along one axis for a cell drawn at residual ``e``."""
+        # round(a) == o  <=>  floor(-(u - e)/Delta + 1/2) == 0: one view per sub-sample, ties alike.
+        r = -(self.u - e) / self.delta  # a - o along one axis, offset units
+        return r, np.floor(r + 0.5) == 0
+
+    def pixels(self, samples: np.ndarray) -> np.ndarray:
+        """Sum sub-samples to pixels along axis 0 (1-D) or both axes (2-D), float64."""
+        n, s = self.n, self.s
+        if samples.ndim == 1:
+            return samples.reshape(n, s).sum(axis=1).astype(np.float64)
+        return samples.reshape(n, s, n, s).sum(axis=(1, 3)).astype(np.float64)
+
+
+def _fold(k: np.ndarray, f: float, axis: int) -> np.ndarray:
+    """A bilinear read at +f folded into the kernel: out(y + v) gets (1-|f|) k(v) V(y) + |f| k(v + sign f) V(y)."""
+    if f == 0:
+        return k
+    sh = int(np.sign(f))
+    kk = np.moveaxis(k, axis, 0)
+    out = (1 - abs(f)) * kk
+    moved = np.zeros_like(kk)
+    if sh > 0:
+        moved[:-1] = kk[1:]
+    else:
+        moved[1:] = kk[:-1]
+    return np.moveaxis(out + abs(f) * moved, 0, axis)
+
+
+def _view_kernel(o, e, f, raster: _Raster, aperture: float, shape: Aperture):
+    """Eq. 10 for view ``o`` with its cell at residual ``e`` and read fraction ``f`` (unnormalised).
+
+    Returns ``(kernel, group key, scale or None, ky, kx, mass)``, or None for
+    a view with no mass.  ``scale`` is set when the kernel is ``scale *
+    outer(ky, kx)`` (the whole cell at that residual, separable).
+    """
+    # Eq. 10 (see the module docstring): h_o(u) = [|u_y|, |u_x| < |Delta|/2] [o - u/Delta in A] / |C|,
+    # the division by |C| done by _normalised.
+    (oy, ox), (ey, ex), (fy, fx) = o, e, f
+    ry, cy = raster.cell(ey)
+    rx, cx = raster.cell(ex)
+    ky = _fold(raster.pixels(cy), fy, 0)
+    kx = _fold(raster.pixels(cx), fx, 0)
+    key = (round(ey, 9), round(ex, 9), round(fy, 9), round(fx, 9))
+    # The shapes are convex: a cell whose four corners are inside lies inside.
+    if shape.contains(oy + _CORNERS[:, 0], ox + _CORNERS[:, 1], aperture).all():
+        return np.outer(ky, kx), key, 1.0, ky, kx, float(ky.sum() * kx.sum())
+    # [cell] x [o - u / Delta in A]: the cell clipped by the CoC
+    inside = cy[:, None] & cx[None, :] & shape.contains(oy + ry[:, None], ox + rx[None, :], aperture)
+    k = _fold(_fold(raster.pixels(inside), fy, 0), fx, 1)
+    k[k < 1e-9 * max(k.max(), 1e-300)] = 0.0  # filter round-off, not mass
+    m = k.sum()
+    if m == 0:
+        return None
+    full = np.outer(ky, kx)
+    nz = full > 0
+    scale = None
+    if np.array_equal(k > 0, nz):  # clipped but proportional (cells under a pixel): join the group
+        c = k[nz] / full[nz]
+        if np.allclose(c, c[0], rtol=1e-12, atol=0):
+            scale = float(c[0])
+    return k, key, scale, ky, kx, m
+
+
+def view_kernels(
+    offsets: np.ndarray,
+    delta: float,
+    aperture: float,
+    shape: Aperture,
+    *,
+    residuals: np.ndarray | None = None,
+    supersample: int = 4,
+    read_frac: np.ndarray | None = None,
+) -> LayerKernels:
+    """Eq. 10 for every view: ``h_o^d`` rasterised on a ``(2h+1)^2`` pixel grid around the view's pixel.
+
+    ``residuals`` (N, 2), px: where each view's copy sits relative to the
+    integer pixel its content is gathered at (in [-1/2, 1/2]).  The cell is
+    rasterised at that exact sub-pixel position, so the cells of all views
+    are one partition of the same sub-sample grid: neighbouring cells neither
+    overlap nor leave gaps whatever the fraction of ``o Delta`` (a cell drawn
+    around the rounded position would be off by up to 1/2 px: seams of
+    +-12 % and max/min 1.65 inside a point's disk at Delta = 4.5).
+    ``read_frac`` (N, 2): the view's content is to be read at ``+read_frac``
+    px from the gathered pixel (the copy's exact position); that bilinear read
+    is folded into the kernel, so callers gather whole pixels only.
+
+    Returns one kernel per row of ``offsets``, None for views with no mass,
+    all normalised together so that their masses sum to 1 (the discrete
+    ``|C|``); a view's group is set when its kernel is a scaled whole cell.
+    """
+    offsets = np.asarray(offsets, dtype=np.float64).reshape(-1, 2)
+    N = len(offsets)
+    ad = abs(float(delta))
+    if ad <= 0:
+        raise ValueError("view_kernels needs delta != 0 (in-focus points are not blurred)")
+    res = np.zeros((N, 2)) if residuals is None else np.asarray(residuals, dtype=np.float64).reshape(N, 2)
+    rf = np.zeros((N, 2)) if read_frac is None else np.asarray(read_frac, dtype=np.float64).reshape(N, 2)
+    reach = ad / 2.0 + float(np.max(np.abs(res), initial=0.0))
+    h = max(0, int(math.ceil(reach - 0.5))) + (1 if np.any(rf != 0) else 0)
+    n = 2 * h + 1
+    s = kernel_subsamples(ad, supersample, n)
+    raster = _Raster((np.arange(n * s) + 0.5) / s - 0.5 - h, n, s, delta)
+    raw = [_view_kernel(o, e, f, raster, aperture, shape) for o, e, f in zip(offsets, res, rf)]
+    return _normalised(raw, aperture)
+
+
+def _normalised(raw: list, aperture: float) -> LayerKernels:
+    """Divide every kernel by the total mass (the discrete |C| of Eq. 10); groups by its square root per axis."""
+    total = 0.0
+    for r in raw:
+        if r is not None:
+            total += r[5]
+    if total == 0:
+        raise ValueError(f"no view of the grid lies inside the aperture rho_A={aperture}")
+    kernels: list = []
+    groups: list = []
+    norm = math.sqrt(total)
+    for r in raw:
+        if r is None:
+            kernels.append(None)
+            groups.append(None)
+            continue
+        k, key, scale, ky, kx, _ = r
+        kernels.append(k / total)
+        groups.append(None if scale is None else SeparableGroup(key, scale, ky / norm, kx / norm))
+    return LayerKernels(kernels, groups)

@@ -1,0 +1,45 @@
+"""Algorithm 1 (LFRefocus) of Alain & Smolic 2021, lines 2-10, for ``spatio_angular`` and ``spatio_angular_ms``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lfbench.ops.aperture import Aperture
+from lfbench.ops.composite import all_in_focus_image, composite
+from lfbench.ops.defocus import disparity_bins
+from lfbench.ops.masked_blur import LayerSums
+from lfbench.ops.pyramid import max_level_for
+
+from .dispblur import BlurSettings, dispblur
+from .masks import view_pixel_index
+from .shift import shift_to_focus
+
+
+def lf_refocus(lf, request, params, *, multiscale: bool = False) -> np.ndarray:
+    """The refocused image of ``request``; ``multiscale`` blurs each bin at its pyramid level (``params.max_cell_px``)."""
+    shape = Aperture(params.aperture_shape, blades=params.blades, rotation=params.rotation)
+    rho_A, d_F = request.aperture, request.focus
+    D = np.asarray(request.disparity, dtype=np.float64)  # line 3: D_{i_r,j_r}
+    centre = all_in_focus_image(lf, request.centre)  # line 2: I_{i_r,j_r}
+    H, W = lf.image_shape
+    bins = disparity_bins(D, d_F, rho_A, bin_px=params.bin_px)  # line 4 and the loop's steps
+    sums = LayerSums()
+    if bins:
+        shifted = shift_to_focus(lf, request, shape, params.border)  # line 5: L^{d_F}, Eq. 9
+        view_pixels = None
+        if params.masks == "warped":
+            # alpha_d per view: each view's own disparity, forward-warped from D (z-buffer, holes
+            # from the background), in the integer-shifted frame (see .masks).
+            view_pixels = view_pixel_index(D, shifted.offsets, shifted.shift, d_F, rho_A, bin_px=params.bin_px)
+        settings = BlurSettings(
+            rho_A, shape, params.supersample, params.mask_interpolation, params.interpolation,
+            max_cell_px=params.max_cell_px if multiscale else None,
+            max_level=max_level_for((H, W)) if multiscale else 0,
+        )
+        sums = dispblur(shifted, bins, settings, view_pixels)  # lines 6-7: DISPBLUR (Eq. 10-11) per side
+    bg = sums.collapse(-1, (H, W))  # I_b^n, I_b^d
+    fg = sums.collapse(1, (H, W))  # I_f^n, I_f^d
+    # lines 8-10: alpha_F, alpha_f and Eq. 12
+    return composite(
+        centre, D, d_F, rho_A, bg, fg, denominator=params.denominator, foreground_alpha=params.foreground_alpha
+    )

@@ -1,0 +1,145 @@
+"""The multi-scale filter (``spatio_angular_ms``; Alain & Smolic 2021, Sec. 3 after Eq. 12).
+
+Same as ``spatio_angular`` (Eq. 9-12, Algorithm 1) except where each
+disparity bin is blurred: per shifted view a box pyramid with factor sigma =
+1/2 (level l halves l times, :class:`lfbench.ops.pyramid.Pyramid`), and bin
+d is processed at level
+
+    l = min l >= 0 with |d - d_F| 2^-l <= max_cell_px          (:func:`lfbench.ops.pyramid.level_for`)
+
+where its disparity is ``(d - d_F) sigma^l`` and the kernels are
+``h^{(d - d_F) sigma^l}`` (Eq. 10 at that level): every view's cell is at
+most ``max_cell_px`` px, so the kernels stay a few taps whatever the defocus.
+The paper's ``l = log_sigma(d)`` is read as ``log_{1/sigma}|d - d_F|`` (its
+only non-negative reading) rounded up so that the cell bound holds; the
+number of levels follows from the largest |d - d_F| (the paper's n).  Each
+level's numerator/denominator (Eq. 11) is brought back to full resolution by
+linear interpolation before Eq. 12 (:func:`lfbench.ops.pyramid.upsample`).
+Where every bin has |d - d_F| <= max_cell_px all bins sit at level 0 and the
+result equals ``spatio_angular`` exactly (tested).
+
+Placement stays exact at every level (default ``masks="warped"``,
+``mask_interpolation="nearest"``, :func:`aligned_bin`): for a bin at level
+l, each view's own pixels of the bin are read at full resolution, moved to
+their exact (fractional) centre-frame position ``y + o Delta + frac`` and
+splatted bilinearly onto the level-l grid, so every view's copy of a point
+lands on the same level pixels; each view's cell is then drawn at its exact
+level-l offset ``-o Delta 2^-l``.  Only the blur is coarse: the cells tile
+the CoC as at level 0 (an isolated point's disk: max/min 1.16 at level 1,
+1.27-1.34 at level 2 inside rho_C - 2^l; the box-pyramid path, which snaps
+each view's copy to the 2^l grid on its own, gave 3.8 and up to 5.1), and
+what remains lost is the rim and depth edges softened over ~2^l px (splat +
+coarse rasterisation + linear upsampling) and the CoC radius quantised to
+the bins as in single scale.  With ``masks="centre"`` or
+``mask_interpolation="bilinear"`` the box pyramid of the shifted views is
+used (:mod:`.dispblur`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lfbench.ops.defocus import Bin
+from lfbench.ops.masked_blur import CopyPlacement, ViewPixels, blur_sparse, crop_around
+from lfbench.ops.pyramid import level_shape
+
+from .kernels import view_kernels
+from .shift import ShiftedViews
+
+if TYPE_CHECKING:
+    from .dispblur import BlurSettings
+
+
+def aligned_level_pixels(idx: np.ndarray, view: np.ndarray, lvl: int, a):
+    """View pixels ``idx`` (its own alpha_d) moved to where they belong in the centre frame, at level ``lvl``.
+
+    Why: box-downsampling each view and then placing its copy snaps every
+    copy to the 2^l grid on its own, so the cells no longer tile the CoC (a
+    point's disk had max/min 5.3 at level 2).  Here each full-resolution
+    pixel ``y`` of the view goes to its centre position ``p = y + a`` (``a =
+    o Delta + frac``, exact, fractional), split bilinearly over the two
+    full-res pixels around it along each axis, and box-averaged to level l
+    (weight ``1 / 4^l``: a level pixel stands for 4^l full-res pixels), i.e.
+    the pyramid's box downsampling of the *aligned* content.  All views'
+    copies of a point then land on the same level pixels with the same
+    weights, and the kernels (cells at ``-o Delta 2^-l``, exact) tile.
+    (Measured alternatives, not kept: a tent splat onto the level grid gives
+    an exact centroid, point disk max/min 1.16 instead of 1.27 at level 2, but
+    a wider prefilter, 0.3-1 dB lower on the rendered HCI scenes; rounding to
+    the nearest level pixel was better on fence and worse on planes.)
+    Returns ``(y, x, vals (K, 4))`` on level coordinates that may lie outside
+    the image (their cells can still reach in); y sorted.
+    """
+    H, W = view.shape[:2]
+    y, x = idx // W, idx % W
+    s = float(2**lvl)
+    # bilinear at full resolution (the same fraction for every pixel of the view), then the 2^l box
+    fay, fax = math.floor(float(a[0])), math.floor(float(a[1]))
+    y1, x1 = y + fay, x + fax
+    fy = np.full(len(y), float(a[0]) - fay, np.float32)
+    fx = np.full(len(x), float(a[1]) - fax, np.float32)
+    iy, ix = y1 >> lvl, x1 >> lvl
+    jy, jx = (y1 + 1) >> lvl, (x1 + 1) >> lvl
+    y0, x0 = int(iy.min()), int(ix.min())
+    gh, gw = int(iy.max()) - y0 + 2, int(ix.max()) - x0 + 2
+    ry, rx, sy, sx = (iy - y0) * gw, ix - x0, (jy - y0) * gw, jx - x0
+    tgt = np.concatenate([ry + rx, ry + sx, sy + rx, sy + sx])
+    inv = np.float32(1.0 / s**2)
+    wt = np.concatenate([(1 - fy) * (1 - fx), (1 - fy) * fx, fy * (1 - fx), fy * fx]) * inv
+    v = view.reshape(-1, 3)[idx]
+    cols = [np.bincount(tgt, weights=wt * np.tile(v[:, c], 4), minlength=gh * gw) for c in range(3)]
+    den = np.bincount(tgt, weights=wt, minlength=gh * gw)
+    nz = np.nonzero(den > 0)[0]
+    vals = np.empty((len(nz), 4), np.float32)
+    for c in range(3):
+        vals[:, c] = cols[c][nz]
+    vals[:, 3] = den[nz]
+    return nz // gw + y0, nz % gw + x0, vals
+
+
+def aligned_bin(b: Bin, lvl: int, shifted: ShiftedViews, settings: "BlurSettings", view_pixels):
+    """One multi-scale bin (level ``lvl`` > 0) with the exact sub-pixel geometry of level 0.
+
+    Each view's own pixels of the bin are read at full resolution and moved
+    to their centre positions (:func:`aligned_level_pixels`), then blurred at
+    level l by the view's cell drawn at its exact level-l offset ``-o Delta
+    2^-l`` (integer part ``t = round(o Delta 2^-l)`` by scattering, the rest
+    ``r = t - o Delta 2^-l`` in the kernel, as :func:`.kernels.copy_residuals`
+    with weight 1): only the blur is coarse, not the placement.  Returns
+    ``(box, level size, crop)`` or None.
+    """
+    views, offsets = shifted.views, shifted.offsets
+    h_, w_ = size = level_shape(views.shape[1:3], lvl)
+    delta = b.delta * 2.0**-lvl  # (d - d_F) sigma^l
+    a_full = offsets * b.delta + shifted.frac  # where p's copy is: p - a
+    od = offsets * delta
+    t_ = np.round(od)
+    kernels = view_kernels(offsets, delta, settings.aperture, settings.shape, residuals=t_ - od,
+                           supersample=settings.supersample)
+    empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4), np.float32))
+    pix, pvals, ext = [], [], []
+    for n, vp in enumerate(view_pixels):
+        idx = vp.get(b.code)
+        if kernels.kernels[n] is None or idx is None or len(idx) == 0:
+            pix.append(empty[:2] + (None,))
+            pvals.append(empty[2])
+            continue
+        y, x, v = aligned_level_pixels(idx, views[n], lvl, a_full[n])
+        pix.append((y, x, None))
+        pvals.append(v)
+        ext.append((y[0] - t_[n, 0], y[-1] - t_[n, 0], x.min() - t_[n, 1], x.max() - t_[n, 1]))
+    if not ext:
+        return None
+    e = np.array(ext)
+    box0 = (max(int(e[:, 0].min()), 0), min(int(e[:, 1].max()) + 1, h_),
+            max(int(e[:, 2].min()), 0), min(int(e[:, 3].max()) + 1, w_))
+    if box0[0] >= box0[1] or box0[2] >= box0[3]:
+        box0 = (0, 0, 0, 0)
+    box = crop_around(box0, kernels.half + 2, size)
+    if box[0] >= box[1] or box[2] >= box[3]:
+        return None
+    place = CopyPlacement(np.zeros_like(t_, dtype=np.int64), t_.astype(np.int64))
+    return box, size, blur_sparse(None, ViewPixels(pix, pvals), kernels, place, box)

@@ -1,0 +1,75 @@
+"""Parameters of ``spatio_angular`` and ``spatio_angular_ms``; the shared ones are :class:`lfbench.ops.params.LayeredParams`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from lfbench.core.validate import choice, number
+from lfbench.ops.params import LayeredParams
+from lfbench.ops.shift import BORDERS
+
+READS = ("bilinear", "nearest")  # the reads the kernels implement (.kernels.copy_residuals)
+MASKS = ("warped", "centre")
+
+
+@dataclass(frozen=True)
+class SpatioAngularParams(LayeredParams):
+    """Parameters of the single-scale filter: :class:`LayeredParams` plus the following.
+
+    Attributes
+    ----------
+    interpolation : {"bilinear", "nearest"}
+        How the sub-pixel part of the refocusing shift (Eq. 9) reads a view's
+        content.  The views are shifted by whole pixels only; each view's copy
+        of a bin is read at its exact position by a bilinear read folded into
+        the kernel ("nearest": the nearest pixel), and its cell is drawn at
+        that exact sub-pixel position (cells of 2.5 px and more), so the cells
+        tile the CoC whatever the fraction (uniform bokeh;
+        :func:`.kernels.copy_residuals`).  In-focus pixels are the centre
+        view's and are never resampled.  ``sas``'s "bicubic" and "fourier"
+        are refused: the kernels implement no such read.
+    border : {"edge", "zero", "reflect"}
+        What a shift brings in at the image border (see :mod:`lfbench.ops.shift`).
+    masks : {"warped", "centre"}
+        alpha_d per view from its warped disparity (default) or the centre's
+        mask moved to the copies (the paper-literal reading, for comparison;
+        measured difference in :mod:`.masks`).  With ``"warped"`` the masks
+        are the views' own, binary; ``mask_interpolation="bilinear"`` then
+        only selects the dense code path.
+    """
+
+    interpolation: str = "bilinear"
+    border: str = "edge"
+    masks: str = "warped"
+
+    def __post_init__(self):
+        super().__post_init__()
+        choice("interpolation", self.interpolation, READS)
+        choice("border", self.border, BORDERS)
+        choice("masks", self.masks, MASKS)
+
+
+@dataclass(frozen=True)
+class SpatioAngularMSParams(SpatioAngularParams):
+    """Parameters of the multi-scale filter: :class:`SpatioAngularParams` plus the following.
+
+    The pyramid factor is the paper's sigma = 1/2 (each level halves the
+    views; :mod:`lfbench.ops.pyramid`); it is no parameter.
+
+    Attributes
+    ----------
+    max_cell_px : float in (0.5, 64]
+        Largest per-view cell (kernel side) filtered at any level, px (default 3).
+        Why 3 and not the paper's ~1: a level-l bin is blurred by the box
+        prefilter and the linear upsampling (variance ~ 4^l / 4 px^2) on top of
+        its CoC (rho_C^2 / 4 = rho_A^2 (Delta_l 2^l)^2 / 4), so cells under ~1.5
+        level px roughly double the blur; measured against dense SAS on the
+        rendered HCI fence / planes (3x3, rho_A = 1): 28.8 / 33.0 dB with 2, 36.9
+        / 42.1 dB with 3 (single scale 41.3 / 44.4), still faster than single scale.
+    """
+
+    max_cell_px: float = 3.0
+
+    def __post_init__(self):
+        super().__post_init__()
+        number("max_cell_px", self.max_cell_px, 0.5, 64)
