@@ -69,3 +69,13 @@ def test_crop_and_score_use_the_same_pipeline():
     assert metrics.score(a, b, 2)[0] < 20
     with pytest.raises(ValueError, match="leaves nothing"):
         metrics.crop(a, 10)
+
+
+def test_worst_error_finds_the_one_bad_pixel():
+    ref = np.full((24, 24, 3), 0.18, np.float32)
+    test = ref.copy()
+    test[10, 10, 1] = 1.0  # one channel of one pixel blown out
+    want = metrics.srgb_encode(np.array(1.0)) - metrics.srgb_encode(np.array(0.18))
+    assert metrics.worst_error(ref, test, 2) == pytest.approx(float(want), abs=1e-7)
+    assert metrics.worst_error(ref, test, 11) == 0.0  # cropped away
+    assert metrics.psnr(metrics.prepare(ref, 2), metrics.prepare(test, 2)) > 30  # the mean hides it

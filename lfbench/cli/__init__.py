@@ -59,10 +59,23 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from lfbench.refocusing.request import MethodError
-
     debug = bool(os.environ.get("LFBENCH_DEBUG"))
     where = f"lfbench {args.command}"
+    import warnings
+
+    previous = warnings.formatwarning
+    if not debug:  # a warning is one line too, not Python's file:line plus source
+        warnings.formatwarning = lambda msg, cat, *a, **k: f"{where}: warning: {msg} ({cat.__name__})\n"
+    try:
+        return _dispatch(args, where, debug)
+    finally:
+        warnings.formatwarning = previous
+
+
+def _dispatch(args, where: str, debug: bool) -> int:
+    """Run the command; turn every failure into one line and an exit code (module docstring)."""
+    from lfbench.refocusing.request import MethodError
+
     try:
         return int(args.func(args) or 0)
     except BrokenPipeError:  # e.g. `lfbench methods | head`

@@ -27,13 +27,14 @@ def srgb_encode(x: np.ndarray) -> np.ndarray:
     if x.dtype != np.float32:
         x = x.astype(np.float64)
     t = x.dtype.type
-    x = np.clip(x, 0, None)
+    shape = x.shape
+    x = np.clip(x, 0, None).reshape(-1)  # 1-D so that 0-d input works too
     lo = x <= SRGB_THRESHOLD
     y = np.power(x, t(1 / 2.4))
     y *= t(1.055)
     y -= t(0.055)
     y[lo] = t(12.92) * x[lo]
-    return y
+    return y.reshape(shape)
 
 
 def srgb_decode(y: np.ndarray) -> np.ndarray:

@@ -86,6 +86,14 @@ def score(reference: np.ndarray, test: np.ndarray, width: int) -> tuple[float, f
     return psnr(r, t), ssim(r, t)
 
 
+def worst_error(reference: np.ndarray, test: np.ndarray, width: int) -> float:
+    """The largest absolute difference of any pixel and channel, through the same pipeline and crop
+    (display-referred, 0..1): where a method breaks shows here long before it moves the mean."""
+    r, t = prepare(reference, width), prepare(test, width)
+    _same_shape(r, t)
+    return float(np.max(np.abs(r - t)))
+
+
 def _same_shape(a, b):
     if a.shape != b.shape:
         raise ValueError(f"images must have the same shape, got {a.shape} and {b.shape}")

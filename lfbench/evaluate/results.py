@@ -17,7 +17,7 @@ from lfbench.core.atomic import atomic_file
 
 COLUMNS = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference", "psnr", "ssim", "seconds"]
 EXTRA_COLUMNS = [
-    "status", "error", "warnings", "seconds_spread", "prepare_seconds", "render_seconds", "repeats", "params",
+    "status", "error", "max_error", "warnings", "seconds_spread", "prepare_seconds", "render_seconds", "repeats", "params",
     "focus", "aperture", "focus_full", "aperture_full", "focus_midpoint", "crop", "grid", "size",
     "render_preset", "d_min", "d_max", "scene_key", "case_key", "lfbench_version", "commit", "machine", "threads",
 ]
@@ -55,7 +55,7 @@ def rows_from_record(rec: dict, references) -> list[dict]:
         if rec.get("status") == "ok":
             s = rec.get("scores", {}).get(ref, {"status": "skipped", "error": f"reference {ref!r} was not scored"})
             if s["status"] == "ok":
-                row.update(psnr=s["psnr"], ssim=s["ssim"])
+                row.update(psnr=s["psnr"], ssim=s["ssim"], max_error=s.get("max_error", math.nan))
             else:
                 row.update(status="skipped", error=s["error"])
         else:

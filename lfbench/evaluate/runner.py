@@ -370,7 +370,7 @@ def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: 
             scores[name] = {"status": "skipped", "error": ref}
         else:
             p, s = metrics.score(ref, image, prep.crop)
-            scores[name] = {"status": "ok", "psnr": p, "ssim": s}
+            scores[name] = {"status": "ok", "psnr": p, "ssim": s, "max_error": metrics.worst_error(ref, image, prep.crop)}
     rec["scores"] = scores
     _save_png(cases_dir / f"{case.key}.png", image)
     return rec

@@ -170,6 +170,33 @@ def time_table(df) -> dict:
     return {"columns": cols, "rows": rows}
 
 
+def worst_error_lines(df) -> list[str]:
+    """Markdown: the largest per-pixel error (display-referred, 0..1) of each method per (preset, alpha_s),
+    the worst over scenes - where a method breaks, which a mean PSNR hides."""
+    if "max_error" not in df.columns or df["max_error"].notna().sum() == 0:
+        return []
+    lines = ["## Worst-pixel error (largest |reference - method| of any pixel, sRGB 0..1, worst scene)", ""]
+    for reference in sorted(df["reference"].unique()):
+        sub = df[df["reference"] == reference]
+        cols = sorted({(p, int(a)) for p, a in zip(sub["preset"], sub["alpha_s"])}, key=lambda c: (_preset_order(c[0]), c[0], c[1]))
+        rows = []
+        for m, d in _row_order(set(zip(sub["method"], sub["disparity"]))):
+            cells = []
+            for p, a in cols:
+                c = sub[(sub["method"] == m) & (sub["disparity"] == d) & (sub["preset"] == p) & (sub["alpha_s"] == a)]
+                ok = c[_ok(c) & c["max_error"].notna()]
+                if len(ok):
+                    worst = ok.loc[ok["max_error"].idxmax()]
+                    cells.append(f"{worst['max_error']:.3f} ({worst['scene']})")
+                else:
+                    cells.append("failed" if (c["status"] == "failed").any() else "x")
+            rows.append([row_label(m, d)] + cells)
+        lines += [f"### against `{reference}`", ""]
+        lines += _md_table(["Method"] + [f"{p} alpha_s = {a}" for p, a in cols], rows)
+        lines.append("")
+    return lines
+
+
 def warning_lines(df) -> list[str]:
     """Markdown: per method, how many cases raised warnings (focus outside the range, degenerate layers, ...)."""
     if "warnings" not in df.columns:
@@ -245,6 +272,7 @@ def write_tables(df, out: str | Path) -> list[Path]:
                           ["Method (published)"] + [f"{p} $\\alpha_s = {a}$" for p, a in pc],
                           [[_tex_escape(label)] + ["x" if v is None else f"{v:g}" for v in vals]
                            for label, vals in PUBLISHED_TIMES["rows"]])
+    md += worst_error_lines(df)
     md += warning_lines(df)
     paths = []
     for name, lines in (("tables.md", md), ("tables.tex", tex)):
