@@ -255,3 +255,12 @@ def test_memory_error_is_one_line(lf_dir, monkeypatch, capsys):
     monkeypatch.setattr(R, "make_request", boom)
     rc, err = _run(["refocus", lf_dir, "--method", "sas", "--focus", "0", "--aperture", "1", "--out", "/tmp/x.npy"], capsys)
     assert rc == 2 and _one_line(err) and "out of memory" in err, err
+
+
+def test_refocus_never_replaces_an_existing_file_without_force(lf_dir, tmp_path, capsys):
+    out = tmp_path / "mine.png"
+    out.write_bytes(b"my holiday photo")
+    rc, err = _run(["refocus", lf_dir, "--method", "sas", "--focus", "0", "--aperture", "1", "--out", out], capsys)
+    assert rc == 2 and _one_line(err) and "exists" in err and out.read_bytes() == b"my holiday photo"
+    rc, _ = _run(["refocus", lf_dir, "--method", "sas", "--focus", "0", "--aperture", "1", "--out", out, "--force"], capsys)
+    assert rc == 0 and out.read_bytes()[:4] == b"\x89PNG"

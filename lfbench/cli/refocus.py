@@ -48,6 +48,7 @@ def register(sub) -> None:
     )
     r.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="a method parameter (repeatable)")
     r.add_argument("--out", required=True, help="output image: .png (8-bit sRGB), .exr or .npy (float32 linear)")
+    r.add_argument("--force", action="store_true", help="replace an existing --out file")
     r.set_defaults(func=cmd_refocus)
 
 
@@ -147,6 +148,12 @@ def cmd_refocus(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in OUTPUT_FORMATS:
         raise UsageError(f"--out must end in one of {', '.join(OUTPUT_FORMATS)}, got {out.name!r}")
+    if out.is_dir():
+        raise UsageError(f"--out {out} is a folder; give an image file name")
+    if out.exists() and not args.force:
+        raise UsageError(f"--out {out} exists; refusing to replace it (pass --force to replace it)")
+    if not out.parent.is_dir():
+        raise UsageError(f"--out {out}: the folder {out.parent} does not exist")
     if args.subsample < 1:
         raise UsageError(f"--subsample must be an integer >= 1, got {args.subsample}")
     spec = METHODS.get(args.method)
