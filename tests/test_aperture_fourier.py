@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from lfbench.ops.aperture import Aperture
+from lfbench.ops.aperture import Aperture, jinc
 
 SHAPES = [
     Aperture("disk"),
@@ -76,3 +76,15 @@ def test_fourier_rejects_bad_radius():
         Aperture().fourier(0.1, 0.1, -1.0)
     with pytest.raises(ValueError, match="radius"):
         Aperture().fourier(0.1, 0.1, float("nan"))
+
+
+def test_jinc_float32_path_agrees_with_float64():
+    """FDL's float32 evaluation of the disk transform stays float32 and matches float64 to
+    float32 rounding, across both series switches (|2 pi q| = 1e-4 and 1e-3) and the first zero."""
+    q = np.concatenate([[0.0], np.geomspace(1e-7, 3.0, 4001), np.array([1e-4, 1e-3]) / (2 * np.pi)])
+    j64 = jinc(q)
+    j32 = jinc(q.astype(np.float32))
+    assert j32.dtype == np.float32 and j64.dtype == np.float64
+    assert j64[0] == 1.0 and j32[0] == 1.0
+    assert np.abs(j32 - j64).max() < 1e-6
+    assert abs(jinc(3.8317059702 / (2 * np.pi))) < 1e-9  # first zero of J1

@@ -89,10 +89,10 @@ def test_bad_paths_name_their_argument(capsys, tmp_path):
 
 
 def test_grid_too_big_is_one_line(capsys, tmp_path):
-    code, _, err = run(capsys, "render", "planes", "--views", "100000", "--size", "100000",
+    code, _, err = run(capsys, "render", "planes", "--views", "65", "--size", "8192",
                        "--cache", str(tmp_path))
     assert code == 2
-    _one_line_error(err, "--views 100000", "--size 100000", "GiB")
+    _one_line_error(err, "--views 65", "--size 8192", "GiB")
 
 
 def test_mitsuba_runtime_error_is_one_line(capsys, tmp_path, monkeypatch):
@@ -146,16 +146,16 @@ def test_render_user_file_prints_where_it_went(capsys, tmp_path):
     xml = write_scene(tmp_path / "mine.xml", [(2.0, 0.3, "checker")], background=(4.0, 3.0, "noise"))
     out = tmp_path / "out"
     code, stdout, _ = run(capsys, "render", str(xml), "--views", "2", "--size", "16", "--out", str(out),
-                          "--cache", str(tmp_path / "c"), "--quiet", "--ref", "0,1", "--ref", "-0.2,1")
+                          "--cache", str(tmp_path / "c"), "--quiet", "--ref", "0,0.5", "--ref", "-0.2,0.5")
     assert code == 0
     assert f"light field: {out}" in stdout
     lf = lfbench.load(out)
     assert lf.views.shape == (2, 2, 16, 16, 3) and lf.meta["scene_params"]["source"] == "bounding box"
-    assert lf.reference(0.0, 1.0) is not None and lf.reference(-0.2, 1.0) is not None
+    assert lf.reference(0.0, 0.5) is not None and lf.reference(-0.2, 0.5) is not None
     d0, d1 = lf.disparity_range()
     assert f"disparity {d0:.2f}..{d1:.2f} px/view" in stdout
     code, stdout, _ = run(capsys, "render", str(xml), "--views", "2", "--size", "16", "--cache", str(tmp_path / "c"),
-                          "--quiet", "--ref", "0,1", "--ref=-0.2,1")
+                          "--quiet", "--ref", "0,0.5", "--ref=-0.2,0.5")
     assert code == 0 and "cached" in stdout
 
 

@@ -17,16 +17,13 @@ import numpy as np
 import pytest
 
 import lfbench
+from lfbench.core.imaging import psnr
 from lfbench.ops.aperture import Aperture
-from lfbench.render.grid import render_lightfield
 from lfbench.ops.shift import shift_views
+from lfbench.render.grid import render_lightfield
 from lfbench_methods import fdl
 
 from .conftest import plane_lightfield
-
-
-def psnr(a, b, peak=1.0):
-    return 10 * np.log10(peak**2 / np.mean((np.asarray(a, np.float64) - b) ** 2))
 
 
 def _texture(rng, n, sigma=0.08):
@@ -96,10 +93,10 @@ def test_reconstructs_every_view_two_planes(lambdas, worst, mean):
 
     Measured (5x5, 64 px, occluding disk at +0.5 over a background at -0.5,
     20 layers): worst / mean view 36.1 / 39.2 dB at the default lambdas
-    (0.01, 0.01) and 33.7 / 37.0 dB at the toolbox's (1, 0.1).  The shortfall is the occlusion
+    (0.01, 0.01) and 33.9 / 37.2 dB at the toolbox's (1, 0.1).  The shortfall is the occlusion
     edge, which the linear layer model cannot fit (at +-1 px/view: 30.4 / 33.0
-    dB even at lambdas 1e-6); the brief's toolbox run gave 32 / 35 dB on a
-    real scene at the same two settings.
+    dB even at lambdas 1e-6); the toolbox itself gave 32 / 35 dB on a
+    rendered scene at the same two settings.
     """
     lf = two_plane_lightfield(d_back=-0.5, d_front=0.5)
     p = fdl.FDLParams() if lambdas is None else fdl.FDLParams(lambdas=lambdas)
@@ -162,14 +159,15 @@ def test_reconstruction_srgb_space():
     assert _reconstruction_psnr(lf, state, _margin(lf, [-0.5, 0.5])).min() >= 35.0
 
 
+@pytest.mark.render
 @pytest.mark.parametrize("lambdas, worst", [(None, 35.0), (fdl.TOOLBOX_LAMBDAS, 32.0)], ids=["defaults", "toolbox"])
 def test_reconstructs_rendered_scene(lambdas, worst):
     """The built-in "planes" scene, 5x5 at 128 px (Mitsuba, cached after the first run).
 
-    The issue's >= 35 dB holds at the defaults.  Measured (disparity -0.37 ..
+    Every view >= 35 dB at the defaults.  Measured (disparity -0.37 ..
     0.29, 20 layers): worst / mean view 36.3 / 37.9 dB at the default lambdas
-    (0.01, 0.01), 33.0 / 35.5 dB at the toolbox's (1, 0.1) (the brief's run of
-    the toolbox itself: 35 / 32 dB at the same two settings).
+    (0.01, 0.01), 33.0 / 35.5 dB at the toolbox's (1, 0.1) (the toolbox
+    itself: 35 / 32 dB at the same two settings).
     """
     lf = render_lightfield("planes", views=5, size=128, progress=False)
     assert lf.centre_disparity is not None, "the rendered light field must carry its disparity"
@@ -184,7 +182,7 @@ def test_plane_at_focus_returns_centre_view():
     """A plane refocused at its own disparity is the centre view, whatever the aperture.
 
     At the defaults (one layer for a one-disparity scene, lambdas (0.01,
-    0.01)) the interior error is 9.8e-5 (measured; the issue asks 1e-3).
+    0.01)) the interior error is 7.3e-5 (measured; bound 1e-3).
     """
     lf = plane_lightfield(5, 5, 64, 64, d=1.5)
     m = _margin(lf, [1.5])
@@ -197,15 +195,20 @@ def test_plane_at_focus_returns_centre_view():
 def test_plane_gain_is_the_l2_bias(lambdas):
     """Why the defaults are not the toolbox's: with one layer, Eq. 2-3 reduce to
     L = A^H V / (N + lam1') with lam1' = 0.005 lam1 N (the lam2 term vanishes at
-    d' = d'_0), so every frequency, DC included, has the gain 1 / (1 + 0.005
-    lam1): a 0.5 % loss (4.9e-3 measured max error) at the toolbox's lam1 = 1.
-    Undoing that gain leaves 7.7e-5 at either setting (measured; the border
-    and float32), against 4.9e-3 without the correction at lam1 = 1."""
+    d' = d'_0), so every frequency of the views less their mean m has the gain
+    1 / (1 + 0.005 lam1): a 0.5 % loss (2.5e-3 measured max error) at the
+    toolbox's lam1 = 1.  Undoing that gain on x - m leaves 7.7e-5 at either
+    setting (measured; the border and float32).  Undoing it on x, as if the mean
+    were shrunk too (it is not: the constant is removed before the solve),
+    leaves the 0.5 % of the mean."""
     lf = plane_lightfield(5, 5, 64, 64, d=1.5)
     m = _margin(lf, [1.5])
+    mean = lf.views.mean(axis=(0, 1, 2, 3))
     img = lfbench.refocus(lf, "fdl", focus=1.5, aperture=2.0, lambdas=lambdas)
     gain = 1 / (1 + 0.005 * lambdas[0])
-    assert np.abs(img / gain - lf.centre)[m:-m, m:-m].max() < 2e-4
+    assert np.abs((img - mean) / gain + mean - lf.centre)[m:-m, m:-m].max() < 2e-4
+    if lambdas[0] >= 1:
+        assert np.abs(img / gain - lf.centre)[m:-m, m:-m].max() > 1e-3
 
 
 def _sas(lf, focus, radius, ap: Aperture):
@@ -222,10 +225,10 @@ def _sas(lf, focus, radius, ap: Aperture):
 def test_dense_grid_matches_shift_and_sum(ap):
     """On a dense 9x9 grid the continuous aperture of Eq. 4 equals the discrete SAS.
 
-    Measured (interior PSNR against SAS): disk 45.2 dB, triangle 41.3 dB; the
+    Measured (interior PSNR against SAS): disk 50.6 dB, triangle 42.9 dB; the
     triangle turned upside down (rotation pi, what a flipped sign of
-    (d_F - d_k) in Eq. 4 would render) 39.8 dB: worse, deterministically, but
-    only by 1.4 dB because the texture is smooth.
+    (d_F - d_k) in Eq. 4 would render) 40.7 dB: worse, deterministically, but
+    only by 2.2 dB because the texture is smooth.
     """
     lf = two_plane_lightfield(9, 9, 64, 64, d_back=-0.4, d_front=0.4)
     m = _margin(lf, [0.4]) + 4
@@ -240,8 +243,8 @@ def test_dense_grid_matches_shift_and_sum(ap):
 
 @pytest.mark.parametrize("lambdas", [None, fdl.TOOLBOX_LAMBDAS], ids=["defaults", "toolbox"])
 def test_dense_grid_matches_registered_sas(lambdas):
-    """The issue's check against the registered `sas`; measured 49.3 dB at the
-    defaults, 47.2 dB at the toolbox's lambdas."""
+    """Against the registered `sas`; measured 49.3 dB at the defaults, 48.5 dB
+    at the toolbox's lambdas."""
     lf = two_plane_lightfield(9, 9, 64, 64, d_back=-0.4, d_front=0.4)
     m = _margin(lf, [0.4]) + 4
     kw = {} if lambdas is None else {"lambdas": lambdas}
@@ -398,7 +401,7 @@ def test_fft_stage_within_estimate(color_space, pad):
 
 
 def test_17x17_1024_fits_8_gib():
-    """The issue's target, input included: 17x17 views of 1024^2 (3.39 GiB float32)
+    """The Stanford-size case, input included: 17x17 views of 1024^2 (3.39 GiB float32)
     with 20 layers, the default 256 MiB blocks and 2 workers: 4.35 GiB of working
     memory and layers, 7.74 GiB in all (a run of that case, not repeated here:
     traced peak 4456.5 MiB against the 4457.1 MiB estimate, process peak RSS

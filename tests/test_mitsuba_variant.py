@@ -6,6 +6,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from lfbench.render.mitsuba import find_llvm
 
 
@@ -24,6 +26,7 @@ def test_find_llvm_none_below_16(tmp_path):
     assert find_llvm(dirs=[str(tmp_path)]) is None
 
 
+@pytest.mark.render  # imports Mitsuba (in a subprocess)
 def test_fallback_to_scalar_rgb_warns_once(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DRJIT_LIBLLVM_PATH", "LFBENCH_VARIANT")}
     env["LFBENCH_LLVM_DIRS"] = str(tmp_path)  # an empty folder: no libLLVM anywhere

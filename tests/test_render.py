@@ -12,7 +12,17 @@ import pytest
 from lfbench.ops.aperture import Aperture
 import lfbench
 from lfbench.core.imaging import psnr
-from lfbench.render.grid import NoiseTargetWarning, cache_key, check_fits, estimate_bytes, render_lightfield
+from lfbench.render.grid import (
+    PRESETS,
+    NoiseTargetWarning,
+    RenderQuality,
+    cache_key,
+    check_fits,
+    check_focus,
+    check_references,
+    estimate_bytes,
+    render_lightfield,
+)
 from lfbench.render.scene import resolve_scene, with_params
 from lfbench.ops.shift import shift_views
 from tests.test_scenes import write_scene, write_sidecar
@@ -30,6 +40,7 @@ def _plane(tmp_path, z, name="plane", tex="gravel"):
     return xml
 
 
+@pytest.mark.render
 @pytest.mark.parametrize("z", [2.0, 5.0])
 def test_measured_shift_equals_ground_truth_disparity(tmp_path, cache, z):
     """A textured fronto-parallel plane: Eq. 2 ground truth and phase-correlation shifts agree.
@@ -58,6 +69,7 @@ def test_measured_shift_equals_ground_truth_disparity(tmp_path, cache, z):
         np.testing.assert_allclose(shift, [(i - ci) * d_eq2, (j - cj) * d_eq2], atol=0.05)
 
 
+@pytest.mark.render
 def test_misses_are_marked(tmp_path, cache):
     xml = write_scene(tmp_path / "small.xml", [(2.0, 0.3, "noise")])  # no background
     write_sidecar(tmp_path / "small.toml", purpose="misses", views=2, size=32, baseline=0.01,
@@ -79,6 +91,7 @@ def test_misses_are_marked(tmp_path, cache):
     assert again.meta["disparity_range_centre"] == pytest.approx(list(again.disparity_range()))
 
 
+@pytest.mark.render
 def test_centre_view_that_hits_nothing_records_no_range(tmp_path, cache):
     xml = write_scene(tmp_path / "away.xml", [(2.0, 0.1, "noise", 50.0, 0.0)])  # far outside the fov
     write_sidecar(tmp_path / "away.toml", purpose="all misses", views=2, size=8, baseline=0.01,
@@ -88,6 +101,7 @@ def test_centre_view_that_hits_nothing_records_no_range(tmp_path, cache):
     assert lf.meta["disparity_range_centre"] is None
 
 
+@pytest.mark.render
 def test_scene_file_frame_image_right_is_world_minus_x(tmp_path, cache):
     """scenes/README.md: world +x (Mitsuba) is the image LEFT; a grid column to the right sees it shift left."""
     xml = write_scene(tmp_path / "side.xml", [(3.0, 0.2, "noise", 0.5, 0.3)])  # world x > 0, y > 0
@@ -102,6 +116,7 @@ def test_scene_file_frame_image_right_is_world_minus_x(tmp_path, cache):
     assert cols_right.mean() < cols.mean()
 
 
+@pytest.mark.render
 def test_scene_without_integrator_renders_with_path(tmp_path, cache):
     """A user's XML with no <integrator> and no sidecar (crashed the process before: None in load_dict)."""
     planes = [(2.0, 0.5, "checker")]
@@ -119,11 +134,15 @@ def test_scene_without_integrator_renders_with_path(tmp_path, cache):
     np.testing.assert_allclose(lf.views, ref.views, atol=1e-6)
 
 
-def test_grid_too_big_for_memory_is_refused_before_rendering(cache, monkeypatch):
+@pytest.mark.render
+def test_grid_too_big_for_memory_is_refused_before_rendering(cache):
+    with pytest.raises(ValueError, match=r"views 65 and size 8192 need about .* GiB"):
+        render_lightfield("planes", views=65, size=8192, cache_dir=cache, progress=False)
+
+
+def test_memory_estimate_and_check_fits(monkeypatch):
     # 20 B per grid pixel (views RGB + depth + disparity, float32) twice, plus 256 B per pixel of one view
     assert estimate_bytes(3, 10) == 9 * 100 * 40 + 100 * 256
-    with pytest.raises(ValueError, match=r"views 100000 and size 100000 need about .* GiB"):
-        render_lightfield("planes", views=100000, size=100000, cache_dir=cache, progress=False)
     import lfbench.render.grid as R
 
     monkeypatch.setattr(R, "available_bytes", lambda: 10**6)
@@ -134,6 +153,7 @@ def test_grid_too_big_for_memory_is_refused_before_rendering(cache, monkeypatch)
     check_fits(9, 512)
 
 
+@pytest.mark.render
 def test_thin_lens_consistency(cache):
     """Average of the views in the aperture disk vs Mitsuba's thin lens, region by region.
 
@@ -184,6 +204,7 @@ def test_thin_lens_consistency(cache):
     assert psnr(avg, lf.reference(0.0, rho).image) > got["fourier"][0] + 15
 
 
+@pytest.mark.render
 def test_focus_placement(cache):
     scene = resolve_scene("planes")
     kw = dict(views=3, size=32, cache_dir=cache, progress=False, view_target_db=30.0)  # noise is not tested here
@@ -203,6 +224,7 @@ def test_focus_placement(cache):
     np.testing.assert_allclose(shift, shift.mean(), atol=1e-4)
 
 
+@pytest.mark.render
 def test_noise_floor_recorded_meets_target_and_is_real(cache):
     scene = resolve_scene("planes")
     kw = dict(views=2, size=64, cache_dir=cache, progress=False, view_target_db=45.0)
@@ -222,6 +244,7 @@ def test_noise_floor_recorded_meets_target_and_is_real(cache):
     assert c.meta["spp_views"] == 4 and c.meta["noise_psnr_views"] < 60.0
 
 
+@pytest.mark.render
 def test_cache_hit_is_identical_and_key_tracks_the_xml(tmp_path, cache, monkeypatch):
     xml = _plane(tmp_path, 2.5, name="cached", tex="checker")
     kw = dict(views=2, size=24, cache_dir=cache, progress=False)
@@ -240,6 +263,10 @@ def test_cache_hit_is_identical_and_key_tracks_the_xml(tmp_path, cache, monkeypa
     monkeypatch.undo()
     k1 = cache_key(xml, views=2, size=24)
     assert k1 == a.meta["cache_key"]
+    # the views' sampling is in the key, given as RenderQuality or as its fields; the references' is not
+    assert cache_key(xml, views=2, size=24, quality=RenderQuality(seed=1)) == cache_key(xml, views=2, size=24, seed=1) != k1
+    assert cache_key(xml, views=2, size=24, view_target_db=40.0) != k1
+    assert cache_key(xml, views=2, size=24, reference_target_db=20.0, reference_spp_cap=8) == k1
     write_scene(xml, [(2.6, 1.5, "checker")])
     assert cache_key(xml, views=2, size=24) != k1
     assert cache_key(xml, views=3, size=24) != cache_key(xml, views=2, size=24)
@@ -247,6 +274,7 @@ def test_cache_hit_is_identical_and_key_tracks_the_xml(tmp_path, cache, monkeypa
     assert c.meta["cache_hit"] is False and c.meta["cache_key"] != k1
 
 
+@pytest.mark.render
 def test_user_xml_without_sidecar_uses_bounding_box_defaults(tmp_path, cache):
     xml = write_scene(tmp_path / "mine.xml", [(3.0, 0.4, "astronaut", 0.3, 0.2)],
                       background=(5.0, 1.0, "noise"))
@@ -264,6 +292,7 @@ def test_user_xml_without_sidecar_uses_bounding_box_defaults(tmp_path, cache):
     assert lf.meta["miss_count"] == int((~hit).sum()) > 0
 
 
+@pytest.mark.render
 def test_bad_arguments(cache):
     for kw, match in [
         (dict(views=1), "views must be >= 2"),
@@ -273,10 +302,40 @@ def test_bad_arguments(cache):
         (dict(focus="near"), "focus"),
         (dict(preset="imax"), "preset"),
         (dict(references=[(0.0, -1.0)]), "rho_A"),
-        (dict(references=[1.0]), "pairs"),
+        (dict(references=[1.0]), "pair"),
         (dict(view_target_db=float("nan")), "view_target_db"),
     ]:
         with pytest.raises(ValueError, match=match):
             render_lightfield("planes", cache_dir=cache, progress=False, **kw)
     with pytest.raises(ValueError, match="unknown scene"):
         render_lightfield("no-such-scene", cache_dir=cache)
+    with pytest.raises(TypeError, match="use_cach"):
+        render_lightfield("planes", cache_dir=cache, use_cach=False)
+
+
+def test_render_arguments_checked_without_mitsuba():
+    """The checks render_lightfield applies before loading anything, called directly."""
+    assert check_focus(None) is None and check_focus("middle") == "middle"
+    assert check_focus(2) == 2.0 and isinstance(check_focus(2), float)
+    for bad in (-1.0, 0, float("inf"), "near", True):
+        with pytest.raises(ValueError, match="focus"):
+            check_focus(bad)
+    assert check_references([(0, 1), (np.float32(-0.5), 2)]) == [(0.0, 1.0), (-0.5, 2.0)]
+    for bad, match in (([(0.0, 0.0)], "rho_A"), ([(float("nan"), 1.0)], "d_F"), ([1.0], "pair"), ([(1, 2, 3)], "pair"),
+                       ([("-0.5", 2)], "pair of numbers"), ([(0, 1), (0.0, 1.0)], r"references\[1\] .* repeats references\[0\]")):
+        with pytest.raises(ValueError, match=match):
+            check_references(bad)
+    q = RenderQuality(view_spp_cap=np.int64(16))
+    assert type(q.view_spp_cap) is int and q.view_target.cap == 16 and q.reference_target.db == 50.0
+    for kw, name in ((dict(view_target_db=float("nan")), "view_target_db"), (dict(reference_target_db=0), "reference_target_db"),
+                     (dict(view_spp_cap=0), "view_spp_cap"), (dict(reference_spp_cap=2.0), "reference_spp_cap")):
+        with pytest.raises(ValueError, match=name):
+            RenderQuality(**kw)
+
+
+def test_grid_presets():
+    """The one table of grid presets: HCI 9x9 @ 512, Stanford 17x17 @ 512 and @ 1024, read-only."""
+    assert {k: (p.views, p.size) for k, p in PRESETS.items()} == {
+        "hci": (9, 512), "stanford": (17, 512), "stanford_full": (17, 1024)}
+    with pytest.raises(TypeError):
+        PRESETS["mine"] = PRESETS["hci"]

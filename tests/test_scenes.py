@@ -70,7 +70,7 @@ def _gt_centre_range(scene, size):
 
     mi = mitsuba()
     p = scene.params
-    gr = _GridRenderer(mi, scene.load(_texdir()), p, size, p.focus_distance, p.views)
+    gr = _GridRenderer(mi, scene.load(_texdir()), p, size, p.focus_distance, p.views, scene.name)
     gr.set_view(*gr.c)
     z, hit = gr.ground_truth()
     d = gr.geometry().depth_to_disparity(z)
@@ -84,6 +84,7 @@ def _texdir():
     return d
 
 
+@pytest.mark.render
 @pytest.mark.parametrize("name", sorted(REQUIRED))
 def test_sidecar_disparity_range_matches_ground_truth(name):
     # Disparity scales with the image size (f_px ~ size): check at 128 px, a quarter of 512.

@@ -75,3 +75,13 @@ def test_bad_aperture():
         Aperture("star")
     with pytest.raises(ValueError, match="blades"):
         Aperture("polygon", blades=2)
+
+
+def test_shift_is_bounded_before_the_padded_copy():
+    """A shift of 1e9 px would pad the image by 1e9 rows; up to 4 image sizes is allowed (and exact for edge)."""
+    img = np.random.default_rng(0).random((8, 12, 3)).astype(np.float32)
+    for dy, dx in ((1e9, 0.0), (0.0, -49.0), (math.nan, 0.0)):
+        with pytest.raises(ValueError, match=r"sample_shifted: the shift \(dy, dx\)"):
+            sample_shifted(img, dy, dx)
+    far = sample_shifted(img, 0.0, -48.0)  # 4 x 12 px: every sample takes the left edge
+    np.testing.assert_array_equal(far, np.broadcast_to(img[:, :1], img.shape))

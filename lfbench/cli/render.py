@@ -32,9 +32,14 @@ def register(sub) -> None:
     p.add_argument("--size", default=None, help="view width = height in pixels (> 0)")
     p.add_argument("--out", default=None, help="also write the light field to this folder")
     p.add_argument("--focus", default=None, help="depth of the grid's focal plane Z_F, or 'middle'")
+    from lfbench.render.grid import PRESETS
+
+    hci, stanford, full = PRESETS["hci"], PRESETS["stanford"], PRESETS["stanford_full"]
     p.add_argument("--preset", default=None,
-                   help="hci: 9x9 @ 512; stanford: 17x17 @ 512 (1024 with --full)")
-    p.add_argument("--full", action="store_true", help="Stanford-like 17x17 @ 1024x1024")
+                   help=f"hci: {hci.views}x{hci.views} @ {hci.size}; "
+                        f"stanford: {stanford.views}x{stanford.views} @ {stanford.size} ({full.size} with --full)")
+    p.add_argument("--full", action="store_true",
+                   help=f"Stanford-like {full.views}x{full.views} @ {full.size}x{full.size}")
     p.add_argument("--ref", action="append", default=[], metavar="DF,RHO",
                    help="add a thin-lens reference at focus d_F and aperture rho_A (repeatable); "
                         "a negative d_F works as --ref -0.5,2 or --ref=-0.5,2")
@@ -108,8 +113,8 @@ def _mitsuba_message(e: BaseException) -> str:
 
 
 def _parse_focus(text):
-    """Text to a number; the library's `_check_focus` says what is valid, named here as --focus."""
-    from lfbench.render.grid import _check_focus
+    """Text to a number; the library's `check_focus` says what is valid, named here as --focus."""
+    from lfbench.render.grid import RenderArgumentError, check_focus
 
     if text is not None and text != "middle":
         try:
@@ -117,14 +122,19 @@ def _parse_focus(text):
         except ValueError:
             raise UsageError(f"--focus must be a depth > 0 or 'middle', got {text!r}") from None
     try:
-        return _check_focus(text)
-    except ValueError as e:
-        raise UsageError(f"--{e}") from None
+        return check_focus(text)
+    except RenderArgumentError as e:
+        raise UsageError(f"--focus{e.detail}") from None
+
+
+def _ref_labels(items) -> list[str]:
+    """How errors name each --ref: by the text given (``--ref -1000,1``)."""
+    return [f"--ref {t}" for t in items]
 
 
 def _parse_refs(items):
-    """'d_F,rho_A' texts to pairs; validated by the library's `_check_references`, named as --ref."""
-    from lfbench.render.grid import _check_references
+    """'d_F,rho_A' texts to pairs; validated by the library's `check_references`, named as --ref."""
+    from lfbench.render.grid import RenderArgumentError, check_references
 
     refs = []
     for t in items:
@@ -134,13 +144,22 @@ def _parse_refs(items):
             raise UsageError(f"--ref must be 'd_F,rho_A' (two numbers), got {t!r}") from None
         refs.append((f, a))
     try:
-        return _check_references(refs)
-    except ValueError as e:
-        raise UsageError(f"--ref: {e}") from None
+        return check_references(refs, labels=_ref_labels(items))
+    except RenderArgumentError as e:
+        raise UsageError(str(e)) from None
+
+
+def _option(argument: str, refs) -> str:
+    """The command-line option for an argument named by the library (``references[1]`` -> ``--ref 0,2``)."""
+    if argument.startswith("references[") and argument.endswith("]"):
+        k = int(argument[len("references["):-1])
+        if k < len(refs):
+            return _ref_labels(refs)[k]
+    return {"views": "--views", "size": "--size", "focus": "--focus", "cache_dir": "--cache"}.get(argument, argument)
 
 
 def cmd_render(args) -> int:
-    from lfbench.render.grid import check_fits, render_lightfield, resolve_grid
+    from lfbench.render.grid import RenderArgumentError, check_fits, check_references, render_lightfield, resolve_grid
     from lfbench.render.scene import resolve_scene
 
     views = _int_arg("--views", args.views)
@@ -163,14 +182,14 @@ def cmd_render(args) -> int:
         raise UsageError(f"SCENE: {e}") from None
     if args.cache:
         _check_writable(args.cache, "--cache", replaced=False)
-    v, sz = resolve_grid(scene, views, size, preset)
     try:
-        check_fits(v, sz, names=("--views", "--size"))
-    except ValueError as e:
-        raise UsageError(str(e)) from None
-    try:
+        v, sz = resolve_grid(scene, views, size, preset)
+        check_references(refs, views=v, size=sz, labels=_ref_labels(args.ref))
+        check_fits(v, sz, names=("--views", "--size"), references=len(refs))
         lf = render_lightfield(scene, views=views, size=size, preset=preset, focus=focus, references=refs,
                                cache_dir=args.cache, progress=not args.quiet)
+    except RenderArgumentError as e:  # named as the library takes it: say the option instead
+        raise UsageError(f"{_option(e.argument, args.ref)}{e.detail}") from None
     except RuntimeError as e:  # Mitsuba/Dr.Jit: long multi-line messages
         raise UsageError(f"rendering {scene.name!r} failed in Mitsuba: {_mitsuba_message(e)}") from None
     folder = Path(lf.meta["cache_folder"])

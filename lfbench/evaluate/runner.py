@@ -250,7 +250,7 @@ def load_lightfield(suite: Suite, gi: int, scene, *, cache_dir=None, progress=Tr
     rho = (n - 1) / 2 if n else None
     refs = [(0.0, rho)] if rho else []
     ff = suite.fractional_focus
-    if ff is not None and ff.group == gi and ff.scene == scene.name and rho:
+    if ff is not None and ff.group == gi and ff.scene == scene.name and rho and ff.focus != 0.0:
         refs.append((ff.focus, rho))
     kwargs = dict(focus="middle", references=refs, cache_dir=cache_dir, progress=progress)
     if g.views:

@@ -19,7 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lfbench.core.validate import choice
+
 SHAPES = ("disk", "polygon", "square")
+MAX_BLADES = 64  # a diaphragm has 5-16; each blade is one pass over the points (contains, fourier)
+_MAX_RASTER_SIDE = 4096  # samples per axis of a coverage raster (16.8 M points, ~130 MB per float64 array)
 
 
 @dataclass(frozen=True)
@@ -29,12 +33,13 @@ class Aperture:
     rotation: float = 0.0  # radians, counter-clockwise
 
     def __post_init__(self):
-        if self.shape not in SHAPES:
-            raise ValueError(f"aperture shape must be one of {SHAPES}, got {self.shape!r}")
-        if self.shape == "polygon" and (not isinstance(self.blades, (int, np.integer)) or self.blades < 3):
-            raise ValueError(f"a polygon aperture needs blades >= 3, got {self.blades!r}")
-        if not math.isfinite(self.rotation):
-            raise ValueError(f"aperture rotation must be finite, got {self.rotation!r}")
+        choice("aperture shape", self.shape, SHAPES)
+        if self.shape == "polygon" and (isinstance(self.blades, (bool, np.bool_)) or not isinstance(self.blades, (int, np.integer))
+                                        or not 3 <= self.blades <= MAX_BLADES):
+            raise ValueError(f"a polygon aperture needs blades in [3, {MAX_BLADES}], got {self.blades!r}")
+        real = (int, float, np.integer, np.floating)
+        if isinstance(self.rotation, (bool, np.bool_)) or not isinstance(self.rotation, real) or not math.isfinite(self.rotation):
+            raise ValueError(f"aperture rotation must be a finite number of radians, got {self.rotation!r}")
 
     def contains(self, dy, dx, radius: float, *, eps: float = 1e-9) -> np.ndarray:
         """Whether points (dy, dx) lie inside the shape of `radius` (boundary included)."""
@@ -75,10 +80,14 @@ class Aperture:
         ``h = ceil(radius)`` by default.  Supersampled so that kernel masses
         follow the shape's area rather than jumping pixel by pixel.
         """
-        if radius < 0 or not math.isfinite(radius):
-            raise ValueError(f"radius must be finite and >= 0, got {radius!r}")
+        radius = _radius(radius)
+        if isinstance(supersample, bool) or not isinstance(supersample, (int, np.integer)) or supersample < 1:
+            raise ValueError(f"supersample must be an integer >= 1, got {supersample!r}")
         h = int(math.ceil(radius)) if half is None else int(half)
         n = 2 * h + 1
+        if h < 0 or n * supersample > _MAX_RASTER_SIDE:
+            raise ValueError(f"the raster of radius {radius:g} (half {h}) at supersample {supersample} would be "
+                             f"{n * supersample} samples wide; at most {_MAX_RASTER_SIDE}")
         if radius == 0:
             k = np.zeros((n, n))
             k[h, h] = 1.0
@@ -91,7 +100,7 @@ class Aperture:
 
     def kernel(self, radius: float, *, supersample: int = 8) -> np.ndarray:
         """The normalised blur kernel of the shape (sums to 1); a delta for radius < 1/2."""
-        if radius < 0.5:
+        if _radius(radius) < 0.5:
             return np.ones((1, 1))
         k = self.coverage(radius, supersample=supersample)
         return k / k.sum()
@@ -105,20 +114,18 @@ class Aperture:
         disparity layer by this function at ``(d_F - d_k) rho_A omega``; a sampled
         and interpolated transform (as the FDL toolbox does) would add its own error.
 
-        * disk: ``2 J1(2 pi r q) / (2 pi r q)`` with ``q = |f|`` (the jinc);
+        * disk: ``2 J1(2 pi r q) / (2 pi r q)`` with ``q = |f|`` (:func:`jinc`);
         * square (half-width r): ``sinc(2 r ky) sinc(2 r kx)`` in the shape's frame;
         * polygon: the edge sum of the divergence theorem, Taylor-expanded near 0.
         """
         fy = np.asarray(fy, dtype=np.float64)
         fx = np.asarray(fx, dtype=np.float64)
-        r = float(radius)
-        if r < 0 or not math.isfinite(r):
-            raise ValueError(f"radius must be finite and >= 0, got {radius!r}")
+        r = _radius(radius)
         shape = np.broadcast(fy, fx).shape
         if r == 0:
             return np.ones(shape, dtype=np.complex128)
         if self.shape == "disk":
-            return _jinc(r * np.hypot(fy, fx)).astype(np.complex128)
+            return jinc(r * np.hypot(fy, fx)).astype(np.complex128)
         c, s = math.cos(self.rotation), math.sin(self.rotation)
         # Shape frame (x, y) = M (dx, dy) with M = [[c, s], [s, -c]] (see contains);
         # M is symmetric and orthogonal, so f . p = (M f) . (x, y).
@@ -129,15 +136,38 @@ class Aperture:
         return _polygon_fourier(_polygon_vertices(int(self.blades)), r * kx, r * ky)
 
 
-def _jinc(q: np.ndarray) -> np.ndarray:
-    """``2 J1(2 pi q) / (2 pi q)``, 1 at q = 0: the normalised FT of the unit disk."""
+def _radius(radius) -> float:
+    """`radius` as a float, finite and >= 0; ValueError naming it otherwise."""
+    real = (int, float, np.integer, np.floating)
+    if isinstance(radius, (bool, np.bool_)) or not isinstance(radius, real) or not (math.isfinite(radius) and radius >= 0):
+        raise ValueError(f"radius must be finite and >= 0, got {radius!r}")
+    return float(radius)
+
+
+# |z| below which jinc uses the series 1 - z^2/8: the omitted z^4/192 (5e-19 at 1e-4,
+# 5e-15 at 1e-3) is below the dtype's rounding, where the quotient 2 J1(z) / z loses digits.
+_JINC_SERIES_BELOW = {np.float32: 1e-3, np.float64: 1e-4}
+
+
+def jinc(q) -> np.ndarray:
+    """``2 J1(2 pi q) / (2 pi q)``, 1 at q = 0: the normalised Fourier transform of the unit disk.
+
+    The one disk transform of lfbench: :meth:`Aperture.fourier` evaluates it at
+    ``radius * |f|`` in float64; FDL (:mod:`methods.fdl`) passes float32 spectra
+    and gets float32 back, once per layer of every render.  Other input is
+    computed in float64.
+    """
     from scipy.special import j1
 
-    z = 2 * np.pi * np.asarray(q, dtype=np.float64)
-    small = np.abs(z) < 1e-4
-    zs = np.where(small, 1.0, z)
+    q = np.asarray(q)
+    if q.dtype != np.float32:
+        q = q.astype(np.float64)
+    t = q.dtype.type
+    z = t(2 * np.pi) * q
+    small = np.abs(z) < _JINC_SERIES_BELOW[t]
+    zs = np.where(small, t(1), z)
     # Series 1 - z^2/8 + z^4/192 near 0 (the quotient loses digits there).
-    return np.where(small, 1 - z * z / 8, 2 * j1(zs) / zs)
+    return np.where(small, t(1) - z * z / 8, 2 * j1(zs) / zs)
 
 
 def _polygon_vertices(n: int) -> np.ndarray:

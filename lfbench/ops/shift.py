@@ -26,16 +26,19 @@ import math
 
 import numpy as np
 
+from lfbench.core.validate import choice
+
 INTERPOLATIONS = ("nearest", "bilinear", "bicubic", "fourier")
 BORDERS = ("edge", "zero", "reflect")
 _PAD_MODE = {"edge": "edge", "zero": "constant", "reflect": "symmetric"}
+# A shift moves samples by at most this many image sizes: the padded copy is that much larger
+# (the refocus stage already bounds |o| |d_F| by the image, Eq. 9).
+_MAX_SHIFT_FACTOR = 4
 
 
 def _check(interpolation: str, border: str) -> None:
-    if interpolation not in INTERPOLATIONS:
-        raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got {interpolation!r}")
-    if border not in BORDERS:
-        raise ValueError(f"border must be one of {BORDERS}, got {border!r}")
+    choice("interpolation", interpolation, INTERPOLATIONS)
+    choice("border", border, BORDERS)
 
 
 def _taps(frac: float, interpolation: str) -> tuple[np.ndarray, int]:
@@ -116,10 +119,14 @@ def sample_shifted(
     _check(interpolation, border)
     img = np.asarray(img, dtype=np.float32)
     if img.ndim not in (2, 3):
-        raise ValueError(f"img must have shape (H, W) or (H, W, C), got {img.shape}")
+        raise ValueError(f"sample_shifted: img must have shape (H, W) or (H, W, C), got {img.shape}")
     dy, dx = float(dy), float(dx)
     if not (math.isfinite(dy) and math.isfinite(dx)):
-        raise ValueError(f"shift must be finite, got ({dy}, {dx})")
+        raise ValueError(f"sample_shifted: the shift (dy, dx) must be finite, got ({dy}, {dx})")
+    H, W = img.shape[:2]
+    if max(abs(dy), abs(dx)) > _MAX_SHIFT_FACTOR * max(H, W):
+        raise ValueError(f"sample_shifted: the shift (dy, dx) = ({dy:g}, {dx:g}) px must be at most {_MAX_SHIFT_FACTOR} "
+                         f"times the {H}x{W} image's larger side (the padded copy grows with it)")
     if interpolation == "fourier" and (dy != round(dy) or dx != round(dx)):
         return _fourier_shift(img, dy, dx, border)
     if interpolation == "fourier":

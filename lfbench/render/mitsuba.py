@@ -86,7 +86,8 @@ def mitsuba():
 
         variant = forced or (FAST_VARIANT if llvm else FALLBACK_VARIANT)
         if variant not in mi.variants():
-            raise RuntimeError(f"Mitsuba variant {variant!r} is not available; have {mi.variants()}")
+            where = "LFBENCH_VARIANT" if forced else "the variant lfbench chose"
+            raise RuntimeError(f"Mitsuba variant {variant!r} ({where}) is not available; have {mi.variants()}")
         if variant == FALLBACK_VARIANT and not forced:
             warnings.warn(
                 f"no libLLVM >= {MIN_LLVM} found: rendering with the slow {FALLBACK_VARIANT!r} variant. "

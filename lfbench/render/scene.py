@@ -44,6 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lfbench.core.validate import did_you_mean
+
 SCENE_DIR = Path(__file__).resolve().parents[2] / "scenes"
 DEFAULT_VIEWS = 9
 DEFAULT_SIZE = 512
@@ -313,7 +315,10 @@ class Scene:
         if mi_scene is None:
             mi_scene = self.load(texdir)
         bb = mi_scene.bbox()
-        return default_params(list(bb.min), list(bb.max))
+        try:
+            return default_params(list(bb.min), list(bb.max))
+        except ValueError as e:
+            raise ValueError(f"scene {self.path}: {e}") from None
 
 
 def _check_xml(path: Path) -> tuple[tuple[str, ...], tuple[Path, ...]]:
@@ -378,10 +383,7 @@ def resolve_scene(scene) -> Scene:
             return scenes[s]
         if os.path.exists(s):  # a local file or folder without a slash: say what is wrong with it
             return scene_from_file(s)
-        import difflib
-
-        close = difflib.get_close_matches(s, list(scenes), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        hint = did_you_mean(s, scenes)
         raise ValueError(f"unknown scene {s!r}{hint}; built-in scenes: {', '.join(scenes)}; or give a path to an XML file")
     return scene_from_file(s)
 
