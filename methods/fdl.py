@@ -254,11 +254,13 @@ class FDLState:
 
 
 # --------------------------------------------------------------- layers
-def layer_disparities(lf, params: FDLParams) -> np.ndarray:
+def layer_disparities(lf, params: FDLParams, disparity: np.ndarray | None = None) -> np.ndarray:
     """Layer disparities: explicit ``layers``, else ``n_layers`` uniform over the range.
 
-    The range is ``disparity_range`` or the light field's centre disparity
-    range.  Each layer must move by at most the image between the origin and
+    The range is ``disparity_range``, else that of the given ``disparity``
+    map (the request's: ground truth or an estimate, so that FDL's rows are
+    labelled by their disparity source like every method's), else the light
+    field's centre disparity range.  Each layer must move by at most the image between the origin and
     the farthest view (:func:`_check_layer_reach`), the rule the refocus stage
     applies to d_F.
     """
@@ -267,6 +269,9 @@ def layer_disparities(lf, params: FDLParams) -> np.ndarray:
     else:
         if params.disparity_range is not None:
             (lo, hi), source = params.disparity_range, "disparity_range"
+        elif disparity is not None:
+            lo, hi = float(np.min(disparity)), float(np.max(disparity))
+            source = "the request's disparity"
         elif lf.centre_disparity is not None:
             (lo, hi), source = lf.disparity_range(), "the light field's disparity range"
         else:
@@ -849,16 +854,20 @@ def render_layers(state: FDLState, *, focus: float, radius: float, centre, apert
     return np.ascontiguousarray(img, dtype=np.float32)
 
 
-@register_method("fdl", params=FDLParams, needs="none", summary="Fourier Disparity Layers (Le Pendu et al., TIP 2019)")
+@register_method("fdl", params=FDLParams, needs="optional", summary="Fourier Disparity Layers (Le Pendu et al., TIP 2019)")
 class FDL:
     """Fourier Disparity Layers: ``prepare`` builds the layers (Eq. 2-3), ``render`` refocuses (Eq. 4).
 
-    ``prepare`` uses the views only (not the request's focus, aperture or
-    centre), so one state serves every render of the same light field.
+    ``prepare`` uses the views and the disparity range (not the request's
+    focus, aperture or centre), so one state serves every render of the same
+    light field.  It uses the centre disparity only for the layers' range
+    (:func:`layer_disparities`), so it runs with each disparity source: with
+    ground truth its rows are "FDL - GT", with an estimate plain "FDL"; with
+    ``layers`` or ``disparity_range`` given it needs none.
     """
 
     def prepare(self, lf, request, params: FDLParams) -> FDLState:
-        d = layer_disparities(lf, params)
+        d = layer_disparities(lf, params, None if request is None else request.disparity)
         return build_layers(lf.views, lf.view_coords, d, params)
 
     def render(self, state: FDLState, request, params: FDLParams) -> np.ndarray:

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-STAGES = ("core", "ops", "refocusing", "render", "evaluate", "report", "cli")
+STAGES = ("core", "ops", "refocusing", "estimate", "render", "evaluate", "report", "cli")
 FORBIDDEN_IN_METHODS = ("mitsuba", "drjit", "render", "evaluate", "report", "cli")
 
 

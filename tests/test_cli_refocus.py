@@ -92,7 +92,9 @@ def test_refocus_params_are_typed(lf_dir, tmp_path):
 @pytest.mark.parametrize(
     "extra,needle",
     [
-        (["--disparity", "estimated"], "no disparity estimator"),
+        (["--disparity", "estimated:flw"], "did you mean 'flow'"),
+        (["--disparity", "guess"], "--disparity must be gt, none or estimated"),
+        (["--disparity", "estimated", "--estimator-param", "radius=-3"], "radius"),
         (["--disparity", "none"], "needs disparity"),
         (["--param", "bin_pix=1"], "did you mean 'bin_px'"),
         (["--param", "blades=many"], "expected an integer"),

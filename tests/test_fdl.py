@@ -451,7 +451,7 @@ def test_missing_disparity_range_is_a_clear_error():
 
 def test_registered_two_phase():
     spec = lfbench.METHODS.get("fdl")
-    assert spec.two_phase and spec.needs.value == "none"
+    assert spec.two_phase and spec.needs.value == "optional"  # a disparity source, when given, sets the layers' range
     lf = plane_lightfield(3, 3, 32, 32, d=0.5)
     r = lfbench.refocus_timed(lf, "fdl", focus=0.5, aperture=1.0)
     assert r.prepare_seconds > 0 and r.render_seconds > 0

@@ -182,12 +182,12 @@ def test_skipped_when_disparity_source_or_reference_is_missing(tmp_path):
     nodisp = lfbench.LightField(lf.views, references=lf.references)
     nodisp.save(tmp_path / "nodisp")
     # no disparity and no reference: methods needing disparity are skipped; focus needs a range -> failed
-    doc = {"name": "t", "methods": ["t_centre"], "references": ["thin_lens"], "repeats": 1, "disparity": ["gt", "estimated"],
+    doc = {"name": "t", "methods": ["t_centre"], "references": ["thin_lens"], "repeats": 1, "disparity": ["gt", "nosuch"],
            "groups": [{"preset": "hci", "alpha_s": [1], "scenes": [{"lightfield": str(folders["twoplane"])}]}]}
     df = run_suite(parse_suite(doc), out=tmp_path / "o1", progress=False)
-    est = df[df["disparity"] == "estimated"]
+    est = df[df["disparity"] == "nosuch"]
     assert len(est) == 1 and est["status"].iloc[0] == "skipped" and math.isnan(est["psnr"].iloc[0])
-    assert "estimated" in est["error"].iloc[0]
+    assert "nosuch" in est["error"].iloc[0]
     assert df[df["disparity"] == "gt"]["status"].iloc[0] == "ok"
     # a scene without disparity has no protocol focus (the middle of its range): a setup error before any
     # work, never a cached "failed" case
@@ -256,3 +256,19 @@ def test_fractional_focus_study_is_written(tmp_path):
         rows = [l for l in text.splitlines() if l.startswith("| 0.")]
         p0, p41 = (float(r.split("|")[2]) for r in rows)
         assert p0 > 100 > p41
+
+
+def test_estimated_disparity_rows_are_computed_cached_and_scored(tmp_path):
+    """The `estimated` source runs the suite's estimator on the subsampled light field, caches the map and
+    records the estimator's accuracy against the ground truth (HCI measures, full-grid px)."""
+    folders = make_lightfields(tmp_path)
+    doc = {"name": "e", "methods": ["t_centre"], "references": ["thin_lens"], "repeats": 1,
+           "disparity": ["gt", "estimated"], "estimator": "flow",
+           "groups": [{"preset": "hci", "alpha_s": [1, 2], "scenes": [{"lightfield": str(folders["twoplane"])}]}]}
+    df = run_suite(parse_suite(doc), out=tmp_path / "out", progress=False, cache_dir=tmp_path / "cache")
+    est = df[df["disparity"] == "estimated"]
+    assert len(est) == 2 and (est["status"] == "ok").all() and (est["estimator"] == "flow").all()
+    assert (est["estimate_seconds"] > 0).all() and est["est_badpix_007"].between(0, 1).all()
+    assert np.isfinite(est["est_mse100"]).all()
+    assert df[df["disparity"] == "gt"]["estimator"].isna().all()
+    assert len(list((tmp_path / "cache" / "estimates").glob("flow-*.npz"))) == 2  # one per alpha_s

@@ -42,10 +42,13 @@ def register(sub) -> None:
     r.add_argument("--subsample", type=int, default=1, metavar="A", help="keep every A-th view from the centre (default 1)")
     r.add_argument(
         "--disparity",
-        choices=("gt", "estimated", "none"),
         default="gt",
-        help="disparity for methods that need one: the stored ground truth (default), an estimate, or none",
+        metavar="gt|none|estimated[:NAME]",
+        help="disparity for methods that need one: the stored ground truth (default), none, or an estimate "
+        "from the views by the estimator NAME (default flow; see `lfbench estimators`)",
     )
+    r.add_argument("--estimator-param", action="append", default=[], metavar="KEY=VALUE",
+                   help="a parameter of the estimator of --disparity estimated (repeatable)")
     r.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="a method parameter (repeatable)")
     r.add_argument("--out", required=True, help="output image: .png (8-bit sRGB), .exr or .npy (float32 linear)")
     r.add_argument("--force", action="store_true", help="replace an existing --out file")
@@ -53,16 +56,16 @@ def register(sub) -> None:
 
 
 # ------------------------------------------------------------------ refocus
-def parse_params(spec, items: list[str]) -> dict:
+def parse_params(spec, items: list[str], option: str = "--param") -> dict:
     """``key=value`` strings to typed values, by the type of each parameter's default."""
     fields = {f.name: f for f in dataclasses.fields(spec.params)}
     out = {}
     for item in items:
         if "=" not in item:
-            raise UsageError(f"--param must be KEY=VALUE, got {item!r}")
+            raise UsageError(f"{option} must be KEY=VALUE, got {item!r}")
         key, value = (s.strip() for s in item.split("=", 1))
         if key in out:
-            raise UsageError(f"--param {key} given twice")
+            raise UsageError(f"{option} {key} given twice")
         f = fields.get(key)
         default = None if f is None else f.default
         if f is None or default is dataclasses.MISSING:
@@ -87,7 +90,7 @@ def parse_params(spec, items: list[str]) -> dict:
             else:
                 out[key] = value
         except ValueError:
-            raise UsageError(f"--param {key}={value!r}: expected {expected} (default {default!r})") from None
+            raise UsageError(f"{option} {key}={value!r}: expected {expected} (default {default!r})") from None
     return out
 
 
@@ -114,6 +117,27 @@ def _number(v: str):
         return int(v)
     except ValueError:
         return float(v)
+
+
+def _disparity_source(text: str) -> tuple[str, str | None]:
+    """``gt`` | ``none`` | ``estimated[:NAME]`` -> (source, estimator name or None)."""
+    source, _, name = text.partition(":")
+    if source not in ("gt", "none", "estimated") or (name and source != "estimated"):
+        raise UsageError(f"--disparity must be gt, none or estimated[:NAME], got {text!r}")
+    if source == "estimated" and name:
+        from lfbench.estimate import ESTIMATORS
+
+        ESTIMATORS.get(name)  # unknown -> one line with "did you mean"
+    return source, name or None
+
+
+def _estimator_params(name: str | None, items: list[str]) -> dict:
+    from lfbench.estimate import DEFAULT_ESTIMATOR, ESTIMATORS
+
+    spec = ESTIMATORS.get(name or DEFAULT_ESTIMATOR)
+    values = parse_params(spec, items, option="--estimator-param")
+    spec.make_params(**values)  # bad names or values: one line, before loading anything
+    return values
 
 
 def write_image(path: Path, img: np.ndarray) -> None:
@@ -161,11 +185,8 @@ def cmd_refocus(args) -> int:
         params = spec.make_params(**parse_params(spec, args.param))
     except TypeError as e:
         raise UsageError(str(e)) from None
-    if args.disparity == "estimated":
-        raise UsageError(
-            "--disparity estimated: no disparity estimator is available in lfbench yet; "
-            "use --disparity gt (the stored ground truth) or none"
-        )
+    source, estimator = _disparity_source(args.disparity)
+    est_params = _estimator_params(estimator, args.estimator_param) if source == "estimated" else {}
     folder = Path(args.lf_dir)
     if not folder.is_dir():
         raise FileNotFoundError(f"LF_DIR {folder} is not a folder")
@@ -182,12 +203,23 @@ def cmd_refocus(args) -> int:
                 f"use --subsample <= {max((min(S0, T0) - 1) // 2, 1)}"
             )
     focus, aperture = args.focus * A, args.aperture / A
-    if spec.needs is not Needs.NONE:
-        if args.disparity == "none":
+    disparity = None
+    if spec.needs is Needs.OPTIONAL and source == "none":
+        pass  # the method works without: it gets none
+    elif spec.needs is Needs.OPTIONAL and source == "gt" and lf.centre_disparity is None:
+        pass
+    elif spec.needs is not Needs.NONE:
+        if source == "none":
             raise UsageError(f"method {spec.name!r} needs disparity ({spec.needs.value}); --disparity none gives it none")
-        if lf.centre_disparity is None:
-            raise UsageError(f"method {spec.name!r} needs disparity, but {folder} stores no ground truth disparity")
-    request = make_request(lf, spec, focus=focus, aperture=aperture)
+        if source == "gt" and lf.centre_disparity is None:
+            raise UsageError(f"method {spec.name!r} needs disparity, but {folder} stores no ground truth disparity; "
+                             "try --disparity estimated")
+        if source == "estimated":
+            from lfbench.estimate import estimate_disparity
+
+            views = "all" if spec.needs is Needs.ALL else "centre"
+            disparity = estimate_disparity(lf, estimator, views=views, **est_params)
+    request = make_request(lf, spec, focus=focus, aperture=aperture, disparity=disparity)
     result = run_method(spec, lf, request, params)
     write_image(out, result.image)
     S, T = lf.grid_shape

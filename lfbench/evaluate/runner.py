@@ -63,16 +63,18 @@ def _gt(lf: LightField):
     return lf.disparity if lf.disparity is not None else lf.centre_disparity
 
 
+ESTIMATED = "estimated"  # the source that runs the suite's disparity estimator (lfbench.evaluate.estimates)
 DISPARITY_SOURCES: dict[str, Callable[[LightField], np.ndarray | None]] = {"gt": _gt}
 """Name -> function(light field as the method sees it) -> disparity or None (skipped).
 
-The plug point for estimated disparity: ``register_disparity_source("estimated", fn)``
-where ``fn`` estimates from the (subsampled) views.  ``none`` is implicit: the
-source of every method with ``needs="none"``."""
+Other sources plug in with ``register_disparity_source(name, fn)``, ``fn`` taking the
+(subsampled) light field the method sees.  ``estimated`` is built in (the suite's
+estimator, :func:`_disparity_for`); ``none`` is implicit: the source of every method
+with ``needs="none"``."""
 
 
 def register_disparity_source(name: str, fn: Callable[[LightField], np.ndarray | None]) -> None:
-    if name in DISPARITY_SOURCES or name == "none":
+    if name in DISPARITY_SOURCES or name in ("none", ESTIMATED):
         raise ValueError(f"disparity source {name!r} is registered already")
     DISPARITY_SOURCES[name] = fn
 
@@ -184,9 +186,10 @@ def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
                 for a in g.alpha_s:
                     for src in sources:
                         c = Case(gi, sc, m, a, src, params)
+                        est = _estimator_id(suite) if src == ESTIMATED else None
                         c.key = _h({"v": PROTOCOL_VERSION, "scene": skey, "method": m, "mv": method_version(spec),
                                     "params": params, "alpha": a, "disparity": src, "refs": refs_id, "core": core,
-                                    "crop": suite.crop, "focus": g.focus, "preset": g.preset})
+                                    "crop": suite.crop, "focus": g.focus, "preset": g.preset, "estimator": est})
                         cases.append(c)
     return cases
 
@@ -203,6 +206,15 @@ def _check_scene_usable(scene) -> None:
     if not isinstance(arrays, dict) or "disparity" not in arrays:
         raise SetupError(f"scene {scene.name!r}: {scene.source} has no disparity, so the protocol's focus "
                          "(the middle of the disparity range) is undefined")
+
+
+def _estimator_id(suite: Suite) -> list:
+    """What an estimated case's result depends on besides the protocol: the estimator, its code, its parameters."""
+    from lfbench.estimate import DEFAULT_ESTIMATOR, ESTIMATORS
+
+    name = suite.estimator or DEFAULT_ESTIMATOR
+    spec = ESTIMATORS.get(name)
+    return [name, object_version(spec.fn), sorted(suite.estimator_params.items())]
 
 
 def _methods(suite: Suite, methods: list[str] | None) -> list[str]:
@@ -233,6 +245,8 @@ class Prepared:
     d_range: tuple[float, float]
     crop: int
     references: dict  # name -> image or an error string (skipped)
+    scene_key: str = ""
+    cache_dir: str | Path | None = None  # the render cache, where estimates are cached too
 
 
 def load_lightfield(suite: Suite, gi: int, scene, *, cache_dir=None, progress=True) -> LightField:
@@ -310,7 +324,7 @@ def prepare_scene(suite: Suite, gi: int, lf: LightField, *, cases_dir: Path, ske
     for name, img in refs.items():
         if not isinstance(img, str):
             _save_png(cases_dir / "refs" / f"{skey}-{name}.png", img)
-    return Prepared(lf, focus, rho, mid, (d_min, d_max), crop, refs)
+    return Prepared(lf, focus, rho, mid, (d_min, d_max), crop, refs, scene_key=skey)
 
 
 def _save_png(path: Path, image: np.ndarray) -> None:
@@ -338,10 +352,11 @@ def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: 
         **_machine.record(),
     }
     try:
-        request_kwargs = _disparity_for(case, lf)
+        request_kwargs = _disparity_for(case, lf, suite, prep)
     except Skip as e:
         rec.update(status="skipped", error=str(e))
         return rec
+    rec.update(request_kwargs.pop("_estimate", {}))
     spec = METHODS.get(case.method)
     params = spec.make_params(**case.params)
     with warnings.catch_warnings(record=True) as caught:
@@ -376,12 +391,28 @@ def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: 
     return rec
 
 
-def _disparity_for(case: Case, lf: LightField) -> dict:
-    """``{"disparity": map}`` from the case's disparity source, ``{}`` for ``none``; Skip when unavailable."""
+def _disparity_for(case: Case, lf: LightField, suite: Suite, prep: Prepared) -> dict:
+    """``{"disparity": map}`` from the case's disparity source, ``{}`` for ``none``; Skip when unavailable.
+
+    ``estimated`` is the suite's estimator run on `lf`, the light field the method sees
+    (:mod:`lfbench.evaluate.estimates`: cached, scored against the ground truth); its record goes
+    into ``{"estimate": ...}`` beside the map.
+    """
     if case.disparity == "none":
         return {}
+    if case.disparity == ESTIMATED:
+        from lfbench.evaluate.estimates import estimate_for_case
+
+        try:
+            est = estimate_for_case(lf, scene_key=prep.scene_key, alpha_s=case.alpha_s, estimator=suite.estimator,
+                                    params=suite.estimator_params, cache_dir=prep.cache_dir)
+        except ValueError as e:  # an estimator that cannot serve this light field (too few views, ...)
+            raise Skip(f"no estimated disparity: {e}") from None
+        info = {"estimator": est.estimator, "estimate_seconds": est.seconds,
+                **{f"est_{k}": v for k, v in est.accuracy.items() if k != "pixels"}}
+        return {"disparity": est.disparity, "_estimate": info}
     if case.disparity not in DISPARITY_SOURCES:
-        raise Skip(f"disparity source {case.disparity!r} is not available (known: {', '.join(DISPARITY_SOURCES)})")
+        raise Skip(f"disparity source {case.disparity!r} is not available (known: {', '.join(DISPARITY_SOURCES)}, {ESTIMATED})")
     d = DISPARITY_SOURCES[case.disparity](lf)
     if d is None:
         raise Skip(f"the light field has no {case.disparity!r} disparity")
@@ -522,6 +553,7 @@ def _run_scene(run: _Run, gi: int, group_cases: list[Case]) -> None:
     try:
         lf = load_lightfield(suite, gi, sc, cache_dir=run.cache_dir, progress=run.progress)
         prep = prepare_scene(suite, gi, lf, cases_dir=cases_dir, skey=skey)
+        prep.cache_dir = run.cache_dir
     except (ValueError, RuntimeError) as e:  # OSError, MemoryError and bugs go through as they are
         raise SetupError(f"scene {sc.name!r} could not be prepared: {type(e).__name__}: {e}") from e
     ff = suite.fractional_focus

@@ -13,6 +13,7 @@ or a path to a ``.toml`` file.  Layout::
     warmup = 1
     crop = "auto"                     # or a border width in pixels
     slow_seconds = 60                 # a case whose first run is slower is timed once
+    estimator = "flow"                # the `estimated` disparity source (or a table: name = ..., parameters)
 
     [[groups]]
     preset = "hci"                    # the `preset` column; also the renderer preset
@@ -50,7 +51,7 @@ FOCUS_MODES = ("middle", "near", "far")
 PRESET_VIEWS = {"hci": 9, "stanford": 17, "stanford_full": 17}
 PRESET_SIZES = {"hci": 512, "stanford": 512, "stanford_full": 1024}
 
-_TOP_KEYS = {"name", "description", "methods", "disparity", "references", "repeats", "warmup", "crop",
+_TOP_KEYS = {"name", "description", "methods", "disparity", "references", "repeats", "warmup", "crop", "estimator",
              "slow_seconds", "groups", "params", "fractional_focus"}
 _GROUP_KEYS = {"preset", "render_preset", "full_preset", "views", "size", "alpha_s", "focus", "scenes"}
 
@@ -101,6 +102,8 @@ class Suite:
     slow_seconds: float
     groups: tuple[Group, ...]
     params: dict = field(default_factory=dict)
+    estimator: str | None = None  # the `estimated` source's estimator (None: lfbench.estimate's default)
+    estimator_params: dict = field(default_factory=dict)
     fractional_focus: FractionalFocus | None = None
 
     def n_scenes(self) -> int:
@@ -207,6 +210,8 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
             if m not in methods:
                 raise err(f"params.{m}", f"method {m!r} is not in this suite's methods {list(methods)}")
 
+    estimator, estimator_params = _parse_estimator(doc.get("estimator"), err)
+
     ff = doc.get("fractional_focus")
     fractional = None
     if ff is not None:
@@ -227,7 +232,28 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
         name=name, path=path, description=str(doc.get("description", "")), methods=methods,
         disparity=disparity, references=references, repeats=repeats, warmup=warmup, crop=crop,
         slow_seconds=float(slow), groups=tuple(groups), params=params, fractional_focus=fractional,
+        estimator=estimator, estimator_params=estimator_params,
     )
+
+
+def _parse_estimator(doc, err) -> tuple[str | None, dict]:
+    """``estimator = "flow"`` or ``[estimator] name = "plane_sweep"`` plus its parameters."""
+    if doc is None:
+        return None, {}
+    if isinstance(doc, str):
+        doc = {"name": doc}
+    if not isinstance(doc, dict) or not isinstance(doc.get("name"), str):
+        raise err("estimator", f"expected an estimator name or a table with name = \"...\" and its parameters, got {doc!r}")
+    from lfbench.estimate import ESTIMATORS
+
+    name = doc["name"]
+    try:
+        spec = ESTIMATORS.get(name)
+        params = {k: v for k, v in doc.items() if k != "name"}
+        spec.make_params(**params)
+    except ValueError as e:
+        raise err("estimator", str(e)) from None
+    return name, params
 
 
 def _parse_group(g, gi, err, base: Path, full: bool) -> Group:

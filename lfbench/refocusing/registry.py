@@ -59,7 +59,8 @@ class ParameterError(TypeError, ValueError):
 class Needs(str, enum.Enum):
     """Which disparity a method needs."""
 
-    NONE = "none"  # works from the views alone (SAS, FDL)
+    NONE = "none"  # works from the views alone (SAS)
+    OPTIONAL = "optional"  # uses the refocus view's map when there is one, works without (FDL: its layers' range)
     CENTRE = "centre"  # the disparity map of the refocus view (spatio-angular, SIBR)
     ALL = "all"  # every view's disparity map
 

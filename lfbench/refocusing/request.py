@@ -187,6 +187,8 @@ def _resolve_disparity(lf: LightField, spec: MethodSpec, disparity, centre) -> n
     S, T = lf.grid_shape
     H, W = lf.image_shape
     if disparity is None:
+        if lf.centre_disparity is None and spec.needs is Needs.OPTIONAL:
+            return None
         if lf.centre_disparity is None:
             raise ValueError(
                 f"method {spec.name!r} needs disparity ({spec.needs.value}), but the light field has none "
@@ -208,7 +210,7 @@ def _resolve_disparity(lf: LightField, spec: MethodSpec, disparity, centre) -> n
         if d.ndim != 4:
             raise ValueError(f"method {spec.name!r} needs every view's disparity (S, T, H, W), got shape {d.shape}")
         return d
-    # Needs.CENTRE: the map of the refocus view.
+    # Needs.CENTRE and OPTIONAL: the map of the refocus view.
     if d.ndim == 4:
         i, j = centre
         hit = lf.view_index((i, j))
