@@ -7,7 +7,10 @@ import pandas as pd
 from lfbench.report.claims import MARGIN, PSNR_MARGIN_DB, evaluate, render_claims
 from lfbench.report.published import PAPER_NAMES, PUBLISHED, PUBLISHED_TIMES
 
-LABEL_TO_METHOD = {v: k for k, v in PAPER_NAMES.items()} | {"SLFR": "slfr"}
+# The paper's "Ours" rows are its own (printed) filter: lfbench's spatio_angular_paper variant.
+LABEL_TO_METHOD = {"SAS": "sas", "FDL": "fdl", "SLFR": "slfr", "SIBR": "sibr",
+                   "Ours": "spatio_angular_paper", "Ours w/ MS": "spatio_angular_paper_ms"}
+assert set(LABEL_TO_METHOD.values()) <= set(PAPER_NAMES)
 
 
 def published_rows(scene="paper"):
@@ -32,10 +35,11 @@ def published_rows(scene="paper"):
     return pd.DataFrame(out)
 
 
-def by_id(claims):
+def by_id(claims, variant="paper"):
     out = {}
     for c in claims:
-        out.setdefault(c.id, []).append(c.status)
+        if c.variant == variant:
+            out.setdefault(c.id, []).append(c.status)
     return out
 
 
@@ -43,8 +47,9 @@ def test_the_papers_own_numbers_pass_every_claim():
     claims = evaluate(published_rows())
     s = by_id(claims)
     assert set(s) == {"sparsest", "sas_dense", "ms_quality", "ms_faster", "between"}
-    bad = [(c.id, c.scope, c.status, c.detail) for c in claims if c.status != "PASS"]
+    bad = [(c.id, c.scope, c.status, c.detail) for c in claims if c.variant == "paper" and c.status != "PASS"]
     assert bad == []
+    assert set(by_id(claims, "lfbench")["sparsest"]) == {"MISSING"}  # the fixture has no lfbench rows
     # 2 presets x 1 reference; HCI alpha 2 only; 5 alpha columns
     assert len(s["sparsest"]) == 2 and len(s["sas_dense"]) == 1 and len(s["between"]) == 5
 
@@ -52,8 +57,8 @@ def test_the_papers_own_numbers_pass_every_claim():
 def test_single_scale_would_fail_between_on_the_papers_table_3():
     # The sentence's reading matters: with single-scale times in place of MS, Table 3 fails in all columns.
     df = published_rows()
-    ms = df["method"] == "spatio_angular_ms"
-    single = df[df["method"] == "spatio_angular"].set_index(["preset", "alpha_s", "disparity"])["seconds"]
+    ms = df["method"] == "spatio_angular_paper_ms"
+    single = df[df["method"] == "spatio_angular_paper"].set_index(["preset", "alpha_s", "disparity"])["seconds"]
     df.loc[ms, "seconds"] = [single.get((p, a, d), math.nan) for p, a, d in zip(df[ms]["preset"], df[ms]["alpha_s"], df[ms]["disparity"])]
     s = by_id(evaluate(df))
     assert s["between"] == ["FAIL"] * 5
@@ -64,18 +69,18 @@ def test_failures_are_reported_with_numbers():
     sel = (df["method"] == "fdl") & (df["preset"] == "hci") & (df["alpha_s"] == 4)
     df.loc[sel, "psnr"] = 45.0  # FDL beats ours at the sparsest setting
     claims = evaluate(df)
-    c = next(c for c in claims if c.id == "sparsest" and c.scope.startswith("hci"))
-    assert c.status == "FAIL" and "fdl 45.00 dB" in c.detail and "spatio_angular 39.84 dB" in c.detail
+    c = next(c for c in claims if c.id == "sparsest" and c.scope.startswith("hci") and c.variant == "paper")
+    assert c.status == "FAIL" and "fdl 45.00 dB" in c.detail and "spatio_angular_paper 39.84 dB" in c.detail
 
 
 def test_ties_within_the_margin_do_not_pass():
     df = published_rows()
-    q = df[(df["method"] == "spatio_angular") & (df["preset"] == "hci") & (df["alpha_s"] == 2) & (df["disparity"] == "gt")]
-    sel = (df["method"] == "spatio_angular_ms") & (df["preset"] == "hci") & (df["alpha_s"] == 2) & (df["disparity"] == "gt")
+    q = df[(df["method"] == "spatio_angular_paper") & (df["preset"] == "hci") & (df["alpha_s"] == 2) & (df["disparity"] == "gt")]
+    sel = (df["method"] == "spatio_angular_paper_ms") & (df["preset"] == "hci") & (df["alpha_s"] == 2) & (df["disparity"] == "gt")
     df.loc[sel, "psnr"] = float(q["psnr"].iloc[0]) - 0.9 * PSNR_MARGIN_DB  # lower, but within the margin
-    t = df[(df["method"] == "spatio_angular") & (df["preset"] == "hci") & (df["alpha_s"] == 2)]["seconds"].iloc[0]
-    df.loc[(df["method"] == "spatio_angular_ms") & (df["preset"] == "hci") & (df["alpha_s"] == 2), "seconds"] = t / (1 + 0.9 * MARGIN)
-    s = {(c.id, c.scope): c.status for c in evaluate(df)}
+    t = df[(df["method"] == "spatio_angular_paper") & (df["preset"] == "hci") & (df["alpha_s"] == 2)]["seconds"].iloc[0]
+    df.loc[(df["method"] == "spatio_angular_paper_ms") & (df["preset"] == "hci") & (df["alpha_s"] == 2), "seconds"] = t / (1 + 0.9 * MARGIN)
+    s = {(c.id, c.scope): c.status for c in evaluate(df) if c.variant == "paper"}
     assert s[("ms_quality", "hci, alpha_s=2, dense_sas")] == "FAIL"
     assert s[("ms_faster", "hci, alpha_s=2")] == "FAIL"
 
@@ -86,19 +91,19 @@ def test_methods_are_compared_on_common_scenes_only():
     a = published_rows("easy")
     b = published_rows("hard")
     b.loc[:, "psnr"] = b["psnr"] - 20
-    b.loc[b["method"] == "spatio_angular", "status"] = "failed"
-    b.loc[b["method"] == "spatio_angular", "psnr"] = math.nan
+    b.loc[b["method"] == "spatio_angular_paper", "status"] = "failed"
+    b.loc[b["method"] == "spatio_angular_paper", "psnr"] = math.nan
     claims = evaluate(pd.concat([a, b]))
-    c = next(c for c in claims if c.id == "sparsest" and c.scope.startswith("hci"))
+    c = next(c for c in claims if c.id == "sparsest" and c.scope.startswith("hci") and c.variant == "paper")
     assert c.status == "PASS" and "left out: hard" in c.detail
     assert "sas 36.14 dB" in c.detail  # the easy scene's value, not the mean with the hard one
 
 
 def test_missing_methods_are_not_pass():
     df = published_rows()
-    s = by_id(evaluate(df[df["method"] != "spatio_angular_ms"]))
+    s = by_id(evaluate(df[df["method"] != "spatio_angular_paper_ms"]))
     assert set(s["ms_faster"]) == {"MISSING"} and set(s["ms_quality"]) == {"MISSING"} and set(s["between"]) == {"MISSING"}
-    s = by_id(evaluate(df[df["method"] != "spatio_angular"]))
+    s = by_id(evaluate(df[df["method"] != "spatio_angular_paper"]))
     assert set(s["sparsest"]) == {"MISSING"} and set(s["sas_dense"]) == {"MISSING"}
 
 

@@ -272,3 +272,7 @@ def test_estimated_disparity_rows_are_computed_cached_and_scored(tmp_path):
     assert np.isfinite(est["est_mse100"]).all()
     assert df[df["disparity"] == "gt"]["estimator"].isna().all()
     assert len(list((tmp_path / "cache" / "estimates").glob("flow-*.npz"))) == 2  # one per alpha_s
+    written = build_reports(df, tmp_path / "out", cases_dir=tmp_path / "out" / "cases")
+    md = (tmp_path / "out" / "disparity.md").read_text()
+    assert "BadPix 0.07" in md and "| hci | lf_twoplane | 2 | flow |" in md
+    assert tmp_path / "out" / "disparity.png" in written

@@ -16,7 +16,9 @@ def test_shipped_suites_load():
     paper = load_suite("paper")
     assert [g.preset for g in paper.groups] == ["hci", "stanford"]
     assert paper.groups[0].alpha_s == (2, 4) and paper.groups[1].alpha_s == (2, 4, 8)
-    assert paper.methods is None  # every registered method
+    # the paper's comparison: its filter as printed beside the improved one, every baseline, GT and estimated
+    assert {"spatio_angular_paper", "spatio_angular", "sas", "fdl", "sibr", "slfr"} <= set(paper.methods)
+    assert paper.disparity == ("gt", "estimated") and paper.gt_only == ("slfr_gt",)
     assert set(paper.references) == {"dense_sas", "thin_lens"} and paper.repeats >= 3
     assert paper.groups[1].render_preset == "stanford"
     assert load_suite("paper", full=True).groups[1].render_preset == "stanford_full"

@@ -30,13 +30,13 @@ def hand_made():
 def test_means_and_marks():
     t = tables.score_table(hand_made(), "hci", "thin_lens")
     cells = dict(t["rows"])
-    assert cells["SAS"][2]["psnr"] == 40 and cells["Ours - GT"][4]["psnr"] == 33
+    assert cells["SAS"][2]["psnr"] == 40 and cells["Ours (lfbench) - GT"][4]["psnr"] == 33
     assert cells["SIBR - GT"][4]["state"] == "x"
     md = "\n".join("|".join(r) for r in tables._marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}",
                                                          lambda s: f"**{s}**", lambda s: f"*{s}*"))
     # alpha 2: sas 40 best, ours 39 second; alpha 4: ours 33 best, fdl 31 second, sas 30 unmarked
     assert "SAS|**40.00** / **0.940**" in md
-    assert "Ours - GT|*39.00* / *0.939*|**33.00** / **0.933**" in md
+    assert "Ours (lfbench) - GT|*39.00* / *0.939*|**33.00** / **0.933**" in md
     assert "FDL|38.00 / 0.938|*31.00* / *0.931*" in md
     assert "SIBR - GT|35.00 / 0.935|x" in md
 
@@ -48,7 +48,7 @@ def test_ranks_ties_and_nan():
 def test_write_tables_has_every_method_and_the_published_numbers(tmp_path):
     tables.write_tables(hand_made(), tmp_path)
     md = (tmp_path / "tables.md").read_text()
-    for label in ("SAS", "FDL", "Ours - GT", "SIBR - GT"):
+    for label in ("SAS", "FDL", "Ours (lfbench) - GT", "SIBR - GT"):
         assert f"| {label} |" in md
     assert "Table 1 (published" in md and "47.23 / 0.997" in md and "39.84 / 0.991" in md
     assert "Table 3 (published" in md and "17.33" in md

@@ -183,6 +183,8 @@ def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
             skey = scene_key(suite, gi, sc)
             for m, (spec, params) in specs.items():
                 sources = ["none"] if spec.needs is Needs.NONE else [s for s in suite.disparity if s != "none"]
+                if m in suite.gt_only:
+                    sources = [s for s in sources if s == "gt"]
                 for a in g.alpha_s:
                     for src in sources:
                         c = Case(gi, sc, m, a, src, params)
@@ -247,6 +249,7 @@ class Prepared:
     references: dict  # name -> image or an error string (skipped)
     scene_key: str = ""
     cache_dir: str | Path | None = None  # the render cache, where estimates are cached too
+    cases_dir: Path | None = None  # where the run keeps its data (estimated maps for the report's figure)
 
 
 def load_lightfield(suite: Suite, gi: int, scene, *, cache_dir=None, progress=True) -> LightField:
@@ -408,6 +411,8 @@ def _disparity_for(case: Case, lf: LightField, suite: Suite, prep: Prepared) -> 
                                     params=suite.estimator_params, cache_dir=prep.cache_dir)
         except ValueError as e:  # an estimator that cannot serve this light field (too few views, ...)
             raise Skip(f"no estimated disparity: {e}") from None
+        if prep.cases_dir is not None:
+            _save_estimate(prep.cases_dir, suite.groups[case.group].preset, case, est, lf)
         info = {"estimator": est.estimator, "estimate_seconds": est.seconds,
                 **{f"est_{k}": v for k, v in est.accuracy.items() if k != "pixels"}}
         return {"disparity": est.disparity, "_estimate": info}
@@ -419,12 +424,30 @@ def _disparity_for(case: Case, lf: LightField, suite: Suite, prep: Prepared) -> 
     return {"disparity": d}
 
 
+ESTIMATES_DIR = "estimates"  # under cases/: <preset>-<scene>-a<alpha_s>-<estimator>.npz, the maps the report draws
+
+
+def _save_estimate(cases_dir: Path, preset: str, case: Case, est, lf: LightField) -> None:
+    """The estimated and ground-truth centre maps, in full-grid px, for ``disparity.png`` (once per scene, alpha_s)."""
+    from lfbench.core.atomic import atomic_file
+
+    path = cases_dir / ESTIMATES_DIR / f"{preset}-{case.scene.name}-a{case.alpha_s}-{est.estimator}.npz"
+    if path.is_file():
+        return
+    gt = lf.centre_disparity
+    with atomic_file(path, "wb") as f:
+        np.savez_compressed(f, estimate=est.disparity / case.alpha_s,
+                            truth=(gt / case.alpha_s) if gt is not None else np.full_like(est.disparity, np.nan))
+
+
 def _timed_runs(spec, lf: LightField, request, params, *, repeats: int, warmup: int, slow_seconds: float):
     """(image of the first run, [(seconds, prepare, render)] of the timed runs): warm-ups, then the median's samples."""
     first = run_method(spec, lf, request, params)  # the first run is a warm-up and gives the image
+    if first.seconds > slow_seconds:  # a slow method: its own first run is the one timing (warm-up is noise there)
+        return first.image, [(first.seconds, first.prepare_seconds, first.render_seconds)]
     for _ in range(max(warmup, 1) - 1):
         run_method(spec, lf, request, params)
-    n = repeats if first.seconds <= slow_seconds else 1
+    n = repeats
     times = []
     for _ in range(n):
         r = run_method(spec, lf, request, params)
@@ -553,7 +576,7 @@ def _run_scene(run: _Run, gi: int, group_cases: list[Case]) -> None:
     try:
         lf = load_lightfield(suite, gi, sc, cache_dir=run.cache_dir, progress=run.progress)
         prep = prepare_scene(suite, gi, lf, cases_dir=cases_dir, skey=skey)
-        prep.cache_dir = run.cache_dir
+        prep.cache_dir, prep.cases_dir = run.cache_dir, run.cases_dir
     except (ValueError, RuntimeError) as e:  # OSError, MemoryError and bugs go through as they are
         raise SetupError(f"scene {sc.name!r} could not be prepared: {type(e).__name__}: {e}") from e
     ff = suite.fractional_focus

@@ -14,6 +14,7 @@ or a path to a ``.toml`` file.  Layout::
     crop = "auto"                     # or a border width in pixels
     slow_seconds = 60                 # a case whose first run is slower is timed once
     estimator = "flow"                # the `estimated` disparity source (or a table: name = ..., parameters)
+    gt_only = ["slfr_gt"]             # methods that run with the gt source only
 
     [[groups]]
     preset = "hci"                    # the `preset` column; also the renderer preset
@@ -51,7 +52,7 @@ FOCUS_MODES = ("middle", "near", "far")
 PRESET_VIEWS = {"hci": 9, "stanford": 17, "stanford_full": 17}
 PRESET_SIZES = {"hci": 512, "stanford": 512, "stanford_full": 1024}
 
-_TOP_KEYS = {"name", "description", "methods", "disparity", "references", "repeats", "warmup", "crop", "estimator",
+_TOP_KEYS = {"name", "description", "methods", "disparity", "references", "repeats", "warmup", "crop", "estimator", "gt_only",
              "slow_seconds", "groups", "params", "fractional_focus"}
 _GROUP_KEYS = {"preset", "render_preset", "full_preset", "views", "size", "alpha_s", "focus", "scenes"}
 
@@ -104,6 +105,7 @@ class Suite:
     params: dict = field(default_factory=dict)
     estimator: str | None = None  # the `estimated` source's estimator (None: lfbench.estimate's default)
     estimator_params: dict = field(default_factory=dict)
+    gt_only: tuple[str, ...] = ()  # methods run with the ground-truth source only (a "- GT" variant of another row)
     fractional_focus: FractionalFocus | None = None
 
     def n_scenes(self) -> int:
@@ -211,6 +213,11 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
                 raise err(f"params.{m}", f"method {m!r} is not in this suite's methods {list(methods)}")
 
     estimator, estimator_params = _parse_estimator(doc.get("estimator"), err)
+    gt_only = tuple(_str_list(doc.get("gt_only", []), err, "gt_only")) if doc.get("gt_only") else ()
+    if methods is not None:
+        for m in gt_only:
+            if m not in methods:
+                raise err("gt_only", f"method {m!r} is not in this suite's methods {list(methods)}")
 
     ff = doc.get("fractional_focus")
     fractional = None
@@ -232,7 +239,7 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
         name=name, path=path, description=str(doc.get("description", "")), methods=methods,
         disparity=disparity, references=references, repeats=repeats, warmup=warmup, crop=crop,
         slow_seconds=float(slow), groups=tuple(groups), params=params, fractional_focus=fractional,
-        estimator=estimator, estimator_params=estimator_params,
+        estimator=estimator, estimator_params=estimator_params, gt_only=gt_only,
     )
 
 

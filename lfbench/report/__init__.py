@@ -25,6 +25,9 @@ def build_reports(df, out: str | Path, *, cases_dir: Path | None = None) -> list
     written.append(plots.speed_vs_error(df, out / "speed_vs_error.png"))
     if cases_dir is not None and Path(cases_dir).is_dir():
         written.extend(plots.visuals(df, out, Path(cases_dir)))
+    from lfbench.report.disparity import write_disparity_report
+
+    written.extend(write_disparity_report(df, out, cases_dir))
     study = Path(cases_dir).parent / "fractional_focus.json" if cases_dir is not None else None
     if study is not None and study.is_file():
         written.append(write_fractional_focus(study, out / "fractional_focus.md"))

@@ -18,7 +18,7 @@ FDL_TARGETS = {"case": "5x5x512", "prepare": 2.0, "render": 0.1}
 def _published(method: str, paper_col):
     if paper_col is None:
         return None
-    label = PAPER_NAMES.get(method)
+    label = PAPER_NAMES.get(method, "").replace(" (lfbench)", "").replace(" (paper)", "")  # both variants vs the paper's
     cols = PUBLISHED_TIMES["columns"]
     for lab, vals in PUBLISHED_TIMES["rows"]:
         if lab == label and tuple(paper_col) in cols:

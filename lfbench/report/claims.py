@@ -33,9 +33,10 @@ from pathlib import Path
 from lfbench.core.atomic import atomic_file
 from lfbench.report.published import capped_psnr
 
-PROPOSED = "spatio_angular"
-PROPOSED_MS = "spatio_angular_ms"
-COMPETITORS = ("sas", "fdl", "sibr", "slfr")  # those with results take part
+# The proposed filter in two variants, each claim checked for each: as printed, and lfbench's improved one.
+VARIANTS = {"paper": ("spatio_angular_paper", "spatio_angular_paper_ms"),
+            "lfbench": ("spatio_angular", "spatio_angular_ms")}
+COMPETITORS = ("sas", "fdl", "sibr", "slfr", "slfr_gt")  # those with results take part
 SOURCES = ("gt", "estimated")
 MARGIN = 0.05
 PSNR_MARGIN_DB = 10 * math.log10(1 + MARGIN)
@@ -63,6 +64,7 @@ class Claim:
     scope: str  # e.g. "hci, alpha_s=4, thin_lens"
     status: str  # PASS | FAIL | MISSING
     detail: str
+    variant: str = "paper"  # which variant of the proposed filter (VARIANTS)
 
 
 def higher(a: float, b: float) -> bool:
@@ -115,46 +117,55 @@ def evaluate(df) -> list[Claim]:
     first_ref = df.drop_duplicates(["preset", "scene", "method", "alpha_s", "disparity"]).assign(reference="-")
     secs = _Scores(first_ref, "seconds")
     claims: list[Claim] = []
+    for variant, (single, ms) in VARIANTS.items():
+        for c in _claims_of(psnr, secs, df, single, ms):
+            claims.append(Claim(c.id, c.text, c.scope, c.status, c.detail, variant))
+    return claims
+
+
+def _claims_of(psnr: _Scores, secs: _Scores, df, single: str, ms: str) -> list[Claim]:
+    claims: list[Claim] = []
     for p in sorted(df["preset"].unique()):
         alphas = sorted(int(a) for a in df[df["preset"] == p]["alpha_s"].unique())
         refs = sorted(df[df["preset"] == p]["reference"].unique())
         if not alphas:
             continue
         for r in refs:
-            claims.append(_sparsest(psnr, p, alphas[-1], r))
+            claims.append(_sparsest(psnr, p, alphas[-1], r, single))
         if p == "hci" and 2 in alphas and "dense_sas" in refs:
-            claims.append(_sas_dense(psnr, p))
+            claims.append(_sas_dense(psnr, p, single, ms))
         for a in alphas:
             for r in refs:
-                claims.append(_pair(psnr, "ms_quality", p, a, r, PROPOSED, PROPOSED_MS, "dB"))
-            claims.append(_pair(secs, "ms_faster", p, a, "-", PROPOSED_MS, PROPOSED, "s"))
-            claims.append(_between(secs, p, a))
+                claims.append(_pair(psnr, "ms_quality", p, a, r, single, ms, "dB"))
+            claims.append(_pair(secs, "ms_faster", p, a, "-", ms, single, "s"))
+            claims.append(_between(secs, p, a, ms))
     return claims
 
 
-def _sparsest(psnr: _Scores, p, a, r) -> Claim:
+def _sparsest(psnr: _Scores, p, a, r, proposed: str) -> Claim:
     scope = f"{p}, alpha_s={a}, {r}"
     rivals = [m for m in COMPETITORS if m in psnr.methods(p, a, r)]
     if not rivals:
         return Claim("sparsest", CLAIMS["sparsest"], scope, "MISSING", "no competitor has a result")
-    means, note = psnr.common(p, a, r, [PROPOSED, *rivals])
+    means, note = psnr.common(p, a, r, [proposed, *rivals])
     if means is None:
         return Claim("sparsest", CLAIMS["sparsest"], scope, "MISSING", note)
-    ok = all(higher(means[PROPOSED], means[m]) for m in rivals)
+    ok = all(higher(means[proposed], means[m]) for m in rivals)
     return Claim("sparsest", CLAIMS["sparsest"], scope, "PASS" if ok else "FAIL", _fmt(means, "dB") + note)
 
 
-def _sas_dense(psnr: _Scores, p) -> Claim:
+def _sas_dense(psnr: _Scores, p, proposed: str, proposed_ms: str) -> Claim:
+    """SAS first, the proposed filter second, among the paper's methods (the competitors and its own MS)."""
     scope = f"{p}, alpha_s=2, dense_sas"
-    methods = psnr.methods(p, 2, "dense_sas")
-    if "sas" not in methods or PROPOSED not in methods or len(methods) < 3:
-        return Claim("sas_dense", CLAIMS["sas_dense"], scope, "MISSING", f"needs sas, {PROPOSED} and another method")
+    methods = [m for m in psnr.methods(p, 2, "dense_sas") if m in (*COMPETITORS, proposed, proposed_ms)]
+    if "sas" not in methods or proposed not in methods or len(methods) < 3:
+        return Claim("sas_dense", CLAIMS["sas_dense"], scope, "MISSING", f"needs sas, {proposed} and another method")
     means, note = psnr.common(p, 2, "dense_sas", methods)
     if means is None:
         return Claim("sas_dense", CLAIMS["sas_dense"], scope, "MISSING", note)
-    others = [m for m in methods if m not in ("sas", PROPOSED)]
+    others = [m for m in methods if m not in ("sas", proposed)]
     ok = all(higher(means["sas"], means[m]) for m in methods if m != "sas") and all(
-        higher(means[PROPOSED], means[m]) for m in others)
+        higher(means[proposed], means[m]) for m in others)
     return Claim("sas_dense", CLAIMS["sas_dense"], scope, "PASS" if ok else "FAIL", _fmt(means, "dB") + note)
 
 
@@ -174,28 +185,31 @@ def _pair(scores: _Scores, cid: str, p, a, r, better: str, worse: str, unit: str
     return Claim(cid, CLAIMS[cid], scope, "PASS" if ok else "FAIL", detail)
 
 
-def _between(secs: _Scores, p, a) -> Claim:
+def _between(secs: _Scores, p, a, proposed_ms: str) -> Claim:
     scope = f"{p}, alpha_s={a}"
-    means, note = secs.common(p, a, "-", ["sas", PROPOSED_MS, "sibr"])
+    means, note = secs.common(p, a, "-", ["sas", proposed_ms, "sibr"])
     if means is None:
         return Claim("between", CLAIMS["between"], scope, "MISSING", note)
-    ok = faster(means["sas"], means[PROPOSED_MS]) and faster(means[PROPOSED_MS], means["sibr"])
+    ok = faster(means["sas"], means[proposed_ms]) and faster(means[proposed_ms], means["sibr"])
     return Claim("between", CLAIMS["between"], scope, "PASS" if ok else "FAIL", _fmt(means, "s") + note)
 
 
 def render_claims(claims: list[Claim]) -> str:
-    n = {s: sum(c.status == s for c in claims) for s in ("PASS", "FAIL", "MISSING")}
     lines = ["# The paper's claims on our data", "",
              "Alain & Smolic 2021, Sec. 4.1 and Table 3, checked on results.csv (`lfbench/report/claims.py` has the "
-             "exact tests). Reported as measured, not tuned to pass.", "",
+             "exact tests). Reported as measured, not tuned to pass. Each claim is checked for the filter as printed "
+             "(`paper`: spatio_angular_paper, _ms) and for lfbench's improved filter (`lfbench`: spatio_angular, _ms), "
+             "against the paper's methods.", "",
              f"Rules: methods are compared on the scenes where all of them have a score; one noise margin of "
              f"{MARGIN:.0%} for every comparison (times: ratio > {1 + MARGIN:.2f}; PSNR: > {PSNR_MARGIN_DB:.2f} dB, an "
-             "MSE ratio of 1.05); ground-truth disparity where present. The paper's own Tables 1-3 pass every claim.", "",
-             f"PASS {n['PASS']}, FAIL {n['FAIL']}, MISSING {n['MISSING']}.", ""]
-    lines += [f"- `{cid}`: {text}" for cid, text in CLAIMS.items()]
-    lines += ["", "| claim | scope | result | numbers |", "|---|---|---|---|"]
+             "MSE ratio of 1.05); ground-truth disparity where present. The paper's own Tables 1-3 pass every claim.", ""]
+    for variant in VARIANTS:
+        n = {s: sum(c.status == s and c.variant == variant for c in claims) for s in ("PASS", "FAIL", "MISSING")}
+        lines.append(f"- `{variant}`: PASS {n['PASS']}, FAIL {n['FAIL']}, MISSING {n['MISSING']}")
+    lines += [""] + [f"- `{cid}`: {text}" for cid, text in CLAIMS.items()]
+    lines += ["", "| claim | variant | scope | result | numbers |", "|---|---|---|---|---|"]
     for c in claims:
-        lines.append(f"| `{c.id}` | {c.scope} | **{c.status}** | {c.detail} |")
+        lines.append(f"| `{c.id}` | {c.variant} | {c.scope} | **{c.status}** | {c.detail} |")
     return "\n".join(lines) + "\n"
 
 

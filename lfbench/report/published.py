@@ -9,8 +9,12 @@ from __future__ import annotations
 PSNR_CAP_DB = 99.0  # an identical image (PSNR = inf) counts as 99 dB in every mean, plot and claim
 
 # Our method names -> the paper's row labels.
-PAPER_NAMES = {"sas": "SAS", "fdl": "FDL", "sibr": "SIBR", "spatio_angular": "Ours", "spatio_angular_ms": "Ours w/ MS"}
-METHOD_ORDER = ["sas", "fdl", "sibr", "spatio_angular", "spatio_angular_ms"]
+# "Ours (paper)" is the filter as printed (spatio_angular_paper); "Ours (lfbench)" the improved one (README).
+PAPER_NAMES = {"sas": "SAS", "fdl": "FDL", "slfr": "SLFR", "slfr_gt": "SLFR", "sibr": "SIBR",
+               "spatio_angular_paper": "Ours (paper)", "spatio_angular_paper_ms": "Ours w/ MS (paper)",
+               "spatio_angular": "Ours (lfbench)", "spatio_angular_ms": "Ours w/ MS (lfbench)"}
+METHOD_ORDER = ["sas", "fdl", "slfr", "slfr_gt", "sibr", "spatio_angular_paper", "spatio_angular_paper_ms",
+                "spatio_angular", "spatio_angular_ms"]
 DISPARITY_SUFFIX = {"gt": " - GT", "estimated": "", "none": ""}
 
 # Transcribed from /work/shared/paper.md (Tables 1-3).  (PSNR, SSIM) or None for "x".

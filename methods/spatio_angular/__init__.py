@@ -29,7 +29,13 @@ Where each step is, in the order of Algorithm 1:
   :func:`lfbench.ops.composite.composite`;
 * Algorithm 1 itself: :func:`.lfrefocus.lf_refocus`.
 
-Parameters: :class:`.params.SpatioAngularParams`, :class:`.params.SpatioAngularMSParams`.
+``spatio_angular_paper`` and ``spatio_angular_paper_ms`` are the filter as
+printed, for comparison (one centre mask for every view, Eq. 10's windows
+of half-width |d - d_F| on whole pixels, the unit disparity step, binary
+alpha_f): :mod:`.paper`, :mod:`.paper_kernels`.
+
+Parameters: :class:`.params.SpatioAngularParams`, :class:`.params.SpatioAngularMSParams`,
+:class:`.params.SpatioAngularPaperParams`.
 """
 
 from __future__ import annotations
@@ -37,9 +43,13 @@ from __future__ import annotations
 from lfbench import register_method
 
 from .lfrefocus import lf_refocus
-from .params import SpatioAngularMSParams, SpatioAngularParams
+from .paper import lf_refocus_paper
+from .params import SpatioAngularMSParams, SpatioAngularPaperParams, SpatioAngularParams
 
-__all__ = ["SpatioAngularMSParams", "SpatioAngularParams", "lf_refocus", "spatio_angular", "spatio_angular_ms"]
+__all__ = [
+    "SpatioAngularMSParams", "SpatioAngularPaperParams", "SpatioAngularParams", "lf_refocus", "lf_refocus_paper",
+    "spatio_angular", "spatio_angular_ms", "spatio_angular_paper", "spatio_angular_paper_ms",
+]
 
 
 @register_method("spatio_angular", params=SpatioAngularParams, needs="centre",
@@ -52,3 +62,15 @@ def spatio_angular(lf, request, params):
                  summary="spatio-angular filter, multi-scale (pyramid sigma = 1/2)")
 def spatio_angular_ms(lf, request, params):
     return lf_refocus(lf, request, params, multiscale=True)
+
+
+@register_method("spatio_angular_paper", params=SpatioAngularPaperParams, needs="centre",
+                 summary="the spatio-angular filter exactly as printed (Eq. 9-12, Alg. 1; Eq. 12 '+1' read '+alpha_F')")
+def spatio_angular_paper(lf, request, params):
+    return lf_refocus_paper(lf, request, params)
+
+
+@register_method("spatio_angular_paper_ms", params=SpatioAngularPaperParams, needs="centre",
+                 summary="the printed filter, multi-scale (level floor(log2 |d - d_F|), sigma = 1/2)")
+def spatio_angular_paper_ms(lf, request, params):
+    return lf_refocus_paper(lf, request, params, multiscale=True)

@@ -1,10 +1,11 @@
-"""Parameters of ``spatio_angular`` and ``spatio_angular_ms``; the shared ones are :class:`lfbench.ops.params.LayeredParams`."""
+"""Parameters of ``spatio_angular`` and ``spatio_angular_ms`` (the shared ones are :class:`lfbench.ops.params.LayeredParams`), and of the printed variants ``spatio_angular_paper`` / ``_paper_ms``."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from lfbench.core.validate import choice, number
+from lfbench.ops.composite import DENOMINATORS, FOREGROUND_ALPHAS
 from lfbench.ops.params import LayeredParams
 from lfbench.ops.shift import BORDERS
 
@@ -73,3 +74,30 @@ class SpatioAngularMSParams(SpatioAngularParams):
     def __post_init__(self):
         super().__post_init__()
         number("max_cell_px", self.max_cell_px, 0.5, 64)
+
+
+@dataclass(frozen=True)
+class SpatioAngularPaperParams:
+    """Parameters of ``spatio_angular_paper`` and ``spatio_angular_paper_ms`` (the filter as printed, :mod:`.paper`).
+
+    Everything else is fixed by the printed text: the disk aperture (Eq. 10),
+    the unit disparity step (Algorithm 1), bilinear shifts (Eq. 9), the
+    pyramid factor sigma = 1/2 and its level rule (Sec. 3).
+
+    Attributes
+    ----------
+    denominator : {"alpha_F", "one"}
+        Eq. 12's denominator term: ``+ alpha_F`` (default; the printed ``+ 1``
+        darkens the blurred background by ``I_b^d / (I_b^d + 1)``) or as
+        printed (:func:`lfbench.ops.composite.composite`).
+    foreground_alpha : {"binary", "coverage"}
+        alpha_f of Eq. 12: as printed, ``I_f^d > 0`` (default), or the
+        foreground's coverage ``min(I_f^d, 1)``, for comparison.
+    """
+
+    denominator: str = "alpha_F"
+    foreground_alpha: str = "binary"
+
+    def __post_init__(self):
+        choice("denominator", self.denominator, DENOMINATORS)
+        choice("foreground_alpha", self.foreground_alpha, FOREGROUND_ALPHAS)
