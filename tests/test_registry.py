@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import lfbench
+from lfbench.core import plugins
 from lfbench.refocusing import registry
 from lfbench.refocusing.registry import METHODS, Registry
 from tests.conftest import plane_lightfield
@@ -108,7 +109,7 @@ def test_entry_point_plugin(tmp_path, monkeypatch):
     )
     monkeypatch.syspath_prepend(str(tmp_path))
     ep = metadata.EntryPoint(name="ep_demo", value="lfbench_ep_demo", group=registry.ENTRY_POINT_GROUP)
-    monkeypatch.setattr(registry.metadata, "entry_points", lambda group=None: [ep] if group == registry.ENTRY_POINT_GROUP else [])
+    monkeypatch.setattr(plugins.metadata, "entry_points", lambda group=None: [ep] if group == registry.ENTRY_POINT_GROUP else [])
     try:
         METHODS.load_plugins(force=True)
         assert METHODS.get("ep_demo").source.startswith("entry point ep_demo")

@@ -1,0 +1,188 @@
+"""A registry of named plugins, written once: discovery, contained failures, "did you mean", parameters.
+
+:class:`PluginRegistry` is the one implementation behind the method registry
+(:mod:`lfbench.refocusing.registry`) and the estimator registry
+(:mod:`lfbench.estimate.registry`); it imports only the standard library and
+:mod:`lfbench.core.validate`.
+
+Where plugins come from, loaded once on first use (``force`` rescans):
+
+1. the modules of a built-in package (``builtin_package``);
+2. third-party packages through an entry-point group (``entry_point_group``);
+3. ``*.py`` files in the folders of a path variable (``path_variable``,
+   ``os.pathsep``-separated).
+
+A plugin that fails - anything but Ctrl-C, ``sys.exit`` included - becomes a
+``RuntimeWarning`` naming it, and whatever it registered before failing is
+taken back, so a half-imported plugin never leaves half its names behind.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import importlib.util
+import os
+import pkgutil
+import sys
+import warnings
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable
+
+from lfbench.core.validate import did_you_mean
+
+
+class UnknownNameError(KeyError, ValueError):
+    """No plugin of that name is registered (a ValueError: bad input, not a bug)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+class ParameterError(TypeError, ValueError):
+    """A plugin was given a parameter it does not have (a ValueError: bad input, not a bug)."""
+
+
+def make_params(kind: str, name: str, params: type, kwargs: dict):
+    """``params(**kwargs)``; unknown keys raise :class:`ParameterError` naming them and the valid ones."""
+    fields = {f.name for f in dataclasses.fields(params)}
+    unknown = sorted(set(kwargs) - fields)
+    if unknown:
+        hints = ", ".join(f"{u!r}{did_you_mean(u, fields)}" for u in unknown)
+        raise ParameterError(
+            f"{kind} {name!r} has no parameter {hints}; its parameters are: {', '.join(sorted(fields)) or 'none'}"
+        )
+    return params(**kwargs)
+
+
+def parameter_table(params: type) -> list[tuple[str, str, Any]]:
+    """(name, type, default) of every field of the dataclass ``params``; None where there is no default."""
+    rows = []
+    for f in dataclasses.fields(params):
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:  # type: ignore[misc]
+            default = f.default_factory()  # type: ignore[misc]
+        else:
+            default = None
+        t = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+        rows.append((f.name, t, default))
+    return rows
+
+
+class PluginRegistry:
+    """Named specs found in a built-in package, an entry-point group and a path variable.
+
+    A subclass sets the class attributes and adds a ``register`` decorator
+    that calls :meth:`_add`.
+    """
+
+    kind = "plugin"  # what one entry is, for messages ("estimator")
+    builtin_package = ""
+    entry_point_group = ""
+    path_variable = ""
+    unknown_error: type[UnknownNameError] = UnknownNameError
+
+    def __init__(self):
+        self._specs: dict[str, Any] = {}
+        self._loaded = False
+        self._loading_source = "builtin"
+        self.errors: dict[str, str] = {}  # plugin source -> error, for the listing command
+        self._imported: set[str] = set()  # sources already imported (a rescan skips them)
+
+    def _add(self, name: str, make_spec: Callable[[str], Any]) -> None:
+        """Register ``make_spec(source)`` under ``name``; a name registered twice is a ValueError."""
+        if name in self._specs:
+            raise ValueError(
+                f"{self.kind} {name!r} is registered twice: by {self._specs[name].source} and by {self._loading_source}"
+            )
+        self._specs[name] = make_spec(self._loading_source)
+
+    # ----------------------------------------------------------- discovery
+    def load_plugins(self, *, force: bool = False) -> None:
+        """Import built-in, entry-point and path plugins (once; ``force`` rescans for new ones)."""
+        if self._loaded and not force:
+            return
+        self._loaded = True
+        self._import_builtin()
+        for ep in metadata.entry_points(group=self.entry_point_group):
+            self._guarded(f"entry point {ep.name} ({ep.value})", ep.load)
+        for folder in filter(None, os.environ.get(self.path_variable, "").split(os.pathsep)):
+            self._import_folder(Path(folder))
+
+    def _guarded(self, source: str, load: Callable[[], Any]) -> None:
+        """Run one plugin's import; a failure becomes a warning naming it and its registrations are taken back."""
+        if source in self._imported:
+            return
+        self._imported.add(source)
+        previous, self._loading_source = self._loading_source, source
+        before = set(self._specs)
+        try:
+            load()
+        except KeyboardInterrupt:
+            raise
+        except BaseException as e:  # a broken plugin must not break the harness
+            for name in set(self._specs) - before:
+                del self._specs[name]
+            self.errors[source] = f"{type(e).__name__}: {e}"
+            warnings.warn(f"lfbench: {self.kind} plugin {source} failed to load: {type(e).__name__}: {e}", RuntimeWarning)
+        finally:
+            self._loading_source = previous
+
+    def _import_builtin(self) -> None:
+        pkg = importlib.import_module(self.builtin_package)
+        for mod in sorted(pkgutil.iter_modules(pkg.__path__), key=lambda m: m.name):
+            if not mod.name.startswith("_"):
+                full = f"{self.builtin_package}.{mod.name}"
+                self._guarded(f"builtin:{mod.name}", lambda m=full: importlib.import_module(m))
+
+    def _import_folder(self, folder: Path) -> None:
+        if not folder.is_dir():
+            warnings.warn(f"lfbench: {self.path_variable} names {folder}, which is not a folder", RuntimeWarning)
+            return
+        for path in sorted(folder.glob("*.py")):
+            if not path.name.startswith("_"):
+                self._guarded(str(path), lambda p=path: _import_file(p, self.kind))
+
+    # --------------------------------------------------------------- access
+    def get(self, name: str):
+        """The spec registered as ``name``; else :attr:`unknown_error` with "did you mean" and the known names."""
+        self.load_plugins()
+        try:
+            return self._specs[name]
+        except (KeyError, TypeError):
+            raise self.unknown_error(
+                f"unknown {self.kind} {name!r}{did_you_mean(str(name), self._specs)}; "
+                f"known: {', '.join(sorted(self._specs))}"
+            ) from None
+
+    def names(self) -> list[str]:
+        self.load_plugins()
+        return sorted(self._specs)
+
+    def specs(self) -> list:
+        return [self._specs[n] for n in self.names()]
+
+    def unregister(self, name: str) -> None:
+        """Remove an entry (tests use this to clean up)."""
+        self._specs.pop(name, None)
+
+    def __contains__(self, name: str) -> bool:
+        self.load_plugins()
+        return name in self._specs
+
+
+def _import_file(path: Path, kind: str) -> None:
+    """Import a plugin file under a module name unique to its resolved path."""
+    mod_name = f"lfbench_{kind}_plugin_{path.stem}_{abs(hash(str(path.resolve()))):x}"
+    spec = importlib.util.spec_from_file_location(mod_name, path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"cannot import {path}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[mod_name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        sys.modules.pop(mod_name, None)
+        raise

@@ -1,0 +1,140 @@
+"""The estimator registry: disparity estimators as named plugins.
+
+The paper (Alain & Smolic 2021) reports every disparity-based method twice:
+with ground-truth disparity ("- GT") and with disparity estimated from the
+input light field (its ref. [5]).  Estimators are plugins, so that the
+runner, the CLI and third parties look them up by name, like the methods of
+:mod:`lfbench.refocusing.registry`: a duplicate name is an error, an unknown
+name says "did you mean", and so does an unknown parameter.
+
+Where estimators come from, loaded once on first use
+(:class:`lfbench.core.plugins.PluginRegistry`):
+
+1. the modules of ``lfbench.estimate.estimators`` (``flow``, ``plane_sweep``);
+2. third-party packages through the entry-point group ``lfbench.estimators``
+   (``[project.entry-points."lfbench.estimators"] name = "module"``);
+3. ``*.py`` files in the folders listed in ``LFBENCH_ESTIMATORS_PATH``.
+
+An estimator is a function ``fn(lf, params) -> EstimateResult`` (or a bare
+``(H, W)`` array): the disparity of the centre view ``lf.centre_index``, in
+px per view step of the light field it is given, ``d > 0`` nearer than the
+focal plane (README "Conventions").  It receives a read-only light field
+whose views :func:`lfbench.estimate.estimate_disparity` has already checked
+(finite, at least two views along some axis, at least ``MIN_SIZE`` px).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import inspect
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from lfbench.core.plugins import ParameterError, PluginRegistry, UnknownNameError, make_params, parameter_table
+
+ENTRY_POINT_GROUP = "lfbench.estimators"
+PATH_VARIABLE = "LFBENCH_ESTIMATORS_PATH"
+BUILTIN_PACKAGE = "lfbench.estimate.estimators"
+DEFAULT_ESTIMATOR = "flow"
+
+__all__ = [
+    "DEFAULT_ESTIMATOR",
+    "ESTIMATORS",
+    "EstimateResult",
+    "EstimateWarning",
+    "EstimatorSpec",
+    "NoParams",
+    "ParameterError",
+    "UnknownEstimatorError",
+    "ViewsNeeded",
+    "register_estimator",
+]
+
+
+class EstimateWarning(UserWarning):
+    """An estimate that is finite but unreliable (little texture, a candidate range that misses the scene)."""
+
+
+class UnknownEstimatorError(UnknownNameError):
+    """No estimator of that name is registered (a KeyError and a ValueError)."""
+
+
+class ViewsNeeded(str, enum.Enum):
+    """Which views an estimator reads (what ``lfbench estimators`` prints as its needs)."""
+
+    CROSS = "cross"  # the centre row and column (the flow of Chen et al. 2017)
+    ALL = "all"  # every view of the grid
+
+
+@dataclass(frozen=True)
+class NoParams:
+    """For estimators without parameters."""
+
+
+@dataclass(frozen=True)
+class EstimateResult:
+    """The centre view's disparity ``(H, W)`` and, where the estimator has one, its confidence in [0, 1]."""
+
+    disparity: np.ndarray
+    confidence: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class EstimatorSpec:
+    """A registered estimator."""
+
+    name: str
+    fn: Callable[[Any, Any], Any]
+    params: type  # a dataclass; its defaults are the estimator's defaults, its __post_init__ the bounds
+    needs_views: ViewsNeeded
+    summary: str
+    source: str  # "builtin:<module>", an entry point or a file
+
+    def make_params(self, **kwargs):
+        """The parameter dataclass; unknown names raise :class:`ParameterError` with the valid ones."""
+        return make_params("estimator", self.name, self.params, kwargs)
+
+    def parameter_table(self) -> list[tuple[str, str, Any]]:
+        """(name, type, default) of every parameter."""
+        return parameter_table(self.params)
+
+
+class EstimatorRegistry(PluginRegistry):
+    """Named disparity estimators."""
+
+    kind = "estimator"
+    builtin_package = BUILTIN_PACKAGE
+    entry_point_group = ENTRY_POINT_GROUP
+    path_variable = PATH_VARIABLE
+    unknown_error = UnknownEstimatorError
+
+    def register(
+        self,
+        name: str,
+        *,
+        params: type = NoParams,
+        needs_views: ViewsNeeded | str = ViewsNeeded.ALL,
+        summary: str | None = None,
+    ) -> Callable:
+        """Decorator registering ``fn(lf, params)`` under ``name``."""
+        needs_views = ViewsNeeded(needs_views)
+        if not isinstance(name, str) or not name:
+            raise TypeError(f"an estimator's name must be a non-empty string, got {name!r}")
+        if not (dataclasses.is_dataclass(params) and isinstance(params, type)):
+            raise TypeError(f"params of estimator {name!r} must be a dataclass, got {params!r}")
+
+        def deco(fn):
+            if not callable(fn):
+                raise TypeError(f"estimator {name!r} must be a function fn(lf, params), got {fn!r}")
+            doc = summary or (inspect.getdoc(fn) or "").split("\n")[0]
+            self._add(name, lambda source: EstimatorSpec(name, fn, params, needs_views, doc, source))
+            return fn
+
+        return deco
+
+
+ESTIMATORS = EstimatorRegistry()
+register_estimator = ESTIMATORS.register
