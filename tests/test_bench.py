@@ -72,3 +72,12 @@ def test_fdl_target_line():
     df.loc[0, "render_seconds"] = 0.2
     assert ": FAIL" in fdl_target_line(df)
     assert "MISSING" in fdl_target_line(df.assign(method="sas"))
+
+
+def test_estimator_bench_report(tmp_path):
+    from lfbench.estimate.bench import bench_estimators
+    from lfbench.report.bench import write_estimator_bench
+
+    rows = bench_estimators(views=3, size=64, repeats=1)
+    md = write_estimator_bench(rows, tmp_path / "estimators.md").read_text()
+    assert "| flow |" in md and "| plane_sweep |" in md and "BadPix 0.07" in md

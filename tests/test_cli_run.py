@@ -60,7 +60,7 @@ def test_bad_arguments_exit_2(tmp_path, capsys):
 
 
 def test_bench_command(tmp_path, capsys):
-    assert main(["bench", "--sizes", "3x3x32", "--methods", "t_mean", "--repeats", "3", "--out", str(tmp_path), "--no-progress"]) == 0
+    assert main(["bench", "--sizes", "3x3x32", "--methods", "t_mean", "--repeats", "3", "--out", str(tmp_path), "--no-progress", "--no-estimators"]) == 0
     assert (tmp_path / "bench.csv").is_file() and "t_mean" in (tmp_path / "bench.md").read_text()
 
 

@@ -161,10 +161,10 @@ def test_force_writes_into_a_users_folder(tmp_path, capsys):
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("keep\n")
-    rc, _ = _run(["bench", "--sizes", "3x3x16", "--methods", "sas", "--repeats", "1", "--out", mine, "--no-progress", "--force"], capsys)
+    rc, _ = _run(["bench", "--sizes", "3x3x16", "--methods", "sas", "--repeats", "1", "--out", mine, "--no-progress", "--force", "--no-estimators"], capsys)
     assert rc == 0 and (mine / "bench.md").is_file() and (mine / "notes.txt").read_text() == "keep\n"
     # marked now: a second run needs no --force
-    rc, _ = _run(["bench", "--sizes", "3x3x16", "--methods", "sas", "--repeats", "1", "--out", mine, "--no-progress"], capsys)
+    rc, _ = _run(["bench", "--sizes", "3x3x16", "--methods", "sas", "--repeats", "1", "--out", mine, "--no-progress", "--no-estimators"], capsys)
     assert rc == 0
 
 

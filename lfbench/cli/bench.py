@@ -19,6 +19,8 @@ def register(sub) -> None:
     p.add_argument("--out", default="reports/bench", metavar="DIR", help="output folder (default reports/bench)")
     p.add_argument("--focus", type=float, default=None, metavar="D",
                    help="refocus disparity d_F in px per view step of each grid (default 0.41: fractional, so shifts interpolate)")
+    p.add_argument("--no-estimators", action="store_true",
+                   help="skip the disparity estimators' benchmark (5x5 views of 512^2, estimators.md)")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out folder that lfbench did not create")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_bench)
@@ -44,4 +46,9 @@ def _bench(args) -> int:
     for p in write_bench(df, cases, out):
         print(p)
     print(fdl_target_line(df))
+    if not args.no_estimators:
+        from lfbench.estimate.bench import bench_estimators
+        from lfbench.report.bench import write_estimator_bench
+
+        print(write_estimator_bench(bench_estimators(repeats=args.repeats), out / "estimators.md"))
     return 0

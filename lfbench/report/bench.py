@@ -93,3 +93,24 @@ def write_bench(df, cases, out: str | Path) -> list[Path]:
     with atomic_file(out / "bench.md") as f:
         f.write(render_markdown(df, cases))
     return [out / "bench.csv", out / "bench.md"]
+
+
+def write_estimator_bench(rows: list[dict], path: Path) -> Path:
+    """``estimators.md``: each estimator's median time against its target, with its error on the same input."""
+    r0 = rows[0] if rows else {}
+    lines = ["# lfbench bench: disparity estimators", "",
+             f"Two planes (a square at +1 px/view over a plane at -0.5), {r0.get('views', '?')}x{r0.get('views', '?')} "
+             f"views of {r0.get('size', '?')}^2 px; median (min-max) of {r0.get('repeats', '?')} runs after a warm-up, "
+             "input checks included; error against the ground truth (16 px border left out).", "",
+             "| estimator | seconds | target | PASS/FAIL | mean abs error (px) | BadPix 0.07 |", "|---|---:|---:|---|---:|---:|"]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| {r['estimator']} | failed: {r['error']} | | | | |")
+            continue
+        target = r.get("target_s")
+        verdict = "" if target is None else ("PASS" if r["median_s"] <= target else "FAIL")
+        lines.append(f"| {r['estimator']} | {r['median_s']:.3f} ({r['min_s']:.3f}-{r['max_s']:.3f}) | "
+                     f"{'' if target is None else f'{target:g}'} | {verdict} | {r['mae_px']:.4f} | {r['badpix_007']:.4f} |")
+    with atomic_file(path) as f:
+        f.write("\n".join(lines) + "\n")
+    return path
