@@ -86,3 +86,15 @@ def test_bad_files(tmp_path):
     bad.write_text("name = [\n")
     with pytest.raises(SuiteError, match="not valid TOML"):
         load_suite(bad)
+
+
+def test_a_group_can_skip_methods(tmp_path):
+    from lfbench.evaluate.runner import plan
+
+    doc = {"name": "s", "methods": ["sas", "fdl"], "groups": [
+        {"preset": "hci", "alpha_s": [2], "scenes": ["planes"]},
+        {"preset": "stanford", "alpha_s": [2], "scenes": ["planes"], "skip_methods": ["fdl"]}]}
+    cases = plan(parse_suite(doc))
+    assert {(c.group, c.method) for c in cases} == {(0, "sas"), (0, "fdl"), (1, "sas")}
+    with pytest.raises(SuiteError, match="skip_methods"):
+        parse_suite({**doc, "groups": [{**doc["groups"][0], "skip_methods": ["nosuch"]}]})

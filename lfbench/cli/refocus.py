@@ -83,9 +83,9 @@ def parse_params(spec, items: list[str], option: str = "--param") -> dict:
                 if low not in ("true", "false", "1", "0", "yes", "no"):
                     raise ValueError(value)
                 out[key] = low in ("true", "1", "yes")
-            elif isinstance(default, int):
+            elif isinstance(default, int) or (default is None and tname.startswith("int")):
                 out[key] = int(value)
-            elif isinstance(default, float):
+            elif isinstance(default, float) or (default is None and tname.startswith("float")):
                 out[key] = float(value)
             else:
                 out[key] = value

@@ -104,7 +104,8 @@ def two_plane_lightfield(views: int, size: int, alpha_s: int = 1, seed: int = 0)
             m = mask[yf, xf]
             views_arr[i, j] = np.where(m[..., None], fg[yf, xf], bg[yb, xb])
             disp[i, j] = np.where(m, dmax, -dmax)
-    return LightField.from_arrays(views_arr, disparity=disp, meta={"bench": "two_plane", "alpha_s": alpha_s})
+    return LightField.from_arrays(views_arr, disparity=disp, meta={"bench": "two_plane", "alpha_s": alpha_s,
+                                                                    "disparity_scale": alpha_s})
 
 
 DEFAULT_FOCUS = 0.41  # px per view step: a generic fractional refocus, so that every shift interpolates

@@ -182,6 +182,8 @@ def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
         for sc in g.scenes:
             skey = scene_key(suite, gi, sc)
             for m, (spec, params) in specs.items():
+                if m in g.skip_methods:
+                    continue
                 sources = ["none"] if spec.needs is Needs.NONE else [s for s in suite.disparity if s != "none"]
                 if m in suite.gt_only:
                     sources = [s for s in sources if s == "gt"]

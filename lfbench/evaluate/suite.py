@@ -25,6 +25,7 @@ or a path to a ``.toml`` file.  Layout::
     alpha_s = [2, 4]
     focus = "middle"                  # "middle" | "near" (d_F = d_max) | "far" (d_F = d_min)
     scenes = ["builtin_name", "path/to/scene.xml", { lightfield = "saved/folder", name = "x" }]
+    skip_methods = ["synth_sas"]      # optional: suite methods this group does not run
 
     [params.spatio_angular]           # optional parameters per method
     levels = 4
@@ -54,7 +55,7 @@ PRESET_SIZES = {"hci": 512, "stanford": 512, "stanford_full": 1024}
 
 _TOP_KEYS = {"name", "description", "methods", "disparity", "references", "repeats", "warmup", "crop", "estimator", "gt_only",
              "slow_seconds", "groups", "params", "fractional_focus"}
-_GROUP_KEYS = {"preset", "render_preset", "full_preset", "views", "size", "alpha_s", "focus", "scenes"}
+_GROUP_KEYS = {"preset", "render_preset", "full_preset", "views", "size", "alpha_s", "focus", "scenes", "skip_methods"}
 
 
 class SuiteError(ValueError):
@@ -80,6 +81,7 @@ class Group:
     alpha_s: tuple[int, ...]
     focus: str
     scenes: tuple[SceneSpec, ...]
+    skip_methods: tuple[str, ...] = ()  # suite methods not run in this group (say why in the suite file)
 
 
 @dataclass(frozen=True)
@@ -203,6 +205,11 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
             if (g.preset, s.name) in seen:
                 raise err("groups", f"scene {s.name!r} appears twice in preset {g.preset!r}")
             seen.add((g.preset, s.name))
+
+    for gi, g in enumerate(groups):
+        for m in g.skip_methods:
+            if methods is not None and m not in methods:
+                raise err(f"groups[{gi}].skip_methods", f"method {m!r} is not in this suite's methods {list(methods)}")
 
     params = doc.get("params", {})
     if not isinstance(params, dict) or not all(isinstance(v, dict) for v in params.values()):
@@ -329,7 +336,8 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
         for a in alphas:
             if (n - 1) % a and all(sc.kind != "lightfield" for sc in scenes):
                 raise err(f"{key}.alpha_s", f"alpha_s={a} does not divide the {n}x{n} grid's {n - 1} view steps")
-    return Group(preset, render_preset, full_preset, views, size, alphas, focus, tuple(scenes))
+    skip = tuple(_str_list(g["skip_methods"], err, f"{key}.skip_methods")) if g.get("skip_methods") else ()
+    return Group(preset, render_preset, full_preset, views, size, alphas, focus, tuple(scenes), skip)
 
 
 def _safe(text, err, key) -> None:
