@@ -3,13 +3,15 @@
 Implements M. Le Pendu, C. Guillemot and A. Smolic, "A Fourier Disparity Layer
 Representation for Light Fields", IEEE Trans. Image Processing 28(11), 2019
 (doi:10.1109/TIP.2019.2922099), the "FDL [11]" competitor of Alain & Smolic
-(ICME-W 2021).  Written from the paper and from the facts of the authors'
-toolbox (LEPENDUM/FDL-Toolbox: ``FDL_Construction/ComputeFDL_cpu.m``,
-``Render/RenderHalfFT_cpu.m``, ``utils/padImgs.m``, ``utils/GenerateWindowIntensity.m``,
-``Demo/Demo_FDL_Simple.m``); no code is taken from it.
+(ICME-W 2021), who ran "the Matlab implementation provided by the authors with
+the recommended parameters".  Written from the paper and from the facts of the
+authors' toolbox (LEPENDUM/FDL-Toolbox: ``Demo/Demo_FDL_Simple.m``,
+``Calibration/CalibrateFDL_UVD_cpu.m``, ``Calibration/ScaleParams.m``,
+``FDL_Construction/ComputeFDL_cpu.m``, ``Render/RenderHalfFT_cpu.m``,
+``utils/padImgs.m``, ``utils/GenerateWindowIntensity.m``); no code is taken from it.
 
 Model (the paper's layer model in lfbench's sign convention; the equation
-numbers (1)-(4) are this file's own, the toolbox files named are where each
+numbers (1)-(5) are this file's own, the toolbox files named are where each
 fact was read).  A point at pixel k of the reference (origin o = mean view
 position, as the toolbox's ``ScaleParams.m`` centres it) appears in view v at
 ``k - (v - o) d``; a layer L_k of disparity d_k therefore contributes
@@ -37,7 +39,7 @@ lam1) at DC) and the taper of the padded band (which mixes the constant into
 the layers at the frequencies next to DC) then act on the deviation from m
 only: a constant light field comes back exactly, at every level, focus and
 aperture.  The toolbox does not remove it; without it this implementation
-returned a constant field scaled by 1 - 5e-5 (one layer, default lambdas, no
+returned a constant field scaled by 1 - 5e-5 (one layer, lambdas (0.01, 0.01), no
 taper; 1 - 1.1e-4 in sRGB) up to 1 +- 1e-2 (layers away from d = 0 with the
 taper, depending on focus and aperture).
 
@@ -53,48 +55,93 @@ aperture integral of the shift-and-sum of Alain & Smolic's Eq. 9 (our sign):
 averaging
 ``L_k(x + (c - o) d_k + p (d_k - d_F))`` over p in the aperture.
 
+Layer disparities (``Demo_FDL_Simple.m:67-74``): the toolbox does not spread
+the layers over a given range; it calibrates them from the views
+(``CalibrateFDL_UVD_cpu.m``, Eq. 5 of :func:`calibrate_layers`) and builds the
+layers at the disparities found.  The calibration never reads a disparity
+map, so by default the request's disparity (ground truth or an estimate) is
+not used and "FDL - GT" equals "FDL"; ``layer_source="disparity"`` spreads them
+uniformly over the request's disparity range instead.
+
+Defaults: the toolbox demo's (``Demo/Demo_FDL_Simple.m``, line numbers)
+-----------------------------------------------------------------------
+* numLayers = 20 (36): ``n_layers = 20``;
+* the layers calibrated from the views, CalibrateFDL_UVD (70-74) with
+  lambdaCalib = 1 (33): ``layer_source = "views"``, :data:`TOOLBOX_CALIBRATION`;
+* lambdaConstruct_L2 = 1, lambdaConstruct_2ndOrderView = 0.1 (34-35, passed to
+  ComputeFDL at 80-82; ``ComputeFDL_cpu.m:72-76`` takes [1, 1] when none is
+  given): ``lambdas = TOOLBOX_LAMBDAS``;
+* padType = 'symmetric' (19), padSizeX = padSizeY = 15 (21-22): ``pad = 15``,
+  symmetric;
+* Windowing = true (20): a Hann window over the padded band
+  (``BorderParams.m:53``, ``GenerateWindowIntensity.m:30-37``): ``window = "hann"``;
+* linearizeInput = true (23; BT.709-decoded PNGs, 44-46): the linear values,
+  ``color_space = "linear"`` (lfbench's views are linear).
+
+Kept departures from the toolbox, each documented where it is made: the
+constant m removed before the construction (above; not before the
+calibration, which sees the views as the toolbox does); the padded size
+rounded up to a fast FFT size (:func:`_Frame.padded`, a few pixels more on
+the far sides); the view positions known (``fixed_UV``) rather than
+calibrated with the disparities; numpy's random generator for the toolbox's
+``rng(0)``.  The demo's ``crop = [1 1 1 1]`` (line 18) trims its Lytro views
+and is not a parameter of the method.
+
+lfbench's tuned setting, :data:`TUNED_PARAMS`
+---------------------------------------------
+The defaults before the toolbox's: ``layer_source="disparity"`` (20 layers
+uniform over the disparity source's range) and ``lambdas=(0.01, 0.01)``.
+The lam1 term of Eq. 3 is a ridge that shrinks every layer combination: for
+a single layer (and nearly so at low frequencies, where the layers' columns
+of A coincide) the gain is 1 / (1 + 0.005 lam1), a 0.5 % loss at lam1 = 1 of
+the deviation from m (the toolbox loses it on the whole signal, its renders
+normalising the aperture's transform to 1 at DC, not the layers).  Measured
+(``tests/test_fdl.py``, uniform layers), lambdas (0.01, 0.01) vs TOOLBOX_LAMBDAS:
+
+* plane at d_F (5x5 x 64^2, one layer), max interior error: 7.3e-5 vs 2.5e-3
+  (with 20-21 layers spanning 2-3 px of disparity the error is set by the
+  borders instead, ~1e-2 at 7 px from the edge falling to ~1e-3 at 30 px,
+  at either setting);
+* rendered "planes" scene (5x5 x 128^2, 20 layers), worst / mean view
+  reconstruction: 36.3 / 37.9 dB vs 33.0 / 35.5 dB;
+* occluding disk (5x5 x 64^2): 36.1 / 39.2 dB vs 33.9 / 37.2 dB;
+* dense 9x9 grid against the registered ``sas``: 49.3 dB vs 48.5 dB;
+* 5x5 x 512^2, 20 layers, 2 workers: build 0.8-0.9 s, render 0.06 s at both
+  (the lambdas only change numbers on the diagonal of Eq. 3).
+
+The calibrated layers are not uniform: they gather at the disparities the
+views hold and spread around them, and layers the views do not pull in stay
+near their start (``linspace(0, 10)`` in normalised positions).  Against
+dense shift-and-sum of the full grid (the paper's protocol, rho_A half the
+grid, ``lfbench.evaluate.bench.two_plane_lightfield`` at 128 px, 96 px for
+17x17), default vs tuned PSNR at the middle focus / at d_max: 5x5 from 9x9
+(d = +-2) 46.3 / 49.2 vs 48.0 / 43.3 dB; 3x3 from 9x9 (d = +-4) 41.1 / 37.6
+vs 38.0 / 34.7 dB; 5x5 from 17x17 (d = +-4) 45.8 / 42.2 vs 43.4 / 37.3 dB.
+The calibration is the cost: about 100 ms an iteration of 4096 frequencies on
+this project's 2-core machine, 100-500 iterations, so 10-20 s for those
+cases; 5x5 x 512^2: build 12.3 s with it against 1.8 s tuned, 9x9 x 512^2:
+36.6 s against 4.8 s (measured on a loaded machine; render 0.1-0.2 s at both).
+
 Parameters (:class:`FDLParams`)
 -------------------------------
 n_layers : int = 20
-    Number of layers, uniform over the disparity range (toolbox demo: 20);
-    1 to :data:`MAX_LAYERS`.
+    Number of layers (toolbox demo: 20); 1 to :data:`MAX_LAYERS`.
 layers : tuple of float or None
-    Explicit layer disparities (overrides n_layers and the range), 1 to
+    Explicit layer disparities (overrides everything below), 1 to
     :data:`MAX_LAYERS` of them.
 disparity_range : (dmin, dmax) or None
-    Range for the uniform layers; default the light field's centre disparity
-    range.  Required when the light field has no disparity.  Whatever their
-    source, no layer may move by more than the image between the origin and
-    the farthest view (``max |d_k| max |v - o| <= max(H, W)``, the rule the
-    refocus stage applies to d_F).
-lambdas : (lam1, lam2) = (0.01, 0.01)
-    Regularisation of Eq. 3, each at most :data:`MAX_LAMBDA`.  lam1 > 0 keeps Eq. 2 positive definite.  Not
-    the toolbox demo's ``TOOLBOX_LAMBDAS = (1, 0.1)`` (``Demo_FDL_Simple.m``:
-    lambdaConstruct_L2 = 1, lambdaConstruct_2ndOrderView = 0.1;
-    ``ComputeFDL_cpu.m`` alone defaults to [1, 1]), because the lam1 term is a
-    ridge that shrinks every layer combination: for a single layer (and nearly
-    so at low frequencies, where the layers' columns of A coincide) the gain is
-    1 / (1 + 0.005 lam1), a 0.5 % loss at lam1 = 1 of the deviation from the
-    constant m (which is removed first, see above; the toolbox loses it on the
-    whole signal, its renders normalising the aperture's transform to 1 at DC,
-    not the layers).  Measured (``tests/test_fdl.py``), defaults vs
-    TOOLBOX_LAMBDAS:
-
-    * plane at d_F (5x5 x 64^2, one layer), max interior error: 7.3e-5 vs 2.5e-3
-      (with 20-21 layers spanning 2-3 px of disparity the error is set by the
-      borders instead, ~1e-2 at 7 px from the edge falling to ~1e-3 at 30 px,
-      at either setting);
-    * rendered "planes" scene (5x5 x 128^2, 20 layers), worst / mean view
-      reconstruction: 36.3 / 37.9 dB vs 33.0 / 35.5 dB;
-    * occluding disk (5x5 x 64^2): 36.1 / 39.2 dB vs 33.9 / 37.2 dB;
-    * dense 9x9 grid against the registered ``sas``: 49.3 dB vs 48.5 dB;
-    * 5x5 x 512^2, 20 layers, 2 workers: build 0.8-0.9 s, render 0.06 s at both
-      (the lambdas only change numbers on the diagonal of Eq. 3).
-
-    So the defaults keep the plane's error under 1e-3 and every view over 35
-    dB; the toolbox itself, run on a rendered scene, gave 35 dB at (0.01, 0.01)
-    and 32 dB at (1, 0.1).  Alain & Smolic ran FDL "with the recommended
-    parameters": pass ``lambdas=TOOLBOX_LAMBDAS`` to match them.
+    ``n_layers`` uniform over this range (overrides ``layer_source``).
+layer_source : "views" | "disparity"
+    Where the layers come from otherwise: ``"views"`` (default), the
+    toolbox's calibration (:func:`calibrate_layers`); ``"disparity"``, uniform
+    over the range of the request's disparity, else of the light field's
+    centre disparity (then required).  Whatever their source, no layer may
+    move by more than the image between the origin and the farthest view
+    (``max |d_k| max |v - o| <= max(H, W)``, the rule the refocus stage applies
+    to d_F).
+lambdas : (lam1, lam2) = TOOLBOX_LAMBDAS = (1, 0.1)
+    Regularisation of Eq. 3, each at most :data:`MAX_LAMBDA`.  lam1 > 0 keeps
+    Eq. 2 positive definite.
 pad : int = 15
     Symmetric padding on each side before the FFT (toolbox: 15 px; at most
     :data:`MAX_PAD`), tapered by a Hann window over the padded band (towards m)
@@ -110,7 +157,8 @@ aperture_shape, blades, rotation :
 max_block_bytes : int = 256 MiB
     Working memory of the frequency blocks of the solve, all workers together,
     and of the chunk of views padded and transformed at once (see
-    :func:`block_bytes_per_frequency`, :func:`working_memory_bytes`).
+    :func:`block_bytes_per_frequency`, :func:`working_memory_bytes`); also the
+    bound of a block of the calibration's batches.
     Toolbox: freqBlockSz = 4096 frequencies.  17x17 views of 1024^2 with 20
     layers: 4.35 GiB besides the 3.39 GiB input (7.74 GiB, under 8 GiB; the
     light field's disparity/depth arrays are the caller's and not counted).
@@ -120,17 +168,14 @@ workers : int = 2
     Threads for scipy.fft, for the frequency blocks of the solve and for the
     per-layer aperture weights of the render (numpy/LAPACK release the GIL);
     at most :data:`MAX_WORKERS`.
-
-Not implemented: the toolbox's calibration of unknown view positions
-(``Calibration/CalibrateFDL_UVD_cpu.m``); lfbench knows them exactly
-(``LightField.view_coords``), including non-grid positions.
 """
 
 from __future__ import annotations
 
 import warnings
+from types import MappingProxyType
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.fft as sfft
@@ -145,6 +190,12 @@ __all__ = [
     "FDLParams",
     "FDLState",
     "TOOLBOX_LAMBDAS",
+    "TOOLBOX_CALIBRATION",
+    "TUNED_PARAMS",
+    "LAYER_SOURCES",
+    "Calibration",
+    "CalibrationSettings",
+    "calibrate_layers",
     "GRAMS",
     "block_bytes_per_frequency",
     "FDL",
@@ -158,9 +209,19 @@ __all__ = [
 ]
 
 
-#: The FDL-Toolbox demo's construction lambdas (``Demo_FDL_Simple.m``), which Alain &
-#: Smolic call "the recommended parameters"; pass ``lambdas=TOOLBOX_LAMBDAS`` to use them.
+#: The FDL-Toolbox demo's construction lambdas (``Demo/Demo_FDL_Simple.m:34-35``:
+#: lambdaConstruct_L2 = 1, lambdaConstruct_2ndOrderView = 0.1), the defaults.
 TOOLBOX_LAMBDAS = (1.0, 0.1)
+
+#: Where the layers come from when neither ``layers`` nor ``disparity_range`` is given:
+#: "views" calibrates them from the views as the toolbox does (:func:`calibrate_layers`),
+#: "disparity" spreads them uniformly over the request's (or the light field's) disparity range.
+LAYER_SOURCES = ("views", "disparity")
+
+#: lfbench's tuned setting, the defaults before the toolbox's: uniform layers over the
+#: disparity source's range and lambdas (0.01, 0.01) (see the module docstring).
+#: ``lfbench.refocus(lf, "fdl", ..., **TUNED_PARAMS)`` is the "FDL (tuned)" row.
+TUNED_PARAMS = MappingProxyType({"layer_source": "disparity", "lambdas": (0.01, 0.01)})
 
 
 class DegenerateLayersWarning(UserWarning):
@@ -182,7 +243,8 @@ class FDLParams:
     n_layers: int = 20
     layers: tuple | None = None
     disparity_range: tuple | None = None
-    lambdas: tuple = (0.01, 0.01)  # not the toolbox demo's TOOLBOX_LAMBDAS: see the module docstring
+    layer_source: str = "views"  # the toolbox's calibration; "disparity": uniform over the request's disparity range
+    lambdas: tuple = TOOLBOX_LAMBDAS
     pad: int = 15
     window: str = "hann"
     color_space: str = "linear"
@@ -204,6 +266,7 @@ class FDLParams:
             if len(r) != 2 or r[0] > r[1]:
                 raise ValueError(f"disparity_range must be (dmin, dmax) with finite dmin <= dmax, got {self.disparity_range!r}")
             object.__setattr__(self, "disparity_range", r)
+        choice("layer_source", self.layer_source, LAYER_SOURCES)
         lam = _reals("lambdas", self.lambdas, f"(lam1 in (0, {MAX_LAMBDA:g}], lam2 in [0, {MAX_LAMBDA:g}])")
         if len(lam) != 2 or not (0 < lam[0] <= MAX_LAMBDA and 0 <= lam[1] <= MAX_LAMBDA):
             raise ValueError(f"lambdas must be (lam1 in (0, {MAX_LAMBDA:g}], lam2 in [0, {MAX_LAMBDA:g}]), got {self.lambdas!r}")
@@ -255,17 +318,21 @@ class FDLState:
 
 # --------------------------------------------------------------- layers
 def layer_disparities(lf, params: FDLParams, disparity: np.ndarray | None = None) -> np.ndarray:
-    """Layer disparities: explicit ``layers``, else ``n_layers`` uniform over the range.
+    """Layer disparities: explicit ``layers``, else ``n_layers`` over ``disparity_range``, else from ``layer_source``.
 
-    The range is ``disparity_range``, else that of the given ``disparity``
-    map (the request's: ground truth or an estimate, so that FDL's rows are
-    labelled by their disparity source like every method's), else the light
-    field's centre disparity range.  Each layer must move by at most the image between the origin and
-    the farthest view (:func:`_check_layer_reach`), the rule the refocus stage
-    applies to d_F.
+    ``layer_source="views"`` (default): the toolbox's calibration from the
+    views (:func:`calibrate_layers`), which never reads a disparity map, so
+    `disparity` is not used.  ``"disparity"``: uniform over the range of the
+    given `disparity` map (the request's: ground truth or an estimate), else
+    of the light field's centre disparity.  ``disparity_range`` spreads them
+    uniformly over it whatever the source.  Each layer must move by at most
+    the image between the origin and the farthest view
+    (:func:`_check_layer_reach`), the rule the refocus stage applies to d_F.
     """
     if params.layers is not None:
         d, source = np.asarray(params.layers, dtype=np.float64), "layers"
+    elif params.disparity_range is None and params.layer_source == "views":
+        d, source = calibrate_layers(lf.views, lf.view_coords, params).disparities, "the calibration from the views"
     else:
         if params.disparity_range is not None:
             (lo, hi), source = params.disparity_range, "disparity_range"
@@ -277,7 +344,7 @@ def layer_disparities(lf, params: FDLParams, disparity: np.ndarray | None = None
         else:
             raise ValueError(
                 "fdl needs the layer disparities: the light field has no disparity, so pass "
-                "disparity_range=(dmin, dmax) or layers=(d_1, ..., d_K)"
+                "disparity_range=(dmin, dmax), layers=(d_1, ..., d_K) or layer_source='views'"
             )
         if params.n_layers == 1 or hi - lo <= 1e-9 * max(1.0, abs(hi)):
             d = np.array([(lo + hi) / 2])  # one layer for a one-disparity scene (not n coincident ones)
@@ -802,6 +869,320 @@ def _fft_chunk(N: int, frame: _Frame, C: int, p: FDLParams) -> int:
     return int(min(N, max(1, p.max_block_bytes // _fft_bytes_per_view(frame, C, p))))
 
 
+# --------------------------------------------------------- calibration
+@dataclass(frozen=True)
+class CalibrationSettings:
+    """The toolbox's calibration of the layer disparities (``Calibration/CalibrateFDL_UVD_cpu.m``, its defaults).
+
+    Each field names the toolbox option and line it reproduces.  ``seed``
+    seeds numpy's generator where the toolbox calls MATLAB's ``rng(0)``: the
+    random frequency batches are the same in law, not the same numbers.
+    """
+
+    lam: float = 1.0  # Demo_FDL_Simple.m:33 lambdaCalib = 1 (the demo's; CalibrateFDL_UVD_cpu.m:14 "typical value = 1")
+    init: tuple = (0.0, 10.0)  # :197 D = linspace(0, 10, numDisp), in the normalised view positions below
+    max_iterations: int = 500  # :90 numIterMax
+    low_freq_iterations: int = 20  # :84 numIterLowFreqs
+    low_freq_threshold: float = 0.1  # :85 lowFreqThreshold, on wx^2 + wy^2 (cycles/pixel)
+    stop_threshold: float = 1e-3  # :89 stopTh
+    smooth: int = 10  # :91 numIterSmooth
+    average: int = 10  # :86 numIterSigError: the result is the mean of the last `average` iterates
+    batch: int = 4096  # :93 freqBlockSz
+    momentum: float = 0.3  # :280 gradD = ... + .3*gradD
+    step: float = 0.2  # :343 stepD = .2/(EpsgradD + |gradD|)
+    seed: int = 0  # :218, :233 rng(0)
+
+
+#: The settings that ``Demo_FDL_Simple.m`` runs the calibration with.
+TOOLBOX_CALIBRATION = CalibrationSettings()
+
+#: Luma weights of the calibration (CalibrateFDL_UVD_cpu.m:121, SeparateChannels = false).
+_LUMA = (0.2126, 0.7152, 0.0722)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """What :func:`calibrate_layers` found."""
+
+    disparities: np.ndarray  # (K,) float64, sorted, px per view step of the light field
+    iterations: int
+    converged: bool  # the stopping criterion was met before max_iterations
+    residuals: np.ndarray  # squared residual of Eq. 5 on the evaluation frequencies, one per evaluated iteration
+
+
+@dataclass(frozen=True)
+class _CalibrationData:
+    """What every iteration of the calibration shares: the luma spectra and their frequencies."""
+
+    spectra: np.ndarray  # (Hp * Wr, N) complex64: rfft2 half spectra of the padded, windowed luma views
+    index: np.ndarray  # (M,) flat indices of the half spectrum without DC (CalibrateFDL_UVD_cpu.m:140)
+    fy: np.ndarray  # (M,) cycles/pixel
+    fx: np.ndarray  # (M,)
+    low: np.ndarray  # positions in `index` of the low frequencies of the first iterations
+    pos: np.ndarray  # (N, 2) view positions, centred and normalised to a largest range of 2
+    grid: tuple | None  # (u (S,), t (T,)) of a rectangular grid, else None (any positions)
+    real_gram: bool  # the grid is symmetric about its centre: A^H A is real
+    reg: np.ndarray  # (K, K) float32: the layer regulariser of Eq. 5
+    chunk: int  # frequencies per block of a batch (memory bound)
+
+
+def calibrate_layers(views, view_coords, params: FDLParams, settings: CalibrationSettings = TOOLBOX_CALIBRATION) -> Calibration:
+    """The toolbox's calibration of the ``params.n_layers`` layer disparities from the views.
+
+    ``CalibrateFDL_UVD_cpu.m`` run as ``Demo_FDL_Simple.m`` runs it, with the
+    view positions known (its ``fixed_UV`` option; the demo estimates them
+    too, which lfbench does not need: ``LightField.view_coords`` are exact).
+    Mini-batch gradient descent on the disparities D of the layer model's
+    residual: for each batch of frequencies w
+
+        J(D) = sum_w min_Z |A(D) Z - V|^2 + Z^H R Z,   R = lam N K / 4 L^T L          (5)
+
+    with A of Eq. 2 in luma (0.2126 R + 0.7152 G + 0.0722 B of the views in
+    ``color_space``, padded and windowed as for the construction but with
+    their mean kept, as the toolbox), L the second-order difference of the
+    layers with its first and last rows e_1 and e_K (:func:`_calibration_regulariser`).
+    The view positions are centred and scaled to a largest range of 2, the
+    normalisation of the toolbox's loop (line 357); the disparities start at
+    ``linspace(0, 10, K)`` in those units, move by a normalised step of 0.2
+    (momentum 0.3) and are sorted after each step; the first 20 iterations
+    use the frequencies with |w|^2 < 0.1 only.  It stops when the mean of
+    the last 10 residuals differs from that of the 10 before by less than
+    1e-3 of it (or after 500 iterations) and returns the mean of 10 more
+    iterates, in px per view step of the light field.  The gradient is
+    exact at the solved Z (dJ/dD_k = 4 pi sum_w sum_v p_v Im(r_v conj(A_vk Z_k)),
+    p_v = wy u_v + wx t_v: Z is optimal, so its change drops out).
+
+    The calibration never reads a disparity map.  Memory: the luma views and
+    their spectra, a third of the build's spectra for RGB, are freed before
+    the build; :func:`working_memory_bytes` of the build, which bounds them,
+    is checked first.  ValueError for views at a single position (no
+    parallax to calibrate from) or for a light field without non-zero frequencies.
+    """
+    views, coords, _ = _checked_inputs(views, view_coords, [0.0])
+    S, T, H, W, C = views.shape
+    K = params.n_layers
+    _check_memory(S, T, H, W, K, C, params)
+    pos = coords - coords.mean(axis=0)
+    extent = float(np.ptp(pos, axis=0).max())
+    if extent <= 1e-9:
+        raise ValueError("fdl: the calibration needs views at two or more positions; pass layers= or disparity_range=")
+    scale = 2.0 / extent  # positions of range 2 (CalibrateFDL_UVD_cpu.m:357)
+    data = _calibration_data(views, pos * scale, params, settings)
+    D, iterations, converged, residuals = _descend(data, K, settings)
+    return Calibration(np.sort(D * scale), iterations, converged, residuals)  # u D_cal = (u scale) D_cal: D = scale D_cal
+
+
+def _calibration_regulariser(K: int, lam: float, n_views: int) -> np.ndarray:
+    """R of Eq. 5 (CalibrateFDL_UVD_cpu.m:149-162): ``lam N K / 4 L^T L``, float32 ``(K, K)``.
+
+    L is the (K + 2) x K second-order difference [1 0 ...; 1 -2 1; ...; ... 0 1]
+    for K > 2, [[-2, 1], [1, -2]] for K = 2 and 1 for K = 1.
+    """
+    if K > 2:
+        L = np.zeros((K + 2, K))
+        rows = np.arange(K)
+        L[rows + 1, rows] = -2.0
+        L[rows[1:] + 1, rows[1:] - 1] = 1.0
+        L[rows[:-1] + 1, rows[:-1] + 1] = 1.0
+        L[0, 0] = L[K + 1, K - 1] = 1.0
+    elif K == 2:
+        L = np.array([[-2.0, 1.0], [1.0, -2.0]])
+    else:
+        L = np.ones((1, 1))
+    return (lam * K * n_views / 4 * (L.T @ L)).astype(np.float32)
+
+
+def _calibration_data(views: np.ndarray, pos: np.ndarray, params: FDLParams, settings: CalibrationSettings) -> _CalibrationData:
+    """The luma spectra of the views (``fftImgs.m``: padded, windowed, mean kept) and the frequency sets."""
+    S, T, H, W, C = views.shape
+    N, K = S * T, params.n_layers
+    frame = _Frame.padded(H, W, params.pad)
+    linear = replace(params, color_space="linear")  # the luma below is already in color_space
+    spec = _view_spectra(_luma(views.reshape(N, H, W, C), params.color_space), frame, np.zeros(1, np.float32), linear)
+    rows, cols = np.meshgrid(np.arange(frame.Hp), np.arange(frame.Wr), indexing="ij")
+    usable = (cols > 0) | ((rows >= 1) & (rows <= frame.Hp // 2))  # one of each conjugate pair, no DC
+    fy = sfft.fftfreq(frame.Hp)[rows[usable]]
+    fx = sfft.rfftfreq(frame.Wp)[cols[usable]]
+    if fy.size == 0:
+        raise ValueError("fdl: the calibration needs an image with non-zero frequencies; pass layers= or disparity_range=")
+    grid = None
+    real_gram = False
+    if _separable(pos, S, T):
+        u, t = pos.reshape(S, T, 2)[:, 0, 0], pos.reshape(S, T, 2)[0, :, 1]
+        grid = (u, t)
+        real_gram = bool(np.allclose(np.sort(u), -np.sort(u)[::-1]) and np.allclose(np.sort(t), -np.sort(t)[::-1]))
+    per_frequency = 64 * (N * K if grid is None else (S + T) * K + N) + 48 * K * K  # the arrays of one fit, generously
+    return _CalibrationData(
+        spectra=spec.reshape(frame.Hp * frame.Wr, N),
+        index=np.flatnonzero(usable),
+        fy=fy,
+        fx=fx,
+        low=np.flatnonzero(fy**2 + fx**2 < settings.low_freq_threshold),
+        pos=pos,
+        grid=grid,
+        real_gram=real_gram,
+        reg=_calibration_regulariser(K, settings.lam, N),
+        chunk=max(1, params.max_block_bytes // per_frequency),
+    )
+
+
+def _luma(views: np.ndarray, color_space: str) -> np.ndarray:
+    """``(N, H, W, 1)`` float32 luma of ``(N, H, W, C)`` views in `color_space` (C = 3), or the views (C = 1).
+
+    sRGB-encoded a few views at a time (no encoded copy of the light field).
+    ValueError for other channel counts, as the toolbox (CalibrateFDL_UVD_cpu.m:124).
+    """
+    N, H, W, C = views.shape
+    if C not in (1, 3):
+        raise ValueError(f"fdl: the calibration works on 1 or 3 channels (luma), got {C}")
+    weights = np.asarray(_LUMA if C == 3 else (1.0,), np.float32)
+    out = np.empty((N, H, W, 1), np.float32)
+    step = max(1, 2**24 // max(1, H * W * C))
+    for a in range(0, N, step):
+        part = views[a : a + step]
+        if color_space == "srgb":
+            part = srgb_encode(part)
+        out[a : a + step, ..., 0] = part @ weights
+    return out
+
+
+def _descend(data: _CalibrationData, K: int, settings: CalibrationSettings) -> tuple[np.ndarray, int, bool, np.ndarray]:
+    """The loop of CalibrateFDL_UVD_cpu.m:234-381 for D alone: (D, iterations, converged, residuals).
+
+    Normalised gradient steps with momentum (lines 280, 343-345), D sorted
+    after each (line 363), the stopping criterion on the residual of a fixed
+    random evaluation batch smoothed over `smooth` iterations (lines
+    293-311), then the mean of `average` more iterates (lines 313-325, 369-377).
+    """
+    s = settings
+    M = data.index.size
+    F = min(s.batch, M)
+    eval_ids = np.random.default_rng(s.seed).choice(M, F, replace=False)
+    rng = np.random.default_rng(s.seed)  # the toolbox seeds again before its loop (line 233)
+    dc = data.spectra[0]
+    eps = 1e-13 * 4 * np.pi * 2 * K * F * float(np.sum(np.abs(dc.astype(np.complex128)) ** 2))  # EpsgradD, line 210
+    D = np.linspace(s.init[0], s.init[1], K)
+    if not np.any(data.spectra[data.index]):  # black views: every gradient is 0 and D never moves
+        return D, s.max_iterations + s.average, False, np.zeros(s.max_iterations)
+    grad = np.zeros(K)
+    total = np.zeros(K)
+    residuals: list[float] = []
+    last, converged, averaging, iteration = s.max_iterations, False, False, 1
+    while True:
+        if iteration <= s.low_freq_iterations and data.low.size:
+            ids = data.low[rng.choice(data.low.size, min(F, data.low.size), replace=False)]
+        else:
+            ids = rng.choice(M, F, replace=False)
+        grad = _calibration_fit(data, D, ids, gradient=True)[1] + s.momentum * grad
+        if not averaging:
+            residuals.append(_calibration_fit(data, D, eval_ids, gradient=False)[0])
+            n, m = len(residuals), s.smooth
+            if n > 2 * m - 1:
+                recent, before = np.mean(residuals[n - m :]), np.mean(residuals[n - 2 * m : n - m])
+                if abs(recent - before) < recent * s.stop_threshold:
+                    last, converged, averaging = iteration + s.average, True, True
+        if iteration == last:
+            if averaging:
+                return total / s.average, iteration, converged, np.asarray(residuals)
+            last, averaging = iteration + s.average, True  # no convergence: average the next iterates
+        norm = float(np.sqrt(np.sum(grad**2)))
+        if norm > 0:  # exactly 0: nothing to fit, D stays (the toolbox's step would be 0 / EpsgradD)
+            D = D - s.step / (eps + norm) * grad
+        D = np.sort(D)
+        if averaging:
+            total += D
+        iteration += 1
+
+
+def _calibration_fit(data: _CalibrationData, D: np.ndarray, ids: np.ndarray, gradient: bool) -> tuple[float, np.ndarray | None]:
+    """Sum over the frequencies `ids` of |A Z - V|^2 at the solved Z of Eq. 5, and its gradient in D (or None)."""
+    res, grad = 0.0, np.zeros(D.size)
+    for a in range(0, ids.size, data.chunk):
+        sel = ids[a : a + data.chunk]
+        V = data.spectra[data.index[sel]]  # (F, N)
+        fy, fx = data.fy[sel], data.fx[sel]
+        if data.grid is not None:
+            r2, g = _fit_grid(V, fy, fx, data.grid, D, data.reg, data.real_gram, gradient)
+        else:
+            r2, g = _fit_general(V, fy, fx, data.pos, D, data.reg, gradient)
+        res += r2
+        if gradient:
+            grad += g
+    return res, grad if gradient else None
+
+
+def _cis(phase: np.ndarray) -> np.ndarray:
+    """exp(i phase) as complex64 from float32 cos and sin (the toolbox computes in single precision)."""
+    p = phase.astype(np.float32)
+    out = np.empty(p.shape, np.complex64)
+    out.real = np.cos(p)
+    out.imag = np.sin(p)
+    return out
+
+
+def _axis_gram(E: np.ndarray, real: bool) -> np.ndarray:
+    """``E^H E`` of ``(F, S, K)`` E: ``(F, K, K)``; its real part alone, by one real product of [Re E; Im E], when `real`."""
+    if real:
+        R = np.concatenate([E.real, E.imag], axis=1)
+        return np.ascontiguousarray(R.transpose(0, 2, 1)) @ R
+    return np.ascontiguousarray(E.conj().transpose(0, 2, 1)) @ E
+
+
+def _solve_ridge(G: np.ndarray, b: np.ndarray, real: bool) -> np.ndarray:
+    """Z = G^-1 b for ``(F, K, K)`` G and ``(F, K)`` b; for a real G, one real solve of [Re b, Im b]."""
+    if real:
+        x = np.linalg.solve(G, np.stack([b.real, b.imag], -1))
+        return (x[..., 0] + 1j * x[..., 1]).astype(np.complex64)
+    return np.linalg.solve(G, b[..., None])[..., 0]
+
+
+def _fit_grid(V, fy, fx, grid, D, reg, real_gram: bool, gradient: bool):
+    """:func:`_calibration_fit` on a rectangular grid, where A = Ey (x) Ex is separable.
+
+    A[v=(i, j), k] = Ey[i, k] Ex[j, k] with Ey = exp(2 pi i wy u_i D_k), so
+    A^H A = (Ey^H Ey) * (Ex^H Ex), A^H V = sum_i conj(Ey) (V conj(Ex)), A Z = (Ey Z) Ex^T
+    and the gradient's sum over views splits the same way.
+    """
+    u, t = grid
+    F = V.shape[0]
+    V = V.reshape(F, u.size, t.size)
+    Ey = _cis((2 * np.pi) * fy[:, None, None] * u[None, :, None] * D)  # (F, S, K)
+    Ex = _cis((2 * np.pi) * fx[:, None, None] * t[None, :, None] * D)  # (F, T, K)
+    Eyc, Exc = Ey.conj(), Ex.conj()
+    G = _axis_gram(Ey, real_gram) * _axis_gram(Ex, real_gram)
+    G += reg
+    b = np.einsum("fsk,fsk->fk", Eyc, V @ Exc)  # A^H V
+    Z = _solve_ridge(G, b, real_gram)
+    r = (Ey * Z[:, None, :]) @ Ex.transpose(0, 2, 1) - V  # A Z - V: (F, S, T)
+    res = float(np.sum(np.abs(r).astype(np.float64) ** 2))
+    if not gradient:
+        return res, None
+    Q = r @ Exc  # sum_j r_ij conj(Ex_jk)
+    P = (r * t.astype(np.float32)) @ Exc  # sum_j t_j r_ij conj(Ex_jk)
+    inner = (fy.astype(np.float32)[:, None] * np.einsum("s,fsk,fsk->fk", u.astype(np.float32), Eyc, Q)
+             + fx.astype(np.float32)[:, None] * np.einsum("fsk,fsk->fk", Eyc, P))
+    return res, 4 * np.pi * np.imag(Z.conj() * inner).sum(axis=0, dtype=np.float64)
+
+
+def _fit_general(V, fy, fx, pos, D, reg, gradient: bool):
+    """:func:`_calibration_fit` for any view positions: A of Eq. 2 in full, ``(F, N, K)``."""
+    p = fy[:, None] * pos[None, :, 0] + fx[:, None] * pos[None, :, 1]  # wy u_v + wx t_v: (F, N)
+    A = _cis((2 * np.pi) * p[:, :, None] * D)
+    AH = np.ascontiguousarray(A.conj().transpose(0, 2, 1))
+    G = AH @ A
+    G += reg
+    Z = _solve_ridge(G, (AH @ V[:, :, None])[..., 0], False)
+    AZ = A * Z[:, None, :]  # (F, N, K)
+    r = AZ.sum(axis=-1) - V
+    res = float(np.sum(np.abs(r).astype(np.float64) ** 2))
+    if not gradient:
+        return res, None
+    # Im(r conj(A Z)) = Im(r) Re(A Z) - Re(r) Im(A Z)
+    g = (np.einsum("fv,fvk->k", (p * r.imag).astype(np.float32), AZ.real, optimize=True)
+         - np.einsum("fv,fvk->k", (p * r.real).astype(np.float32), AZ.imag, optimize=True))
+    return res, 4 * np.pi * g.astype(np.float64)
+
+
 # -------------------------------------------------------------- render
 def render_layers(state: FDLState, *, focus: float, radius: float, centre, aperture: Aperture | None = None) -> np.ndarray:
     """Eq. 4: the image refocused at `focus` through `aperture` of `radius` at viewpoint `centre`.
@@ -854,23 +1235,45 @@ def render_layers(state: FDLState, *, focus: float, radius: float, centre, apert
     return np.ascontiguousarray(img, dtype=np.float32)
 
 
-@register_method("fdl", params=FDLParams, needs="optional", summary="Fourier Disparity Layers (Le Pendu et al., TIP 2019)")
+@register_method("fdl", params=FDLParams, needs="none",
+                 summary="Fourier Disparity Layers (Le Pendu et al., TIP 2019) as its toolbox runs it: layers calibrated from the views")
 class FDL:
-    """Fourier Disparity Layers: ``prepare`` builds the layers (Eq. 2-3), ``render`` refocuses (Eq. 4).
+    """Fourier Disparity Layers: ``prepare`` places (Eq. 5) and builds (Eq. 2-3) the layers, ``render`` refocuses (Eq. 4).
 
-    ``prepare`` uses the views and the disparity range (not the request's
-    focus, aperture or centre), so one state serves every render of the same
-    light field.  It uses the centre disparity only for the layers' range
-    (:func:`layer_disparities`), so it runs with each disparity source: with
-    ground truth its rows are "FDL - GT", with an estimate plain "FDL"; with
-    ``layers`` or ``disparity_range`` given it needs none.
+    ``prepare`` uses the views, not the request's focus, aperture or centre,
+    so one state serves every render of the same light field.  As the
+    toolbox, it calibrates the layers from the views and takes no disparity
+    (``needs="none"``: its rows are plain "FDL"); ``layers`` or
+    ``disparity_range`` place them explicitly.  lfbench's tuned setting, with
+    the layers spread over a disparity source's range, is :class:`FDLTuned`.
     """
 
     def prepare(self, lf, request, params: FDLParams) -> FDLState:
-        d = layer_disparities(lf, params, None if request is None else request.disparity)
+        disparity = None if request is None else request.disparity
+        if disparity is None and params.layer_source == "disparity" and params.layers is None \
+                and params.disparity_range is None:
+            raise ValueError("fdl takes no disparity (it calibrates its layers from the views): for "
+                             "layer_source='disparity' use the method 'fdl_tuned', or pass disparity_range=(dmin, dmax)")
+        d = layer_disparities(lf, params, disparity)
         return build_layers(lf.views, lf.view_coords, d, params)
 
     def render(self, state: FDLState, request, params: FDLParams) -> np.ndarray:
         return render_layers(
             state, focus=request.focus, radius=request.aperture, centre=request.centre, aperture=params.aperture
         )
+
+
+@dataclass(frozen=True)
+class FDLTunedParams(FDLParams):
+    """:class:`FDLParams` with lfbench's tuned defaults (:data:`TUNED_PARAMS`): lambdas (0.01, 0.01), layers
+    uniform over the disparity source's range."""
+
+    layer_source: str = TUNED_PARAMS["layer_source"]
+    lambdas: tuple = TUNED_PARAMS["lambdas"]
+
+
+@register_method("fdl_tuned", params=FDLTunedParams, needs="optional",
+                 summary="FDL with lfbench's tuned setting: lambdas (0.01, 0.01), layers over the disparity source's range")
+class FDLTuned(FDL):
+    """The "FDL (tuned)" row: the same build and render, the layers spread over the request's disparity range
+    (ground truth: "FDL (tuned) - GT"; an estimate: "FDL (tuned)"), with the regularisation lfbench chose."""

@@ -44,8 +44,8 @@ def two_plane_lightfield(S=5, T=5, H=64, W=64, d_back=-1.0, d_front=1.0, seed=0,
     """A textured disk (d_front) occluding a textured background (d_back), exact shifts.
 
     The disk's edge is a smooth 1-px ramp, moved analytically per view.  The
-    centre view's disparity map is stored so that FDL's default layer range is
-    [d_back, d_front].
+    centre view's disparity map is stored so that FDL's layer range with
+    ``layer_source="disparity"`` is [d_back, d_front].
     """
     rng = np.random.default_rng(seed)
     ci, cj = (S - 1) / 2, (T - 1) / 2
@@ -86,20 +86,25 @@ def _reconstruction_psnr(lf, state, margin):
     return np.array(out)
 
 
+# Uniform layers over the disparity source's range at each lambda setting: the tuned
+# setting (TUNED_PARAMS) and the toolbox's lambdas.
+UNIFORM = {"tuned": dict(fdl.TUNED_PARAMS), "toolbox": dict(layer_source="disparity", lambdas=fdl.TOOLBOX_LAMBDAS)}
+
+
 # ---------------------------------------------------------------- reconstruction
-@pytest.mark.parametrize("lambdas, worst, mean", [(None, 35.0, 37.0), (fdl.TOOLBOX_LAMBDAS, 32.0, 35.0)], ids=["defaults", "toolbox"])
-def test_reconstructs_every_view_two_planes(lambdas, worst, mean):
+@pytest.mark.parametrize("setting, worst, mean", [("tuned", 35.0, 37.0), ("toolbox", 32.0, 35.0)])
+def test_reconstructs_every_view_two_planes(setting, worst, mean):
     """Pinhole rendering at each view (Eq. 4 with rho_A = 0) gives that view back.
 
     Measured (5x5, 64 px, occluding disk at +0.5 over a background at -0.5,
-    20 layers): worst / mean view 36.1 / 39.2 dB at the default lambdas
+    20 uniform layers): worst / mean view 36.1 / 39.2 dB at the tuned lambdas
     (0.01, 0.01) and 33.9 / 37.2 dB at the toolbox's (1, 0.1).  The shortfall is the occlusion
     edge, which the linear layer model cannot fit (at +-1 px/view: 30.4 / 33.0
     dB even at lambdas 1e-6); the toolbox itself gave 32 / 35 dB on a
     rendered scene at the same two settings.
     """
     lf = two_plane_lightfield(d_back=-0.5, d_front=0.5)
-    p = fdl.FDLParams() if lambdas is None else fdl.FDLParams(lambdas=lambdas)
+    p = fdl.FDLParams(**UNIFORM[setting])
     state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
     ps = _reconstruction_psnr(lf, state, _margin(lf, [-0.5, 0.5]))
     assert ps.min() >= worst and ps.mean() >= mean, ps.round(1)
@@ -128,7 +133,7 @@ def test_reconstruction_irregular_view_positions():
     ii, jj = np.meshgrid(np.arange(4.0), np.arange(4.0), indexing="ij")
     coords = np.stack([ii, jj], -1) + rng.uniform(-0.2, 0.2, (4, 4, 2))
     lf = two_plane_lightfield(4, 4, 48, 48, d_back=-0.5, d_front=0.5, coords=coords)
-    p = fdl.FDLParams(n_layers=12, lambdas=(0.01, 0.01))
+    p = fdl.FDLParams(n_layers=12, layer_source="disparity", lambdas=(0.01, 0.01))
     state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
     ps = _reconstruction_psnr(lf, state, _margin(lf, [-0.5, 0.5]))
     assert ps.min() >= 33.0 and ps.mean() >= 36.0, ps.round(1)
@@ -154,24 +159,24 @@ def test_reconstruction_separable_asymmetric_grid_and_odd_size():
 
 def test_reconstruction_srgb_space():
     lf = two_plane_lightfield(3, 3, 48, 48, d_back=-0.5, d_front=0.5)
-    p = fdl.FDLParams(color_space="srgb", n_layers=8, lambdas=(0.01, 0.01))
+    p = fdl.FDLParams(color_space="srgb", n_layers=8, layer_source="disparity", lambdas=(0.01, 0.01))
     state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
     assert _reconstruction_psnr(lf, state, _margin(lf, [-0.5, 0.5])).min() >= 35.0
 
 
 @pytest.mark.render
-@pytest.mark.parametrize("lambdas, worst", [(None, 35.0), (fdl.TOOLBOX_LAMBDAS, 32.0)], ids=["defaults", "toolbox"])
-def test_reconstructs_rendered_scene(lambdas, worst):
+@pytest.mark.parametrize("setting, worst", [("tuned", 35.0), ("toolbox", 32.0)])
+def test_reconstructs_rendered_scene(setting, worst):
     """The built-in "planes" scene, 5x5 at 128 px (Mitsuba, cached after the first run).
 
-    Every view >= 35 dB at the defaults.  Measured (disparity -0.37 ..
-    0.29, 20 layers): worst / mean view 36.3 / 37.9 dB at the default lambdas
+    Every view >= 35 dB with the tuned setting.  Measured (disparity -0.37 ..
+    0.29, 20 uniform layers): worst / mean view 36.3 / 37.9 dB at the tuned lambdas
     (0.01, 0.01), 33.0 / 35.5 dB at the toolbox's (1, 0.1) (the toolbox
     itself: 35 / 32 dB at the same two settings).
     """
     lf = render_lightfield("planes", views=5, size=128, progress=False)
     assert lf.centre_disparity is not None, "the rendered light field must carry its disparity"
-    p = fdl.FDLParams() if lambdas is None else fdl.FDLParams(lambdas=lambdas)
+    p = fdl.FDLParams(**UNIFORM[setting])
     state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
     ps = _reconstruction_psnr(lf, state, _margin(lf, lf.disparity_range()))
     assert ps.min() >= worst, ps.round(1)
@@ -181,19 +186,19 @@ def test_reconstructs_rendered_scene(lambdas, worst):
 def test_plane_at_focus_returns_centre_view():
     """A plane refocused at its own disparity is the centre view, whatever the aperture.
 
-    At the defaults (one layer for a one-disparity scene, lambdas (0.01,
+    With the tuned setting (one layer for a one-disparity scene, lambdas (0.01,
     0.01)) the interior error is 7.3e-5 (measured; bound 1e-3).
     """
     lf = plane_lightfield(5, 5, 64, 64, d=1.5)
     m = _margin(lf, [1.5])
     for radius in (0.5, 2.0):
-        img = lfbench.refocus(lf, "fdl", focus=1.5, aperture=radius)
+        img = lfbench.refocus(lf, "fdl_tuned", focus=1.5, aperture=radius, **fdl.TUNED_PARAMS)
         assert np.abs(img - lf.centre)[m:-m, m:-m].max() < 1e-3
 
 
-@pytest.mark.parametrize("lambdas", [(0.01, 0.01), fdl.TOOLBOX_LAMBDAS], ids=["defaults", "toolbox"])
+@pytest.mark.parametrize("lambdas", [(0.01, 0.01), fdl.TOOLBOX_LAMBDAS], ids=["tuned", "toolbox"])
 def test_plane_gain_is_the_l2_bias(lambdas):
-    """Why the defaults are not the toolbox's: with one layer, Eq. 2-3 reduce to
+    """Why the tuned lambdas are not the toolbox's: with one layer, Eq. 2-3 reduce to
     L = A^H V / (N + lam1') with lam1' = 0.005 lam1 N (the lam2 term vanishes at
     d' = d'_0), so every frequency of the views less their mean m has the gain
     1 / (1 + 0.005 lam1): a 0.5 % loss (2.5e-3 measured max error) at the
@@ -204,7 +209,7 @@ def test_plane_gain_is_the_l2_bias(lambdas):
     lf = plane_lightfield(5, 5, 64, 64, d=1.5)
     m = _margin(lf, [1.5])
     mean = lf.views.mean(axis=(0, 1, 2, 3))
-    img = lfbench.refocus(lf, "fdl", focus=1.5, aperture=2.0, lambdas=lambdas)
+    img = lfbench.refocus(lf, "fdl_tuned", focus=1.5, aperture=2.0, lambdas=lambdas, layer_source="disparity")
     gain = 1 / (1 + 0.005 * lambdas[0])
     assert np.abs((img - mean) / gain + mean - lf.centre)[m:-m, m:-m].max() < 2e-4
     if lambdas[0] >= 1:
@@ -232,23 +237,23 @@ def test_dense_grid_matches_shift_and_sum(ap):
     """
     lf = two_plane_lightfield(9, 9, 64, 64, d_back=-0.4, d_front=0.4)
     m = _margin(lf, [0.4]) + 4
-    kw = dict(aperture_shape=ap.shape, blades=ap.blades, rotation=ap.rotation)
-    img = lfbench.refocus(lf, "fdl", focus=-0.4, aperture=4.0, **kw)
+    kw = dict(aperture_shape=ap.shape, blades=ap.blades, rotation=ap.rotation, **fdl.TUNED_PARAMS)
+    img = lfbench.refocus(lf, "fdl_tuned", focus=-0.4, aperture=4.0, **kw)
     ref = _sas(lf, -0.4, 4.0, ap)
     assert psnr(img[m:-m, m:-m], ref[m:-m, m:-m]) >= 35.0
     if ap.shape == "polygon":
-        bad = lfbench.refocus(lf, "fdl", focus=-0.4, aperture=4.0, aperture_shape="polygon", blades=3, rotation=math.pi)
+        bad = lfbench.refocus(lf, "fdl_tuned", focus=-0.4, aperture=4.0, aperture_shape="polygon", blades=3, rotation=math.pi,
+                              **fdl.TUNED_PARAMS)
         assert psnr(bad[m:-m, m:-m], ref[m:-m, m:-m]) < psnr(img[m:-m, m:-m], ref[m:-m, m:-m]) - 1.0
 
 
-@pytest.mark.parametrize("lambdas", [None, fdl.TOOLBOX_LAMBDAS], ids=["defaults", "toolbox"])
-def test_dense_grid_matches_registered_sas(lambdas):
-    """Against the registered `sas`; measured 49.3 dB at the defaults, 48.5 dB
-    at the toolbox's lambdas."""
+@pytest.mark.parametrize("setting", ["tuned", "toolbox"])
+def test_dense_grid_matches_registered_sas(setting):
+    """Against the registered `sas`, uniform layers; measured 49.3 dB at the tuned
+    lambdas, 48.5 dB at the toolbox's."""
     lf = two_plane_lightfield(9, 9, 64, 64, d_back=-0.4, d_front=0.4)
     m = _margin(lf, [0.4]) + 4
-    kw = {} if lambdas is None else {"lambdas": lambdas}
-    img = lfbench.refocus(lf, "fdl", focus=-0.4, aperture=4.0, **kw)
+    img = lfbench.refocus(lf, "fdl_tuned", focus=-0.4, aperture=4.0, **UNIFORM[setting])
     ref = lfbench.refocus(lf, "sas", focus=-0.4, aperture=4.0)
     assert psnr(img[m:-m, m:-m], ref[m:-m, m:-m]) >= 35.0
 
@@ -258,7 +263,7 @@ def test_off_centre_refocus_position():
     lf = two_plane_lightfield(7, 7, 64, 64, d_back=-0.4, d_front=0.4)
     c = (2.5, 3.5)
     m = _margin(lf, [0.4]) + 4
-    img = lfbench.refocus(lf, "fdl", focus=0.4, aperture=2.0, centre=c)
+    img = lfbench.refocus(lf, "fdl_tuned", focus=0.4, aperture=2.0, centre=c, **fdl.TUNED_PARAMS)
     off = lf.view_offsets(c)
     sel = Aperture().contains(off[..., 0], off[..., 1], 2.0)
     ref = shift_views(lf.views, off, 0.4, interpolation="fourier", border="reflect")[sel].mean(0)
@@ -267,7 +272,8 @@ def test_off_centre_refocus_position():
 
 # ---------------------------------------------------------------- degenerate input
 def _build(lf, **kw):
-    p = fdl.FDLParams(**kw)
+    """Layers at ``kw``'s disparities, uniform over the light field's range unless ``layers`` are given."""
+    p = fdl.FDLParams(**{"layer_source": "disparity", **kw})
     return fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
 
 
@@ -316,7 +322,7 @@ def test_constant_images_stay_constant():
 
 def test_one_disparity_scene_gets_one_layer():
     lf = plane_lightfield(3, 3, 32, 32, d=0.7)
-    np.testing.assert_allclose(fdl.layer_disparities(lf, fdl.FDLParams()), [0.7], rtol=1e-6)
+    np.testing.assert_allclose(fdl.layer_disparities(lf, fdl.FDLParams(layer_source="disparity")), [0.7], rtol=1e-6)
 
 
 # ---------------------------------------------------------------- memory
@@ -375,13 +381,14 @@ def test_working_memory_estimate_bounds_the_build(gram):
 
     Measured est / peak (4x4 x 48^2, 8 layers, 1 MiB blocks): 1.084 real, 1.085
     complex, 1.089 general with one worker (the slack is mostly the 256 KiB
-    casting allowance); 1.03-1.12 with two workers, whose blocks need not peak
-    together; 1.005 at 17x17 x 256^2 with the defaults (20 layers, 256 MiB).
+    casting allowance); 1.03-1.37 with two workers, whose blocks need not peak
+    together (how much they overlap depends on thread timing, so on the load
+    of the machine); 1.005 at 17x17 x 256^2 with the defaults (20 layers, 256 MiB).
     """
     S, H, K = 4, 48, 8
     lf = two_plane_lightfield(S, S, H, H, coords=_coords(gram, S, S))
-    for workers, tight in ((1, 1.12), (2, 1.25)):
-        p = fdl.FDLParams(n_layers=K, max_block_bytes=2**20, workers=workers)
+    for workers, tight in ((1, 1.12), (2, 1.6)):
+        p = fdl.FDLParams(n_layers=K, max_block_bytes=2**20, workers=workers, layer_source="disparity")
         peak = _traced_peak(lf, p)
         est = fdl.working_memory_bytes(S, S, H, H, K, 3, p, gram=gram)
         assert peak <= est <= tight * peak, (workers, peak, est)
@@ -430,6 +437,7 @@ def test_17x17_1024_fits_8_gib():
         (dict(pad=-1), "pad"),
         (dict(window="gauss"), "window"),
         (dict(color_space="xyz"), "color_space"),
+        (dict(layer_source="gt"), "layer_source"),
         (dict(aperture_shape="star"), "aperture_shape"),
         (dict(aperture_shape="polygon", blades=2), "blades"),
         (dict(max_block_bytes=0), "max_block_bytes"),
@@ -442,18 +450,22 @@ def test_bad_parameters_name_themselves(kw, name):
 
 
 def test_missing_disparity_range_is_a_clear_error():
+    """Uniform layers need a range; the default calibration needs none (black views: the
+    calibration has nothing to fit and leaves the layers where they start)."""
     lf = lfbench.LightField(np.zeros((3, 3, 16, 16, 3), np.float32))
     with pytest.raises(ValueError, match="disparity_range"):
-        lfbench.refocus(lf, "fdl", focus=0.0, aperture=1.0)
-    img = lfbench.refocus(lf, "fdl", focus=0.0, aperture=1.0, disparity_range=(-1, 1), n_layers=3)
-    assert img.shape == (16, 16, 3) and np.isfinite(img).all()
+        lfbench.refocus(lf, "fdl", focus=0.0, aperture=1.0, layer_source="disparity")
+    for kw in (dict(disparity_range=(-1, 1), n_layers=3), {}):
+        img = lfbench.refocus(lf, "fdl", focus=0.0, aperture=1.0, **kw)
+        assert img.shape == (16, 16, 3) and np.isfinite(img).all()
 
 
 def test_registered_two_phase():
     spec = lfbench.METHODS.get("fdl")
-    assert spec.two_phase and spec.needs.value == "optional"  # a disparity source, when given, sets the layers' range
+    assert spec.two_phase and spec.needs.value == "none"  # as the toolbox: layers calibrated from the views
+    assert lfbench.METHODS.get("fdl_tuned").needs.value == "optional"  # the disparity source sets its layers' range
     lf = plane_lightfield(3, 3, 32, 32, d=0.5)
-    r = lfbench.refocus_timed(lf, "fdl", focus=0.5, aperture=1.0)
+    r = lfbench.refocus_timed(lf, "fdl_tuned", focus=0.5, aperture=1.0, **fdl.TUNED_PARAMS)
     assert r.prepare_seconds > 0 and r.render_seconds > 0
 
 

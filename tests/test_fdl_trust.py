@@ -60,6 +60,8 @@ def test_constant_field_off_centre_and_with_shaped_apertures():
         (dict(lambdas=(1e300, 0.0)), "lambdas"),
         (dict(lambdas=(1.0, math.inf)), "lambdas"),
         (dict(lambdas=("1", "0")), "lambdas"),
+        (dict(layer_source=None), "layer_source"),
+        (dict(layer_source="VIEWS"), "layer_source"),
         (dict(pad=10**6), "pad"),
         (dict(pad=2.0), "pad"),
         (dict(max_block_bytes=2**60), "max_block_bytes"),
@@ -85,7 +87,15 @@ def test_layers_that_leave_the_image_are_refused(kw, source):
         lfbench.refocus(lf, "fdl", focus=0.0, aperture=1.0, **kw)
     far = lfbench.LightField(np.zeros((3, 3, 16, 16, 3), np.float32), disparity=np.full((16, 16), 40.0, np.float32))
     with pytest.raises(ValueError, match="the light field's disparity range"):
-        fdl.layer_disparities(far, fdl.FDLParams())
+        fdl.layer_disparities(far, fdl.FDLParams(layer_source="disparity"))
+
+
+def test_calibrated_layers_that_leave_the_image_are_refused():
+    """Black views leave the calibration's layers at their start, linspace(0, 10) px at the farthest view:
+    more than an 8x8 image.  The same rule as for layers given by the caller."""
+    lf = lfbench.LightField(np.zeros((3, 3, 8, 8, 3), np.float32))
+    with pytest.raises(ValueError, match=r"fdl: the calibration from the views \[0.0, 10.0\] .* more than the 8x8 image"):
+        lfbench.refocus(lf, "fdl", focus=0.0, aperture=1.0)
 
 
 def test_build_inputs_are_checked():
@@ -128,6 +138,21 @@ def test_memory_is_checked_before_anything_is_allocated(monkeypatch):
     assert peak < need / 20, (peak, need)
     monkeypatch.setattr(fdl, "_available_bytes", lambda: need)
     assert lfbench.refocus(lf, "fdl", focus=0.0, aperture=1.0, disparity_range=(-1.0, 1.0)).shape == (64, 64, 3)
+
+
+def test_calibration_checks_the_builds_memory_first(monkeypatch):
+    """The calibration needs less than the build after it, whose estimate it checks before its own spectra exist."""
+    lf = lfbench.LightField(np.random.default_rng(0).random((5, 5, 64, 64, 3)).astype(np.float32))
+    need = fdl.working_memory_bytes(5, 5, 64, 64, 20, 3, fdl.FDLParams())
+    monkeypatch.setattr(fdl, "_available_bytes", lambda: need - 1)
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValueError, match=r"fdl: 20 layers .* need about .* GiB of working memory"):
+            fdl.calibrate_layers(lf.views, lf.view_coords, fdl.FDLParams())
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < need / 20, (peak, need)
 
 
 def test_aperture_rasters_are_bounded():

@@ -18,7 +18,7 @@ def test_shipped_suites_load():
     assert paper.groups[0].alpha_s == (2, 4) and paper.groups[1].alpha_s == (2, 4, 8)
     # the paper's comparison: its filter as printed beside the improved one, every baseline, GT and estimated
     assert {"spatio_angular_paper", "spatio_angular", "sas", "fdl", "sibr", "slfr"} <= set(paper.methods)
-    assert paper.disparity == ("gt", "estimated") and paper.gt_only == ("slfr_gt",)
+    assert paper.disparity == ("gt", "estimated") and paper.gt_only == ("slfr_gt", "fdl_tuned")
     assert set(paper.references) == {"dense_sas", "thin_lens"} and paper.repeats >= 3
     assert paper.groups[1].render_preset == "stanford"
     assert load_suite("paper", full=True).groups[1].render_preset == "stanford_full"

@@ -10,11 +10,11 @@ PSNR_CAP_DB = 99.0  # an identical image (PSNR = inf) counts as 99 dB in every m
 
 # Our method names -> the paper's row labels.
 # "Ours (paper)" is the filter as printed (spatio_angular_paper); "Ours (lfbench)" the improved one (README).
-PAPER_NAMES = {"sas": "SAS", "fdl": "FDL", "slfr": "SLFR", "slfr_gt": "SLFR", "sibr": "SIBR",
+PAPER_NAMES = {"sas": "SAS", "fdl": "FDL", "fdl_tuned": "FDL (tuned)", "slfr": "SLFR", "slfr_gt": "SLFR", "sibr": "SIBR",
                "spatio_angular_paper": "Ours (paper)", "spatio_angular_paper_ms": "Ours w/ MS (paper)",
                "spatio_angular": "Ours (lfbench)", "spatio_angular_ms": "Ours w/ MS (lfbench)",
                "synth_sas": "SAS over synthesised views"}
-METHOD_ORDER = ["sas", "synth_sas", "fdl", "slfr", "slfr_gt", "sibr", "spatio_angular_paper", "spatio_angular_paper_ms",
+METHOD_ORDER = ["sas", "synth_sas", "fdl", "fdl_tuned", "slfr", "slfr_gt", "sibr", "spatio_angular_paper", "spatio_angular_paper_ms",
                 "spatio_angular", "spatio_angular_ms"]
 DISPARITY_SUFFIX = {"gt": " - GT", "estimated": "", "none": ""}
 
