@@ -13,6 +13,16 @@ from lfbench.refocusing.registry import METHODS, Needs, register_method
 
 __version__ = "0.1.0"
 
+
+def estimate_disparity(lf, estimator=None, *, views="centre", **params):
+    """The disparity of `lf` estimated from its views (:func:`lfbench.estimate.estimate_disparity`).
+
+    Imported on first use, so that ``import lfbench`` stays free of OpenCV.
+    """
+    from lfbench.estimate import estimate_disparity as estimate
+
+    return estimate(lf, estimator, views=views, **params)
+
 __all__ = [
     "Aperture",
     "FocusOutsideRangeWarning",
@@ -23,6 +33,7 @@ __all__ = [
     "Reference",
     "Request",
     "Result",
+    "estimate_disparity",
     "load",
     "refocus",
     "refocus_timed",

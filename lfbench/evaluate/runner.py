@@ -477,6 +477,8 @@ def run_suite(
 ):
     """Run (or resume) a suite into `out`: ``cases/``, ``results.csv``, ``run.json``; returns the results DataFrame.
 
+    Nine parameters: the suite and the eight options of ``lfbench run``, one to one.
+
     `out` must be lfbench's to write (:func:`lfbench.core.outdir.claim_output_dir`: new, empty, or
     marked by an earlier run; `force` accepts another non-empty folder).  The tables, plots and
     claims are the report stage's (:func:`lfbench.report.build_reports`).
