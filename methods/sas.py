@@ -18,39 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfbench import Aperture, register_method
-from lfbench.core.validate import choice
-from lfbench.ops.params import check_aperture
-from lfbench.ops.shift import BORDERS, INTERPOLATIONS, sample_shifted
+from lfbench.ops.params import ShiftSumParams
+from lfbench.ops.shift import sample_shifted
 
 
 @dataclass(frozen=True)
-class SASParams:
-    """Parameters of shift-and-sum.
-
-    Attributes
-    ----------
-    interpolation : {"bilinear", "nearest", "bicubic", "fourier"}
-        Sub-pixel interpolation of the shift (bilinear default; :mod:`lfbench.ops.shift`).
-    border : {"edge", "zero", "reflect"}
-        Border policy: a shift brings in, at the image border, the nearest edge
-        pixel (``edge``, default: no dark frame in the mean), zeros (``zero``:
-        light leaving the frame is lost and the border darkens), or the mirror
-        image (``reflect``).  The mean is always over the same set of views, so
-        ``zero`` darkens the border rather than renormalising.
-    aperture_shape : {"disk", "polygon", "square"}
-        The aperture A; ``blades`` (polygon, >= 3) and ``rotation`` (radians) as :class:`lfbench.Aperture`.
-    """
-
-    interpolation: str = "bilinear"
-    border: str = "edge"
-    aperture_shape: str = "disk"
-    blades: int = 6
-    rotation: float = 0.0
-
-    def __post_init__(self):
-        choice("interpolation", self.interpolation, INTERPOLATIONS)
-        choice("border", self.border, BORDERS)
-        check_aperture(self)
+class SASParams(ShiftSumParams):
+    """Parameters of shift-and-sum: those of every shift-and-sum method (:class:`lfbench.ops.params.ShiftSumParams`)."""
 
 
 @register_method("sas", params=SASParams, needs="none", summary="shift-and-sum over the views inside the aperture (Eq. 9 + mean)")

@@ -47,34 +47,27 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfbench import Aperture, register_method
-from lfbench.core.validate import choice, integer, number
+from lfbench.core.validate import integer, number
 from lfbench.ops.forward_warp import warp_disparity
-from lfbench.ops.params import check_aperture
-from lfbench.ops.shift import BORDERS, INTERPOLATIONS, sample_shifted
+from lfbench.ops.params import ShiftSumParams
+from lfbench.ops.shift import sample_shifted
 from lfbench.ops.view_synthesis import SourceView, surrounding_views, synthesise_view
 
 MAX_DENSITY = 16  # lattice steps per view step: the work grows with its square
 
 
 @dataclass(frozen=True)
-class SynthSASParams:
-    """Parameters of synth_sas (see the module docstring)."""
+class SynthSASParams(ShiftSumParams):
+    """Parameters of synth_sas (see the module docstring): those of ``sas`` plus the synthesis's."""
 
     density: int | None = None
     visibility_tolerance: float = 0.5
-    interpolation: str = "bilinear"
-    border: str = "edge"
-    aperture_shape: str = "disk"
-    blades: int = 6
-    rotation: float = 0.0
 
     def __post_init__(self):
+        super().__post_init__()
         if self.density is not None:
             integer("density", self.density, 1, MAX_DENSITY)
         number("visibility_tolerance", self.visibility_tolerance, 0, 100)
-        choice("interpolation", self.interpolation, INTERPOLATIONS)
-        choice("border", self.border, BORDERS)
-        check_aperture(self)
 
 
 def _density(lf, params: SynthSASParams) -> int:

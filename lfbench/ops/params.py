@@ -18,6 +18,7 @@ import numpy as np
 from lfbench.core.validate import choice, integer, number
 from lfbench.ops.aperture import SHAPES
 from lfbench.ops.composite import DENOMINATORS, FOREGROUND_ALPHAS
+from lfbench.ops.shift import BORDERS, INTERPOLATIONS
 
 MASK_INTERPOLATIONS = ("nearest", "bilinear")
 
@@ -29,6 +30,36 @@ def check_aperture(p) -> None:
     v = p.rotation
     if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not math.isfinite(v):
         raise ValueError(f"rotation must be a finite number (radians), got {v!r}")
+
+
+@dataclass(frozen=True)
+class ShiftSumParams:
+    """Parameters of every shift-and-sum method (``sas``, ``synth_sas``): the shift of Eq. 9 and the aperture.
+
+    Attributes
+    ----------
+    interpolation : {"bilinear", "nearest", "bicubic", "fourier"}
+        Sub-pixel interpolation of the shift (bilinear default; :mod:`lfbench.ops.shift`).
+    border : {"edge", "zero", "reflect"}
+        Border policy: a shift brings in, at the image border, the nearest edge
+        pixel (``edge``, default: no dark frame in the mean), zeros (``zero``:
+        light leaving the frame is lost and the border darkens), or the mirror
+        image (``reflect``).  The mean is always over the same set of views, so
+        ``zero`` darkens the border rather than renormalising.
+    aperture_shape : {"disk", "polygon", "square"}
+        The aperture A; ``blades`` (polygon, >= 3) and ``rotation`` (radians) as :class:`lfbench.Aperture`.
+    """
+
+    interpolation: str = "bilinear"
+    border: str = "edge"
+    aperture_shape: str = "disk"
+    blades: int = 6
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        choice("interpolation", self.interpolation, INTERPOLATIONS)
+        choice("border", self.border, BORDERS)
+        check_aperture(self)
 
 
 @dataclass(frozen=True)
