@@ -15,20 +15,11 @@ def register(sub) -> None:
 
 
 def cmd_estimators(args) -> int:
+    from lfbench.cli._listing import print_registry
     from lfbench.estimate import DEFAULT_ESTIMATOR, ESTIMATORS
 
-    for spec in ESTIMATORS.specs():
-        default = " (default)" if spec.name == DEFAULT_ESTIMATOR else ""
-        print(f"{spec.name}{default}  (reads: {spec.needs_views.value} views; source: {spec.source})")
-        if spec.summary:
-            print(f"    {spec.summary}")
-        rows = spec.parameter_table()
-        for name, t, value in rows:
-            print(f"    --estimator-param {name}={value!s}   [{t}]")
-        if not rows:
-            print("    (no parameters)")
-    if ESTIMATORS.errors:
-        print("\nfailed to load:")
-        for source, err in sorted(ESTIMATORS.errors.items()):
-            print(f"  {source}: {err}")
-    return 0
+    def heading(s) -> str:
+        default = " (default)" if s.name == DEFAULT_ESTIMATOR else ""
+        return f"{s.name}{default}  (reads: {s.needs_views.value} views; source: {s.source})"
+
+    return print_registry(ESTIMATORS, heading, "--estimator-param")

@@ -13,21 +13,7 @@ def register(sub) -> None:
 
 
 def cmd_methods(args) -> int:
+    from lfbench.cli._listing import print_registry
     from lfbench.refocusing.registry import METHODS
 
-    specs = METHODS.specs()
-    for spec in specs:
-        print(f"{spec.name}  (needs: {spec.needs.value}; source: {spec.source})")
-        if spec.summary:
-            print(f"    {spec.summary}")
-        rows = spec.parameter_table()
-        if rows:
-            for name, t, default in rows:
-                print(f"    --param {name}={default!s}   [{t}]")
-        else:
-            print("    (no parameters)")
-    if METHODS.errors:
-        print("\nfailed to load:")
-        for source, err in sorted(METHODS.errors.items()):
-            print(f"  {source}: {err}")
-    return 0
+    return print_registry(METHODS, lambda s: f"{s.name}  (needs: {s.needs.value}; source: {s.source})", "--param")
