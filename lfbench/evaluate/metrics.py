@@ -91,6 +91,17 @@ def worst_error(reference: np.ndarray, test: np.ndarray, width: int) -> float:
     (display-referred, 0..1): where a method breaks shows here long before it moves the mean."""
     r, t = prepare(reference, width), prepare(test, width)
     _same_shape(r, t)
+    return _max_error(r, t)
+
+
+def scores(reference: np.ndarray, test: np.ndarray, width: int) -> dict[str, float]:
+    """PSNR, SSIM and the worst-pixel error of two linear images, the pipeline and crop applied once."""
+    r, t = prepare(reference, width), prepare(test, width)
+    _same_shape(r, t)
+    return {"psnr": psnr(r, t), "ssim": ssim(r, t), "max_error": _max_error(r, t)}
+
+
+def _max_error(r: np.ndarray, t: np.ndarray) -> float:
     return float(np.max(np.abs(r - t)))
 
 

@@ -389,8 +389,7 @@ def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: 
         if isinstance(ref, str):
             scores[name] = {"status": "skipped", "error": ref}
         else:
-            p, s = metrics.score(ref, image, prep.crop)
-            scores[name] = {"status": "ok", "psnr": p, "ssim": s, "max_error": metrics.worst_error(ref, image, prep.crop)}
+            scores[name] = {"status": "ok", **metrics.scores(ref, image, prep.crop)}
     rec["scores"] = scores
     _save_png(cases_dir / f"{case.key}.png", image)
     return rec
