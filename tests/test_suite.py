@@ -12,7 +12,7 @@ def _doc(**over):
 
 
 def test_shipped_suites_load():
-    assert {"paper", "ci", "hard"} <= set(builtin_suites())
+    assert {"paper", "ci", "hard", "sharpness"} <= set(builtin_suites())
     paper = load_suite("paper")
     assert [g.preset for g in paper.groups] == ["hci", "stanford"]
     assert paper.groups[0].alpha_s == (2, 4) and paper.groups[1].alpha_s == (2, 4, 8)
@@ -26,6 +26,12 @@ def test_shipped_suites_load():
     assert all(g.size and g.size <= 128 for g in ci.groups)
     hard = load_suite("hard")
     assert {g.focus for g in hard.groups} >= {"near", "far"}
+    assert [g.camera_blur for g in paper.groups] == [0.25, 0.25]  # the spectral matching rule (suites/paper.toml)
+    assert all(g.camera_blur == 0.0 for g in (*ci.groups, *hard.groups))
+    sharp = load_suite("sharpness")
+    assert [g.camera_blur for g in sharp.groups] == [0.0, 0.7, 1.5]
+    assert {g.render_preset for g in sharp.groups} == {"hci"} and set(sharp.methods) == set(paper.methods)
+    assert all(g.scenes == paper.groups[0].scenes and g.alpha_s == (2, 4) for g in sharp.groups)
 
 
 def test_shipped_scene_names_exist():
@@ -71,6 +77,9 @@ def test_defaults_and_scene_kinds(tmp_path):
     ({"groups": [{"preset": "hci", "alpha_s": [2], "scenes": ["plane"]}]}, r"unknown built-in scene 'plane' \(did you mean 'planes'\?\)"),
     ({"groups": [{"preset": "hci", "alpha_s": [2], "scenes": [{"lightfield": "nowhere"}]}]}, "not a saved light-field"),
     ({"fractional_focus": {"group": 0, "scene": "nope", "focus": 0.4}}, "fractional_focus.scene"),
+    ({"groups": [{"preset": "hci", "alpha_s": [2], "scenes": ["planes"], "camera_blur": -0.5}]},
+     r"groups\[0\].camera_blur: expected a Gaussian sigma in px within \[0, 16\], got -0.5"),
+    ({"groups": [{"preset": "hci", "alpha_s": [2], "scenes": ["planes"], "camera_blur": "soft"}]}, "camera_blur: expected"),
 ])
 def test_bad_suites_name_the_key(over, match):
     with pytest.raises(SuiteError, match=match):

@@ -43,6 +43,9 @@ def register(sub) -> None:
     p.add_argument("--ref", action="append", default=[], metavar="DF,RHO",
                    help="add a thin-lens reference at focus d_F and aperture rho_A (repeatable); "
                         "a negative d_F works as --ref -0.5,2 or --ref=-0.5,2")
+    p.add_argument("--camera-blur", default="0", metavar="SIGMA",
+                   help="camera blur: std. dev. in px of a Gaussian MTF on every view and reference "
+                        "(default 0; lfbench.render.camera)")
     p.add_argument("--cache", default=None, help="cache folder (default $LFBENCH_CACHE or ~/.cache/lfbench)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_render)
@@ -175,6 +178,7 @@ def cmd_render(args) -> int:
     preset = "stanford_full" if args.full else args.preset
     focus = _parse_focus(args.focus)
     refs = _parse_refs(args.ref)
+    blur = _parse_blur(args.camera_blur)
     out = _check_writable(args.out, "--out", replaced=True) if args.out else None
     try:
         scene = resolve_scene(args.scene)
@@ -187,7 +191,7 @@ def cmd_render(args) -> int:
         check_references(refs, views=v, size=sz, labels=_ref_labels(args.ref))
         check_fits(v, sz, names=("--views", "--size"), references=len(refs))
         lf = render_lightfield(scene, views=views, size=size, preset=preset, focus=focus, references=refs,
-                               cache_dir=args.cache, progress=not args.quiet)
+                               cache_dir=args.cache, progress=not args.quiet, camera_blur=blur)
     except RenderArgumentError as e:  # named as the library takes it: say the option instead
         raise UsageError(f"{_option(e.argument, args.ref)}{e.detail}") from None
     except RuntimeError as e:  # Mitsuba/Dr.Jit: long multi-line messages
@@ -207,5 +211,20 @@ def cmd_render(args) -> int:
     for r in lf.references:
         print(f"  reference d_F={r.focus:g} rho_A={r.aperture:g}: {r.meta.get('spp')} spp, "
               f"noise floor {r.meta.get('noise_psnr', float('nan')):.1f} dB")
-    print(f"light field: {where}")
+    if blur and out is None:
+        print(f"light field: {where} (the sharp render; the camera blur of {blur:g} px is applied on load: "
+              "pass --out to save the blurred light field)")
+    else:
+        print(f"light field: {where}" + (f" (camera blur {blur:g} px)" if blur else ""))
     return 0
+
+
+def _parse_blur(text) -> float:
+    from lfbench.render.camera import check_camera_blur
+
+    try:
+        return check_camera_blur(float(text), "--camera-blur")
+    except ValueError as e:
+        if "--camera-blur" in str(e):
+            raise UsageError(str(e)) from None
+        raise UsageError(f"--camera-blur must be a number of px, got {text!r}") from None

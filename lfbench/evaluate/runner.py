@@ -155,9 +155,12 @@ def scene_key(suite: Suite, gi: int, scene, references=()) -> str:
         content = resolve_scene(scene.source).content_hash()
     except Exception as e:  # unknown scene: the case records the failure
         content = f"unresolved: {e}"
-    return _h({"kind": scene.kind, "source": scene.source, "content": content, "preset": g.render_preset,
-               "views": g.views, "size": g.size, "focus": g.focus, "references": list(references),
-               "renderer": _renderer_version()})
+    spec = {"kind": scene.kind, "source": scene.source, "content": content, "preset": g.render_preset,
+            "views": g.views, "size": g.size, "focus": g.focus, "references": list(references),
+            "renderer": _renderer_version()}
+    if g.camera_blur:  # absent at 0: the keys of sharp scenes are what they were before the blur existed
+        spec["camera_blur"] = g.camera_blur
+    return _h(spec)
 
 
 def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
@@ -271,7 +274,7 @@ def load_lightfield(suite: Suite, gi: int, scene, *, cache_dir=None, progress=Tr
     ff = suite.fractional_focus
     if ff is not None and ff.group == gi and ff.scene == scene.name and rho and ff.focus != 0.0:
         refs.append((ff.focus, rho))
-    kwargs = dict(focus="middle", references=refs, cache_dir=cache_dir, progress=progress)
+    kwargs = dict(focus="middle", references=refs, cache_dir=cache_dir, progress=progress, camera_blur=g.camera_blur)
     if g.views:
         kwargs["views"] = g.views
     if g.size:
@@ -354,6 +357,7 @@ def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: 
         "focus_midpoint": prep.midpoint, "d_min": prep.d_range[0], "d_max": prep.d_range[1], "crop": prep.crop,
         "grid": "x".join(map(str, lf.grid_shape)), "size": "x".join(map(str, lf.image_shape)),
         "render_preset": g.render_preset if case.scene.kind != "lightfield" else "",
+        "camera_blur": float(prep.lf.meta.get("camera_blur_px", math.nan)),  # a saved light field: what it was made with
         **_machine.record(),
     }
     try:
@@ -582,6 +586,7 @@ def _run_scene(run: _Run, gi: int, group_cases: list[Case]) -> None:
         prep.cache_dir, prep.cases_dir = run.cache_dir, run.cases_dir
     except (ValueError, RuntimeError) as e:  # OSError, MemoryError and bugs go through as they are
         raise SetupError(f"scene {sc.name!r} could not be prepared: {type(e).__name__}: {e}") from e
+    _save_spectrum(cases_dir, suite.groups[gi], sc.name, lf)
     ff = suite.fractional_focus
     if ff and ff.group == gi and ff.scene == sc.name:
         _fractional_study(suite, prep, run.out, cases_dir, skey)
@@ -592,6 +597,23 @@ def _run_scene(run: _Run, gi: int, group_cases: list[Case]) -> None:
         write_json(cases_dir / f"{c.key}.json", rec)  # the completion marker, written last
         records[c.key] = rec
         bar.update(1)
+
+
+SPECTRA_DIR = "spectra"  # under cases/: <preset>-<scene>.json, the centre view's sharpness (report/sharpness.py)
+
+
+def _save_spectrum(cases_dir: Path, g, scene: str, lf: LightField) -> None:
+    """The centre view's spectral sharpness (:func:`lfbench.evaluate.spectrum.sharpness`), for the report."""
+    from lfbench.evaluate.spectrum import sharpness
+
+    try:
+        s = sharpness(lf.centre)
+    except ValueError:  # a constant view has no spectrum to fit
+        return
+    write_json(cases_dir / SPECTRA_DIR / f"{g.preset}-{scene}.json",
+               {"preset": g.preset, "scene": scene, "render_preset": g.render_preset,
+                "camera_blur": float(lf.meta.get("camera_blur_px", math.nan)), "s2": s.s2, "slope": s.slope,
+                "high_fraction": s.high_fraction})
 
 
 def _read_record(path: Path) -> dict | None:

@@ -26,6 +26,7 @@ or a path to a ``.toml`` file.  Layout::
     focus = "middle"                  # "middle" | "near" (d_F = d_max) | "far" (d_F = d_min)
     scenes = ["builtin_name", "path/to/scene.xml", { lightfield = "saved/folder", name = "x" }]
     skip_methods = ["synth_sas"]      # optional: suite methods this group does not run
+    camera_blur = 0.25                # optional, px: the camera's Gaussian MTF (lfbench.render.camera), default 0
 
     [params.spatio_angular]           # optional parameters per method
     levels = 4
@@ -55,7 +56,8 @@ PRESET_SIZES = {"hci": 512, "stanford": 512, "stanford_full": 1024}
 
 _TOP_KEYS = {"name", "description", "methods", "disparity", "references", "repeats", "warmup", "crop", "estimator", "gt_only",
              "slow_seconds", "groups", "params", "fractional_focus"}
-_GROUP_KEYS = {"preset", "render_preset", "full_preset", "views", "size", "alpha_s", "focus", "scenes", "skip_methods"}
+_GROUP_KEYS = {"preset", "render_preset", "full_preset", "views", "size", "alpha_s", "focus", "scenes", "skip_methods",
+               "camera_blur"}
 
 
 class SuiteError(ValueError):
@@ -82,6 +84,7 @@ class Group:
     focus: str
     scenes: tuple[SceneSpec, ...]
     skip_methods: tuple[str, ...] = ()  # suite methods not run in this group (say why in the suite file)
+    camera_blur: float = 0.0  # px: the renderer's Gaussian MTF on every view and reference (lfbench.render.camera)
 
 
 @dataclass(frozen=True)
@@ -337,7 +340,16 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
             if (n - 1) % a and all(sc.kind != "lightfield" for sc in scenes):
                 raise err(f"{key}.alpha_s", f"alpha_s={a} does not divide the {n}x{n} grid's {n - 1} view steps")
     skip = tuple(_str_list(g["skip_methods"], err, f"{key}.skip_methods")) if g.get("skip_methods") else ()
-    return Group(preset, render_preset, full_preset, views, size, alphas, focus, tuple(scenes), skip)
+    blur = g.get("camera_blur", 0.0)
+    try:
+        from lfbench.render.camera import check_camera_blur
+
+        blur = check_camera_blur(blur, "")
+    except ValueError as e:
+        raise err(f"{key}.camera_blur", "expected " + str(e).split("must be ", 1)[1]) from None
+    if blur and any(sc.kind == "lightfield" for sc in scenes):
+        raise err(f"{key}.camera_blur", "applies to rendered scenes; a saved light field keeps the blur it was made with")
+    return Group(preset, render_preset, full_preset, views, size, alphas, focus, tuple(scenes), skip, blur)
 
 
 def _safe(text, err, key) -> None:

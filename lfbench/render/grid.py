@@ -91,6 +91,7 @@ from lfbench.core.imaging import psnr
 from lfbench.core.memory import available_bytes as _available_bytes
 from lfbench.core.geometry import GridGeometry, centre_index
 from lfbench.core.lightfield import META_FILE, LightField, load
+from lfbench.render.camera import blur_lightfield, check_camera_blur
 from lfbench.render.scene import Scene, default_params, resolve_scene
 
 RENDER_VERSION = 1  # bump when the rendering changes what a cached light field's views contain
@@ -633,14 +634,17 @@ def _quality(quality, changes: dict, caller: str) -> RenderQuality:
 
 
 def cache_key(scene, *, views=None, size=None, preset=None, focus=None, quality: RenderQuality = RenderQuality(),
-              **quality_fields) -> str:
+              camera_blur: float = 0.0, **quality_fields) -> str:
     """The hash a light field is cached under (scene bytes, render parameters, versions).
 
     Takes the grid and sampling arguments of :func:`render_lightfield` (quality
     fields as keywords too); of the quality, only what the views depend on
-    enters the key.
+    enters the key.  A camera blur above 0 enters it too (the key of the
+    blurred light field, which is derived from the sharp render's entry);
+    at 0 the key is what it was before the blur existed.
     """
     quality = _quality(quality, quality_fields, "cache_key")
+    camera_blur = _camera_blur(camera_blur)
     scene = resolve_scene(scene)
     views, size = _resolve_grid(scene, views, size, preset)
     focus = check_focus(focus)
@@ -658,7 +662,16 @@ def cache_key(scene, *, views=None, size=None, preset=None, focus=None, quality:
         "seed": int(quality.seed),
         **_versions(),
     }
+    if camera_blur > 0:
+        spec["camera_blur_px"] = camera_blur
     return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()
+
+
+def _camera_blur(value) -> float:
+    try:
+        return check_camera_blur(value)
+    except ValueError as e:
+        raise RenderArgumentError("camera_blur", str(e).removeprefix("camera_blur")) from None
 
 
 def reference_seed(scene_hash: str, focus: float, aperture: float, seed: int) -> int:
@@ -683,9 +696,11 @@ class _Plan:
     focus: object  # None, "middle" or a depth (check_focus)
     references: tuple
     quality: RenderQuality
+    camera_blur: float = 0.0
 
 
-def _plan(scene, views, size, preset, focus, references, quality: RenderQuality, quality_fields: dict) -> _Plan:
+def _plan(scene, views, size, preset, focus, references, quality: RenderQuality, quality_fields: dict,
+          camera_blur=0.0) -> _Plan:
     """Check every argument that needs no rendering (:func:`render_lightfield` documents them).
 
     Eight parameters: the arguments of :func:`render_lightfield` that describe the light field, as it takes them.
@@ -700,7 +715,7 @@ def _plan(scene, views, size, preset, focus, references, quality: RenderQuality,
     if scene.params is not None and focus != "middle":
         zf = scene.params.focus_distance if focus is None else focus
         _check_focal_plane(focus, zf, GridGeometry(scene.params.baseline, scene.params.focal_px(size), zf), size)
-    return _Plan(scene, views, size, focus, tuple(refs), quality)
+    return _Plan(scene, views, size, focus, tuple(refs), quality, _camera_blur(camera_blur))
 
 
 def render_lightfield(
@@ -714,6 +729,7 @@ def render_lightfield(
     cache_dir=None,
     progress: bool = True,
     quality: RenderQuality = RenderQuality(),
+    camera_blur: float = 0.0,
     **quality_fields,
 ) -> LightField:
     """Render (or load from the cache) the light field of `scene` on a views x views grid.
@@ -747,9 +763,15 @@ def render_lightfield(
         Noise targets, spp caps and seed; its fields may also be given as
         keywords (``view_target_db=30.0`` is ``quality=replace(quality,
         view_target_db=30.0)``).
+    camera_blur : float
+        Standard deviation in px of the camera's Gaussian MTF applied to
+        every view and reference (:mod:`lfbench.render.camera`; 0 .. 16).
+        The cache holds the sharp render; the blurred light field is derived
+        from it, with ``meta["camera_blur_px"]`` and a ``cache_key`` that
+        includes the blur.
     """
     t0 = time.perf_counter()
-    plan = _plan(scene, views, size, preset, focus, references, quality, quality_fields)
+    plan = _plan(scene, views, size, preset, focus, references, quality, quality_fields, camera_blur)
     quality = plan.quality
     if not isinstance(progress, (bool, np.bool_)):
         raise RenderArgumentError("progress", f" must be True or False, got {progress!r}")
@@ -765,7 +787,7 @@ def render_lightfield(
     if lf is not None and not missing:
         lf.meta["cache_hit"] = True
         lf.meta["cache_folder"] = str(folder)
-        return lf
+        return _with_camera_blur(lf, plan)
     if lf is not None:
         _check_reference_blur(missing, lf.geometry, lf.centre_disparity, plan.size)
     gr = _grid_renderer(scene, root / "textures", plan)
@@ -778,7 +800,17 @@ def render_lightfield(
     lf.save(folder)
     lf.meta["cache_hit"] = False
     lf.meta["cache_folder"] = str(folder)
-    return lf
+    return _with_camera_blur(lf, plan)
+
+
+def _with_camera_blur(lf: LightField, plan: _Plan) -> LightField:
+    """The light field as the plan's camera takes it: the sharp render through its Gaussian MTF (if any)."""
+    if plan.camera_blur == 0.0:
+        lf.meta["camera_blur_px"] = 0.0
+        return lf
+    key = cache_key(plan.scene, views=plan.views, size=plan.size, focus=plan.focus, quality=plan.quality,
+                    camera_blur=plan.camera_blur)
+    return blur_lightfield(lf, plan.camera_blur, cache_key=key)
 
 
 def _load_cached(folder: Path, key: str) -> LightField | None:

@@ -10,8 +10,9 @@ from pathlib import Path
 
 
 def build_reports(df, out: str | Path, *, cases_dir: Path | None = None) -> list[Path]:
-    """tables.md/.tex, claims.md, speed_vs_error.png, visual_<scene>.png (when case images exist) and
-    fractional_focus.md (when the run made that study): every file of a report, from the run's data."""
+    """tables.md/.tex, claims.md, speed_vs_error.png, visual_<scene>.png (when case images exist),
+    fractional_focus.md (when the run made that study) and sharpness.md/.png (when the rows hold two
+    or more camera blurs): every file of a report, from the run's data."""
     from lfbench.report import claims
     from lfbench.report import plots
     from lfbench.report import tables
@@ -28,6 +29,9 @@ def build_reports(df, out: str | Path, *, cases_dir: Path | None = None) -> list
     from lfbench.report.disparity import write_disparity_report
 
     written.extend(write_disparity_report(df, out, cases_dir))
+    from lfbench.report.sharpness import write_sharpness
+
+    written.extend(write_sharpness(df, out, cases_dir))
     study = Path(cases_dir).parent / "fractional_focus.json" if cases_dir is not None else None
     if study is not None and study.is_file():
         written.append(write_fractional_focus(study, out / "fractional_focus.md"))

@@ -194,7 +194,7 @@ def _between(secs: _Scores, p, a, proposed_ms: str) -> Claim:
     return Claim("between", CLAIMS["between"], scope, "PASS" if ok else "FAIL", _fmt(means, "s") + note)
 
 
-def render_claims(claims: list[Claim]) -> str:
+def render_claims(claims: list[Claim], blurs: list[float] | None = None) -> str:
     lines = ["# The paper's claims on our data", "",
              "Alain & Smolic 2021, Sec. 4.1 and Table 3, checked on results.csv (`lfbench/report/claims.py` has the "
              "exact tests). Reported as measured, not tuned to pass. Each claim is checked for the filter as printed "
@@ -203,6 +203,10 @@ def render_claims(claims: list[Claim]) -> str:
              f"Rules: methods are compared on the scenes where all of them have a score; one noise margin of "
              f"{MARGIN:.0%} for every comparison (times: ratio > {1 + MARGIN:.2f}; PSNR: > {PSNR_MARGIN_DB:.2f} dB, an "
              "MSE ratio of 1.05); ground-truth disparity where present. The paper's own Tables 1-3 pass every claim.", ""]
+    if blurs:
+        lines += [f"Scenes rendered with a camera blur of {', '.join(f'{b:g}' for b in blurs)} px (Gaussian MTF, "
+                  "`lfbench.render.camera`; the `camera_blur` column). How the claims change with the blur: "
+                  "`lfbench run sharpness` (`reports/sharpness/sharpness.md`).", ""]
     for variant in VARIANTS:
         n = {s: sum(c.status == s and c.variant == variant for c in claims) for s in ("PASS", "FAIL", "MISSING")}
         lines.append(f"- `{variant}`: PASS {n['PASS']}, FAIL {n['FAIL']}, MISSING {n['MISSING']}")
@@ -215,6 +219,7 @@ def render_claims(claims: list[Claim]) -> str:
 
 def write_claims(df, path: str | Path) -> Path:
     path = Path(path)
+    blurs = sorted(float(b) for b in df["camera_blur"].dropna().unique()) if "camera_blur" in df.columns else []
     with atomic_file(path) as f:
-        f.write(render_claims(evaluate(df)))
+        f.write(render_claims(evaluate(df), blurs))
     return path
