@@ -180,3 +180,39 @@ def test_ms_thin_bars_leave_no_ghosts_at_level_1():
     err = lambda img: 10 * np.log10(1 / np.mean((img[region].astype(np.float64) - ref[region]) ** 2))  # noqa: E731
     assert err(warped) > 50.0
     assert err(centre) < 30.0
+
+
+def _aligned_level_pixels_scatter(idx, view, lvl, a):
+    """The reference: every pixel's four bilinear taps scattered onto the level grid with np.bincount (float64)."""
+    H, W = view.shape[:2]
+    y, x = idx // W, idx % W
+    fay, fax = int(np.floor(a[0])), int(np.floor(a[1]))
+    fy, fx = a[0] - fay, a[1] - fax
+    y1, x1 = y + fay, x + fax
+    taps = [(y1, x1, (1 - fy) * (1 - fx)), (y1, x1 + 1, (1 - fy) * fx), (y1 + 1, x1, fy * (1 - fx)),
+            (y1 + 1, x1 + 1, fy * fx)]
+    out = {}
+    for ty, tx, w in taps:
+        for k, (py, px) in enumerate(zip(ty >> lvl, tx >> lvl)):
+            acc = out.setdefault((int(py), int(px)), np.zeros(4))
+            acc[:3] += w * view.reshape(-1, 3)[idx[k]] / 4**lvl
+            acc[3] += w / 4**lvl
+    return out
+
+
+@pytest.mark.parametrize("lvl", [1, 2, 3])
+def test_aligned_splat_matches_the_scatter_reference(lvl):
+    """The dense OpenCV splat of the multi-scale path against the per-pixel scatter: same cells, values <= 1e-4."""
+    from methods.spatio_angular.multiscale import aligned_level_pixels
+
+    rng = np.random.default_rng(lvl)
+    view = rng.random((40, 36, 3)).astype(np.float32)
+    idx = np.sort(rng.choice(40 * 36, 300, replace=False))
+    for a in [(0.0, 0.0), (3.3, -2.7), (-5.5, 0.25), (0.999, -0.001)]:
+        y, x, vals = aligned_level_pixels(idx, view, lvl, np.array(a))
+        ref = _aligned_level_pixels_scatter(idx, view, lvl, np.array(a))
+        ref = {k: v for k, v in ref.items() if v[3] > 1e-7}
+        assert set(zip(y.tolist(), x.tolist())) == set(ref)
+        assert list(y) == sorted(y)
+        for yy, xx, v in zip(y, x, vals):
+            assert np.abs(v - ref[(int(yy), int(xx))]).max() <= 1e-4

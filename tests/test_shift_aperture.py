@@ -85,3 +85,24 @@ def test_shift_is_bounded_before_the_padded_copy():
             sample_shifted(img, dy, dx)
     far = sample_shifted(img, 0.0, -48.0)  # 4 x 12 px: every sample takes the left edge
     np.testing.assert_array_equal(far, np.broadcast_to(img[:, :1], img.shape))
+
+
+@pytest.mark.parametrize("border", ["edge", "zero", "reflect"])
+def test_opencv_bilinear_matches_the_numpy_reference(border):
+    """The default backend (cv2.warpAffine) against the numpy taps: max abs diff <= 1e-4 (issue #12's bound).
+
+    OpenCV 4.x quantised the bilinear weights to 1/32 px (errors ~1e-2 on this texture): this test catches it.
+    """
+    from lfbench.ops.shift import sample_shifted
+
+    rng = np.random.default_rng(7)
+    img = rng.random((64, 80, 3)).astype(np.float32)
+    for dy, dx in [*rng.uniform(-30, 30, (12, 2)), (0.5, 0.0), (0.0, -0.25), (0.41, 0.82)]:
+        a = sample_shifted(img, dy, dx, border=border)
+        b = sample_shifted(img, dy, dx, border=border, backend="numpy")
+        assert np.abs(a - b).max() <= 1e-4, (dy, dx)
+    gray = img[..., 0]
+    assert np.abs(sample_shifted(gray, 0.3, -0.7, border=border)
+                  - sample_shifted(gray, 0.3, -0.7, border=border, backend="numpy")).max() <= 1e-4
+    with pytest.raises(ValueError, match="backend"):
+        sample_shifted(img, 0.5, 0.5, backend="cuda")

@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+import cv2
 import numpy as np
 
 from lfbench.ops.defocus import Bin
@@ -75,29 +76,28 @@ def aligned_level_pixels(idx: np.ndarray, view: np.ndarray, lvl: int, a):
     """
     H, W = view.shape[:2]
     y, x = idx // W, idx % W
-    s = float(2**lvl)
-    # bilinear at full resolution (the same fraction for every pixel of the view), then the 2^l box
+    s = 1 << lvl
+    # bilinear at full resolution (the same fraction for every pixel of the view), then the 2^l box, on a
+    # dense frame over the pixels' bounding box aligned to the level grid: its cost is that box, about
+    # 3x less than scattering every pixel's four bilinear taps with np.bincount (same sums).
     fay, fax = math.floor(float(a[0])), math.floor(float(a[1]))
+    fy, fx = np.float32(float(a[0]) - fay), np.float32(float(a[1]) - fax)
     y1, x1 = y + fay, x + fax
-    fy = np.full(len(y), float(a[0]) - fay, np.float32)
-    fx = np.full(len(x), float(a[1]) - fax, np.float32)
-    iy, ix = y1 >> lvl, x1 >> lvl
-    jy, jx = (y1 + 1) >> lvl, (x1 + 1) >> lvl
-    y0, x0 = int(iy.min()), int(ix.min())
-    gh, gw = int(iy.max()) - y0 + 2, int(ix.max()) - x0 + 2
-    ry, rx, sy, sx = (iy - y0) * gw, ix - x0, (jy - y0) * gw, jx - x0
-    tgt = np.concatenate([ry + rx, ry + sx, sy + rx, sy + sx])
-    inv = np.float32(1.0 / s**2)
-    wt = np.concatenate([(1 - fy) * (1 - fx), (1 - fy) * fx, fy * (1 - fx), fy * fx]) * inv
-    v = view.reshape(-1, 3)[idx]
-    cols = [np.bincount(tgt, weights=wt * np.tile(v[:, c], 4), minlength=gh * gw) for c in range(3)]
-    den = np.bincount(tgt, weights=wt, minlength=gh * gw)
-    nz = np.nonzero(den > 0)[0]
-    vals = np.empty((len(nz), 4), np.float32)
-    for c in range(3):
-        vals[:, c] = cols[c][nz]
-    vals[:, 3] = den[nz]
-    return nz // gw + y0, nz % gw + x0, vals
+    ly0, lx0 = int(y1.min()) >> lvl, int(x1.min()) >> lvl  # first level row/column of the frame
+    gh = ((int(y1.max()) + 1) >> lvl) - ly0 + 1
+    gw = ((int(x1.max()) + 1) >> lvl) - lx0 + 1
+    D = np.zeros((gh * s, gw * s, 4), np.float32)
+    flat = (y1 - (ly0 << lvl)) * (gw * s) + (x1 - (lx0 << lvl))
+    D4 = D.reshape(-1, 4)
+    D4[flat, :3] = view.reshape(-1, 3)[idx]
+    D4[flat, 3] = 1.0
+    # the bilinear split (1 - f stays, f moves one pixel on), then the 2^l box mean: OpenCV's warpAffine
+    # and INTER_AREA resize (an exact box mean for an integer factor), both float32
+    F = cv2.warpAffine(D, np.array([[1.0, 0.0, -float(fx)], [0.0, 1.0, -float(fy)]]), (gw * s, gh * s),
+                       flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    L = cv2.resize(F, (gw, gh), interpolation=cv2.INTER_AREA).reshape(gh, gw, 4)
+    ny, nx = np.nonzero(L[..., 3] > 1e-7)  # den > 0 (OpenCV's float rounding leaves ~1e-9 where nothing landed)
+    return ny + ly0, nx + lx0, L[ny, nx]
 
 
 def aligned_bin(b: Bin, lvl: int, shifted: ShiftedViews, settings: "BlurSettings", view_pixels):
