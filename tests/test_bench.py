@@ -54,7 +54,7 @@ def test_parse_size():
 def test_run_bench_rows_and_markdown():
     cases = [parse_size("3x3x32@2"), parse_size("5x5x32")]
     CALLS.clear()
-    df = run_bench(cases, ["t_bench2"], repeats=3, progress=False)
+    df = run_bench(cases, ["t_bench2"], repeats=3, progress=False, memory=False)
     assert len(df) == 2 and (df["status"] == "ok").all()
     assert CALLS.count("prepare") == 2 * (1 + 3)  # one warm-up + 3 repeats per case
     assert (df["repeats"] == 3).all() and (df["threads"] >= 1).all() and df["machine"].str.len().gt(0).all()
@@ -81,3 +81,36 @@ def test_estimator_bench_report(tmp_path):
     rows = bench_estimators(views=3, size=64, repeats=1)
     md = write_estimator_bench(rows, tmp_path / "estimators.md").read_text()
     assert "| flow |" in md and "| plane_sweep |" in md and "BadPix 0.07" in md
+
+
+def test_paper_sizes_by_default_and_quick_at_512():
+    from lfbench.evaluate.bench import PAPER_CASES, QUICK_CASES
+
+    assert [(c.views, c.size) for c in PAPER_CASES] == [(5, 512), (3, 512), (9, 1024), (5, 1024), (3, 1024)]
+    assert [c.size for c in QUICK_CASES] == [512] * 5 and [c.views for c in QUICK_CASES] == [5, 3, 9, 5, 3]
+
+
+def test_fit_exponent_recovers_a_power_law():
+    from lfbench.evaluate.bench import fit_exponent
+
+    x = np.array([1e4, 4e4, 1.6e5, 6.4e5])
+    assert fit_exponent(x, 3e-7 * x**1.0) == pytest.approx(1.0)
+    assert fit_exponent(x, 2e-9 * x**1.5) == pytest.approx(1.5)
+    assert np.isnan(fit_exponent([1.0], [2.0]))
+
+
+def test_peak_memory_and_scaling_report(tmp_path):
+    from lfbench.evaluate.bench import SCALING_AXES, run_bench
+    from lfbench.report.bench import write_scaling
+
+    df = run_bench([parse_size("5x5x64@2")], ["sas"], repeats=1, progress=False)
+    # sas holds one (64, 64, 3) float32 accumulator at least: more than 40 KiB, far less than the light field
+    assert 0.04 < df["peak_mib"].iloc[0] < 25 * 64 * 64 * 3 * 4 / 2**20
+    rows = []
+    for axis, cases in SCALING_AXES.items():
+        for k, c in enumerate(cases):
+            rows.append({"axis": axis, "x": 2.0**k, "case": c.name, "method": "m", "seconds": 0.01 * 2.0**k,
+                         "status": "ok", "machine": "test"})
+    paths = write_scaling(pd.DataFrame(rows), tmp_path)
+    text = (tmp_path / "scaling.md").read_text()
+    assert "| m | 1.00 | 1.00 | 1.00 |" in text and [p.name for p in paths] == ["scaling.csv", "scaling.md", "scaling.png"]

@@ -6,6 +6,9 @@ import math
 
 from . import UsageError
 
+SCALING_METHODS = ("sas", "sibr", "fdl_tuned", "spatio_angular_paper", "spatio_angular_paper_ms", "spatio_angular",
+                   "spatio_angular_ms")
+
 
 def register(sub) -> None:
     p = sub.add_parser("bench", help="time every registered method (prepare/render) on paper-like shapes",
@@ -13,7 +16,13 @@ def register(sub) -> None:
                                    "at the paper's Table 3 shapes (default) or --sizes; writes bench.csv and "
                                    "bench.md (with the paper's numbers and the FDL targets) into --out.")
     p.add_argument("--sizes", nargs="+", metavar="SxTxN[@A]",
-                   help="light-field shapes, e.g. 5x5x512 3x3x512@4 (default: the paper's five cases)")
+                   help="light-field shapes, e.g. 5x5x512 3x3x512@4 (default: the paper's five cases at its sizes, "
+                        "Stanford at 1024 px)")
+    p.add_argument("--quick", action="store_true", help="the paper's five shapes with Stanford at 512 px")
+    p.add_argument("--scaling", action="store_true",
+                   help="also time --methods (default: " + ", ".join(SCALING_METHODS) + ") against pixels, views and "
+                        "disparity range: scaling.csv/.md/.png with fitted exponents")
+    p.add_argument("--no-memory", action="store_true", help="skip the untimed tracemalloc run per method (peak_mib)")
     p.add_argument("--methods", nargs="+", metavar="NAME", help="only these methods (default: every registered one)")
     p.add_argument("--repeats", type=int, default=3, metavar="N", help="timed repeats after one warm-up (default 3)")
     p.add_argument("--out", default="reports/bench", metavar="DIR", help="output folder (default reports/bench)")
@@ -27,7 +36,7 @@ def register(sub) -> None:
 
 
 def _bench(args) -> int:
-    from lfbench.evaluate.bench import DEFAULT_FOCUS, PAPER_CASES, parse_size, run_bench
+    from lfbench.evaluate.bench import DEFAULT_FOCUS, PAPER_CASES, QUICK_CASES, parse_size, run_bench, run_scaling
     from lfbench.report.bench import fdl_target_line, write_bench
     from lfbench.refocusing.registry import METHODS
 
@@ -35,17 +44,26 @@ def _bench(args) -> int:
 
     if not 1 <= args.repeats <= 1000:
         raise UsageError(f"--repeats must be an integer in [1, 1000], got {args.repeats}")
-    cases = [parse_size(s) for s in args.sizes] if args.sizes else list(PAPER_CASES)
+    if args.sizes and args.quick:
+        raise UsageError("--quick and --sizes exclude each other (--quick is the paper's shapes at 512 px)")
+    cases = [parse_size(s) for s in args.sizes] if args.sizes else list(QUICK_CASES if args.quick else PAPER_CASES)
     for m in args.methods or []:
         METHODS.get(m)
     focus = DEFAULT_FOCUS if args.focus is None else args.focus
     if not math.isfinite(focus) or abs(focus) > 64:
         raise UsageError(f"--focus must be a finite number of px per view step in [-64, 64], got {args.focus}")
     out = claim_output_dir(args.out, force=args.force)
-    df = run_bench(cases, args.methods, repeats=args.repeats, progress=not args.no_progress, focus=focus)
+    df = run_bench(cases, args.methods, repeats=args.repeats, progress=not args.no_progress, focus=focus,
+                   memory=not args.no_memory)
     for p in write_bench(df, cases, out):
         print(p)
     print(fdl_target_line(df))
+    if args.scaling:
+        from lfbench.report.bench import write_scaling
+
+        methods = args.methods or [m for m in SCALING_METHODS if m in METHODS]
+        for p in write_scaling(run_scaling(methods, repeats=args.repeats, progress=not args.no_progress, focus=focus), out):
+            print(p)
     if not args.no_estimators:
         from lfbench.estimate.bench import bench_estimators
         from lfbench.report.bench import write_estimator_bench

@@ -45,13 +45,37 @@ class BenchCase:
         return (self.views - 1) / 2
 
 
+#: The paper's Table 3 shapes at its sizes (HCI 512 px, Stanford 1024 px): `lfbench bench`'s default.
 PAPER_CASES = (
     BenchCase("hci a=2", 5, 512, 2, ("hci", 2)),
     BenchCase("hci a=4", 3, 512, 4, ("hci", 4)),
-    BenchCase("stanford a=2", 9, 512, 2, ("stanford", 2)),
-    BenchCase("stanford a=4", 5, 512, 4, ("stanford", 4)),
-    BenchCase("stanford a=8", 3, 512, 8, ("stanford", 8)),
+    BenchCase("stanford a=2", 9, 1024, 2, ("stanford", 2)),
+    BenchCase("stanford a=4", 5, 1024, 4, ("stanford", 4)),
+    BenchCase("stanford a=8", 3, 1024, 8, ("stanford", 8)),
 )
+#: The same shapes with Stanford at 512 px (`lfbench bench --quick`).
+QUICK_CASES = tuple(BenchCase(c.name, c.views, 512, c.alpha_s, c.paper) for c in PAPER_CASES)
+
+#: The sweeps of `lfbench bench --scaling`: one axis at a time around 5x5 x 256^2, disparity +-2 px/view.
+SCALING_AXES = {
+    "pixels": [BenchCase(f"5x5x{n}@2", 5, n, 2, None) for n in (128, 256, 512, 1024)],
+    "views": [BenchCase(f"{v}x{v}x256@2", v, 256, 2, None) for v in (3, 5, 9, 17)],
+    "disparity range": [BenchCase(f"5x5x256@{a}", 5, 256, a, None) for a in (1, 2, 4, 8)],
+}
+
+
+def axis_value(axis: str, case: BenchCase) -> float:
+    """The x of a scaling point: pixels per view, number of views, or the disparity range width (px/view)."""
+    return {"pixels": case.size * case.size, "views": case.views * case.views, "disparity range": 2 * case.alpha_s}[axis]
+
+
+def fit_exponent(x, t) -> float:
+    """k of ``t ~ x^k``: least squares on log t against log x (NaN with fewer than two points)."""
+    x, t = np.asarray(x, float), np.asarray(t, float)
+    ok = (x > 0) & (t > 0) & np.isfinite(t)
+    if ok.sum() < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(x[ok]), np.log(t[ok]), 1)[0])
 _SPEC = re.compile(r"^(\d+)x(\d+)x(\d+)(?:@(\d+))?$")
 
 
@@ -118,12 +142,17 @@ def run_bench(
     repeats: int = 3,
     progress: bool = True,
     focus: float = DEFAULT_FOCUS,
+    memory: bool = True,
 ):
     """Time every method on every case; returns a DataFrame (one row per case and method).
 
     `focus` (d_F, px per view step of each benchmarked grid) defaults to a
     fractional value: at d_F = 0 (the suites' protocol) shift-and-sum shifts
-    nothing and would be timed as a plain mean, not as refocusing.
+    nothing and would be timed as a plain mean, not as refocusing.  With
+    `memory`, each method runs once more, untimed, under ``tracemalloc``:
+    ``peak_mib`` is the peak of the Python and numpy allocations made by that
+    run (the light field itself excluded; native scratch of OpenCV or
+    pocketfft is not seen).
     """
     if not np.isfinite(focus):
         raise ValueError(f"focus must be finite, got {focus!r}")
@@ -163,9 +192,10 @@ def run_bench(
                     r = run_method(spec, lf, req, params)
                 times.append((r.seconds, r.prepare_seconds, r.render_seconds))
                 bar.update(1)
+        peaks = {spec.name: _peak_mib(spec, lf, req, params) for spec, req, params, _ in jobs} if memory else {}
         for spec, req, params, times in jobs:
             t = np.array(times)
-            rows.append({"case": case.name, "shape": case.shape, "method": spec.name, "status": "ok", "error": "",
+            rows.append({"peak_mib": peaks.get(spec.name, float("nan")), "case": case.name, "shape": case.shape, "method": spec.name, "status": "ok", "error": "",
                          "seconds": float(np.median(t[:, 0])), "spread": float(t[:, 0].max() - t[:, 0].min()),
                          "prepare_seconds": float(np.median(t[:, 1])), "render_seconds": float(np.median(t[:, 2])),
                          "repeats": repeats, "two_phase": spec.two_phase, "aperture": case.aperture, "focus": focus,
@@ -174,5 +204,37 @@ def run_bench(
         del lf
     bar.close()
     df = pd.DataFrame(rows)
-    first = ["case", "shape", "method", "seconds", "spread", "prepare_seconds", "render_seconds", "repeats", "status", "error"]
+    first = ["case", "shape", "method", "seconds", "spread", "prepare_seconds", "render_seconds", "peak_mib", "repeats",
+             "status", "error"]
     return df[[c for c in first if c in df.columns] + [c for c in df.columns if c not in first]]
+
+
+def _peak_mib(spec, lf, req, params) -> float:
+    """Peak MiB of the Python/numpy allocations of one run of the method (tracemalloc; untimed)."""
+    import tracemalloc
+
+    from lfbench.refocusing.request import run_method
+
+    tracemalloc.start()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            run_method(spec, lf, req, params)
+        return tracemalloc.get_traced_memory()[1] / 2**20
+    except Exception:
+        return float("nan")
+    finally:
+        tracemalloc.stop()
+
+
+def run_scaling(methods: list[str], *, repeats: int = 3, progress: bool = True, focus: float = DEFAULT_FOCUS):
+    """Time `methods` along each axis of :data:`SCALING_AXES`; one row per axis, case and method (``x`` its value)."""
+    import pandas as pd
+
+    frames = []
+    for axis, cases in SCALING_AXES.items():
+        df = run_bench(cases, methods, repeats=repeats, progress=progress, focus=focus, memory=False)
+        df.insert(0, "axis", axis)
+        df.insert(1, "x", [axis_value(axis, next(c for c in cases if c.name == n)) for n in df["case"]])
+        frames.append(df)
+    return pd.concat(frames, ignore_index=True)

@@ -82,7 +82,18 @@ def render_markdown(df, cases) -> str:
                     s += f" [{pa / pb:.2f}]"
                 cells.append(s)
             lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", "Published Table 3: C++ on a CPU (FDL in Matlab on a GPU), Stanford at 1024x1024; ours is Python/numpy at 512x512.",
+    if "peak_mib" in df.columns and df["peak_mib"].notna().any():
+        lines += ["", "Peak memory of one run, MiB (Python and numpy allocations by `tracemalloc`, the input light "
+                  "field excluded; OpenCV's and pocketfft's native scratch is not counted):", "",
+                  "| Method | " + " | ".join(c.name for c in cases) + " |", "|" + "|".join(["---"] + [":---:"] * len(cases)) + "|"]
+        for m in methods:
+            cells = [m]
+            for c in cases:
+                r = df[(df["method"] == m) & (df["case"] == c.name) & (df["status"] == "ok")]
+                cells.append("-" if r.empty or r.iloc[0]["peak_mib"] != r.iloc[0]["peak_mib"] else f"{r.iloc[0]['peak_mib']:.0f}")
+            lines.append("| " + " | ".join(cells) + " |")
+    sizes = ", ".join(sorted({f"{c.size}x{c.size}" for c in cases}))
+    lines += ["", f"Published Table 3: C++ on a CPU (FDL in Matlab on a GPU), Stanford at 1024x1024; ours is Python/numpy at {sizes}.",
               "", fdl_target_line(df), ""]
     return "\n".join(lines)
 
@@ -114,3 +125,45 @@ def write_estimator_bench(rows: list[dict], path: Path) -> Path:
     with atomic_file(path) as f:
         f.write("\n".join(lines) + "\n")
     return path
+
+
+def write_scaling(df, out: str | Path) -> list[Path]:
+    """``scaling.csv``, ``scaling.md`` (fitted exponents) and ``scaling.png`` (time against each axis, log-log)."""
+    from lfbench.evaluate.bench import fit_exponent
+    from lfbench.report.plots import _plt, _save
+
+    out = Path(out)
+    write_csv(df, out / "scaling.csv")
+    ok = df[df["status"] == "ok"]
+    axes = list(dict.fromkeys(ok["axis"]))
+    methods = list(dict.fromkeys(ok["method"]))
+    lines = ["# lfbench bench --scaling: how each method's time grows", "",
+             "Two-plane light fields from arrays; one axis varied at a time around 5x5 views of 256^2 px with "
+             "disparity +-2 px/view (pixels per view 128^2..1024^2; views 3x3..17x17 with rho_A half the grid; "
+             "disparity range 2..16 px/view). Exponent k of a least-squares fit t ~ x^k on log-log axes; "
+             f"median of the repeats, machine {ok['machine'].iloc[0] if len(ok) else '?'}.", "",
+             "| method | " + " | ".join(f"k ({a})" for a in axes) + " |", "|---|" + "---:|" * len(axes)]
+    for m in methods:
+        ks = []
+        for a in axes:
+            g = ok[(ok["method"] == m) & (ok["axis"] == a)]
+            ks.append(f"{fit_exponent(g['x'], g['seconds']):.2f}")
+        lines.append(f"| {m} | " + " | ".join(ks) + " |")
+    lines += ["", "![time against pixels, views and disparity range](scaling.png)", ""]
+    with atomic_file(out / "scaling.md") as f:
+        f.write("\n".join(lines))
+    plt = _plt()
+    fig, axs = plt.subplots(1, len(axes), figsize=(5 * len(axes), 4), squeeze=False)
+    for ax, a in zip(axs[0], axes):
+        for m in methods:
+            g = ok[(ok["method"] == m) & (ok["axis"] == a)].sort_values("x")
+            if len(g):
+                ax.loglog(g["x"], g["seconds"], marker="o", label=f"{m} (k={fit_exponent(g['x'], g['seconds']):.2f})")
+        ax.set_xlabel({"pixels": "pixels per view", "views": "number of views",
+                       "disparity range": "disparity range (px/view)"}.get(a, a))
+        ax.set_ylabel("seconds per refocus")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    png = _save(fig, out / "scaling.png")
+    return [out / "scaling.csv", out / "scaling.md", png]
