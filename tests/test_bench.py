@@ -67,11 +67,23 @@ def test_run_bench_rows_and_markdown():
 
 def test_fdl_target_line():
     df = pd.DataFrame([{"method": "fdl", "shape": FDL_TARGETS["case"], "status": "ok", "case": "x",
-                        "prepare_seconds": 1.5, "render_seconds": 0.05}])
+                        "prepare_seconds": 0.4, "render_seconds": 0.04}])
     assert ": PASS" in fdl_target_line(df)
     df.loc[0, "render_seconds"] = 0.2
     assert ": FAIL" in fdl_target_line(df)
     assert "MISSING" in fdl_target_line(df.assign(method="sas"))
+    assert "`fdl_tuned`" in fdl_target_line(df, "fdl_tuned")
+
+
+def test_filter_targets_apply_at_their_own_shape():
+    from lfbench.report.bench import filter_target_lines
+
+    df = pd.DataFrame([{"method": "spatio_angular", "shape": "5x5x512", "status": "ok", "case": "hci a=2", "seconds": 0.25},
+                       {"method": "spatio_angular_ms", "shape": "5x5x512", "status": "ok", "case": "hci a=2", "seconds": 0.2},
+                       {"method": "spatio_angular", "shape": "9x9x512", "status": "ok", "case": "stanford a=2", "seconds": 1.0}])
+    lines = filter_target_lines(df)
+    assert len(lines) == 2  # 9x9x512 (--quick) has no target: the paper's is at 1024 px
+    assert "PASS" in lines[0] and "0.3 s" in lines[0] and "FAIL" in lines[1]
 
 
 def test_estimator_bench_report(tmp_path):

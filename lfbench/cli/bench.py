@@ -58,6 +58,7 @@ def _bench(args) -> int:
     for p in write_bench(df, cases, out):
         print(p)
     print(fdl_target_line(df))
+    print(fdl_target_line(df, "fdl_tuned"))
     if args.scaling:
         from lfbench.report.bench import write_scaling
 

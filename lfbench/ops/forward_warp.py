@@ -12,18 +12,30 @@ import numpy as np
 
 
 def _fill_line(buf: np.ndarray, axis: int) -> np.ndarray:
-    """Holes (-inf) take the farther (smaller d) of their nearest valid neighbours along ``axis``."""
-    a = np.moveaxis(buf, axis, -1)
-    L = a.shape[-1]
+    """Holes (-inf) take the farther (smaller d) of their nearest valid neighbours along ``axis``.
+
+    The nearest valid index on either side comes from running max/min of the
+    valid positions over the whole array; the values are read at the holes
+    only (a few per cent of a warped view), so the cost is two accumulates.
+    """
+    a = np.ascontiguousarray(np.moveaxis(buf, axis, -1))
     valid = np.isfinite(a)
+    if valid.all():
+        return buf
+    L = a.shape[-1]
     ar = np.arange(L, dtype=np.int32)
     left = np.maximum.accumulate(np.where(valid, ar, -1), axis=-1)
     right = np.minimum.accumulate(np.where(valid, ar, L)[..., ::-1], axis=-1)[..., ::-1]
-    lv = np.where(left >= 0, np.take_along_axis(a, np.clip(left, 0, L - 1), -1), np.inf)
-    rv = np.where(right < L, np.take_along_axis(a, np.clip(right, 0, L - 1), -1), np.inf)
+    rows, cols = np.nonzero(~valid.reshape(-1, L))
+    flat = a.reshape(-1, L)
+    lh = left.reshape(-1, L)[rows, cols]
+    rh = right.reshape(-1, L)[rows, cols]
+    lv = np.where(lh >= 0, flat[rows, np.clip(lh, 0, L - 1)], np.inf)
+    rv = np.where(rh < L, flat[rows, np.clip(rh, 0, L - 1)], np.inf)
     fill = np.minimum(lv, rv)
-    out = np.where(valid, a, np.where(np.isfinite(fill), fill, -np.inf))
-    return np.moveaxis(out, -1, axis)
+    out = flat.copy()
+    out[rows, cols] = np.where(np.isfinite(fill), fill, -np.inf)
+    return np.moveaxis(out.reshape(a.shape), -1, axis)
 
 
 def warp_disparity(D: np.ndarray, offset, shift) -> np.ndarray:

@@ -11,8 +11,14 @@ from lfbench.core.atomic import atomic_file
 from lfbench.evaluate.results import write_csv
 from lfbench.report.published import PAPER_NAMES, PUBLISHED_TIMES
 
-# FDL's speed targets: 5x5 x 512x512 on the project's 2-core machine (README, "The benchmark protocol").
-FDL_TARGETS = {"case": "5x5x512", "prepare": 2.0, "render": 0.1}
+# FDL's speed targets (issue #12): 5x5 x 512x512 on the project's 2-core machine, for the toolbox setting
+# (`fdl`, whose build includes the toolbox's calibration of the layers) and the tuned one alike.
+FDL_TARGETS = {"case": "5x5x512", "prepare": 0.5, "render": 0.05}
+
+#: The filter's speed targets of issue #12, seconds per refocus at the paper's shapes and sizes
+#: (shape -> (Ours, Ours w/ MS)), checked on lfbench's variants (spatio_angular, spatio_angular_ms).
+FILTER_TARGETS = {"5x5x512": (0.3, 0.1), "3x3x512": (0.2, 0.06), "9x9x1024": (6.0, 1.0), "5x5x1024": (3.0, 0.4),
+                  "3x3x1024": (2.0, 0.25)}
 
 
 def _published(method: str, paper_col):
@@ -26,14 +32,30 @@ def _published(method: str, paper_col):
     return None
 
 
-def fdl_target_line(df) -> str:
-    row = df[(df["method"] == "fdl") & (df["shape"] == FDL_TARGETS["case"]) & (df["status"] == "ok")]
+def fdl_target_line(df, method: str = "fdl") -> str:
+    head = (f"FDL target, `{method}` ({FDL_TARGETS['case']}: build <= {FDL_TARGETS['prepare']} s, "
+            f"refocus <= {FDL_TARGETS['render']} s)")
+    row = df[(df["method"] == method) & (df["shape"] == FDL_TARGETS["case"]) & (df["status"] == "ok")]
     if row.empty:
-        return f"FDL target ({FDL_TARGETS['case']}: build <= {FDL_TARGETS['prepare']} s, refocus <= {FDL_TARGETS['render']} s): MISSING (no fdl result on that shape)"
+        return f"{head}: MISSING (no {method} result on that shape)"
     r = row.iloc[0]
     ok = r["prepare_seconds"] <= FDL_TARGETS["prepare"] and r["render_seconds"] <= FDL_TARGETS["render"]
-    return (f"FDL target ({FDL_TARGETS['case']}: build <= {FDL_TARGETS['prepare']} s, refocus <= {FDL_TARGETS['render']} s): "
-            f"{'PASS' if ok else 'FAIL'} (build {r['prepare_seconds']:.3f} s, refocus {r['render_seconds']:.3f} s, case {r['case']!r})")
+    return (f"{head}: {'PASS' if ok else 'FAIL'} (build {r['prepare_seconds']:.3f} s, refocus {r['render_seconds']:.3f} s, "
+            f"case {r['case']!r})")
+
+
+def filter_target_lines(df) -> list[str]:
+    """PASS / FAIL of :data:`FILTER_TARGETS` for every benchmarked shape that has one."""
+    lines = []
+    for shape, targets in FILTER_TARGETS.items():
+        for method, target in zip(("spatio_angular", "spatio_angular_ms"), targets):
+            r = df[(df["method"] == method) & (df["shape"] == shape) & (df["status"] == "ok")]
+            if r.empty:
+                continue
+            t = float(r.iloc[0]["seconds"])
+            lines.append(f"- `{method}` {shape} ({r.iloc[0]['case']}): {t:.3g} s, target <= {target:g} s: "
+                         f"**{'PASS' if t <= target else 'FAIL'}**")
+    return lines
 
 
 def render_markdown(df, cases) -> str:
@@ -94,7 +116,8 @@ def render_markdown(df, cases) -> str:
             lines.append("| " + " | ".join(cells) + " |")
     sizes = ", ".join(sorted({f"{c.size}x{c.size}" for c in cases}))
     lines += ["", f"Published Table 3: C++ on a CPU (FDL in Matlab on a GPU), Stanford at 1024x1024; ours is Python/numpy at {sizes}.",
-              "", fdl_target_line(df), ""]
+              "", "Speed targets (issue #12; a target applies at its own shape and size):", "",
+              *filter_target_lines(df), f"- {fdl_target_line(df)}", f"- {fdl_target_line(df, 'fdl_tuned')}", ""]
     return "\n".join(lines)
 
 
