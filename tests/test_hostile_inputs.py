@@ -50,7 +50,7 @@ def _cases():
     for v in ("{tmp}/empty", "{tmp}/afile.txt", "{tmp}/nothing"):
         out.append(["refocus", v, "--method", "sas", "--focus", "0", "--aperture", "1", "--out", "{tmp}/r.npy"])
     render = ["render", "planes", "--views", "3", "--size", "16", "--cache", "{tmp}/cache", "--quiet"]
-    for opt, v in itertools.product(["--views", "--size", "--focus", "--ref", "--preset", "--out", "--cache"], BAD):
+    for opt, v in itertools.product(["--views", "--size", "--focus", "--ref", "--preset", "--out", "--cache", "--camera-blur"], BAD):
         argv = list(render)
         if opt in argv:
             argv[argv.index(opt) + 1] = v

@@ -12,7 +12,9 @@ def register(sub) -> None:
                        description="Run every (scene, method, alpha_s, disparity) case of a suite, caching each "
                                    "result under OUT/cases/ so an interrupted run resumes; then write results.csv, "
                                    "tables, plots and claims into OUT (default reports/<suite>).")
-    p.add_argument("suite", help="a suite name (paper, ci, hard) or a path to a .toml file")
+    from lfbench.evaluate.suite import builtin_suites
+
+    p.add_argument("suite", help=f"a suite name ({', '.join(sorted(builtin_suites()))}) or a path to a .toml file")
     p.add_argument("--methods", nargs="+", metavar="NAME", help="only these methods (default: the suite's)")
     p.add_argument("--out", metavar="DIR", help="output folder (default reports/<suite>)")
     p.add_argument("--full", action="store_true", help="full-size presets (Stanford-like scenes at 1024x1024)")
