@@ -171,6 +171,6 @@ def test_sharpness_report_ranks_methods_per_blur(tmp_path):
     text = (tmp_path / "sharpness.md").read_text()
     assert [p.name for p in paths] == ["sharpness.md", "sharpness.png"]
     assert "| SAS (`sas`) | 40.00 (2) | 50.00 (1) |" in text
-    assert "| Ours (paper) (`spatio_angular_paper`) | 43.00 (1) | 47.00 (2) |" in text
+    assert "| Ours (paper) - GT (`spatio_angular_paper`) | 43.00 (1) | 47.00 (2) |" in text
     assert "Median s2 of the photographs" in text
     assert write_sharpness(pd.DataFrame(rows).query("camera_blur == 0"), tmp_path / "one") == []

@@ -26,7 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from lfbench.core.atomic import atomic_file
-from lfbench.report.published import METHOD_ORDER, PAPER_NAMES, capped_psnr
+from lfbench.report.published import METHOD_ORDER, capped_psnr
+
+QUALITY_CLAIMS = ("sparsest", "sas_dense", "ms_quality")  # the claims whose numbers are PSNRs (claims.CLAIMS)
+
 
 def blurs_of(df) -> list[float]:
     """The distinct camera blurs of the rows (none when the column is absent or all NaN)."""
@@ -128,13 +131,13 @@ def write_sharpness(df, out: str | Path, cases_dir: Path | None = None) -> list[
                       "|---|" + "---:|" * len(blurs)]
             for m in methods:
                 cells = [f"{means[m][b]:.2f} ({ranks[b][m]})" for b in blurs]
-                lines.append(f"| {PAPER_NAMES.get(m, m)} (`{m}`) | " + " | ".join(cells) + " |")
+                lines.append(f"| {_label(df, m)} (`{m}`) | " + " | ".join(cells) + " |")
             lines.append("")
             if r == refs[0]:
                 figs.append((a, r, means, methods))
     lines += _claims_lines(df, blurs)
     lines += _spectrum_lines(_spectra(cases_dir))
-    png = _plot(figs, blurs, out / "sharpness.png")
+    png = _plot(df, figs, blurs, out / "sharpness.png")
     lines += ["![PSNR against camera blur](sharpness.png)", ""]
     path = out / "sharpness.md"
     with atomic_file(path) as f:
@@ -150,10 +153,11 @@ def _claims_lines(df, blurs) -> list[str]:
         sub = df[df["camera_blur"] == b].copy()
         if "render_preset" in sub.columns:
             sub["preset"] = sub["render_preset"].where(sub["render_preset"].fillna("") != "", sub["preset"])
-        by_blur[b] = {(c.id, c.variant, c.scope): c.status for c in evaluate(sub)}
+        by_blur[b] = {(c.id, c.variant, c.scope): c.status for c in evaluate(sub) if c.id in QUALITY_CLAIMS}
     keys = list(dict.fromkeys(k for b in blurs for k in by_blur[b]))
     lines = ["## The paper's claims at each blur", "",
-             "`lfbench/report/claims.py` on each blur's rows alone (same rules and 5 % margin as `claims.md`).", "",
+             "`lfbench/report/claims.py` on each blur's rows alone (same rules and 5 % margin as `claims.md`); the "
+             "claims about quality only, since a sharpness run may time each case once.", "",
              "| claim | variant | scope | " + " | ".join(f"blur {b:g} px" for b in blurs) + " |",
              "|---|---|---|" + "---|" * len(blurs)]
     for cid, variant, scope in keys:
@@ -163,19 +167,33 @@ def _claims_lines(df, blurs) -> list[str]:
     return lines
 
 
-def _plot(figs, blurs, path: Path) -> Path:
+def _label(df, m: str) -> str:
+    """The tables' row label of a method as this report uses it (ground truth where it takes a disparity)."""
+    from lfbench.report.tables import row_label
+
+    srcs = set(df[df["method"] == m]["disparity"])
+    return row_label(m, "gt" if "gt" in srcs else "none")
+
+
+def _plot(df, figs, blurs, path: Path) -> Path:
     from lfbench.report.plots import _plt, _save
 
     plt = _plt()
-    fig, axes = plt.subplots(1, max(1, len(figs)), figsize=(5.5 * max(1, len(figs)), 4.2), squeeze=False)
+    every = _ordered({m for *_, methods in figs for m in methods})
+    colours = {m: plt.get_cmap("tab20")(k % 20) for k, m in enumerate(every)}  # one colour per method in every panel
+    fig, axes = plt.subplots(1, max(1, len(figs)), figsize=(5.0 * max(1, len(figs)) + 2.5, 4.2), squeeze=False)
     for ax, (a, r, means, methods) in zip(axes[0], figs):
         for m in methods:
             style = "-" if m.startswith("spatio_angular") or m == "sas" else "--"
-            ax.plot(blurs, [means[m][b] for b in blurs], style, marker="o", label=PAPER_NAMES.get(m, m))
+            ax.plot(blurs, [means[m][b] for b in blurs], style, marker="o", color=colours[m], label=_label(df, m))
         ax.set_xlabel("camera blur sigma (px)")
         ax.set_ylabel(f"PSNR vs {r} (dB)")
         ax.set_title(f"alpha_s = {a}")
         ax.grid(alpha=0.3)
-    axes[0][-1].legend(fontsize=7, loc="best")
-    fig.tight_layout()
+    handles = {}
+    for ax in axes[0]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    fig.legend(list(handles.values()), list(handles), fontsize=7, loc="center right")
+    fig.tight_layout(rect=(0, 0, 1 - 2.3 / (5.0 * max(1, len(figs)) + 2.5), 1))
     return _save(fig, path)
