@@ -174,3 +174,15 @@ def test_sharpness_report_ranks_methods_per_blur(tmp_path):
     assert "| Ours (paper) - GT (`spatio_angular_paper`) | 43.00 (1) | 47.00 (2) |" in text
     assert "Median s2 of the photographs" in text
     assert write_sharpness(pd.DataFrame(rows).query("camera_blur == 0"), tmp_path / "one") == []
+    # the paper report's claims.md reads a sharpness run beside it and says at which blur each claim holds
+    from lfbench.report import _sibling_sharpness, build_reports
+
+    df = pd.DataFrame(rows)
+    (tmp_path / "reports" / "sharpness").mkdir(parents=True)
+    df.to_csv(tmp_path / "reports" / "sharpness" / "results.csv", index=False)
+    main = df[df["camera_blur"] == 0].assign(preset="hci")
+    build_reports(main, tmp_path / "reports" / "paper")
+    claims = (tmp_path / "reports" / "paper" / "claims.md").read_text()
+    assert "## At other camera blurs" in claims
+    assert "| `sparsest` | paper | hci, alpha_s=2, thin_lens | PASS | FAIL |" in claims  # 43 > 40 sharp; 47 < 50 blurred
+    assert _sibling_sharpness(tmp_path / "reports" / "sharpness") is None

@@ -22,7 +22,7 @@ def build_reports(df, out: str | Path, *, cases_dir: Path | None = None) -> list
     check_unique(df, "results")
     out = Path(out)
     written = tables.write_tables(df, out)
-    written.append(claims.write_claims(df, out / "claims.md"))
+    written.append(claims.write_claims(df, out / "claims.md", sharpness=_sibling_sharpness(out)))
     written.append(plots.speed_vs_error(df, out / "speed_vs_error.png"))
     if cases_dir is not None and Path(cases_dir).is_dir():
         written.extend(plots.visuals(df, out, Path(cases_dir)))
@@ -36,6 +36,25 @@ def build_reports(df, out: str | Path, *, cases_dir: Path | None = None) -> list
     if study is not None and study.is_file():
         written.append(write_fractional_focus(study, out / "fractional_focus.md"))
     return written
+
+
+def _sibling_sharpness(out: Path):
+    """The results of a `sharpness` run beside this report (``OUT/../sharpness/results.csv``), or None.
+
+    The committed reports live side by side in ``reports/<suite>/``, so the paper's claims.md can
+    say at which camera blurs each claim holds (issue #11) without running the sharpness study itself.
+    """
+    if out.name == "sharpness":
+        return None
+    path = out.parent / "sharpness" / "results.csv"
+    if not path.is_file():
+        return None
+    from lfbench.evaluate.results import read_results
+
+    try:
+        return read_results(path)
+    except ValueError:
+        return None
 
 
 def write_fractional_focus(study: Path, path: Path) -> Path:

@@ -217,9 +217,17 @@ def render_claims(claims: list[Claim], blurs: list[float] | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_claims(df, path: str | Path) -> Path:
+def write_claims(df, path: str | Path, sharpness=None) -> Path:
+    """claims.md; `sharpness` (a results table with two or more camera blurs) adds the quality claims at each blur."""
     path = Path(path)
     blurs = sorted(float(b) for b in df["camera_blur"].dropna().unique()) if "camera_blur" in df.columns else []
+    text = render_claims(evaluate(df), blurs)
+    if sharpness is not None:
+        from lfbench.report.sharpness import blurs_of, claims_lines
+
+        if len(blurs_of(sharpness)) >= 2:
+            text += "\n" + "\n".join(["## At other camera blurs (the `sharpness` run beside this report)", "",
+                                       *claims_lines(sharpness, blurs_of(sharpness))[2:]])
     with atomic_file(path) as f:
-        f.write(render_claims(evaluate(df), blurs))
+        f.write(text)
     return path

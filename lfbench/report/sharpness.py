@@ -135,7 +135,7 @@ def write_sharpness(df, out: str | Path, cases_dir: Path | None = None) -> list[
             lines.append("")
             if r == refs[0]:
                 figs.append((a, r, means, methods))
-    lines += _claims_lines(df, blurs)
+    lines += claims_lines(df, blurs)
     lines += _spectrum_lines(_spectra(cases_dir))
     png = _plot(df, figs, blurs, out / "sharpness.png")
     lines += ["![PSNR against camera blur](sharpness.png)", ""]
@@ -145,7 +145,7 @@ def write_sharpness(df, out: str | Path, cases_dir: Path | None = None) -> list[
     return [path, png]
 
 
-def _claims_lines(df, blurs) -> list[str]:
+def claims_lines(df, blurs) -> list[str]:
     from lfbench.report.claims import evaluate
 
     by_blur = {}
