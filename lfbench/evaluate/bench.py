@@ -193,9 +193,10 @@ def run_bench(
                 times.append((r.seconds, r.prepare_seconds, r.render_seconds))
                 bar.update(1)
         peaks = {spec.name: _peak_mib(spec, lf, req, params) for spec, req, params, _ in jobs} if memory else {}
+        lf_mib = (lf.views.nbytes + (lf.disparity.nbytes if lf.disparity is not None else 0)) / 2**20
         for spec, req, params, times in jobs:
             t = np.array(times)
-            rows.append({"peak_mib": peaks.get(spec.name, float("nan")), "case": case.name, "shape": case.shape, "method": spec.name, "status": "ok", "error": "",
+            rows.append({"peak_mib": peaks.get(spec.name, float("nan")), "input_mib": lf_mib, "case": case.name, "shape": case.shape, "method": spec.name, "status": "ok", "error": "",
                          "seconds": float(np.median(t[:, 0])), "spread": float(t[:, 0].max() - t[:, 0].min()),
                          "prepare_seconds": float(np.median(t[:, 1])), "render_seconds": float(np.median(t[:, 2])),
                          "repeats": repeats, "two_phase": spec.two_phase, "aperture": case.aperture, "focus": focus,

@@ -105,8 +105,11 @@ def render_markdown(df, cases) -> str:
                 cells.append(s)
             lines.append("| " + " | ".join(cells) + " |")
     if "peak_mib" in df.columns and df["peak_mib"].notna().any():
+        inputs = ", ".join(f"{c.name} {df[df['case'] == c.name]['input_mib'].iloc[0]:.0f}"
+                           for c in cases if "input_mib" in df.columns and len(df[df["case"] == c.name]))
         lines += ["", "Peak memory of one run, MiB (Python and numpy allocations by `tracemalloc`, the input light "
-                  "field excluded; OpenCV's and pocketfft's native scratch is not counted):", "",
+                  "field excluded; OpenCV's and pocketfft's native scratch is not counted). The input light fields "
+                  f"(views and disparity) hold: {inputs or '?'} MiB.", "",
                   "| Method | " + " | ".join(c.name for c in cases) + " |", "|" + "|".join(["---"] + [":---:"] * len(cases)) + "|"]
         for m in methods:
             cells = [m]
