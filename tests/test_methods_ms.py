@@ -45,7 +45,11 @@ def test_ms_point_disk_is_uniform_at_levels_1_and_2(focus):
     # is the coarse rasterisation of the rim, the box prefilter's placement of
     # the point to its level pixel and the linear upsampling).  The box-pyramid
     # path (box pyramid of each view, copies snapped to the 2^l grid one by one)
-    # gives 3.8 (level 1) and 2.2-5.1 (level 2).
+    # gives 3.8 (level 1) and 2.2-5.1 (level 2).  The level kernels' disk is the CoC shrunk by the
+    # pyramid's own blur (multiscale.compensated_aperture): measured 1.12 (level 1), 1.30 (level 2)
+    # inside r <= r' - 2^l.
+    from methods.spatio_angular.multiscale import compensated_aperture
+
     lf = point_lightfield(S=5, d=0.0)
     lvl = level_for(focus, 2.0)
     assert lvl in (1, 2)
@@ -53,8 +57,22 @@ def test_ms_point_disk_is_uniform_at_levels_1_and_2(focus):
     assert np.isfinite(b).all() and abs(b.sum() - 1) < 1e-3
     yy, xx = np.mgrid[:64, :64]
     r = np.hypot(yy - 32, xx - 32)
-    inner = b[r <= 2.0 * abs(focus) - 2**lvl]
-    assert inner.max() / inner.min() < 1.5
+    r_kernel = compensated_aperture(2.0, focus / 2**lvl, lvl) * abs(focus)
+    assert 0.85 * 2.0 * abs(focus) < r_kernel < 2.0 * abs(focus)
+    inner = b[r <= r_kernel - 2**lvl]
+    assert inner.max() / inner.min() < 1.4
+
+
+@pytest.mark.parametrize("focus", [3.0, 4.5, 6.0, -6.0])
+def test_ms_point_keeps_the_coc_variance(focus):
+    """Kernels shrunk by the pyramid's variance: the point's spread has the CoC disk's variance r^2/4 (within 3 %)."""
+    lf = point_lightfield(S=5, d=0.0)
+    b = refocus_quiet(lf, "spatio_angular_ms", focus=focus, aperture=2.0, max_cell_px=2.0)[..., 0].astype(np.float64)
+    b /= b.sum()
+    yy, xx = np.mgrid[:64, :64]
+    for g in (yy, xx):
+        c = (b * g).sum()
+        assert (b * (g - c) ** 2).sum() == pytest.approx((2.0 * focus) ** 2 / 4, rel=0.03)
 
 
 def test_level_choice():

@@ -25,14 +25,27 @@ their exact (fractional) centre-frame position ``y + o Delta + frac`` and
 splatted bilinearly onto the level-l grid, so every view's copy of a point
 lands on the same level pixels; each view's cell is then drawn at its exact
 level-l offset ``-o Delta 2^-l``.  Only the blur is coarse: the cells tile
-the CoC as at level 0 (an isolated point's disk: max/min 1.16 at level 1,
-1.27-1.34 at level 2 inside rho_C - 2^l; the box-pyramid path, which snaps
+the CoC as at level 0 (an isolated point's disk: max/min 1.12 at level 1,
+1.30 at level 2 inside r' - 2^l; the box-pyramid path, which snaps
 each view's copy to the 2^l grid on its own, gave 3.8 and up to 5.1), and
 what remains lost is the rim and depth edges softened over ~2^l px (splat +
 coarse rasterisation + linear upsampling) and the CoC radius quantised to
 the bins as in single scale.  With ``masks="centre"`` or
 ``mask_interpolation="bilinear"`` the box pyramid of the shifted views is
 used (:mod:`.dispblur`).
+
+Kernel compensation: the level path blurs by itself (bilinear split, box,
+linear upsampling: :func:`pyramid_variance`, 0.27 level px^2 at level 1), so
+the level kernels use the CoC shrunk to keep the total variance,
+``r'^2 = r^2 - 4 v`` (:func:`compensated_aperture`; a point's spread then
+has the CoC's variance r^2 / 4 within 3 %, tested).  Measured against
+dense SAS on the rendered scenes (sharp, 512 px, GT): mean HCI alpha_s = 4
+40.11 -> 42.30 dB (single scale 44.24), Stanford alpha_s = 4 44.50 -> 45.72
+(47.41), alpha_s = 8 37.26 -> 39.57 (42.34); every one of the 12
+multi-scale cases gained 1.2-3.3 dB.  Without it the level path's extra blur
+and the box pyramid's loss of fine texture in defocused interiors (where
+most of the gap lay: 2.4x single scale's squared error more than 16 px
+from any depth step, 1.1-1.4x near them) cost 2-5 dB.
 """
 
 from __future__ import annotations
@@ -100,6 +113,35 @@ def aligned_level_pixels(idx: np.ndarray, view: np.ndarray, lvl: int, a):
     return ny + ly0, nx + lx0, L[ny, nx]
 
 
+def pyramid_variance(lvl: int) -> float:
+    """Blur the level-``lvl`` path adds on top of the kernels, per axis, in level px^2.
+
+    The bilinear split at full resolution (``f (1 - f)``, 1/6 on average over
+    f), the 2^l box, and the linear upsampling (a tent of half-width one
+    level pixel): ``(1/6) / s^2 + (1 - 1/s^2) / 12 + 1/6`` with ``s = 2^l``
+    (0.27 at level 1, 0.25 at level 2).
+    """
+    s2 = float(4**lvl)
+    return (1.0 / 6.0) / s2 + (1.0 - 1.0 / s2) / 12.0 + 1.0 / 6.0
+
+
+def compensated_aperture(aperture: float, delta: float, lvl: int) -> float:
+    """rho_A for the level-``lvl`` kernels of a bin of level disparity ``delta``: the CoC shrunk by the pyramid's blur.
+
+    A disk of radius r has variance r^2 / 4 per axis; the level path adds
+    :func:`pyramid_variance`, so the kernels use ``r'^2 = r^2 - 4 v`` (never
+    below r^2 / 4), ``r = rho_A |delta|``, and the total blur keeps the
+    CoC's variance.  Measured against dense SAS on the rendered scenes
+    (3x3 and 5x5 inputs, alpha_s 4 and 8): +0.8 to +2.9 dB over the
+    uncompensated kernels; compensating twice that variance lost again.
+    """
+    r = float(aperture) * abs(float(delta))
+    if lvl <= 0 or r == 0.0:
+        return float(aperture)
+    r2 = max(r * r - 4.0 * pyramid_variance(lvl), 0.25 * r * r)
+    return math.sqrt(r2) / abs(float(delta))
+
+
 def aligned_bin(b: Bin, lvl: int, shifted: ShiftedViews, settings: "BlurSettings", view_pixels):
     """One multi-scale bin (level ``lvl`` > 0) with the exact sub-pixel geometry of level 0.
 
@@ -117,8 +159,8 @@ def aligned_bin(b: Bin, lvl: int, shifted: ShiftedViews, settings: "BlurSettings
     a_full = offsets * b.delta + shifted.frac  # where p's copy is: p - a
     od = offsets * delta
     t_ = np.round(od)
-    kernels = view_kernels(offsets, delta, settings.aperture, settings.shape, residuals=t_ - od,
-                           supersample=settings.supersample)
+    kernels = view_kernels(offsets, delta, compensated_aperture(settings.aperture, delta, lvl), settings.shape,
+                           residuals=t_ - od, supersample=settings.supersample)
     empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4), np.float32))
     pix, pvals, ext = [], [], []
     for n, vp in enumerate(view_pixels):
