@@ -66,7 +66,9 @@ class SpatioAngularMSParams(SpatioAngularParams):
         its CoC (rho_C^2 / 4 = rho_A^2 (Delta_l 2^l)^2 / 4), so cells under ~1.5
         level px roughly double the blur; measured against dense SAS on the
         rendered HCI fence / planes (3x3, rho_A = 1): 28.8 / 33.0 dB with 2, 36.9
-        / 42.1 dB with 3 (single scale 41.3 / 44.4), still faster than single scale.
+        / 42.1 dB with 3 (single scale 41.3 / 44.4), still faster than single scale
+        (measured before the kernels were compensated for the pyramid's blur, which
+        gives 39.0 / 43.5 dB with 3: :mod:`..multiscale`).
     """
 
     max_cell_px: float = 3.0
