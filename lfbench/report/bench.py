@@ -59,13 +59,16 @@ def filter_target_lines(df) -> list[str]:
 
 
 def render_markdown(df, cases) -> str:
-    rec = df.iloc[0] if len(df) else {}
+    ok_rows = df[df["status"] == "ok"] if "status" in df.columns else df
+    rec = ok_rows.iloc[0] if len(ok_rows) else (df.iloc[0] if len(df) else {})
     lines = ["# lfbench bench: time per refocus", "",
              f"Machine: {rec.get('machine', '?')}, threads {rec.get('threads', '?')}, commit {rec.get('commit', '?')}. "
              f"Two-plane light field from arrays, refocused at d_F = {rec.get('focus', '?')} px/view with rho_A = half the grid; "
              "median (spread = max - min) of the repeats after one warm-up, "
              "methods run round-robin so that ratios are side by side. Seconds; two-phase methods show build + render.", ""]
-    methods = list(dict.fromkeys(df["method"]))
+    from lfbench.report.published import METHOD_ORDER
+
+    methods = sorted(dict.fromkeys(df["method"]), key=lambda m: (METHOD_ORDER.index(m) if m in METHOD_ORDER else 99, m))
     header = ["Method"] + [f"{c.name} ({c.shape})" for c in cases]
     lines += ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + [":---:"] * len(cases)) + "|"]
     for m in methods:
@@ -77,7 +80,8 @@ def render_markdown(df, cases) -> str:
                 continue
             r = r.iloc[0]
             if r["status"] != "ok":
-                cells.append("failed")
+                # a method that cannot run on this shape (NotImplementedError: SLFR off 3x3) is the paper's "x"
+                cells.append("x" if str(r.get("error", "")).startswith("NotImplementedError") else "failed")
                 continue
             s = f"{r['seconds']:.3g} ({r['spread']:.2g})"
             if r.get("two_phase"):
@@ -105,8 +109,8 @@ def render_markdown(df, cases) -> str:
                 cells.append(s)
             lines.append("| " + " | ".join(cells) + " |")
     if "peak_mib" in df.columns and df["peak_mib"].notna().any():
-        inputs = ", ".join(f"{c.name} {df[df['case'] == c.name]['input_mib'].iloc[0]:.0f}"
-                           for c in cases if "input_mib" in df.columns and len(df[df["case"] == c.name]))
+        inputs = ", ".join(f"{c.name} {ok_rows[ok_rows['case'] == c.name]['input_mib'].iloc[0]:.0f}"
+                           for c in cases if "input_mib" in ok_rows.columns and len(ok_rows[ok_rows["case"] == c.name]))
         lines += ["", "Peak memory of one run, MiB (Python and numpy allocations by `tracemalloc`, the input light "
                   "field excluded; OpenCV's and pocketfft's native scratch is not counted). The input light fields "
                   f"(views and disparity) hold: {inputs or '?'} MiB.", "",
