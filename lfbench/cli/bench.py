@@ -6,8 +6,11 @@ import math
 
 from . import UsageError
 
-SCALING_METHODS = ("sas", "sibr", "fdl_tuned", "spatio_angular_paper", "spatio_angular_paper_ms", "spatio_angular",
-                   "spatio_angular_ms")
+
+def _scaling_methods() -> tuple:
+    from lfbench.evaluate.bench import SCALING_METHODS
+
+    return SCALING_METHODS
 
 
 def register(sub) -> None:
@@ -20,7 +23,7 @@ def register(sub) -> None:
                         "Stanford at 1024 px)")
     p.add_argument("--quick", action="store_true", help="the paper's five shapes with Stanford at 512 px")
     p.add_argument("--scaling", action="store_true",
-                   help="also time --methods (default: " + ", ".join(SCALING_METHODS) + ") against pixels, views and "
+                   help="also time --methods (default: " + ", ".join(_scaling_methods()) + ") against pixels, views and "
                         "disparity range: scaling.csv/.md/.png with fitted exponents")
     p.add_argument("--no-memory", action="store_true", help="skip the untimed tracemalloc run per method (peak_mib)")
     p.add_argument("--methods", nargs="+", metavar="NAME", help="only these methods (default: every registered one)")
@@ -36,7 +39,8 @@ def register(sub) -> None:
 
 
 def _bench(args) -> int:
-    from lfbench.evaluate.bench import DEFAULT_FOCUS, PAPER_CASES, QUICK_CASES, parse_size, run_bench, run_scaling
+    from lfbench.evaluate.bench import (DEFAULT_FOCUS, PAPER_CASES, QUICK_CASES, SCALING_METHODS, parse_size, run_bench,
+                                        run_scaling)
     from lfbench.report.bench import fdl_target_line, write_bench
     from lfbench.refocusing.registry import METHODS
 

@@ -220,11 +220,12 @@ def cmd_render(args) -> int:
 
 
 def _parse_blur(text) -> float:
-    from lfbench.render.camera import check_camera_blur
+    from lfbench.render.camera import CAMERA_BLUR_RULE, is_camera_blur
 
     try:
-        return check_camera_blur(float(text), "--camera-blur")
-    except ValueError as e:
-        if "--camera-blur" in str(e):
-            raise UsageError(str(e)) from None
+        blur = float(text)
+    except ValueError:
         raise UsageError(f"--camera-blur must be a number of px, got {text!r}") from None
+    if not is_camera_blur(blur):
+        raise UsageError(f"--camera-blur must be {CAMERA_BLUR_RULE}, got {blur!r}")
+    return blur + 0.0

@@ -71,6 +71,25 @@ def parameter_table(params: type) -> list[tuple[str, str, Any]]:
     return rows
 
 
+@dataclasses.dataclass(frozen=True)
+class NoParams:
+    """For plugins without parameters."""
+
+
+class HasParams:
+    """What every plugin spec does with its ``params`` dataclass (``kind`` names the plugin kind in errors)."""
+
+    kind = "plugin"
+
+    def make_params(self, **kwargs):
+        """The parameter dataclass; unknown names raise :class:`ParameterError` with the valid ones."""
+        return make_params(self.kind, self.name, self.params, kwargs)
+
+    def parameter_table(self) -> list[tuple[str, str, Any]]:
+        """(name, type, default) of every parameter."""
+        return parameter_table(self.params)
+
+
 class PluginRegistry:
     """Named specs found in a built-in package, an entry-point group and a path variable.
 

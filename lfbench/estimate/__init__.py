@@ -12,29 +12,8 @@ Example::
     d, c = estimate_with_confidence(lf, "plane_sweep", views="all", d_range=(-2, 2))  # (S, T, H, W) each
 """
 
+from lfbench.estimate import registry as _registry
 from lfbench.estimate.api import estimate_disparity, estimate_with_confidence
-from lfbench.estimate.registry import (
-    DEFAULT_ESTIMATOR,
-    ESTIMATORS,
-    EstimateResult,
-    EstimateWarning,
-    EstimatorSpec,
-    ParameterError,
-    UnknownEstimatorError,
-    ViewsNeeded,
-    register_estimator,
-)
+from lfbench.estimate.registry import *  # noqa: F403 - the registry's public names (its __all__)
 
-__all__ = [
-    "DEFAULT_ESTIMATOR",
-    "ESTIMATORS",
-    "EstimateResult",
-    "EstimateWarning",
-    "EstimatorSpec",
-    "ParameterError",
-    "UnknownEstimatorError",
-    "ViewsNeeded",
-    "estimate_disparity",
-    "estimate_with_confidence",
-    "register_estimator",
-]
+__all__ = sorted([*_registry.__all__, "estimate_disparity", "estimate_with_confidence"])

@@ -33,7 +33,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from lfbench.core.plugins import ParameterError, PluginRegistry, UnknownNameError, make_params, parameter_table
+from lfbench.core.plugins import HasParams, NoParams, ParameterError, PluginRegistry, UnknownNameError
 
 ENTRY_POINT_GROUP = "lfbench.estimators"
 PATH_VARIABLE = "LFBENCH_ESTIMATORS_PATH"
@@ -70,11 +70,6 @@ class ViewsNeeded(str, enum.Enum):
 
 
 @dataclass(frozen=True)
-class NoParams:
-    """For estimators without parameters."""
-
-
-@dataclass(frozen=True)
 class EstimateResult:
     """The centre view's disparity ``(H, W)`` and, where the estimator has one, its confidence in [0, 1]."""
 
@@ -83,8 +78,10 @@ class EstimateResult:
 
 
 @dataclass(frozen=True)
-class EstimatorSpec:
+class EstimatorSpec(HasParams):
     """A registered estimator."""
+
+    kind = "estimator"  # class attribute (no annotation): not a field
 
     name: str
     fn: Callable[[Any, Any], Any]
@@ -92,14 +89,6 @@ class EstimatorSpec:
     needs_views: ViewsNeeded
     summary: str
     source: str  # "builtin:<module>", an entry point or a file
-
-    def make_params(self, **kwargs):
-        """The parameter dataclass; unknown names raise :class:`ParameterError` with the valid ones."""
-        return make_params("estimator", self.name, self.params, kwargs)
-
-    def parameter_table(self) -> list[tuple[str, str, Any]]:
-        """(name, type, default) of every parameter."""
-        return parameter_table(self.params)
 
 
 class EstimatorRegistry(PluginRegistry):

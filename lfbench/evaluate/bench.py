@@ -64,6 +64,11 @@ SCALING_AXES = {
 }
 
 
+#: The methods `lfbench bench --scaling` times by default (the slow ones, fdl's calibration and synth_sas, left out).
+SCALING_METHODS = ("sas", "sibr", "fdl_tuned", "spatio_angular_paper", "spatio_angular_paper_ms", "spatio_angular",
+                   "spatio_angular_ms")
+
+
 def axis_value(axis: str, case: BenchCase) -> float:
     """The x of a scaling point: pixels per view, number of views, or the disparity range width (px/view)."""
     return {"pixels": case.size * case.size, "views": case.views * case.views, "disparity range": 2 * case.alpha_s}[axis]

@@ -65,6 +65,13 @@ def rows_from_record(rec: dict, references) -> list[dict]:
     return rows
 
 
+def camera_blurs(df) -> list[float]:
+    """The distinct camera blurs (px) of results rows, sorted; none when the column is absent or empty."""
+    if "camera_blur" not in df.columns:
+        return []
+    return sorted(float(b) for b in df["camera_blur"].dropna().unique())
+
+
 def write_csv(df, path: Path) -> None:
     with atomic_file(path, "w", newline="") as f:
         df.to_csv(f, index=False, float_format="%.6g")

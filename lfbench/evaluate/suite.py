@@ -340,13 +340,12 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
             if (n - 1) % a and all(sc.kind != "lightfield" for sc in scenes):
                 raise err(f"{key}.alpha_s", f"alpha_s={a} does not divide the {n}x{n} grid's {n - 1} view steps")
     skip = tuple(_str_list(g["skip_methods"], err, f"{key}.skip_methods")) if g.get("skip_methods") else ()
-    blur = g.get("camera_blur", 0.0)
-    try:
-        from lfbench.render.camera import check_camera_blur
+    from lfbench.render.camera import CAMERA_BLUR_RULE, is_camera_blur
 
-        blur = check_camera_blur(blur, "")
-    except ValueError as e:
-        raise err(f"{key}.camera_blur", "expected " + str(e).split("must be ", 1)[1]) from None
+    blur = g.get("camera_blur", 0.0)
+    if not is_camera_blur(blur):
+        raise err(f"{key}.camera_blur", f"expected {CAMERA_BLUR_RULE}, got {blur!r}")
+    blur = float(blur)
     if blur and any(sc.kind == "lightfield" for sc in scenes):
         raise err(f"{key}.camera_blur", "applies to rendered scenes; a saved light field keeps the blur it was made with")
     return Group(preset, render_preset, full_preset, views, size, alphas, focus, tuple(scenes), skip, blur)

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from lfbench.core.plugins import ParameterError, PluginRegistry, UnknownNameError, make_params, parameter_table
+from lfbench.core.plugins import HasParams, NoParams, ParameterError, PluginRegistry, UnknownNameError
 
 ENTRY_POINT_GROUP = "lfbench.methods"
 PATH_VARIABLE = "LFBENCH_METHODS_PATH"
@@ -60,13 +60,10 @@ class Needs(str, enum.Enum):
 
 
 @dataclass(frozen=True)
-class NoParams:
-    """For methods without parameters."""
-
-
-@dataclass(frozen=True)
-class MethodSpec:
+class MethodSpec(HasParams):
     """A registered method."""
+
+    kind = "method"  # class attribute (no annotation): not a field
 
     name: str
     impl: Any  # function or class (see module docstring)
@@ -75,14 +72,6 @@ class MethodSpec:
     summary: str
     source: str  # where it was registered from: "builtin:<module>", an entry point or a file
     two_phase: bool
-
-    def make_params(self, **kwargs):
-        """Build the parameter dataclass, naming unknown parameters with the valid ones."""
-        return make_params("method", self.name, self.params, kwargs)
-
-    def parameter_table(self) -> list[tuple[str, str, Any]]:
-        """(name, type, default) of every parameter."""
-        return parameter_table(self.params)
 
 
 class Registry(PluginRegistry):

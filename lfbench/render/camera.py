@@ -32,6 +32,7 @@ bound once blurred, as the blur only averages noise away.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -43,12 +44,33 @@ MAX_CAMERA_BLUR = 16.0
 _TRUNCATE = 4.0  # mirrored border, in sigmas
 
 
+#: What a camera blur must be, as the errors of the library, the suites and the CLI say it.
+CAMERA_BLUR_RULE = f"a Gaussian sigma in px within [0, {MAX_CAMERA_BLUR:g}]"
+
+
+def is_camera_blur(value) -> bool:
+    """A real number in [0, :data:`MAX_CAMERA_BLUR`] (not a bool)."""
+    real = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    return bool(real and math.isfinite(value) and 0.0 <= value <= MAX_CAMERA_BLUR)
+
+
 def check_camera_blur(value, name: str = "camera_blur") -> float:
     """``value`` as a float in [0, :data:`MAX_CAMERA_BLUR`] px, else ValueError naming `name`."""
-    real = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-    if not (real and math.isfinite(value) and 0.0 <= value <= MAX_CAMERA_BLUR):
-        raise ValueError(f"{name} must be a Gaussian sigma in px within [0, {MAX_CAMERA_BLUR:g}], got {value!r}")
+    if not is_camera_blur(value):
+        raise ValueError(f"{name} must be {CAMERA_BLUR_RULE}, got {value!r}")
     return float(value) + 0.0
+
+
+@functools.lru_cache(maxsize=8)
+def _mtf(Hp: int, Wp: int, sigma: float) -> np.ndarray:
+    """``exp(-2 pi^2 sigma^2 |w|^2)`` on the rfft2 grid of an ``Hp x Wp`` image, float32, read-only."""
+    from scipy import fft
+
+    fy = fft.fftfreq(Hp)[:, None]
+    fx = fft.rfftfreq(Wp)[None, :]
+    mtf = np.exp(-2.0 * np.pi ** 2 * sigma ** 2 * (fy ** 2 + fx ** 2)).astype(np.float32)
+    mtf.flags.writeable = False
+    return mtf
 
 
 def gaussian_mtf(image: np.ndarray, sigma: float) -> np.ndarray:
@@ -73,9 +95,7 @@ def gaussian_mtf(image: np.ndarray, sigma: float) -> np.ndarray:
     widths = [(pad, pad), (pad, pad)] + [(0, 0)] * (img.ndim - 2)
     padded = np.pad(img, widths, mode="symmetric")  # float32: scipy.fft keeps single precision (error ~1e-7)
     Hp, Wp = padded.shape[:2]
-    fy = fft.fftfreq(Hp)[:, None]
-    fx = fft.rfftfreq(Wp)[None, :]
-    mtf = np.exp(-2.0 * np.pi ** 2 * sigma ** 2 * (fy ** 2 + fx ** 2)).astype(np.float32)
+    mtf = _mtf(Hp, Wp, sigma)  # the same for every view of a light field: computed once
     if img.ndim == 3:
         mtf = mtf[..., None]
     spec = fft.rfft2(padded, axes=(0, 1), workers=-1)

@@ -91,7 +91,7 @@ from lfbench.core.imaging import psnr
 from lfbench.core.memory import available_bytes as _available_bytes
 from lfbench.core.geometry import GridGeometry, centre_index
 from lfbench.core.lightfield import META_FILE, LightField, load
-from lfbench.render.camera import blur_lightfield, check_camera_blur
+from lfbench.render.camera import CAMERA_BLUR_RULE, blur_lightfield, is_camera_blur
 from lfbench.render.scene import Scene, default_params, resolve_scene
 
 RENDER_VERSION = 1  # bump when the rendering changes what a cached light field's views contain
@@ -647,8 +647,12 @@ def cache_key(scene, *, views=None, size=None, preset=None, focus=None, quality:
     camera_blur = _camera_blur(camera_blur)
     scene = resolve_scene(scene)
     views, size = _resolve_grid(scene, views, size, preset)
-    focus = check_focus(focus)
-    spec = {
+    return _hash_key(_key_spec(scene, views, size, check_focus(focus), quality), camera_blur)
+
+
+def _key_spec(scene: Scene, views: int, size: int, focus, quality: RenderQuality) -> dict:
+    """What the sharp render's cache key hashes (checked arguments): scene bytes, grid, sampling, versions."""
+    return {
         "render_version": RENDER_VERSION,
         "scene_hash": scene.content_hash(),
         "params": scene.params.to_dict() if scene.params else "bounding-box defaults",
@@ -662,16 +666,19 @@ def cache_key(scene, *, views=None, size=None, preset=None, focus=None, quality:
         "seed": int(quality.seed),
         **_versions(),
     }
+
+
+def _hash_key(spec: dict, camera_blur: float = 0.0) -> str:
+    """The key of :func:`_key_spec`'s render taken through `camera_blur` (absent at 0: the sharp render's key)."""
     if camera_blur > 0:
-        spec["camera_blur_px"] = camera_blur
+        spec = {**spec, "camera_blur_px": camera_blur}
     return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()
 
 
 def _camera_blur(value) -> float:
-    try:
-        return check_camera_blur(value)
-    except ValueError as e:
-        raise RenderArgumentError("camera_blur", str(e).removeprefix("camera_blur")) from None
+    if not is_camera_blur(value):
+        raise RenderArgumentError("camera_blur", f" must be {CAMERA_BLUR_RULE}, got {value!r}")
+    return float(value) + 0.0
 
 
 def reference_seed(scene_hash: str, focus: float, aperture: float, seed: int) -> int:
@@ -777,7 +784,8 @@ def render_lightfield(
         raise RenderArgumentError("progress", f" must be True or False, got {progress!r}")
     root = cache_root(cache_dir)
     scene = plan.scene
-    key = cache_key(scene, views=plan.views, size=plan.size, focus=plan.focus, quality=quality)
+    spec = _key_spec(scene, plan.views, plan.size, plan.focus, quality)  # the scene's bytes hashed once
+    key = _hash_key(spec)
     folder = root / "lightfields" / f"{scene.name}-{key[:16]}"
     lf = _load_cached(folder, key)
     if lf is None:
@@ -787,7 +795,7 @@ def render_lightfield(
     if lf is not None and not missing:
         lf.meta["cache_hit"] = True
         lf.meta["cache_folder"] = str(folder)
-        return _with_camera_blur(lf, plan)
+        return _with_camera_blur(lf, plan, spec)
     if lf is not None:
         _check_reference_blur(missing, lf.geometry, lf.centre_disparity, plan.size)
     gr = _grid_renderer(scene, root / "textures", plan)
@@ -800,17 +808,15 @@ def render_lightfield(
     lf.save(folder)
     lf.meta["cache_hit"] = False
     lf.meta["cache_folder"] = str(folder)
-    return _with_camera_blur(lf, plan)
+    return _with_camera_blur(lf, plan, spec)
 
 
-def _with_camera_blur(lf: LightField, plan: _Plan) -> LightField:
+def _with_camera_blur(lf: LightField, plan: _Plan, spec: dict) -> LightField:
     """The light field as the plan's camera takes it: the sharp render through its Gaussian MTF (if any)."""
     if plan.camera_blur == 0.0:
         lf.meta["camera_blur_px"] = 0.0
         return lf
-    key = cache_key(plan.scene, views=plan.views, size=plan.size, focus=plan.focus, quality=plan.quality,
-                    camera_blur=plan.camera_blur)
-    return blur_lightfield(lf, plan.camera_blur, cache_key=key)
+    return blur_lightfield(lf, plan.camera_blur, cache_key=_hash_key(spec, plan.camera_blur))
 
 
 def _load_cached(folder: Path, key: str) -> LightField | None:

@@ -220,7 +220,9 @@ def render_claims(claims: list[Claim], blurs: list[float] | None = None) -> str:
 def write_claims(df, path: str | Path, sharpness=None) -> Path:
     """claims.md; `sharpness` (a results table with two or more camera blurs) adds the quality claims at each blur."""
     path = Path(path)
-    blurs = sorted(float(b) for b in df["camera_blur"].dropna().unique()) if "camera_blur" in df.columns else []
+    from lfbench.evaluate.results import camera_blurs
+
+    blurs = camera_blurs(df)
     text = render_claims(evaluate(df), blurs)
     if sharpness is not None:
         from lfbench.report.sharpness import blurs_of, claims_lines

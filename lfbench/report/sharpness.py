@@ -32,10 +32,10 @@ QUALITY_CLAIMS = ("sparsest", "sas_dense", "ms_quality")  # the claims whose num
 
 
 def blurs_of(df) -> list[float]:
-    """The distinct camera blurs of the rows (none when the column is absent or all NaN)."""
-    if "camera_blur" not in df.columns:
-        return []
-    return sorted(float(b) for b in df["camera_blur"].dropna().unique())
+    """The distinct camera blurs of the rows (:func:`lfbench.evaluate.results.camera_blurs`)."""
+    from lfbench.evaluate.results import camera_blurs
+
+    return camera_blurs(df)
 
 
 def _ordered(methods) -> list[str]:
