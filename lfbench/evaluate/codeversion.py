@@ -82,11 +82,15 @@ def import_closure(module: str) -> dict[str, Path]:
 
 
 @functools.lru_cache(maxsize=None)
-def _closure_hash(module: str, whole_package: str | None) -> str:
+def _closure_hash(module: str, whole_package: tuple[str, str] | None) -> str:
+    """Hash of `module`'s import closure and, given ``(package name, package folder)``, of every ``.py``
+    file below that folder.  Files are named by module name or ``package:relative/path``, never by an
+    absolute path, so two checkouts of the same code (a fresh clone, a cluster worker) agree."""
     files = import_closure(module)
     if whole_package:
-        for p in sorted(Path(whole_package).rglob("*.py")):
-            files.setdefault(f"{whole_package}:{p.relative_to(whole_package)}", p)
+        pkg_name, pkg_dir = whole_package
+        for p in sorted(Path(pkg_dir).rglob("*.py")):
+            files.setdefault(f"{pkg_name}:{p.relative_to(pkg_dir).as_posix()}", p)
     h = hashlib.sha256()
     for name in sorted(files):
         h.update(name.encode() + b"\0" + files[name].read_bytes() + b"\0")
@@ -105,13 +109,13 @@ def object_version(obj) -> str:
     if not name or name not in sys.modules:
         raise ValueError(f"cannot tell which module {obj!r} comes from")
     mod = sys.modules[name]
-    pkg_dir = None
+    whole = None
     pkg_name = getattr(mod, "__package__", "") or ""
     if "." in pkg_name:  # e.g. lfbench_methods.spatio_angular: hash the family's every module
         pkg = sys.modules.get(pkg_name)
         if pkg is not None and getattr(pkg, "__file__", None):
-            pkg_dir = str(Path(pkg.__file__).parent)
-    return _closure_hash(name, pkg_dir)
+            whole = (pkg_name, str(Path(pkg.__file__).parent))
+    return _closure_hash(name, whole)
 
 
 def clear_cache() -> None:

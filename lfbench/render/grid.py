@@ -38,6 +38,11 @@ What it renders (paper Fig. 1 and Eq. 2):
   measured, not extrapolated.  Sampler:
   ``multijitter`` (stratified), whose error falls much faster than
   independent sampling's for these smooth pixel/lens integrals.
+* Bit stability: renders are the same image run to run except for one
+  float32 ulp at the pixels whose samples straddle two of Dr.Jit's
+  16384-lane blocks (every ``16384 / spp``-th pixel), summed by atomics in
+  a varying order; what that does downstream is in reports/README.md
+  ("Reproducibility, as measured").
 * ``focus`` places the grid's own focal plane ``Z_F``: None (the scene's),
   a depth, or ``"middle"`` (the depth whose disparity is the middle of the
   centre view's range: ``1/Z_F = (1/Z_min + 1/Z_max) / 2``), so that a
