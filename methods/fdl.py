@@ -183,6 +183,7 @@ import scipy.fft as sfft
 from lfbench.core.imaging import srgb_decode, srgb_encode
 from lfbench.core.validate import choice, integer
 from lfbench.core.memory import available_bytes as _available_bytes
+from lfbench.ops.linalg import solve_spd
 from lfbench.ops.aperture import SHAPES, Aperture, jinc
 from lfbench.refocusing.registry import register_method
 
@@ -1130,8 +1131,8 @@ def _axis_gram(E: np.ndarray, real: bool) -> np.ndarray:
 
 def _solve_ridge(G: np.ndarray, b: np.ndarray, real: bool) -> np.ndarray:
     """Z = G^-1 b for ``(F, K, K)`` G and ``(F, K)`` b; for a real G, one real solve of [Re b, Im b]."""
-    if real:
-        x = np.linalg.solve(G, np.stack([b.real, b.imag], -1))
+    if real:  # G = A^H A + R is symmetric positive definite: batched Cholesky (lfbench.ops.linalg)
+        x = solve_spd(G, np.stack([b.real, b.imag], -1))
         return (x[..., 0] + 1j * x[..., 1]).astype(np.complex64)
     return np.linalg.solve(G, b[..., None])[..., 0]
 
