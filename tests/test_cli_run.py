@@ -4,7 +4,7 @@ import pandas as pd
 import pytest
 
 from lfbench.cli import main
-from lfbench.evaluate.results import write_csv
+from lfbench.evaluate.results import read_results, write_csv, write_results
 
 from .test_runner import make_lightfields, plugins  # noqa: F401  (registers the test methods)
 
@@ -32,14 +32,15 @@ def test_run_report_check_update(tmp_path, capsys):
     assert main(["check", str(csv), "--baseline", str(base), "--update"]) == 0
     assert main(["check", str(csv), "--baseline", str(base)]) == 0
     assert "check: OK" in capsys.readouterr().out
-    df = pd.read_csv(csv)
-    df.loc[df["scene"] == "twoplane", "psnr"] -= 0.2
+    long = pd.read_csv(csv)  # long form: one row per case, reference and metric
+    assert {"metric", "value", "pixels"} <= set(long.columns)
+    long.loc[(long["scene"] == "twoplane") & (long["metric"] == "psnr"), "value"] -= 0.2
     bad = tmp_path / "bad.csv"
-    write_csv(df, bad)
+    write_csv(long, bad)
     assert main(["check", str(bad), "--baseline", str(base)]) == 1
     text = capsys.readouterr().out
     assert "REGRESSED" in text and "-0.200" in text
-    write_csv(pd.read_csv(csv).iloc[1:], bad)
+    write_results(read_results(csv).iloc[1:], bad)
     assert main(["check", str(bad), "--baseline", str(base)]) == 1
     assert "MISSING" in capsys.readouterr().out
 

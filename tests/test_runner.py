@@ -13,7 +13,7 @@ import pytest
 import lfbench
 from lfbench.evaluate.bench import two_plane_lightfield
 from lfbench.refocusing.registry import METHODS, register_method
-from lfbench.evaluate.results import COLUMNS
+from lfbench.evaluate.results import COLUMNS, read_results
 from lfbench.evaluate.runner import plan, run_suite
 from lfbench.report import build_reports
 from lfbench.evaluate.suite import parse_suite
@@ -107,7 +107,7 @@ def test_results_columns_and_rows(tmp_path):
     CALLS.clear()
     df = run_suite(suite, out=tmp_path / "out", progress=False)
     build_reports(df, tmp_path / "out", cases_dir=tmp_path / "out" / "cases")
-    csv = pd.read_csv(tmp_path / "out" / "results.csv")
+    csv = read_results(tmp_path / "out" / "results.csv")  # the wide view of the long-form file
     assert list(csv.columns[: len(COLUMNS)]) == COLUMNS
     # 2 scenes x 2 methods x 2 alphas x 1 reference; t_centre gets "gt", t_mean "none"
     assert len(csv) == 8

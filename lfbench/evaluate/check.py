@@ -2,7 +2,9 @@
 
 A row is identified by (suite, preset, scene, method, alpha_s, disparity,
 reference).  It regresses when its PSNR drops by more than ``psnr_tol``
-(0.1 dB) or its SSIM by more than ``ssim_tol`` (0.002), when a row of the
+(0.1 dB) or its SSIM by more than ``ssim_tol`` (0.002), when any other
+metric both files hold moves the wrong way by more than its registered
+tolerance (``lfbench metrics``; a metric without one is not checked), when a row of the
 baseline is missing, or when a case that had a score now has none (skipped
 or failed).  Improvements beyond the tolerances and new rows are reported
 but pass.  Times are not checked (they depend on the machine).
@@ -20,7 +22,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from lfbench.evaluate.results import KEY, check_unique, read_results, write_csv
+from lfbench.evaluate.results import KEY, check_unique, read_results, write_results
 
 PSNR_TOL = 0.1
 SSIM_TOL = 0.002
@@ -33,6 +35,7 @@ class CheckResult:
     improvements: list[str] = field(default_factory=list)
     new: list[str] = field(default_factory=list)
     compared: int = 0
+    unchecked: list[str] = field(default_factory=list)  # metrics both tables hold that no registered metric names
 
     @property
     def ok(self) -> bool:
@@ -46,6 +49,8 @@ class CheckResult:
             if items:
                 lines.append(f"{title}:")
                 lines += [f"  {s}" for s in items]
+        if self.unchecked:
+            lines.append(f"not checked (no such metric registered here): {', '.join(self.unchecked)}")
         lines.append("check: " + ("OK" if self.ok else "FAILED"))
         return "\n".join(lines)
 
@@ -90,10 +95,39 @@ def _f(v) -> float:
         return math.nan
 
 
+def _tolerances(results, baseline, psnr_tol: float, ssim_tol: float) -> tuple[dict, list[str]]:
+    """{metric id: (tolerance, higher_is_better)} of the metrics both tables hold and the registry checks,
+    and the ids that cannot be checked (not registered here)."""
+    from lfbench.evaluate.metric_registry import METRICS
+    from lfbench.evaluate.results import metric_columns
+
+    both = [m for m in metric_columns(baseline) if m in set(metric_columns(results))]
+    tols, unknown = {}, []
+    for m in both:
+        if m == "psnr":
+            tols[m] = (psnr_tol, True)
+        elif m == "ssim":
+            tols[m] = (ssim_tol, True)
+        elif m in METRICS:
+            spec = METRICS.get(m)
+            if spec.tolerance is not None:
+                tols[m] = (spec.tolerance, spec.higher_is_better)
+        else:
+            unknown.append(m)
+    return tols, unknown
+
+
+def _fmt(m: str, v: float) -> str:
+    return f"{v:.3f} dB" if m.startswith("psnr") else f"{v:.4f}"
+
+
 def compare(results, baseline, *, psnr_tol: float = PSNR_TOL, ssim_tol: float = SSIM_TOL,
             sources: tuple[str, str] = ("results", "baseline")) -> CheckResult:
-    """Compare two results DataFrames (see module docstring).
+    """Compare two results DataFrames (wide view; see module docstring).
 
+    Every metric both tables hold is compared with its registered tolerance
+    (:mod:`lfbench.evaluate.metric_registry`; PSNR and SSIM with `psnr_tol`
+    and `ssim_tol`), in its own direction (``higher_is_better``).
     `sources` names the two tables in errors (their files, for
     :func:`check_files`).  A tolerance that is not a finite number >= 0, a
     missing column, an alpha_s that is not an integer and a key that appears
@@ -105,9 +139,11 @@ def compare(results, baseline, *, psnr_tol: float = PSNR_TOL, ssim_tol: float = 
         missing = [c for c in KEY + ["psnr", "ssim"] if c not in df.columns]
         if missing:
             raise ValueError(f"{name} lacks columns {missing}")
+    tols, unknown = _tolerances(results, baseline, psnr_tol, ssim_tol)
     cur = _index(results, sources[0])
     base = _index(baseline, sources[1])
     res = CheckResult()
+    res.unchecked = unknown
     for k, b in base.items():
         if k not in cur:
             res.missing.append(_name(k))
@@ -125,12 +161,26 @@ def compare(results, baseline, *, psnr_tol: float = PSNR_TOL, ssim_tol: float = 
             res.regressions.append(f"{_name(k)}: no score now ({status} {err if isinstance(err, str) else ''}".rstrip() +
                                    f"), baseline PSNR {bp:.3f} dB, SSIM {bs:.4f}")
             continue
-        dp, ds = cp - bp, cs - bs
-        line = f"{_name(k)}: PSNR {bp:.3f} -> {cp:.3f} dB ({dp:+.3f}), SSIM {bs:.4f} -> {cs:.4f} ({ds:+.4f})"
-        if dp < -psnr_tol or ds < -ssim_tol:
-            res.regressions.append(line)
-        elif dp > psnr_tol or ds > ssim_tol:
-            res.improvements.append(line)
+        worse, better = [], []
+        for m, (tol, higher) in tols.items():
+            bv, cv = _f(b[m]), _f(c[m])
+            if math.isnan(bv):
+                continue
+            if math.isnan(cv):
+                worse.append(f"{m} {_fmt(m, bv)} -> not scored")
+                continue
+            gain = (cv - bv) if higher else (bv - cv)
+            text = f"{m} {_fmt(m, bv)} -> {_fmt(m, cv)} ({cv - bv:+.3f})" if m.startswith("psnr") else \
+                f"{m} {_fmt(m, bv)} -> {_fmt(m, cv)} ({cv - bv:+.4f})"
+            if gain < -tol:
+                worse.append(text)
+            elif gain > tol:
+                better.append(text)
+        main = (f"PSNR {bp:.3f} -> {cp:.3f} dB ({cp - bp:+.3f}), SSIM {bs:.4f} -> {cs:.4f} ({cs - bs:+.4f})")
+        if worse:
+            res.regressions.append(f"{_name(k)}: {main}; worse: " + ", ".join(worse))
+        elif better:
+            res.improvements.append(f"{_name(k)}: {main}; better: " + ", ".join(better))
     res.new = [_name(k) for k in cur if k not in base]
     return res
 
@@ -170,5 +220,5 @@ def _update(results, results_csv, baseline_csv: Path) -> str:
                 f"results {results_csv} lack {len(lacking)} of the baseline's {len(old)} rows ({shown}); {refuse} "
                 "with a partial run: run the whole suite, or delete the baseline to start a new one"
             )
-    write_csv(results, baseline_csv)
+    write_results(results, baseline_csv)
     return f"baseline {baseline_csv} updated from {results_csv} ({len(results)} rows)"

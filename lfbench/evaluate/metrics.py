@@ -94,11 +94,33 @@ def worst_error(reference: np.ndarray, test: np.ndarray, width: int) -> float:
     return _max_error(r, t)
 
 
-def scores(reference: np.ndarray, test: np.ndarray, width: int) -> dict[str, float]:
-    """PSNR, SSIM and the worst-pixel error of two linear images, the pipeline and crop applied once."""
+def score_all(reference: np.ndarray, test: np.ndarray, width: int, *, disparity: np.ndarray | None = None,
+              focus: float = math.nan, aperture: float = math.nan, scene: str = "",
+              names: list[str] | None = None) -> dict[str, dict]:
+    """Every registered metric (or ``names``) of two linear images, the pipeline and crop applied once.
+
+    ``disparity`` is the centre view's ground truth of the full image (None without one); the
+    regions (:func:`lfbench.evaluate.regions.regions` at ``focus``, ``aperture``) are cut by the
+    same crop.  Returns ``{metric id: {"value": float, "pixels": int}}``
+    (:mod:`lfbench.evaluate.metric_registry`).
+    """
+    from lfbench.evaluate.metric_registry import METRICS, MetricContext, ordered_names
+    from lfbench.evaluate.regions import regions
+
     r, t = prepare(reference, width), prepare(test, width)
     _same_shape(r, t)
-    return {"psnr": psnr(r, t), "ssim": ssim(r, t), "max_error": _max_error(r, t)}
+    ctx = MetricContext(focus=float(focus), aperture=float(aperture), scene=scene)
+    if disparity is not None and np.isfinite(focus) and np.isfinite(aperture) and aperture > 0:
+        d = np.asarray(disparity, np.float64)
+        if d.shape != reference.shape[:2]:
+            raise ValueError(f"disparity has shape {d.shape}, the images {reference.shape[:2]}")
+        ctx.regions = {k: crop(m, width) for k, m in regions(d, focus=focus, aperture=aperture).items()}
+        ctx.disparity = crop(d, width)
+    out = {}
+    for name in names or ordered_names():
+        v = METRICS.get(name)(t, r, ctx)
+        out[name] = {"value": v.value, "pixels": v.pixels}
+    return out
 
 
 def _max_error(r: np.ndarray, t: np.ndarray) -> float:

@@ -1,8 +1,20 @@
-"""Results files: the long-format rows of a run (``results.csv``), written and read in one place.
+"""Results files: the rows of a run (``results.csv``), written and read in one place.
 
-One row per (suite, preset, scene, method, alpha_s, disparity, reference),
-the leading :data:`COLUMNS` in this order, then :data:`EXTRA_COLUMNS`
-(status, error, timing spread, protocol numbers, versions, machine).
+On disk, **long form**: one row per (suite, preset, scene, method, alpha_s,
+disparity, reference) and metric, with the metric's id in ``metric``, its
+score in ``value`` and the pixels it was computed over in ``pixels`` (a
+region's size; NaN value = not scored there), then the case's
+:data:`EXTRA_COLUMNS` (status, error, timing, protocol numbers, versions,
+machine) repeated on each of its rows.  Metric ids and their meaning come
+from :mod:`lfbench.evaluate.metric_registry` (``lfbench metrics``).
+
+In memory, what tables, plots, claims and ``lfbench check`` compute on is
+the **wide** view of the same rows (:func:`to_wide`): one row per case and
+reference, a column per metric id (``psnr``, ``ssim``, ...) and
+``<id>_pixels`` beside it.  :func:`read_results` reads either form: a wide
+``results.csv`` of lfbench before 0.2 (columns ``psnr``, ``ssim``,
+``max_error`` and no ``metric``) is read as it is, and :func:`write_results`
+writes it back in long form.
 """
 
 from __future__ import annotations
@@ -17,11 +29,15 @@ from lfbench.core.atomic import atomic_file
 
 COLUMNS = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference", "psnr", "ssim", "seconds"]
 EXTRA_COLUMNS = [
-    "status", "error", "max_error", "warnings", "seconds_spread", "prepare_seconds", "render_seconds", "repeats", "params",
+    "status", "error", "warnings", "seconds_spread", "prepare_seconds", "render_seconds", "repeats", "params",
     "focus", "aperture", "focus_full", "aperture_full", "focus_midpoint", "crop", "grid", "size",
     "render_preset", "camera_blur", "d_min", "d_max", "estimator", "estimate_seconds", "est_mse100", "est_badpix_007",
     "est_badpix_003", "est_badpix_001", "scene_key", "case_key", "lfbench_version", "commit", "machine", "threads",
 ]
+LONG_COLUMNS = ["metric", "value", "pixels"]
+#: Metrics of a wide results file written before the long form (no ``<id>_pixels`` columns).
+LEGACY_METRICS = ("psnr", "ssim", "max_error")
+PIXELS = "_pixels"
 
 
 KEY = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference"]
@@ -44,6 +60,7 @@ def check_unique(df, what) -> None:
 
 
 def rows_from_record(rec: dict, references) -> list[dict]:
+    """The wide rows (one per reference) of a case record; every metric's value and pixel count as columns."""
     base = {k: rec.get(k) for k in COLUMNS if k in rec}
     extra = {k: rec.get(k) for k in EXTRA_COLUMNS if k in rec}
     extra["params"] = json.dumps(rec.get("params", {}), sort_keys=True)
@@ -56,13 +73,86 @@ def rows_from_record(rec: dict, references) -> list[dict]:
         if rec.get("status") == "ok":
             s = rec.get("scores", {}).get(ref, {"status": "skipped", "error": f"reference {ref!r} was not scored"})
             if s["status"] == "ok":
-                row.update(psnr=s["psnr"], ssim=s["ssim"], max_error=s.get("max_error", math.nan))
+                if "metrics" in s:
+                    for name, m in s["metrics"].items():
+                        row[name] = m["value"]
+                        row[name + PIXELS] = m["pixels"]
+                else:  # a record from before the metric registry
+                    row.update({k: s.get(k, math.nan) for k in LEGACY_METRICS})
             else:
                 row.update(status="skipped", error=s["error"])
         else:
             row["seconds"] = math.nan
         rows.append(row)
     return rows
+
+
+def metric_columns(df) -> list[str]:
+    """The metric ids of a wide frame, in column order: psnr, ssim, then every column with ``<id>_pixels``."""
+    cols = list(df.columns)
+    named = [c for c in cols if c + PIXELS in df.columns]
+    legacy = [c for c in LEGACY_METRICS if c in df.columns and c not in named]
+    return [c for c in cols if c in ("psnr", "ssim") or c in named or c in legacy]
+
+
+def wide_frame(rows: list[dict]):
+    """A wide DataFrame in the canonical column order: COLUMNS, the other metrics and their pixels, EXTRA."""
+    import pandas as pd
+
+    df = pd.DataFrame(rows)
+    for c in COLUMNS:
+        if c not in df.columns:
+            df[c] = math.nan
+    metric = [c for c in metric_columns(df) if c not in COLUMNS]
+    pixels = [c for c in df.columns if c.endswith(PIXELS)]
+    rest = [c for c in EXTRA_COLUMNS if c in df.columns]
+    other = [c for c in df.columns if c not in set(COLUMNS) | set(metric) | set(pixels) | set(rest)]
+    return df[COLUMNS + metric + pixels + rest + other]
+
+
+def to_long(df):
+    """The long form of a wide frame: one row per case, reference and metric (see module docstring)."""
+    import pandas as pd
+
+    names = metric_columns(df)
+    keep = [c for c in df.columns if c not in names and not c.endswith(PIXELS)]
+    parts = []
+    for name in names:
+        part = df[keep].copy()
+        part.insert(len(KEY), "metric", name)
+        part.insert(len(KEY) + 1, "value", df[name].to_numpy(dtype=float))
+        pix = df[name + PIXELS] if name + PIXELS in df.columns else pd.Series(np.nan, index=df.index)
+        part.insert(len(KEY) + 2, "pixels", pix.to_numpy(dtype=float))
+        parts.append(part)
+    if not parts:
+        raise ValueError("results have no metric columns (psnr, ssim, ...)")
+    out = pd.concat(parts, ignore_index=True)
+    order = {n: i for i, n in enumerate(names)}
+    out["_case"] = np.tile(np.arange(len(df)), len(names))
+    out["_metric"] = out["metric"].map(order)
+    return out.sort_values(["_case", "_metric"], kind="stable").drop(columns=["_case", "_metric"]).reset_index(drop=True)
+
+
+def to_wide(long):
+    """The wide view of a long frame: one row per case and reference, a column per metric (and its pixels)."""
+    missing = [c for c in KEY + LONG_COLUMNS if c not in long.columns]
+    if missing:
+        raise ValueError(f"long-form results lack the columns {missing}")
+    names = list(dict.fromkeys(long["metric"].astype(str)))
+    first = long.drop_duplicates(KEY, keep="first")
+    rest = [c for c in long.columns if c not in KEY + LONG_COLUMNS]
+    wide = first[KEY + rest].set_index(KEY)
+    idx = long.set_index(KEY + ["metric"])
+    if idx.index.duplicated().any():
+        k = idx.index[idx.index.duplicated()][0]
+        raise ValueError("results have two rows for " + " ".join(f"{n}={v}" for n, v in zip(KEY + ["metric"], k)))
+    values = idx["value"].unstack("metric")
+    pixels = idx["pixels"].unstack("metric")
+    for name in names:
+        wide[name] = values[name].reindex(wide.index)
+    for name in names:
+        wide[name + PIXELS] = pixels[name].reindex(wide.index)
+    return wide_frame(wide.reset_index().to_dict("records"))
 
 
 def camera_blurs(df) -> list[float]:
@@ -73,12 +163,18 @@ def camera_blurs(df) -> list[float]:
 
 
 def write_csv(df, path: Path) -> None:
+    """Write any frame as CSV, atomically (bench tables; results go through :func:`write_results`)."""
     with atomic_file(path, "w", newline="") as f:
         df.to_csv(f, index=False, float_format="%.6g")
 
 
+def write_results(df, path: Path) -> None:
+    """Write a wide results frame as the long-form ``results.csv`` (atomically)."""
+    write_csv(to_long(df), path)
+
+
 def read_results(path: str | Path):
-    """Read a results.csv, checking the required columns."""
+    """Read a results.csv (long form, or the wide form of lfbench < 0.2) as the wide view, checking columns."""
     import pandas as pd
 
     path = Path(path)
@@ -88,9 +184,18 @@ def read_results(path: str | Path):
         df = pd.read_csv(path, keep_default_na=True)
     except Exception as e:
         raise ValueError(f"{path}: cannot read as CSV: {e}") from None
+    if "metric" in df.columns:
+        missing = [c for c in KEY + LONG_COLUMNS if c not in df.columns]
+        if missing:
+            raise ValueError(f"{path}: not an lfbench results file; a long-form file needs the columns {missing}")
+        try:
+            df = to_wide(df)
+        except ValueError as e:
+            raise ValueError(f"{path}: {e}") from None
     missing = [c for c in COLUMNS if c not in df.columns]
     if missing:
-        raise ValueError(f"{path}: not an lfbench results file; missing columns {missing}")
+        raise ValueError(f"{path}: not an lfbench results file; missing columns {missing} "
+                         "(long form: metric, value, pixels per row; wide form: psnr, ssim columns)")
     if "status" not in df.columns:
         df["status"] = np.where(df["psnr"].notna(), "ok", "skipped")
     df["status"] = df["status"].fillna("ok")

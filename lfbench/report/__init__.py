@@ -10,7 +10,7 @@ from pathlib import Path
 
 
 def build_reports(df, out: str | Path, *, cases_dir: Path | None = None) -> list[Path]:
-    """tables.md/.tex, claims.md, speed_vs_error.png, visual_<scene>.png (when case images exist),
+    """tables.md/.tex, claims.md, metrics.md, scenes.md, regions.md (when rows have region scores), speed_vs_error.png, visual_<scene>.png (when case images exist),
     fractional_focus.md (when the run made that study) and sharpness.md/.png (when the rows hold two
     or more camera blurs): every file of a report, from the run's data."""
     from lfbench.report import claims
@@ -24,6 +24,9 @@ def build_reports(df, out: str | Path, *, cases_dir: Path | None = None) -> list
     written = tables.write_tables(df, out)
     written.append(claims.write_claims(df, out / "claims.md", sharpness=_sibling_sharpness(out)))
     written.append(plots.speed_vs_error(df, out / "speed_vs_error.png"))
+    from lfbench.report import scores
+
+    written.extend(scores.write_all(df, out))
     if cases_dir is not None and Path(cases_dir).is_dir():
         written.extend(plots.visuals(df, out, Path(cases_dir)))
     from lfbench.report.disparity import write_disparity_report

@@ -112,8 +112,36 @@ def _zoom_window(ref: np.ndarray, crop: int, size: int):
     return where
 
 
-def visual(scene: str, references: dict, outputs: dict, path: str | Path, *, crop: int = 0, title: str = "") -> Path:
-    """One figure: a column per reference and method (zoomed crop, and |error| against the first reference)."""
+REGION_LABELS = {"background": (1, 1), "foreground": (2, 2), "edges": (4, 4)}  # (mask bits, value) in regions.png
+REGION_COLOURS = {"background": "cyan", "foreground": "lime", "edges": "orange"}
+
+
+def _region_windows(labels: np.ndarray | None, crop: int, size: int) -> list[tuple[str, int, int]]:
+    """(region, y, x) of the window holding most of each region (background, foreground, depth edges)."""
+    if labels is None:
+        return []
+    out = []
+    for name, (bits, value) in REGION_LABELS.items():
+        m = (labels & bits) == value
+        H, W = m.shape
+        if m[crop : H - crop, crop : W - crop].sum() < size:  # too little of it to show
+            continue
+        best, where = -1, None
+        step = max(size // 4, 1)
+        for y in range(crop, max(H - crop - size, crop) + 1, step):
+            for x in range(crop, max(W - crop - size, crop) + 1, step):
+                c = int(m[y : y + size, x : x + size].sum())
+                if c > best:
+                    best, where = c, (y, x)
+        out.append((name, *where))
+    return out
+
+
+def visual(scene: str, references: dict, outputs: dict, path: str | Path, *, crop: int = 0, title: str = "",
+           regions: np.ndarray | None = None) -> Path:
+    """One figure: a column per reference and method (zoomed crop, and |error| against the first reference),
+    then, given the label image of the scored regions, the error in the window that holds most of the
+    background, of the foreground and of the depth-edge band."""
     plt = _plt()
     names = list(references) + list(outputs)
     images = {**references, **outputs}
@@ -122,7 +150,9 @@ def visual(scene: str, references: dict, outputs: dict, path: str | Path, *, cro
     size = max(16, min(H, W) // 3)
     y, x = _zoom_window(ref0, crop, size)
     n = len(names)
-    fig, axes = plt.subplots(3, n, figsize=(2.3 * n, 7.2), squeeze=False)
+    windows = _region_windows(regions if regions is not None and regions.shape == (H, W) else None, crop, size // 2)
+    rows = 3 + len(windows)
+    fig, axes = plt.subplots(rows, n, figsize=(2.3 * n, 2.4 * rows), squeeze=False)
     ref_name = next(iter(references)) if references else names[0]
     for k, name in enumerate(names):
         img = images[name]
@@ -132,9 +162,17 @@ def visual(scene: str, references: dict, outputs: dict, path: str | Path, *, cro
             axes[0][k].add_patch(plt.Rectangle((crop, crop), W - 2 * crop, H - 2 * crop, fill=False, color="yellow", lw=0.6, ls="--"))
         axes[0][k].set_title(name, fontsize=8)
         axes[1][k].imshow(np.clip(img[y : y + size, x : x + size], 0, 1), interpolation="nearest")
-        err = np.abs(img - ref0).mean(-1)[y : y + size, x : x + size]
-        axes[2][k].imshow(err, cmap="magma", vmin=0, vmax=0.1, interpolation="nearest")
-        for r in range(3):
+        full_err = np.abs(img - ref0).mean(-1)
+        axes[2][k].imshow(full_err[y : y + size, x : x + size], cmap="magma", vmin=0, vmax=0.1, interpolation="nearest")
+        half = size // 2
+        for region, ry, rx in windows:  # where each region's window lies, on the full image
+            axes[0][k].add_patch(plt.Rectangle((rx, ry), half, half, fill=False, color=REGION_COLOURS[region], lw=0.8))
+        for r, (region, ry, rx) in enumerate(windows, start=3):
+            axes[r][k].imshow(full_err[ry : ry + half, rx : rx + half], cmap="magma", vmin=0, vmax=0.1,
+                              interpolation="nearest")
+            if k == 0:
+                axes[r][k].set_ylabel(f"|error| in {region}\n({half} px, {REGION_COLOURS[region]} box)", fontsize=8)
+        for r in range(rows):
             axes[r][k].set_xticks([])
             axes[r][k].set_yticks([])
     axes[0][0].set_ylabel("full (crop: yellow)", fontsize=8)
@@ -173,5 +211,12 @@ def visuals(df, out: Path, cases_dir: Path) -> list[Path]:
         safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in str(scene))
         twice = ok[ok["scene"] == scene]["preset"].nunique() > 1  # same scene name in two presets
         name = f"visual_{preset}_{safe}.png" if twice else f"visual_{safe}.png"
-        written.append(visual(scene, refs, outs, out / name, crop=crop, title=f"{scene} ({preset}, alpha_s = {amax})"))
+        labels = cases_dir / "refs" / f"{skey}-regions.png"
+        regions = None
+        if labels.is_file():
+            import imageio.v3 as iio
+
+            regions = iio.imread(labels)
+        written.append(visual(scene, refs, outs, out / name, crop=crop, title=f"{scene} ({preset}, alpha_s = {amax})",
+                              regions=regions))
     return written

@@ -1,0 +1,31 @@
+"""``lfbench metrics``: the registered image metrics, their direction, check tolerance and source."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "metrics",
+        help="list the image metrics",
+        description="List the registered metrics (every one is scored in `lfbench run` and compared by "
+        "`lfbench check`): id, display name, whether higher is better, the tolerance `check` allows, where "
+        "each was loaded from; plugins that failed to load are listed too.",
+    )
+    p.set_defaults(func=cmd_metrics)
+
+
+def cmd_metrics(args) -> int:
+    from lfbench.evaluate.metric_registry import METRICS, ordered_names
+
+    for name in ordered_names():
+        s = METRICS.get(name)
+        tol = "not checked" if s.tolerance is None else f"check tolerance {s.tolerance:g}"
+        better = "higher is better" if s.higher_is_better else "lower is better"
+        print(f"{s.name}  ({s.display}; {better}; {tol}; source: {s.source})")
+        if s.summary:
+            print(f"    {s.summary}")
+    if METRICS.errors:
+        print("\nfailed to load:")
+        for source, err in sorted(METRICS.errors.items()):
+            print(f"  {source}: {err}")
+    return 0

@@ -1,0 +1,61 @@
+"""Whole-image metrics: PSNR, SSIM, the worst pixel and FLIP, of prepared images (metrics.prepare).
+
+* ``psnr``: ``10 log10(1 / MSE)``, data range 1 (:func:`lfbench.evaluate.metrics.psnr`);
+* ``ssim``: scikit-image's SSIM (7x7 window, channel_axis=-1, data range 1), its map kept in the
+  context's cache for the region scores (:func:`ssim_map`);
+* ``max_error``: the largest absolute difference of any pixel and channel (where a method breaks
+  shows here long before it moves the mean); not regression-checked (one pixel decides it);
+* ``flip``: NVIDIA's FLIP (Andersson et al. 2020, ``flip-evaluator``, BSD), mean of its error map in
+  [0, 1] on the LDR path: the prepared images are display-referred sRGB, which is what FLIP's LDR
+  mode models (67 pixels per degree, its default).  Lower is better.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lfbench.evaluate import metrics
+from lfbench.evaluate.metric_registry import register_metric
+
+SSIM_WIN = 7  # scikit-image's default window; its mean leaves out (SSIM_WIN - 1) // 2 px at every border
+
+
+def ssim_map(image, reference, context) -> np.ndarray:
+    """The per-pixel SSIM (h, w), channel mean, computed once per (image, reference) pair."""
+    if "ssim_map" not in context.cache:
+        from skimage.metrics import structural_similarity
+
+        mean, S = structural_similarity(reference, image, data_range=metrics.DATA_RANGE, channel_axis=-1,
+                                        win_size=SSIM_WIN, full=True)
+        context.cache["ssim"] = float(mean)
+        context.cache["ssim_map"] = S.mean(axis=-1)
+    return context.cache["ssim_map"]
+
+
+@register_metric("psnr", higher_is_better=True, tolerance=0.1, display="PSNR (dB)",
+                 summary="peak signal-to-noise ratio, dB (data range 1)")
+def psnr(image, reference, context):
+    return metrics.psnr(reference, image)
+
+
+@register_metric("ssim", higher_is_better=True, tolerance=0.002, display="SSIM",
+                 summary="structural similarity (scikit-image, 7x7 window, RGB)")
+def ssim(image, reference, context):
+    ssim_map(image, reference, context)
+    return context.cache["ssim"]
+
+
+@register_metric("max_error", higher_is_better=False, display="worst pixel",
+                 summary="largest absolute difference of any pixel and channel (display-referred, 0..1)")
+def max_error(image, reference, context):
+    return float(np.max(np.abs(reference - image)))
+
+
+@register_metric("flip", higher_is_better=False, tolerance=0.002, display="FLIP",
+                 summary="NVIDIA FLIP mean error (LDR, 67 ppd; 0 = identical), lower is better")
+def flip(image, reference, context):
+    import flip_evaluator
+
+    _, mean, _ = flip_evaluator.evaluate(np.ascontiguousarray(reference, np.float32),
+                                         np.ascontiguousarray(image, np.float32), "LDR", applyMagma=False)
+    return float(mean)
