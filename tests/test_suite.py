@@ -75,7 +75,7 @@ def test_defaults_and_scene_kinds(tmp_path):
     ({"groups": [{"preset": "hci", "alpha_s": [2], "scenes": ["planes", "planes"]}]}, "appears twice"),
     ({"groups": [{"preset": "hci", "alpha_s": [2], "scenes": ["no/such.xml"]}]}, "does not exist"),
     ({"groups": [{"preset": "hci", "alpha_s": [2], "scenes": ["plane"]}]}, r"unknown built-in scene 'plane' \(did you mean 'planes'\?\)"),
-    ({"groups": [{"preset": "hci", "alpha_s": [2], "scenes": [{"lightfield": "nowhere"}]}]}, "not a saved light-field"),
+    ({"groups": [{"preset": "hci", "alpha_s": [2], "scenes": [{"lightfield": "nowhere"}]}]}, "is not a folder"),
     ({"fractional_focus": {"group": 0, "scene": "nope", "focus": 0.4}}, "fractional_focus.scene"),
     ({"groups": [{"preset": "hci", "alpha_s": [2], "scenes": ["planes"], "camera_blur": -0.5}]},
      r"groups\[0\].camera_blur: expected a Gaussian sigma in px within \[0, 16\], got -0.5"),

@@ -450,8 +450,12 @@ class _Doc:
     meta: dict
 
 
-def load(folder: str | Path) -> LightField:
-    """Load a light field written by :meth:`LightField.save`.
+def load(folder: str | Path, *, linear: bool = False) -> LightField:
+    """Load a light field written by :meth:`LightField.save`, or a folder in another tool's layout.
+
+    A folder without ``lightfield.json`` is read by :func:`lfbench.core.formats.load_folder`: the HCI
+    4D benchmark's, the Stanford archive's gantry names, plain PNG views (``R_C.png``, ``RR_CC.png``,
+    ``RRCC.png``); ``linear`` says that its PNGs hold linear values, not sRGB.
 
     Anything that is not such a folder raises one ValueError (FileNotFoundError
     for a missing file) naming the file, the field and what was expected:
@@ -462,7 +466,11 @@ def load(folder: str | Path) -> LightField:
     folder = Path(folder)
     meta_path = folder / META_FILE
     if not meta_path.is_file():
-        raise FileNotFoundError(f"{folder} is not a light field folder (no {META_FILE})")
+        if not folder.is_dir():
+            raise FileNotFoundError(f"{folder} is not a light field folder (no {META_FILE})")
+        from lfbench.core.formats import load_folder
+
+        return load_folder(folder, linear=linear)
     where = f"light field {meta_path}"
     doc = _read_doc(meta_path, where)
     labels = {name: f"arrays.{name} -> {rel}" for name, rel in doc.arrays.items()}

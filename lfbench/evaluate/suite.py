@@ -24,7 +24,8 @@ or a path to a ``.toml`` file.  Layout::
     size = 128                        # optional override of the preset's image size
     alpha_s = [2, 4]
     focus = "middle"                  # "middle" | "near" (d_F = d_max) | "far" (d_F = d_min)
-    scenes = ["builtin_name", "path/to/scene.xml", { lightfield = "saved/folder", name = "x" }]
+    scenes = ["builtin_name", "path/to/scene.xml", { lightfield = "saved/folder", name = "x" },
+              { lightfield = "hci/training/*" }]  # folders: lfbench's, HCI, Stanford, PNG views (a glob: each by its name)
     skip_methods = ["synth_sas"]      # optional: suite methods this group does not run
     camera_blur = 0.25                # optional, px: the camera's Gaussian MTF (lfbench.render.camera), default 0
 
@@ -42,6 +43,7 @@ and what was expected.
 
 from __future__ import annotations
 
+import glob
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -156,6 +158,20 @@ def load_suite(name_or_path: str | Path, *, full: bool = False) -> Suite:
     except tomllib.TOMLDecodeError as e:
         raise SuiteError(f"{path}: not valid TOML: {e}") from None
     return parse_suite(doc, path=path, full=full)
+
+
+def _check_lightfield_folder(p: Path, err, skey: str) -> None:
+    """A saved light field (lightfield.json) or a folder another tool wrote (lfbench.core.formats), else err."""
+    if (p / "lightfield.json").is_file():
+        return
+    if not p.is_dir():
+        raise err(skey, f"{p} is not a folder")
+    from lfbench.core.formats import detect
+
+    try:
+        detect(p)
+    except (ValueError, OSError) as e:
+        raise err(skey, str(e)) from None
 
 
 def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> Suite:
@@ -327,11 +343,21 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
         elif isinstance(s, dict):
             if set(s) - {"lightfield", "name"} or "lightfield" not in s:
                 raise err(skey, "expected a table {lightfield = \"folder\", name = \"optional\"}")
-            p = (base / str(s["lightfield"])).resolve()
-            if not (p / "lightfield.json").is_file():
-                raise err(skey, f"{p} is not a saved light-field folder (no lightfield.json)")
-            _safe(str(s.get("name", p.name)), err, skey + ".name")
-            scenes.append(SceneSpec(str(s.get("name", p.name)), "lightfield", str(p)))
+            pattern = str(s["lightfield"])
+            if any(ch in pattern for ch in "*?["):  # a glob: every matching light-field folder, named by its folder
+                if "name" in s:
+                    raise err(skey, "a glob names several light fields; give no `name` (each is named by its folder)")
+                full = pattern if Path(pattern).is_absolute() else str(base / pattern)
+                found = sorted(Path(q).resolve() for q in glob.glob(full) if Path(q).is_dir())
+                if not found:
+                    raise err(skey, f"{pattern!r} matches no folder")
+            else:
+                found = [(base / pattern).resolve()]
+            for p in found:
+                _check_lightfield_folder(p, err, skey)
+                name = str(s.get("name", p.name))
+                _safe(name, err, skey + ".name")
+                scenes.append(SceneSpec(name, "lightfield", str(p)))
         else:
             raise err(skey, f"expected a string or a table, got {s!r}")
     n = views or preset_grid_views(render_preset)
