@@ -23,6 +23,9 @@ def register(sub) -> None:
     p.add_argument("--retry-failed", action="store_true", help="recompute cases recorded as failed")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out folder that lfbench did not create")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run the scenes on an existing dask.distributed cluster "
+                   "(OUT and --cache-dir on a file system every worker sees; pip install 'lfbench[dask]')")
+    p.add_argument("--workers", type=int, metavar="N", help="run the scenes on a local Dask cluster of N processes")
     p.set_defaults(func=_run)
 
 
@@ -37,7 +40,7 @@ def _run(args) -> int:
     out = Path(args.out) if args.out else Path("reports") / suite.name
     df = run_suite(suite, out=out, methods=args.methods, full=args.full, repeats=args.repeats,
                    progress=not args.no_progress, cache_dir=args.cache_dir, retry_failed=args.retry_failed,
-                   force=args.force)
+                   force=args.force, scheduler=args.scheduler, workers=args.workers)
     build_reports(df, out, cases_dir=out / "cases")
     n_ok = int((df["status"] == "ok").sum())
     n_fail = int((df["status"] == "failed").sum())

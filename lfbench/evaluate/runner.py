@@ -44,7 +44,7 @@ import numpy as np
 from lfbench.evaluate import machine as _machine
 from lfbench.evaluate import metrics
 from lfbench.evaluate.codeversion import module_version, object_version
-from lfbench.evaluate.results import COLUMNS, EXTRA_COLUMNS, rows_from_record, write_csv
+from lfbench.evaluate.results import rows_from_record, wide_frame, write_results
 from lfbench.core.atomic import atomic_file, write_json
 from lfbench.core.lightfield import LightField
 from lfbench.core.outdir import claim_output_dir
@@ -150,7 +150,8 @@ def scene_key(suite: Suite, gi: int, scene, references=()) -> str:
     if scene.kind == "lightfield":
         folder = Path(scene.source)
         files = sorted((p.name, p.stat().st_size, int(p.stat().st_mtime)) for p in folder.iterdir() if p.is_file())
-        return _h({"kind": "lightfield", "path": str(folder), "json": _file_hash(folder / "lightfield.json"), "files": files})
+        meta = next((folder / n for n in ("lightfield.json", "parameters.cfg") if (folder / n).is_file()), None)
+        return _h({"kind": "lightfield", "path": str(folder), "json": _file_hash(meta) if meta else "", "files": files})
     try:
         content = resolve_scene(scene.source).content_hash()
     except Exception as e:  # unknown scene: the case records the failure
@@ -206,6 +207,13 @@ def _check_scene_usable(scene) -> None:
     if scene.kind != "lightfield":
         return
     meta = Path(scene.source) / "lightfield.json"
+    if not meta.is_file():  # another tool's folder (lfbench.core.formats): HCI with its ground truth
+        folder = Path(scene.source)
+        if not any((folder / n).is_file() for n in ("gt_disp_lowres.pfm", "gt_depth_lowres.pfm")):
+            raise SetupError(f"scene {scene.name!r}: {folder} has no ground-truth disparity (gt_disp_lowres.pfm or "
+                             "gt_depth_lowres.pfm), so the protocol's focus (the middle of the disparity range) is "
+                             "undefined; a suite cannot take its focus from an estimate yet")
+        return
     try:
         arrays = json.loads(meta.read_text()).get("arrays", {})
     except (OSError, ValueError, AttributeError) as e:
@@ -332,7 +340,22 @@ def prepare_scene(suite: Suite, gi: int, lf: LightField, *, cases_dir: Path, ske
     for name, img in refs.items():
         if not isinstance(img, str):
             _save_png(cases_dir / "refs" / f"{skey}-{name}.png", img)
+    if lf.centre_disparity is not None:  # the scored regions, for the visuals' per-region error crops
+        _save_regions(cases_dir / "refs" / f"{skey}-regions.png", lf.centre_disparity, focus, rho)
     return Prepared(lf, focus, rho, mid, (d_min, d_max), crop, refs, scene_key=skey)
+
+
+def _save_regions(path: Path, disparity: np.ndarray, focus: float, aperture: float) -> None:
+    """The regions of :func:`lfbench.evaluate.regions.regions` as one 8-bit label image:
+    0 in focus, 1 background, 2 foreground, + 4 inside the depth-edge band."""
+    import imageio.v3 as iio
+
+    from lfbench.evaluate.regions import regions
+
+    r = regions(disparity, focus=focus, aperture=aperture)
+    label = (r["background"] * 1 + r["foreground"] * 2 + r["edges"] * 4).astype(np.uint8)
+    with atomic_file(path, "wb") as f:
+        f.write(iio.imwrite("<bytes>", label, extension=".png"))
 
 
 def _save_png(path: Path, image: np.ndarray) -> None:
@@ -393,7 +416,9 @@ def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: 
         if isinstance(ref, str):
             scores[name] = {"status": "skipped", "error": ref}
         else:
-            scores[name] = {"status": "ok", **metrics.scores(ref, image, prep.crop)}
+            scores[name] = {"status": "ok", "metrics": metrics.score_all(
+                ref, image, prep.crop, disparity=prep.lf.centre_disparity, focus=prep.focus, aperture=prep.aperture,
+                scene=case.scene.name)}
     rec["scores"] = scores
     _save_png(cases_dir / f"{case.key}.png", image)
     return rec
@@ -477,10 +502,14 @@ def run_suite(
     cache_dir: str | Path | None = None,
     retry_failed: bool = False,
     force: bool = False,
+    scheduler: str | None = None,
+    workers: int | None = None,
 ):
     """Run (or resume) a suite into `out`: ``cases/``, ``results.csv``, ``run.json``; returns the results DataFrame.
 
-    Nine parameters: the suite and the eight options of ``lfbench run``, one to one.
+    Eleven parameters: the suite and the ten options of ``lfbench run``, one to one.  ``scheduler``
+    (a dask.distributed address) or ``workers`` (a local cluster of that many processes) run the
+    scenes on Dask (:mod:`lfbench.evaluate.distributed`); the default runs them in this process.
 
     `out` must be lfbench's to write (:func:`lfbench.core.outdir.claim_output_dir`: new, empty, or
     marked by an earlier run; `force` accepts another non-empty folder).  The tables, plots and
@@ -491,6 +520,16 @@ def run_suite(
     if repeats is not None and (isinstance(repeats, bool) or not isinstance(repeats, int) or not 1 <= repeats <= 1000):
         raise ValueError(f"repeats must be an integer in [1, 1000], got {repeats!r}")
     reps = repeats or suite.repeats
+    if scheduler is not None and workers is not None:
+        raise ValueError("give --scheduler (an existing cluster) or --workers (a local one), not both")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 256):
+        raise ValueError(f"workers must be an integer in [1, 256], got {workers!r}")
+    if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
+        raise ValueError(f"scheduler must be a dask.distributed address such as tcp://host:8786, got {scheduler!r}")
+    if scheduler is not None or workers is not None:
+        from lfbench.evaluate.distributed import _distributed
+
+        _distributed()  # not installed: say so before any work
     cases = plan(suite, methods)  # first: bad methods or scenes fail before anything is written
     if cache_dir is not None:
         _check_writable_folder(cache_dir, "cache_dir")
@@ -506,21 +545,25 @@ def run_suite(
         by_scene: dict = {}
         for c in todo:
             by_scene.setdefault((c.group, c.scene.name), []).append(c)
-        run = _Run(suite, out, cases_dir, reps, cache_dir, progress, records, bar)
-        for (gi, _), group_cases in by_scene.items():
-            _run_scene(run, gi, group_cases)
+        if scheduler is not None or workers is not None:
+            from lfbench.evaluate.distributed import run_scenes
+
+            run_scenes(by_scene, suite=suite, out=out, cases_dir=cases_dir, repeats=reps, cache_dir=cache_dir,
+                       records=records, bar=bar, scheduler=scheduler, workers=workers)
+        else:
+            run = _Run(suite, out, cases_dir, reps, cache_dir, progress, records, bar)
+            for (gi, _), group_cases in by_scene.items():
+                _run_scene(run, gi, group_cases)
     finally:
         bar.close()
     rows = []
     for c in cases:
         rows.extend(rows_from_record(records[c.key], suite.references))
-    import pandas as pd
-
-    df = pd.DataFrame(rows)
-    df = df[COLUMNS + [c for c in EXTRA_COLUMNS if c in df.columns]]
-    write_csv(df, out / "results.csv")
+    df = wide_frame(rows)
+    write_results(df, out / "results.csv")
     write_json(out / "run.json", {"suite": suite.name, "suite_path": suite.path, "full": full, "repeats": reps,
                                   "cases": len(cases), "computed": len(todo),
+                                  "scheduler": scheduler or (f"local cluster of {workers} workers" if workers else "in-process"),
                                   "wall_seconds": time.perf_counter() - t_start, **_machine.record()})
     return df
 

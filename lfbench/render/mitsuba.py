@@ -118,3 +118,13 @@ def info() -> MitsubaInfo:
     mitsuba()
     assert _INFO is not None
     return _INFO
+
+
+def set_threads(n: int) -> None:
+    """Dr.Jit's CPU worker threads (the renderer's, and any Dr.Jit kernel's): a Dask worker's share of the cores."""
+    try:
+        import drjit as dr
+
+        dr.set_thread_count(int(n))
+    except Exception:  # Dr.Jit absent or without a CPU backend: nothing to limit
+        pass
