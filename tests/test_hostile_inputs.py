@@ -75,6 +75,16 @@ def _cases():
         else:
             argv += [opt, v]
         out.append(argv)
+    for v in BAD + ["{tmp}/afile.txt", "{tmp}/empty", "{tmp}/nothing"]:
+        out.append(["export", v, "{tmp}/exp_out", "--format", "png"])
+        out.append(["export", "{lf}", "{tmp}/exp_hci", "--format", v])
+        out.append(["export", "{lf}", "{tmp}/exp_bits", "--format", "png", "--bits", v])
+        out.append(["run", "ci", "--workers", v, "--no-progress", "--out", "{tmp}/w"])
+        out.append(["run", "ci", "--scheduler", v, "--workers", "2", "--no-progress", "--out", "{tmp}/w"])
+    out.append(["export", "{lf}", "{tmp}/exp16", "--format", "hci", "--bits", "16"])
+    for v in ("", "/", "{tmp}/afile.txt", "{tmp}"):  # OUT: nothing, the root, a file, a folder of someone else's
+        out.append(["export", "{lf}", v, "--format", "png"])
+    out.append(["metrics"])
     for opt, v in itertools.product(["--psnr-tol", "--ssim-tol"], BAD):
         out.append(["check", "{tmp}/bad.csv", "--baseline", "{tmp}/bad.csv", opt, v])
     return out
