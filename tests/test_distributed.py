@@ -48,3 +48,20 @@ def test_bad_cluster_arguments_fail_before_work(tmp_path):
     with pytest.raises(ValueError, match="workers"):
         run_suite(suite, out=tmp_path / "x", progress=False, workers=0)
     assert not (tmp_path / "x").exists()
+
+
+def test_a_task_limits_its_threads():
+    """scene_task's thread limit reaches OpenCV, Dr.Jit (through lfbench.render.mitsuba) and numpy's BLAS."""
+    import cv2
+    from threadpoolctl import threadpool_info
+
+    from lfbench.evaluate.distributed import _limit_threads
+
+    before = cv2.getNumThreads()
+    try:
+        _limit_threads(1)
+        assert cv2.getNumThreads() == 1
+        assert all(p["num_threads"] == 1 for p in threadpool_info() if p.get("user_api") == "blas")
+    finally:
+        cv2.setNumThreads(before)
+        _limit_threads(max(1, before))

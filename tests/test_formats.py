@@ -273,3 +273,46 @@ def test_cli_export_and_suite_over_an_hci_export(tmp_path, capsys):
         assert abs(ds[("orig", m)] - ds[("hci", m)]) < 0.5  # 8-bit views (measured: see the note)
     tl = df[(df["reference"] == "thin_lens")]
     assert tl["psnr"].isna().all() and (tl["status"] == "skipped").all()  # no thin-lens truth in either folder
+
+
+def test_suite_over_a_folder_without_ground_truth_takes_its_focus_from_the_estimate(tmp_path):
+    """PNG views (no geometry, no disparity): d_F from the suite's estimate; GT rows skipped, estimated rows scored."""
+    from lfbench.evaluate.runner import SetupError, run_suite
+    from lfbench.evaluate.suite import parse_suite
+    from lfbench.report import build_reports
+
+    lf = _plane(d=1.0, S=5, T=5, H=64, W=64, geometry=False)
+    export(lf, tmp_path / "png", format="png")
+    doc = {"name": "nogt", "methods": ["sas", "spatio_angular"], "references": ["dense_sas", "thin_lens"],
+           "disparity": ["gt", "estimated"], "estimator": "plane_sweep", "repeats": 1, "warmup": 0,
+           "groups": [{"preset": "png", "alpha_s": [2], "scenes": [{"lightfield": str(tmp_path / "png"), "name": "png"}]}]}
+    df = run_suite(parse_suite(doc), out=tmp_path / "out", progress=False)
+    assert set(df["d_range_source"]) == {"estimated:plane_sweep"}
+    assert abs(float(df["focus_full"].iloc[0]) - 1.0) < 0.25  # the plane's disparity, from the estimate
+    ok = df[(df["status"] == "ok") & (df["reference"] == "dense_sas")]
+    assert set(ok["method"]) == {"sas", "spatio_angular"} and set(ok[ok["method"] == "spatio_angular"]["disparity"]) == {"estimated"}
+    assert df[df["disparity"] == "gt"]["psnr"].isna().all()
+    build_reports(df, tmp_path / "out", cases_dir=tmp_path / "out" / "cases")
+    assert "Without ground truth (png)" in (tmp_path / "out" / "tables.md").read_text()
+    doc["disparity"] = ["gt"]
+    with pytest.raises(SetupError, match="add \"estimated\""):
+        run_suite(parse_suite(doc), out=tmp_path / "out2", progress=False)
+
+
+def test_a_reversed_axis_is_detected(tmp_path):
+    """Rows written bottom-up (the classic mistake): the rows and columns disagree on the disparity's sign."""
+    from lfbench.core.formats import OrientationWarning
+
+    lf = _plane(d=1.5, S=5, T=5, H=64, W=64, geometry=False)
+    export(lf, tmp_path / "ok", format="png")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", OrientationWarning)
+        good = lfbench.load(tmp_path / "ok")
+    assert good.meta["orientation_check"]["along_row"] == pytest.approx(1.5, abs=0.1)
+    assert good.meta["orientation_check"]["along_column"] == pytest.approx(1.5, abs=0.1)
+    flipped = lfbench.LightField(lf.views[::-1].copy())
+    export(flipped, tmp_path / "flipped", format="png")
+    with pytest.warns(OrientationWarning, match="reverse order"):
+        lfbench.load(tmp_path / "flipped")

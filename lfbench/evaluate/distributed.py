@@ -8,7 +8,7 @@ the records.  So a cluster needs the same lfbench on every worker and the output
 on a file system every worker sees; an interrupted run resumes from the case files, and the results
 are the in-process run's (the timings are each worker's own).
 
-Threads: each task sets OpenCV's, Dr.Jit's and (when ``threadpoolctl`` is installed) the BLAS
+Threads: each task sets OpenCV's, Dr.Jit's and numpy's BLAS (``threadpoolctl``, in the extra)
 thread counts to ``threads``; a local cluster (``--workers N``) also starts its worker processes
 with ``OMP_NUM_THREADS`` etc. set to ``cores // N``, so N workers do not oversubscribe the cores.
 Dask is an optional extra: ``pip install 'lfbench[dask]'``.

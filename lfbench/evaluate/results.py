@@ -31,7 +31,7 @@ COLUMNS = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "refere
 EXTRA_COLUMNS = [
     "status", "error", "warnings", "seconds_spread", "prepare_seconds", "render_seconds", "repeats", "params",
     "focus", "aperture", "focus_full", "aperture_full", "focus_midpoint", "crop", "grid", "size",
-    "render_preset", "camera_blur", "d_min", "d_max", "estimator", "estimate_seconds", "est_mse100", "est_badpix_007",
+    "render_preset", "camera_blur", "d_min", "d_max", "d_range_source", "estimator", "estimate_seconds", "est_mse100", "est_badpix_007",
     "est_badpix_003", "est_badpix_001", "scene_key", "case_key", "lfbench_version", "commit", "machine", "threads",
 ]
 LONG_COLUMNS = ["metric", "value", "pixels"]

@@ -175,7 +175,7 @@ def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
         refs_id["thin_lens"] = 1
     for g in suite.groups:
         for sc in g.scenes:
-            _check_scene_usable(sc)
+            _check_scene_usable(sc, suite)
     cases = []
     core = core_version()
     for m, spec in specs.items():
@@ -202,17 +202,20 @@ def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
     return cases
 
 
-def _check_scene_usable(scene) -> None:
-    """A saved light field must have disparity: the protocol's focus is the middle of its range."""
+def _check_scene_usable(scene, suite: Suite) -> None:
+    """A saved light field needs disparity for the protocol's focus (the middle of its range): ground truth,
+    or - for a folder without it - the suite's estimate (``estimated`` among its disparity sources)."""
     if scene.kind != "lightfield":
         return
     meta = Path(scene.source) / "lightfield.json"
-    if not meta.is_file():  # another tool's folder (lfbench.core.formats): HCI with its ground truth
+    if not meta.is_file():  # another tool's folder (lfbench.core.formats)
         folder = Path(scene.source)
+        if ESTIMATED in suite.disparity:
+            return  # no ground truth: the focus comes from the estimate (prepare_scene)
         if not any((folder / n).is_file() for n in ("gt_disp_lowres.pfm", "gt_depth_lowres.pfm")):
-            raise SetupError(f"scene {scene.name!r}: {folder} has no ground-truth disparity (gt_disp_lowres.pfm or "
-                             "gt_depth_lowres.pfm), so the protocol's focus (the middle of the disparity range) is "
-                             "undefined; a suite cannot take its focus from an estimate yet")
+            raise SetupError(f"scene {scene.name!r}: {folder} has no ground-truth disparity, so the protocol's focus "
+                             "(the middle of the disparity range) must come from an estimate: add \"estimated\" to "
+                             "the suite's disparity sources")
         return
     try:
         arrays = json.loads(meta.read_text()).get("arrays", {})
@@ -263,6 +266,7 @@ class Prepared:
     scene_key: str = ""
     cache_dir: str | Path | None = None  # the render cache, where estimates are cached too
     cases_dir: Path | None = None  # where the run keeps its data (estimated maps for the report's figure)
+    range_source: str = "gt"  # where d_min, d_max (so d_F and the crop) came from: "gt" or "estimated:<estimator>"
 
 
 def load_lightfield(suite: Suite, gi: int, scene, *, cache_dir=None, progress=True) -> LightField:
@@ -298,13 +302,27 @@ def load_lightfield(suite: Suite, gi: int, scene, *, cache_dir=None, progress=Tr
     return lf
 
 
-def prepare_scene(suite: Suite, gi: int, lf: LightField, *, cases_dir: Path, skey: str) -> Prepared:
+#: Without ground truth the disparity range is that of the suite's estimate on the full grid, between
+#: these percentiles (an estimate's outliers would otherwise set d_F and the crop).
+ESTIMATED_RANGE_PERCENTILES = (0.5, 99.5)
+
+
+def prepare_scene(suite: Suite, gi: int, lf: LightField, *, cases_dir: Path, skey: str, cache_dir=None) -> Prepared:
     g = suite.groups[gi]
     S, T = lf.grid_shape
     rho = (min(S, T) - 1) / 2
     if rho <= 0:
         raise ValueError(f"a {S}x{T} grid has no aperture to refocus with")
-    d_min, d_max = lf.disparity_range()
+    range_source = "gt"
+    if lf.centre_disparity is not None:
+        d_min, d_max = lf.disparity_range()
+    else:  # a folder without ground truth: the range of the suite's estimate (cached like any estimate)
+        from lfbench.evaluate.estimates import estimate_for_case
+
+        est = estimate_for_case(lf, scene_key=skey, alpha_s=1, estimator=suite.estimator,
+                                params=suite.estimator_params, cache_dir=cache_dir)
+        d_min, d_max = (float(v) for v in np.percentile(est.disparity, ESTIMATED_RANGE_PERCENTILES))
+        range_source = f"estimated:{est.estimator}"
     mid = 0.5 * (d_min + d_max)
     if g.focus == "near":
         focus = d_max
@@ -342,7 +360,7 @@ def prepare_scene(suite: Suite, gi: int, lf: LightField, *, cases_dir: Path, ske
             _save_png(cases_dir / "refs" / f"{skey}-{name}.png", img)
     if lf.centre_disparity is not None:  # the scored regions, for the visuals' per-region error crops
         _save_regions(cases_dir / "refs" / f"{skey}-regions.png", lf.centre_disparity, focus, rho)
-    return Prepared(lf, focus, rho, mid, (d_min, d_max), crop, refs, scene_key=skey)
+    return Prepared(lf, focus, rho, mid, (d_min, d_max), crop, refs, scene_key=skey, range_source=range_source)
 
 
 def _save_regions(path: Path, disparity: np.ndarray, focus: float, aperture: float) -> None:
@@ -378,6 +396,7 @@ def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: 
         "alpha_s": case.alpha_s, "disparity": case.disparity, "params": case.params, "focus": focus,
         "aperture": aperture, "focus_full": prep.focus, "aperture_full": prep.aperture,
         "focus_midpoint": prep.midpoint, "d_min": prep.d_range[0], "d_max": prep.d_range[1], "crop": prep.crop,
+        "d_range_source": prep.range_source,
         "grid": "x".join(map(str, lf.grid_shape)), "size": "x".join(map(str, lf.image_shape)),
         "render_preset": g.render_preset if case.scene.kind != "lightfield" else "",
         "camera_blur": float(prep.lf.meta.get("camera_blur_px", math.nan)),  # a saved light field: what it was made with
@@ -625,7 +644,7 @@ def _run_scene(run: _Run, gi: int, group_cases: list[Case]) -> None:
     bar.set_postfix_str(f"{sc.name}: loading")
     try:
         lf = load_lightfield(suite, gi, sc, cache_dir=run.cache_dir, progress=run.progress)
-        prep = prepare_scene(suite, gi, lf, cases_dir=cases_dir, skey=skey)
+        prep = prepare_scene(suite, gi, lf, cases_dir=cases_dir, skey=skey, cache_dir=run.cache_dir)
         prep.cache_dir, prep.cases_dir = run.cache_dir, run.cases_dir
     except (ValueError, RuntimeError) as e:  # OSError, MemoryError and bugs go through as they are
         raise SetupError(f"scene {sc.name!r} could not be prepared: {type(e).__name__}: {e}") from e

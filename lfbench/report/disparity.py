@@ -45,7 +45,8 @@ def write_disparity_report(df, out: Path, cases_dir: Path | None) -> list[Path]:
     lines += ["", "Mean over scenes per alpha_s:", ""]
     lines += ["| preset | alpha_s | " + " | ".join(c[1] for c in COLUMNS) + " |", "|---|---:|" + "---:|" * len(COLUMNS)]
     for (p, a), g in rows.groupby(["preset", "alpha_s"]):
-        lines.append(f"| {p} | {int(a)} | " + " | ".join(fmt.format(g[c].mean()) for c, _, fmt in COLUMNS) + " |")
+        lines.append(f"| {p} | {int(a)} | " + " | ".join(fmt.format(g[c].mean()) if c in g.columns else "-"
+                                                     for c, _, fmt in COLUMNS) + " |")
     path = Path(out) / "disparity.md"
     with atomic_file(path) as f:
         f.write("\n".join(lines) + "\n")

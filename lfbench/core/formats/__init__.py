@@ -18,6 +18,10 @@ recognises, in this order:
   positions: in view steps (the median spacing along each axis), so an irregular gantry keeps its
   true offsets.  The positions set the spacing, the indices the order: a position that does not
   grow (or shrink) steadily with its index is refused, since the order cannot then be trusted.
+  Without geometry the sign of a disparity is unknowable, but whether the rows and the columns
+  agree is not: the dominant disparity of the last column's and the last row's view against the
+  centre (phase correlation) must have one sign, else an :class:`OrientationWarning` says an axis
+  is likely reversed (PNG and Stanford folders; ``meta["orientation_check"]``).
 * **Plain folders of PNG views** (``png``): ``R_C.png`` / ``RR_CC.png`` (row, column: any start,
   zero-padded or not) or ``RRCC.png`` (an even number of digits, split in half) - the FDL toolbox's,
   SLFR's and plenopticam's layouts.  No geometry (disparity-free methods, or estimated disparity).
@@ -39,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Detected", "detect", "load_folder", "read_view"]
+__all__ = ["Detected", "OrientationWarning", "detect", "load_folder", "read_view"]
 
 _HCI_VIEW = re.compile(r"^input_Cam(\d{3})\.png$")
 _STANFORD = re.compile(r"^out_(\d+)_(\d+)_(-?\d+(?:\.\d*)?)_(-?\d+(?:\.\d*)?)_?\.png$", re.I)
@@ -183,7 +187,48 @@ def load_folder(folder, *, linear: bool = False):
     coords = None
     if det.format == "stanford":
         coords = _stanford_coords(det.positions, views.shape[:2], folder)
-    return LightField(views, view_coords=coords, meta=meta)
+    lf = LightField(views, view_coords=coords, meta=meta)
+    _check_orientation(lf, folder)
+    return lf
+
+
+class OrientationWarning(UserWarning):
+    """The views along the rows and along the columns imply opposite disparities: one axis is likely reversed."""
+
+
+def _dominant_disparity(lf, view) -> float | None:
+    """The disparity (px per view step) that best aligns ``view`` with the centre view (phase correlation)."""
+    import cv2
+
+    ci, cj = lf.centre_index
+    o = np.asarray(lf.view_coords[view], np.float64) - np.asarray(lf.view_coords[ci, cj], np.float64)
+    if not np.any(o):
+        return None
+    grey = lambda v: np.ascontiguousarray(v.mean(axis=-1), dtype=np.float32)  # noqa: E731
+    a, b = grey(lf.views[ci, cj]), grey(lf.views[view])
+    (dx, dy), response = cv2.phaseCorrelate(a, b, cv2.createHanningWindow(a.shape[::-1], cv2.CV_32F))
+    if response < 0.05:  # nothing correlates: no dominant plane to read a sign from
+        return None
+    # a point at p of the centre view lies at p - o d in the view (README "Conventions")
+    return float(-(dy * o[0] + dx * o[1]) / (o @ o))
+
+
+def _check_orientation(lf, folder: Path) -> None:
+    """Warn when the last column and the last row of the grid give opposite dominant disparities
+    (the sign of a disparity cannot be known without geometry; its agreement between the axes can)."""
+    import warnings
+
+    S, T = lf.grid_shape
+    ci, cj = lf.centre_index
+    if S < 2 or T < 2:
+        return
+    d_row = _dominant_disparity(lf, (ci, T - 1))
+    d_col = _dominant_disparity(lf, (S - 1, cj))
+    lf.meta["orientation_check"] = {"along_row": d_row, "along_column": d_col}
+    if d_row is not None and d_col is not None and min(abs(d_row), abs(d_col)) > 0.25 and d_row * d_col < 0:
+        warnings.warn(f"{folder}: the views along the rows imply a dominant disparity of {d_row:+.2f} px/view, along the "
+                      f"columns {d_col:+.2f}: the rows or the columns are likely in reverse order", OrientationWarning,
+                      stacklevel=3)
 
 
 # ------------------------------------------------------------------ HCI
