@@ -26,6 +26,7 @@ import numpy as np
 
 from lfbench.evaluate import machine as _machine
 from lfbench.core.lightfield import LightField
+from lfbench.core.memory import available_bytes
 from lfbench.refocusing.registry import METHODS
 
 @dataclass(frozen=True)
@@ -98,8 +99,11 @@ def parse_size(spec: str) -> BenchCase:
         raise ValueError(f"--sizes: at most 33x33 views, got {spec!r}")
     if not 1 <= a <= 16:
         raise ValueError(f"--sizes: alpha must be 1 to 16, got {spec!r}")
-    if s * s * n * n * 3 * 4 * 3 > 8 * 2**30:  # views, disparity and the method's working copies
-        raise ValueError(f"--sizes: {spec!r} needs more than 8 GiB for its light field; choose fewer views or pixels")
+    need = 2 * s * s * n * n * (3 + 1) * 4  # views and disparity (float32), twice: the builder's copies
+    have = available_bytes()
+    if have is not None and need > have:
+        raise ValueError(f"--sizes: {spec!r} needs about {need / 2**30:.1f} GiB to build its light field, "
+                         f"{have / 2**30:.1f} GiB are available; choose fewer views or pixels")
     return BenchCase(spec, s, n, a, None)
 
 
