@@ -68,6 +68,13 @@ class LayerKernels(NamedTuple):
     kernels: list
     groups: list
 
+    def take(self, rows) -> "LayerKernels":
+        """The kernels of the views ``rows`` (a group of the views they were made for)."""
+        rows = list(rows)
+        if rows == list(range(len(self.kernels))):
+            return self
+        return LayerKernels([self.kernels[i] for i in rows], [self.groups[i] for i in rows])
+
     @property
     def half(self) -> int:
         for k in self.kernels:
@@ -411,6 +418,17 @@ class LayerSums:
         num, den = self._sums[side].setdefault(level, (np.zeros((*shape, 3), np.float32), np.zeros(shape, np.float32)))
         num[box[0] : box[1], box[2] : box[3]] += res[..., :3]  # I^n += B_{ij} (Algorithm 1, line 20)
         den[box[0] : box[1], box[2] : box[3]] += res[..., 3]  # I^d += alpha_{ij} (line 21)
+
+    def merge(self, other: "LayerSums") -> None:
+        """Add ``other``'s sums (another group of views: Eq. 11 sums over the views) into these."""
+        for side, levels in other._sums.items():
+            for lvl, (n, d) in levels.items():
+                mine = self._sums[side].get(lvl)
+                if mine is None:
+                    self._sums[side][lvl] = (n, d)
+                else:
+                    np.add(mine[0], n, out=mine[0])
+                    np.add(mine[1], d, out=mine[1])
 
     def collapse(self, side: int, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
         """(I^n, I^d) of ``side`` at full resolution ``shape``: the levels > 0 upsampled, then summed."""

@@ -102,9 +102,11 @@ def _bin_at_level(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSetting
         if got is None:
             return None
         pix, box0 = got
-    # line 16: h^d_{ij} (Eq. 10)
-    kernels = view_kernels(shifted.offsets, delta, settings.aperture, settings.shape, residuals=resid,
-                           supersample=settings.supersample, read_frac=rfrac)
+    # line 16: h^d_{ij} (Eq. 10), made for all the aperture's views (one normalisation), this group's rows
+    all_off, all_frac, rows = shifted.group_offsets()
+    _, _, all_resid, all_rfrac = copy_residuals(all_off, delta, all_frac * 2.0**-lvl, settings.read)
+    kernels = view_kernels(all_off, delta, settings.aperture, settings.shape, residuals=all_resid,
+                           supersample=settings.supersample, read_frac=all_rfrac).take(rows)
     # Crop: the mask's box grown by the largest copy offset |o Delta| and the kernel reach.
     reach = 0.0 if pix is not None else float(np.max(np.abs(shifted.offsets)) + 0.5) * abs(delta) + 1.0
     box = crop_around(box0, int(math.ceil(reach)) + kernels.half + 2, size)

@@ -12,7 +12,13 @@ from lfbench.ops.pyramid import max_level_for
 
 from .dispblur import BlurSettings, dispblur
 from .masks import view_pixel_index
-from .shift import shift_to_focus
+from .shift import shift_to_focus, views_in_aperture
+
+#: Bytes per pixel of a view while it is blurred: shifted copy (12), its pyramid (4), its pixel index
+#: (int32 order, codes, warped map: 12), slack (8).  Measured all at once on 17x17 x 1024^2: 9.4 GiB
+#: above the input; the paper's and ci suites' grids fit in one group (the same arithmetic as before).
+BYTES_PER_VIEW_PIXEL = 36
+VIEW_GROUP_BYTES = 2 * 2**30
 
 
 def lf_refocus(lf, request, params, *, multiscale: bool = False) -> np.ndarray:
@@ -25,18 +31,25 @@ def lf_refocus(lf, request, params, *, multiscale: bool = False) -> np.ndarray:
     bins = disparity_bins(D, d_F, rho_A, bin_px=params.bin_px)  # line 4 and the loop's steps
     sums = LayerSums()
     if bins:
-        shifted = shift_to_focus(lf, request, shape, params.border)  # line 5: L^{d_F}, Eq. 9
-        view_pixels = None
-        if params.masks == "warped":
-            # alpha_d per view: each view's own disparity, forward-warped from D (z-buffer, holes
-            # from the background), in the integer-shifted frame (see .masks).
-            view_pixels = view_pixel_index(D, shifted.offsets, shifted.shift, d_F, rho_A, bin_px=params.bin_px)
         settings = BlurSettings(
             rho_A, shape, params.supersample, params.mask_interpolation, params.interpolation,
             max_cell_px=params.max_cell_px if multiscale else None,
             max_level=max_level_for((H, W)) if multiscale else 0,
         )
-        sums = dispblur(shifted, bins, settings, view_pixels)  # lines 6-7: DISPBLUR (Eq. 10-11) per side
+        # Eq. 11 sums over the views, so groups of views (each with its rows of the kernels made for
+        # all) give the same image with a bounded memory: all at once up to VIEW_GROUP_BYTES.
+        n_views = len(views_in_aperture(request, shape))
+        step = max(1, int(VIEW_GROUP_BYTES // (H * W * BYTES_PER_VIEW_PIXEL)))
+        for a in range(0, n_views, step):
+            rows = slice(a, a + step) if step < n_views else None
+            shifted = shift_to_focus(lf, request, shape, params.border, rows)  # line 5: L^{d_F}, Eq. 9
+            view_pixels = None
+            if params.masks == "warped":
+                # alpha_d per view: each view's own disparity, forward-warped from D (z-buffer, holes
+                # from the background), in the integer-shifted frame (see .masks).
+                view_pixels = view_pixel_index(D, shifted.offsets, shifted.shift, d_F, rho_A, bin_px=params.bin_px)
+            sums.merge(dispblur(shifted, bins, settings, view_pixels))  # lines 6-7: DISPBLUR (Eq. 10-11)
+            del shifted, view_pixels
     bg = sums.collapse(-1, (H, W))  # I_b^n, I_b^d
     fg = sums.collapse(1, (H, W))  # I_f^n, I_f^d
     # lines 8-10: alpha_F, alpha_f and Eq. 12

@@ -159,8 +159,10 @@ def aligned_bin(b: Bin, lvl: int, shifted: ShiftedViews, settings: "BlurSettings
     a_full = offsets * b.delta + shifted.frac  # where p's copy is: p - a
     od = offsets * delta
     t_ = np.round(od)
-    kernels = view_kernels(offsets, delta, compensated_aperture(settings.aperture, delta, lvl), settings.shape,
-                           residuals=t_ - od, supersample=settings.supersample)
+    all_off, _, rows = shifted.group_offsets()  # kernels for all the aperture's views, this group's rows
+    all_od = all_off * delta
+    kernels = view_kernels(all_off, delta, compensated_aperture(settings.aperture, delta, lvl), settings.shape,
+                           residuals=np.round(all_od) - all_od, supersample=settings.supersample).take(rows)
     empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4), np.float32))
     pix, pvals, ext = [], [], []
     for n, vp in enumerate(view_pixels):

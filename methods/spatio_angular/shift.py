@@ -29,19 +29,39 @@ class ShiftedViews:
     offsets: np.ndarray  # (N, 2): o = (i - i_r, j - j_r)
     shift: np.ndarray  # (N, 2) px: round(o d_F), the part of Eq. 9 applied to the views
     frac: np.ndarray  # (N, 2) px: o d_F - round(o d_F), the rest, applied by the kernels
+    # A group of the aperture's views (their memory bounded, :mod:`.lfrefocus`): the offsets and
+    # rests of *all* of them, and which of them these N are.  Eq. 10's kernels are made for all
+    # (normalised by their joint mass, on one raster) and each group takes its rows.
+    all_offsets: np.ndarray | None = None
+    all_frac: np.ndarray | None = None
+    rows: np.ndarray | None = None
+
+    def group_offsets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(offsets, frac, rows) of the whole aperture, ``rows`` picking this group's views from them."""
+        if self.rows is None:
+            return self.offsets, self.frac, np.arange(len(self.offsets))
+        return self.all_offsets, self.all_frac, self.rows
 
 
-def shift_to_focus(lf, request, shape: Aperture, border: str) -> ShiftedViews:
-    """Eq. 9 for the views whose cell meets the aperture (Eq. 10 gives the others no mass)."""
-    use = views_touching(request.offsets, request.aperture, shape)
-    idx = np.argwhere(use)
-    offsets = request.offsets[use]
-    shift = offsets * request.focus
-    q = np.round(shift)
-    frac = shift - q
+def views_in_aperture(request, shape: Aperture) -> np.ndarray:
+    """(N, 2) grid indices of the views whose cell meets the aperture (Eq. 10 gives the others no mass)."""
+    return np.argwhere(views_touching(request.offsets, request.aperture, shape))
+
+
+def shift_to_focus(lf, request, shape: Aperture, border: str, rows: slice | None = None) -> ShiftedViews:
+    """Eq. 9 for the views whose cell meets the aperture, or for ``rows`` of them (a group)."""
+    idx = views_in_aperture(request, shape)
+    all_offsets = request.offsets[idx[:, 0], idx[:, 1]] if len(idx) else np.zeros((0, 2))
+    all_shift = all_offsets * request.focus
+    all_q = np.round(all_shift)
+    all_frac = all_shift - all_q
+    sel = np.arange(len(idx))[rows] if rows is not None else np.arange(len(idx))
     H, W = lf.image_shape
-    views = np.empty((len(idx), H, W, 3), np.float32)
-    for n, (i, j) in enumerate(idx):
+    views = np.empty((len(sel), H, W, 3), np.float32)
+    for n, m in enumerate(sel):
+        i, j = idx[m]
         # Eq. 9, whole pixels: I_{ij}(k - round((i - i_r) d_F), l - round((j - j_r) d_F))
-        views[n] = sample_shifted(lf.views[i, j], -q[n, 0], -q[n, 1], interpolation="nearest", border=border)
-    return ShiftedViews(views, offsets, q, frac)
+        views[n] = sample_shifted(lf.views[i, j], -all_q[m, 0], -all_q[m, 1], interpolation="nearest", border=border)
+    if rows is None:
+        return ShiftedViews(views, all_offsets, all_q, all_frac)
+    return ShiftedViews(views, all_offsets[sel], all_q[sel], all_frac[sel], all_offsets, all_frac, sel)
