@@ -170,8 +170,7 @@ def compare(results, baseline, *, psnr_tol: float = PSNR_TOL, ssim_tol: float = 
                 worse.append(f"{m} {_fmt(m, bv)} -> not scored")
                 continue
             gain = (cv - bv) if higher else (bv - cv)
-            text = f"{m} {_fmt(m, bv)} -> {_fmt(m, cv)} ({cv - bv:+.3f})" if m.startswith("psnr") else \
-                f"{m} {_fmt(m, bv)} -> {_fmt(m, cv)} ({cv - bv:+.4f})"
+            text = f"{m} {_fmt(m, bv)} -> {_fmt(m, cv)} ({cv - bv:+.{3 if m.startswith('psnr') else 4}f})"
             if gain < -tol:
                 worse.append(text)
             elif gain > tol:

@@ -33,6 +33,7 @@ from typing import Any, Callable
 import numpy as np
 
 from lfbench.core.plugins import PluginRegistry, UnknownNameError
+from lfbench.evaluate.regions import REGIONS
 
 ENTRY_POINT_GROUP = "lfbench.metrics"
 PATH_VARIABLE = "LFBENCH_METRICS_PATH"
@@ -141,5 +142,4 @@ def _builtin_rank(spec: MetricSpec):
     return (_ORDER.index(spec.name) if spec.name in _ORDER else len(_ORDER), spec.name)
 
 
-_REGIONS = ("in_focus", "background", "foreground", "edges")  # lfbench.evaluate.regions.REGIONS (not imported: no numpy work here)
-_ORDER = ["psnr", "ssim", "max_error", "flip"] + [f"{m}_{r}" for m in ("psnr", "ssim") for r in _REGIONS]
+_ORDER = ["psnr", "ssim", "max_error", "flip"] + [f"{m}_{r}" for m in ("psnr", "ssim") for r in REGIONS]

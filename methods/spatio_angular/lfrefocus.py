@@ -38,11 +38,12 @@ def lf_refocus(lf, request, params, *, multiscale: bool = False) -> np.ndarray:
         )
         # Eq. 11 sums over the views, so groups of views (each with its rows of the kernels made for
         # all) give the same image with a bounded memory: all at once up to VIEW_GROUP_BYTES.
-        n_views = len(views_in_aperture(request, shape))
+        idx = views_in_aperture(request, shape)
+        n_views = len(idx)
         step = max(1, int(VIEW_GROUP_BYTES // (H * W * BYTES_PER_VIEW_PIXEL)))
         for a in range(0, n_views, step):
             rows = slice(a, a + step) if step < n_views else None
-            shifted = shift_to_focus(lf, request, shape, params.border, rows)  # line 5: L^{d_F}, Eq. 9
+            shifted = shift_to_focus(lf, request, shape, params.border, rows, idx)  # line 5: L^{d_F}, Eq. 9
             view_pixels = None
             if params.masks == "warped":
                 # alpha_d per view: each view's own disparity, forward-warped from D (z-buffer, holes

@@ -48,9 +48,11 @@ def views_in_aperture(request, shape: Aperture) -> np.ndarray:
     return np.argwhere(views_touching(request.offsets, request.aperture, shape))
 
 
-def shift_to_focus(lf, request, shape: Aperture, border: str, rows: slice | None = None) -> ShiftedViews:
-    """Eq. 9 for the views whose cell meets the aperture, or for ``rows`` of them (a group)."""
-    idx = views_in_aperture(request, shape)
+def shift_to_focus(lf, request, shape: Aperture, border: str, rows: slice | None = None,
+                   idx: np.ndarray | None = None) -> ShiftedViews:
+    """Eq. 9 for the views whose cell meets the aperture (``idx``, :func:`views_in_aperture`), or for
+    ``rows`` of them (a group)."""
+    idx = views_in_aperture(request, shape) if idx is None else idx
     all_offsets = request.offsets[idx[:, 0], idx[:, 1]] if len(idx) else np.zeros((0, 2))
     all_shift = all_offsets * request.focus
     all_q = np.round(all_shift)

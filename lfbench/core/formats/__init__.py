@@ -159,7 +159,7 @@ def detect(folder) -> Detected:
                      "parameters.cfg (HCI), no out_RR_CC_<y>_<x>.png (Stanford), no R_C.png / RR_CC.png / RRCC.png views")
 
 
-def _stack(files: dict, folder: Path, linear: bool, progress: bool = False) -> np.ndarray:
+def _stack(files: dict, linear: bool) -> np.ndarray:
     S = max(r for r, _ in files) + 1
     T = max(c for _, c in files) + 1
     first = read_view(files[(0, 0)], linear=linear)
@@ -183,7 +183,7 @@ def load_folder(folder, *, linear: bool = False):
             "transfer": "linear (as stored)" if linear else "sRGB-decoded (IEC 61966-2-1) to linear"}
     if det.format == "hci":
         return _load_hci(folder, det, linear, meta)
-    views = _stack(det.files, folder, linear)
+    views = _stack(det.files, linear)
     coords = None
     if det.format == "stanford":
         coords = _stanford_coords(det.positions, views.shape[:2], folder)
@@ -278,7 +278,7 @@ def _load_hci(folder: Path, det: Detected, linear: bool, meta: dict):
     extra = sorted(k for k in det.files if k >= n)
     if extra:
         raise ValueError(f"{folder}: input_Cam{extra[0]:03d}.png is beyond the {T}x{S} cameras of parameters.cfg")
-    views = _stack({(k // T, k % T): det.files[k] for k in range(n)}, folder, linear)
+    views = _stack({(k // T, k % T): det.files[k] for k in range(n)}, linear)
     H, W = views.shape[2:4]
     if (int(p["image_resolution_x_px"]), int(p["image_resolution_y_px"])) != (W, H):
         raise ValueError(f"{cfg_path}: image_resolution {int(p['image_resolution_x_px'])}x{int(p['image_resolution_y_px'])} "
