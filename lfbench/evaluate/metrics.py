@@ -96,16 +96,16 @@ def worst_error(reference: np.ndarray, test: np.ndarray, width: int) -> float:
 
 def score_all(reference: np.ndarray, test: np.ndarray, width: int, *, disparity: np.ndarray | None = None,
               focus: float = math.nan, aperture: float = math.nan, scene: str = "",
-              names: list[str] | None = None) -> dict[str, dict]:
+              names: list[str] | None = None, regions: dict | None = None) -> dict[str, dict]:
     """Every registered metric (or ``names``) of two linear images, the pipeline and crop applied once.
 
     ``disparity`` is the centre view's ground truth of the full image (None without one); the
     regions (:func:`lfbench.evaluate.regions.regions` at ``focus``, ``aperture``) are cut by the
-    same crop.  Returns ``{metric id: {"value": float, "pixels": int}}``
+    same crop (``regions``: those masks of the full image, when the caller has them already).  Returns ``{metric id: {"value": float, "pixels": int}}``
     (:mod:`lfbench.evaluate.metric_registry`).
     """
     from lfbench.evaluate.metric_registry import METRICS, MetricContext, ordered_names
-    from lfbench.evaluate.regions import regions
+    from lfbench.evaluate.regions import regions as make_regions
 
     r, t = prepare(reference, width), prepare(test, width)
     _same_shape(r, t)
@@ -114,7 +114,9 @@ def score_all(reference: np.ndarray, test: np.ndarray, width: int, *, disparity:
         d = np.asarray(disparity, np.float64)
         if d.shape != reference.shape[:2]:
             raise ValueError(f"disparity has shape {d.shape}, the images {reference.shape[:2]}")
-        ctx.regions = {k: crop(m, width) for k, m in regions(d, focus=focus, aperture=aperture).items()}
+        if regions is None:
+            regions = make_regions(d, focus=focus, aperture=aperture)
+        ctx.regions = {k: crop(m, width) for k, m in regions.items()}
         ctx.disparity = crop(d, width)
     out = {}
     for name in names or ordered_names():

@@ -267,6 +267,7 @@ class Prepared:
     cache_dir: str | Path | None = None  # the render cache, where estimates are cached too
     cases_dir: Path | None = None  # where the run keeps its data (estimated maps for the report's figure)
     range_source: str = "gt"  # where d_min, d_max (so d_F and the crop) came from: "gt" or "estimated:<estimator>"
+    regions: dict | None = None  # lfbench.evaluate.regions of the centre's ground truth at (focus, aperture), once per scene
 
 
 def load_lightfield(suite: Suite, gi: int, scene, *, cache_dir=None, progress=True) -> LightField:
@@ -358,19 +359,21 @@ def prepare_scene(suite: Suite, gi: int, lf: LightField, *, cases_dir: Path, ske
     for name, img in refs.items():
         if not isinstance(img, str):
             _save_png(cases_dir / "refs" / f"{skey}-{name}.png", img)
-    if lf.centre_disparity is not None:  # the scored regions, for the visuals' per-region error crops
-        _save_regions(cases_dir / "refs" / f"{skey}-regions.png", lf.centre_disparity, focus, rho)
-    return Prepared(lf, focus, rho, mid, (d_min, d_max), crop, refs, scene_key=skey, range_source=range_source)
+    masks = None
+    if lf.centre_disparity is not None:  # the scored regions, once per scene; saved for the visuals' crops
+        from lfbench.evaluate.regions import regions
+
+        masks = regions(lf.centre_disparity, focus=focus, aperture=rho)
+        _save_regions(cases_dir / "refs" / f"{skey}-regions.png", masks)
+    return Prepared(lf, focus, rho, mid, (d_min, d_max), crop, refs, scene_key=skey, range_source=range_source,
+                    regions=masks)
 
 
-def _save_regions(path: Path, disparity: np.ndarray, focus: float, aperture: float) -> None:
-    """The regions of :func:`lfbench.evaluate.regions.regions` as one 8-bit label image:
+def _save_regions(path: Path, r: dict) -> None:
+    """Region masks (:func:`lfbench.evaluate.regions.regions`) as one 8-bit label image:
     0 in focus, 1 background, 2 foreground, + 4 inside the depth-edge band."""
     import imageio.v3 as iio
 
-    from lfbench.evaluate.regions import regions
-
-    r = regions(disparity, focus=focus, aperture=aperture)
     label = (r["background"] * 1 + r["foreground"] * 2 + r["edges"] * 4).astype(np.uint8)
     with atomic_file(path, "wb") as f:
         f.write(iio.imwrite("<bytes>", label, extension=".png"))
@@ -437,7 +440,7 @@ def run_case(suite: Suite, case: Case, prep: Prepared, *, repeats: int, warmup: 
         else:
             scores[name] = {"status": "ok", "metrics": metrics.score_all(
                 ref, image, prep.crop, disparity=prep.lf.centre_disparity, focus=prep.focus, aperture=prep.aperture,
-                scene=case.scene.name)}
+                scene=case.scene.name, regions=prep.regions)}
     rec["scores"] = scores
     _save_png(cases_dir / f"{case.key}.png", image)
     return rec
