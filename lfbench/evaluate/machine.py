@@ -62,4 +62,12 @@ def record() -> dict:
         "thread_env": ";".join(f"{k}={v}" for k, v in env.items()),
         "python": platform.python_version(),
         "numpy": np.__version__,
+        "kernels": _kernels(),
     }
+
+
+def _kernels() -> str:
+    """Which per-pixel loops ran: ``numba <version>`` (lfbench.ops.jit) or ``numpy`` (LFBENCH_JIT=0, or no numba)."""
+    from lfbench.ops import jit
+
+    return f"numba {jit.numba.__version__}" if jit.enabled() else "numpy"

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lfbench.ops import jit
+
 
 def coc_radius(delta, aperture: float):
     """Eq. 6: ``rho_C = rho_A |d - d_F|`` in pixels (``delta = d - d_F``)."""
@@ -82,6 +84,19 @@ def bin_codes(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1
     """
     delta = np.asarray(D, dtype=np.float64) - float(focus)
     return _bin_labels(delta, aperture, bin_px).astype(np.int16)
+
+
+def bin_pixel_index(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1.0) -> dict[int, np.ndarray]:
+    """``{bin code: flat pixel indices, ascending}`` of the bins of ``D`` (codes of :func:`bin_codes`, in-focus
+    pixels left out): a bin then costs only its pixels.  Compiled when :func:`lfbench.ops.jit.enabled`
+    (a counting sort, equal to this numpy reference: tested)."""
+    if jit.enabled():
+        return jit.bin_pixel_index(D, focus, aperture, bin_px)
+    codes = bin_codes(D, focus, aperture, bin_px=bin_px).ravel()
+    order = np.argsort(codes, kind="stable").astype(np.int32)  # radix sort on int16
+    counts = np.bincount(codes.astype(np.int64) + 1)
+    ends = np.cumsum(counts)  # code c ends at ends[c + 1]
+    return {int(c) - 1: order[ends[c - 1]:ends[c]] for c in np.nonzero(counts)[0] if c > 0}
 
 
 def disparity_bins(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1.0) -> list[Bin]:

@@ -35,11 +35,13 @@ import scipy.fft as sfft
 from scipy.ndimage import convolve1d
 import cv2
 
+from lfbench.ops import jit
 from lfbench.ops.pyramid import upsample
 from lfbench.ops.shift import sample_shifted
 
 _SPARSE_MAX_TAPS = 2  # non-separable kernels: sparse scatter up to this many taps, else the accumulator (measured fastest on 5x5 and 9x9 x 512^2)
 _DIRECT_MAX_TAPS = 12  # kernels with at most this many non-zero taps are applied by direct sums
+_JIT_MAX_TAPS = 64  # compiled (lfbench.ops.jit): non-separable kernels up to this many taps scattered pixel by pixel
 
 
 MAX_RASTER_SAMPLES = 4096  # sub-samples per axis of one kernel raster: bounds its memory (4096^2 bools = 16 MiB)
@@ -103,6 +105,8 @@ class CopyPlacement:
 def _premultiplied(views: np.ndarray, n: int, y: np.ndarray, x: np.ndarray, wv: np.ndarray) -> np.ndarray:
     """(K, 4): ``I x alpha_d`` (RGB) and ``alpha_d`` at view n's pixels (y, x) of weights wv."""
     w_ = views.shape[2]
+    if jit.enabled():
+        return jit.premultiplied(views[n], y * w_ + x, wv)
     vals = np.empty((len(y), 4), np.float32)
     np.multiply(views[n].reshape(-1, 3)[y * w_ + x], wv[:, None], out=vals[:, :3])  # I^{d_F}_{ij} x alpha_d
     vals[:, 3] = wv  # and alpha_d itself (denominator of Eq. 11)
@@ -172,8 +176,12 @@ class ViewPixels:
         y, x, wv = self.pixels[n]
         if len(y) == 0:
             return None
-        vals = self.values[n] if self.values is not None else _premultiplied(views, n, y, x, wv)
         g, t = place.gather[n], place.draw[n]
+        if self.values is None and jit.enabled():  # read, moved and cropped in one pass
+            got = jit.gather_into_crop(views[n], y, x, wv, g[0] - t[0] - box[0], g[1] - t[1] - box[2],
+                                       box[1] - box[0], box[3] - box[2])
+            return got if len(got[0]) else None
+        vals = self.values[n] if self.values is not None else _premultiplied(views, n, y, x, wv)
         yc = y + (g[0] - t[0]) - box[0]
         xc = x + (g[1] - t[1]) - box[2]
         ch, cw = box[1] - box[0], box[3] - box[2]
@@ -314,7 +322,9 @@ class _ScatterSums:
             self.grouped.setdefault(group.key, [group.ky, group.kx, []])[2].append((yc * cw + xc, v))
             return
         taps = np.argwhere(k > 0)
-        if len(taps) <= _SPARSE_MAX_TAPS:
+        if jit.enabled() and len(taps) <= _JIT_MAX_TAPS:
+            jit.scatter_taps(self.flat, ch, cw, yc, xc, vals, k)  # * h^d_{ij}: out(x + u) += h(u) M(x)
+        elif len(taps) <= _SPARSE_MAX_TAPS:
             hk = k.shape[0] // 2
             for ty, tx in taps:  # * h^d_{ij}: out(x + u) += h(u) M(x)
                 uy, ux = ty - hk, tx - hk
@@ -344,7 +354,10 @@ class _ScatterSums:
             rows: dict = {}
             for key, (ky, kx, items) in self.grouped.items():
                 for idx, v in items:
-                    buf[idx] += v
+                    if jit.enabled():
+                        jit.add_rows(buf, idx, v)
+                    else:
+                        buf[idx] += v
                 xs = conv1d(buf.reshape(ch, cw, 4), kx, 1)
                 ykey = (key[0], key[2], ky.tobytes())
                 if ykey in rows:

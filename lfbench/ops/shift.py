@@ -136,6 +136,24 @@ def _opencv_bilinear(img: np.ndarray, dy: float, dx: float, border: str) -> np.n
     return out.reshape(src.shape)
 
 
+def _opencv_integer(img: np.ndarray, dy: int, dx: int, border: str) -> np.ndarray:
+    """``J(k, l) = I(k + dy, l + dx)`` for whole pixels: a copy with the border brought in (``cv2.warpAffine``
+    with nearest sampling at an integer translation reads the source pixels themselves; equal to the
+    numpy taps, tested).  Reflect only within one image size (beyond it the numpy path's rule applies)."""
+    if dy == 0 and dx == 0:
+        return np.array(img, dtype=np.float32, order="C")
+    import cv2
+
+    mode = {"edge": cv2.BORDER_REPLICATE, "zero": cv2.BORDER_CONSTANT, "reflect": cv2.BORDER_REFLECT}[border]
+    H, W = img.shape[:2]
+    src = np.ascontiguousarray(img, dtype=np.float32)
+    if src.ndim == 3 and src.shape[2] > 4:
+        return np.stack([_opencv_integer(src[..., c], dy, dx, border) for c in range(src.shape[2])], axis=-1)
+    M = np.array([[1.0, 0.0, float(dx)], [0.0, 1.0, float(dy)]])
+    out = cv2.warpAffine(src, M, (W, H), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP, borderMode=mode, borderValue=0)
+    return out.reshape(src.shape)
+
+
 def sample_shifted(
     img: np.ndarray, dy: float, dx: float, *, interpolation: str = "bilinear", border: str = "edge",
     backend: str = "opencv",
@@ -159,6 +177,8 @@ def sample_shifted(
         interpolation = "nearest"  # integer shift: exact either way
     if backend == "opencv" and interpolation == "bilinear" and (dy != round(dy) or dx != round(dx)):
         return _opencv_bilinear(img, dy, dx, border)
+    if backend == "opencv" and dy == round(dy) and dx == round(dx) and (border != "reflect" or (abs(dy) <= H and abs(dx) <= W)):
+        return _opencv_integer(img, int(dy), int(dx), border)
     out = _shift_axis(img, dy, 0, interpolation, border)
     out = _shift_axis(out, dx, 1, interpolation, border)
     return np.ascontiguousarray(out, dtype=np.float32)

@@ -8,7 +8,7 @@ centre cannot see - filled from the farther neighbour, i.e. the paper's
 view synthesis by disparity warping, :func:`lfbench.ops.forward_warp.warp_disparity`),
 so the method still needs the centre's disparity alone.  The warp costs one
 z-buffered scatter, a hole fill and a sort per view (about 13 ms per 512^2
-view).
+view; compiled, :mod:`lfbench.ops.jit`: about 3.5 ms).
 
 ``masks="centre"`` keeps the first reading: the centre view's bin mask
 moved to each view's copy of it (``alpha_d(y + o (d - d_F))``,
@@ -27,7 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from lfbench.ops.defocus import bin_codes
+from lfbench.ops import jit
+from lfbench.ops.defocus import bin_pixel_index
 from lfbench.ops.forward_warp import warp_disparity
 from lfbench.ops.pyramid import level_shape
 
@@ -39,14 +40,13 @@ def view_pixel_index(D, offsets, shifts, focus, aperture, *, bin_px: float = 1.0
     the view shifted by the whole pixels ``shifts``: sorted once per view, so
     a bin costs only its pixels.
     """
-    out = []
-    for o, q in zip(np.asarray(offsets, np.float64), np.asarray(shifts, np.float64)):
-        codes = bin_codes(warp_disparity(D, o, q), focus, aperture, bin_px=bin_px).ravel()
-        order = np.argsort(codes, kind="stable").astype(np.int32)  # radix sort on int16
-        counts = np.bincount(codes.astype(np.int64) + 1)
-        ends = np.cumsum(counts)  # code c ends at ends[c + 1]
-        out.append({c - 1: order[ends[c - 1]:ends[c]] for c in np.nonzero(counts)[0] if c > 0})
-    return out
+    D = np.ascontiguousarray(D, dtype=np.float64)
+
+    def one(oq):
+        return bin_pixel_index(warp_disparity(D, oq[0], oq[1]), focus, aperture, bin_px=bin_px)
+
+    # views are independent: on lfbench.ops.jit's threads when compiled (the same lists in the same order)
+    return jit.map_threads(one, list(zip(np.asarray(offsets, np.float64), np.asarray(shifts, np.float64))))
 
 
 def level_pixels(idx: np.ndarray, shape: tuple[int, int], lvl: int):

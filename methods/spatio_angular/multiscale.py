@@ -56,6 +56,7 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
+from lfbench.ops import jit
 from lfbench.ops.defocus import Bin
 from lfbench.ops.masked_blur import CopyPlacement, ViewPixels, blur_sparse, crop_around
 from lfbench.ops.pyramid import level_shape
@@ -87,6 +88,8 @@ def aligned_level_pixels(idx: np.ndarray, view: np.ndarray, lvl: int, a):
     Returns ``(y, x, vals (K, 4))`` on level coordinates that may lie outside
     the image (their cells can still reach in); y sorted.
     """
+    if jit.enabled():  # the same sums pixel by pixel: the bin's pixels, not its full-resolution box
+        return jit.aligned_level_pixels(idx, view, lvl, a)
     H, W = view.shape[:2]
     y, x = idx // W, idx % W
     s = 1 << lvl

@@ -1,0 +1,337 @@
+"""Compiled (numba) forms of the per-pixel loops of the layered filters, beside their numpy references.
+
+Why: in ``spatio_angular`` at 5x5 x 512^2 most of the time went to loops
+numpy can only express as several full passes or slow ``ufunc.at`` calls:
+each view's forward-warped disparity and its bin index (15 ms a view:
+z-buffered scatter, two hole fills, the bin codes, a sort) and the
+scatter of a bin's pixels through the taps of a clipped kernel (a dense
+crop per view, then one pass per tap).  Here each is one loop over the
+pixels.  The numpy functions stay the reference: the tests hold these to
+them (the warp and the codes exactly, the sums to float32 rounding), and
+``LFBENCH_JIT=0`` runs everything on the references.
+
+Kernels are compiled on first use and cached next to this file
+(``cache=True``; about 2 s once per machine and version).  Each kernel is
+single-threaded (a scatter's targets collide across pixels) and releases
+the GIL, so independent views run on :func:`map_threads` - as many threads
+as OpenCV is allowed (``cv2.setNumThreads``: the Dask workers set it, so
+they do not oversubscribe the cores).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+try:  # a dependency (pyproject); the references run without it
+    import numba
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    numba = None
+
+
+def enabled() -> bool:
+    """Whether the compiled kernels are used (numba importable and ``LFBENCH_JIT`` not ``0``)."""
+    return numba is not None and os.environ.get("LFBENCH_JIT", "1") != "0"
+
+
+def threads() -> int:
+    """Threads for independent per-view kernels: OpenCV's thread count (all cores unless a worker limits it)."""
+    import cv2
+
+    return max(1, int(cv2.getNumThreads()))
+
+
+def map_threads(fn, items: list) -> list:
+    """``[fn(x) for x in items]``, on :func:`threads` threads when the kernels are compiled (they release the GIL)."""
+    n = threads() if enabled() else 1
+    if n == 1 or len(items) < 2:
+        return [fn(x) for x in items]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=min(n, len(items))) as pool:
+        return list(pool.map(fn, items))
+
+
+def _jit(fn):
+    return numba.njit(cache=True, nogil=True)(fn) if numba is not None else fn
+
+
+# ------------------------------------------------------------------ forward warp of a disparity map
+@_jit
+def _fill_holes(buf, along_x):
+    """In place: holes (-inf) take the smaller of their nearest valid values left and right on the line
+    (along x when ``along_x``, else along y), read from the unfilled buffer; -inf where neither exists."""
+    H, W = buf.shape
+    n_lines, L = (H, W) if along_x else (W, H)
+    src = np.empty(L)
+    left = np.empty(L)
+    for line in range(n_lines):
+        for k in range(L):
+            src[k] = buf[line, k] if along_x else buf[k, line]
+        last = np.inf
+        for k in range(L):
+            v = src[k]
+            if np.isfinite(v):
+                last = v
+            left[k] = last
+        nxt = np.inf
+        for k in range(L - 1, -1, -1):
+            v = src[k]
+            if np.isfinite(v):
+                nxt = v
+                continue
+            f = min(left[k], nxt)
+            f = f if np.isfinite(f) else -np.inf
+            if along_x:
+                buf[line, k] = f
+            else:
+                buf[k, line] = f
+
+
+@_jit
+def _warp_disparity(D, oy, ox, sy, sx):
+    H, W = D.shape
+    buf = np.full((H, W), -np.inf)
+    oy32, ox32, sy32, sx32 = np.float32(oy), np.float32(ox), np.float32(sy), np.float32(sx)
+    for y in range(H):
+        for x in range(W):
+            d = D[y, x]
+            d32 = np.float32(d)
+            # the reference's float32 arithmetic, rounded half to even
+            ty = int(np.rint((np.float32(y) + sy32) - oy32 * d32))
+            tx = int(np.rint((np.float32(x) + sx32) - ox32 * d32))
+            if 0 <= ty < H and 0 <= tx < W and d > buf[ty, tx]:
+                buf[ty, tx] = d  # z-buffer: the nearest (largest d) wins
+    along_x = abs(ox) >= abs(oy)
+    holes = False
+    for y in range(H):
+        for x in range(W):
+            if not np.isfinite(buf[y, x]):
+                holes = True
+    if not holes:
+        return buf
+    _fill_holes(buf, along_x)
+    left = False
+    for y in range(H):
+        for x in range(W):
+            if not np.isfinite(buf[y, x]):
+                left = True
+    if left:
+        _fill_holes(buf, not along_x)
+        for y in range(H):
+            for x in range(W):
+                if not np.isfinite(buf[y, x]):
+                    buf[y, x] = D[y, x]
+    return buf
+
+
+def warp_disparity(D: np.ndarray, offset, shift) -> np.ndarray:
+    """:func:`lfbench.ops.forward_warp.warp_disparity`, compiled (equal to it, tested)."""
+    D = np.ascontiguousarray(D, dtype=np.float64)
+    return _warp_disparity(D, float(offset[0]), float(offset[1]), float(shift[0]), float(shift[1]))
+
+
+# ------------------------------------------------------------------ bin codes and their pixel lists
+@_jit
+def _codes_and_order(Dw, focus, t, w):
+    """Per pixel the code of :func:`lfbench.ops.defocus._bin_labels` (-1 in focus), and the pixels in a
+    stable order by code (a counting sort): ``(order int32, starts int64[n_codes + 2])``, code c's pixels
+    at ``order[starts[c + 1]:starts[c + 2]]``."""
+    H, W = Dw.shape
+    n = H * W
+    codes = np.empty(n, np.int64)
+    top = -1
+    for i in range(n):
+        delta = Dw.flat[i] - focus
+        mag = abs(delta)
+        c = -1
+        if mag > t:
+            k = int(np.ceil((mag - t) / w)) - 1
+            if k < 0:
+                k = 0
+            c = 2 * k + (1 if delta > 0 else 0)
+        codes[i] = c
+        if c > top:
+            top = c
+    starts = np.zeros(top + 3, np.int64)
+    for i in range(n):
+        starts[codes[i] + 2] += 1
+    for c in range(1, top + 3):
+        starts[c] += starts[c - 1]
+    pos = starts[:-1].copy()
+    order = np.empty(n, np.int32)
+    for i in range(n):
+        c = codes[i] + 1
+        order[pos[c]] = i
+        pos[c] += 1
+    return order, starts
+
+
+def bin_pixel_index(D_view: np.ndarray, focus: float, aperture: float, bin_px: float) -> dict[int, np.ndarray]:
+    """``{bin code: flat pixel indices}`` of one view's disparity map (codes as :func:`lfbench.ops.defocus.bin_codes`)."""
+    t = 1.0 / (2.0 * float(aperture))
+    w = float(bin_px) / float(aperture)
+    order, starts = _codes_and_order(np.ascontiguousarray(D_view, dtype=np.float64), float(focus), t, w)
+    return {c: order[starts[c + 1]:starts[c + 2]] for c in range(len(starts) - 2) if starts[c + 2] > starts[c + 1]}
+
+
+# ------------------------------------------------------------------ a bin's pixels through a kernel's taps
+@_jit
+def _scatter_taps(flat, ch, cw, yc, xc, vals, ty, tx, tw):
+    for i in range(len(yc)):
+        y0, x0 = yc[i], xc[i]
+        v0, v1, v2, v3 = vals[i, 0], vals[i, 1], vals[i, 2], vals[i, 3]
+        for t in range(len(tw)):
+            yy = y0 + ty[t]
+            xx = x0 + tx[t]
+            if 0 <= yy < ch and 0 <= xx < cw:
+                j = yy * cw + xx
+                wk = tw[t]
+                flat[j, 0] += wk * v0
+                flat[j, 1] += wk * v1
+                flat[j, 2] += wk * v2
+                flat[j, 3] += wk * v3
+
+
+def scatter_taps(flat: np.ndarray, ch: int, cw: int, yc, xc, vals: np.ndarray, k: np.ndarray) -> None:
+    """``flat`` (ch * cw, 4) float32 += every pixel (yc, xc) of ``vals`` (K, 4) spread through the non-zero
+    taps of the centred kernel ``k``: ``out(x + u) += k(u) vals(x)``, taps falling outside the crop dropped."""
+    hk = k.shape[0] // 2
+    taps = np.argwhere(k > 0)
+    _scatter_taps(flat, int(ch), int(cw), np.ascontiguousarray(yc, np.int64), np.ascontiguousarray(xc, np.int64),
+                  np.ascontiguousarray(vals, np.float32), (taps[:, 0] - hk).astype(np.int64),
+                  (taps[:, 1] - hk).astype(np.int64), k[taps[:, 0], taps[:, 1]].astype(np.float32))
+
+
+@_jit
+def _premultiplied(view, idx, wv):
+    out = np.empty((len(idx), 4), np.float32)
+    for i in range(len(idx)):
+        p = idx[i]
+        w = wv[i]
+        out[i, 0] = view[p, 0] * w
+        out[i, 1] = view[p, 1] * w
+        out[i, 2] = view[p, 2] * w
+        out[i, 3] = w
+    return out
+
+
+def premultiplied(view: np.ndarray, idx: np.ndarray, wv: np.ndarray) -> np.ndarray:
+    """(K, 4) float32: ``view`` (h, w, 3) at the flat pixels ``idx`` times ``wv``, and ``wv`` (Eq. 11's I x alpha_d, alpha_d)."""
+    return _premultiplied(view.reshape(-1, 3), np.ascontiguousarray(idx), np.ascontiguousarray(wv, np.float32))
+
+
+@_jit
+def _add_rows(buf, idx, vals):
+    for i in range(len(idx)):
+        j = idx[i]
+        for c in range(vals.shape[1]):
+            buf[j, c] += vals[i, c]
+
+
+def add_rows(buf: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> None:
+    """``buf[idx] += vals`` for (M, C) ``buf``, repeated indices summed (``np.add.at``)."""
+    _add_rows(buf, np.ascontiguousarray(idx), np.ascontiguousarray(vals, buf.dtype))
+
+
+# ------------------------------------------------------------------ multi-scale: a bin's pixels aligned onto a level
+@_jit
+def _aligned_level_pixels(view, idx, W, ay, ax, lvl, eps):
+    n = len(idx)
+    fay, fax = np.floor(ay), np.floor(ax)
+    fy, fx = np.float32(ay - fay), np.float32(ax - fax)
+    iy, ix = int(fay), int(fax)
+    y1 = np.empty(n, np.int64)
+    x1 = np.empty(n, np.int64)
+    ymin = xmin = 1 << 62
+    ymax = xmax = -(1 << 62)
+    for i in range(n):
+        y1[i] = idx[i] // W + iy
+        x1[i] = idx[i] % W + ix
+        ymin = min(ymin, y1[i])
+        ymax = max(ymax, y1[i])
+        xmin = min(xmin, x1[i])
+        xmax = max(xmax, x1[i])
+    ly0, lx0 = ymin >> lvl, xmin >> lvl
+    gh = ((ymax + 1) >> lvl) - ly0 + 1
+    gw = ((xmax + 1) >> lvl) - lx0 + 1
+    L = np.zeros((gh, gw, 4), np.float32)
+    box = np.float32(1.0 / (1 << (2 * lvl)))
+    wy = (np.float32(1) - fy, fy)
+    wx = (np.float32(1) - fx, fx)
+    for i in range(n):
+        p = idx[i]
+        v0, v1, v2 = view[p, 0], view[p, 1], view[p, 2]
+        for dy in range(2):
+            qy = ((y1[i] + dy) >> lvl) - ly0
+            for dx in range(2):
+                w = wy[dy] * wx[dx] * box
+                if w == 0:
+                    continue
+                qx = ((x1[i] + dx) >> lvl) - lx0
+                L[qy, qx, 0] += w * v0
+                L[qy, qx, 1] += w * v1
+                L[qy, qx, 2] += w * v2
+                L[qy, qx, 3] += w
+    k = 0
+    for qy in range(gh):
+        for qx in range(gw):
+            if L[qy, qx, 3] > eps:
+                k += 1
+    ny = np.empty(k, np.int64)
+    nx = np.empty(k, np.int64)
+    vals = np.empty((k, 4), np.float32)
+    k = 0
+    for qy in range(gh):
+        for qx in range(gw):
+            if L[qy, qx, 3] > eps:
+                ny[k], nx[k] = qy + ly0, qx + lx0
+                for c in range(4):
+                    vals[k, c] = L[qy, qx, c]
+                k += 1
+    return ny, nx, vals
+
+
+def aligned_level_pixels(idx: np.ndarray, view: np.ndarray, lvl: int, a, eps: float = 1e-7):
+    """:func:`lfbench_methods...multiscale.aligned_level_pixels`' sums, compiled: each pixel's four bilinear
+    taps (the shift ``a``) added straight into its level pixels (weight 1 / 4^l), so the cost is the bin's
+    pixels, not its full-resolution bounding box.  Returns ``(y, x, vals (K, 4))``, y sorted."""
+    H, W = view.shape[:2]
+    return _aligned_level_pixels(view.reshape(-1, 3), np.ascontiguousarray(idx), W, float(a[0]), float(a[1]),
+                                 int(lvl), float(eps))
+
+
+# ------------------------------------------------------------------ a view's pixels of a bin, read into a crop
+@_jit
+def _gather_into_crop(view, W, y, x, wv, dy, dx, ch, cw):
+    n = len(y)
+    keep = 0
+    for i in range(n):
+        yy, xx = y[i] + dy, x[i] + dx
+        if 0 <= yy < ch and 0 <= xx < cw:
+            keep += 1
+    yc = np.empty(keep, np.int64)
+    xc = np.empty(keep, np.int64)
+    vals = np.empty((keep, 4), np.float32)
+    k = 0
+    for i in range(n):
+        yy, xx = y[i] + dy, x[i] + dx
+        if 0 <= yy < ch and 0 <= xx < cw:
+            p = y[i] * W + x[i]
+            w = wv[i]
+            yc[k], xc[k] = yy, xx
+            vals[k, 0] = view[p, 0] * w
+            vals[k, 1] = view[p, 1] * w
+            vals[k, 2] = view[p, 2] * w
+            vals[k, 3] = w
+            k += 1
+    return yc, xc, vals
+
+
+def gather_into_crop(view: np.ndarray, y, x, wv, dy: int, dx: int, ch: int, cw: int):
+    """View pixels (y, x) of weights ``wv`` moved by (dy, dx) into a ch x cw crop: ``(yc, xc, vals (K, 4))`` of those
+    that land inside, vals = (I x alpha_d, alpha_d) - :class:`lfbench.ops.masked_blur.ViewPixels`' gather in one pass."""
+    W = view.shape[1]
+    return _gather_into_crop(view.reshape(-1, 3), W, np.ascontiguousarray(y), np.ascontiguousarray(x),
+                             np.ascontiguousarray(wv, np.float32), int(dy), int(dx), int(ch), int(cw))

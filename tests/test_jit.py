@@ -1,0 +1,212 @@
+"""The compiled kernels (lfbench.ops.jit) against their numpy references (issue #12: the plain numpy path stays the
+reference; the warp and the bin index exactly, sums to float32 rounding, whole methods within 1e-4)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from lfbench.ops import jit
+from lfbench.ops.defocus import bin_codes, bin_pixel_index
+from lfbench.ops.forward_warp import warp_disparity, warp_disparity_reference
+from lfbench.ops.masked_blur import CopyPlacement, ViewPixels
+from lfbench.ops.shift import sample_shifted
+
+pytestmark = pytest.mark.skipif(jit.numba is None, reason="numba is not installed")
+
+
+@pytest.fixture
+def reference(monkeypatch):
+    """Run the block under test on the numpy references."""
+
+    class _Switch:
+        def __enter__(self):
+            monkeypatch.setenv("LFBENCH_JIT", "0")
+
+        def __exit__(self, *exc):
+            monkeypatch.delenv("LFBENCH_JIT", raising=False)
+
+    return _Switch()
+
+
+def _scene_disparity(seed: int, shape=(61, 73)) -> np.ndarray:
+    """A ramp background, a nearer square and speckle: occlusions, disocclusions and cracks when warped."""
+    rng = np.random.default_rng(seed)
+    H, W = shape
+    D = np.linspace(-2.3, 0.7, W)[None, :] + np.zeros((H, 1))
+    D[H // 4 : H // 2, W // 3 : 2 * W // 3] = 3.1
+    D += 0.05 * rng.standard_normal(shape)
+    return D
+
+
+@pytest.mark.parametrize("offset,shift", [((0, 0), (0, 0)), ((2, -1), (1, 0)), ((0, 1), (0, 0)), ((-2, -2), (-1, -1)),
+                                          ((1, 2), (3, -2)), ((-4, 0), (2, 0)), ((3, 3), (0, 0))])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_compiled_warp_equals_reference(offset, shift, seed):
+    D = _scene_disparity(seed)
+    ref = warp_disparity_reference(D, offset, shift)
+    got = jit.warp_disparity(D, offset, shift)
+    assert np.array_equal(ref, got)
+    assert np.isfinite(got).all()
+
+
+def test_compiled_warp_rounds_ties_as_the_reference():
+    """Half-pixel landings (planes at d = 0.5 and 1.5, odd offsets) round half to even in both."""
+    D = np.full((30, 34), 0.5)
+    D[8:20, 10:22] = 1.5
+    for offset in ((1, 0), (0, -1), (3, 1), (-1, -3)):
+        assert np.array_equal(warp_disparity_reference(D, offset, (0, 0)), jit.warp_disparity(D, offset, (0, 0)))
+
+
+def test_compiled_warp_fills_holes_along_both_axes():
+    """A large offset empties whole lines: the first fill leaves holes, the second (and the centre fallback) fill them."""
+    D = _scene_disparity(3, (20, 24)) * 4
+    ref = warp_disparity_reference(D, (5, 4), (0, 0))
+    assert np.array_equal(ref, jit.warp_disparity(D, (5, 4), (0, 0)))
+
+
+@pytest.mark.parametrize("aperture,bin_px,focus", [(2.0, 1.0, 0.0), (1.0, 1.0, 0.41), (4.0, 0.5, -0.3), (0.5, 2.0, 1.0)])
+def test_compiled_bin_index_equals_reference(aperture, bin_px, focus, reference):
+    rng = np.random.default_rng(7)
+    D = rng.uniform(-4, 4, (33, 47))
+    # values exactly on bin edges: t + n w on both sides (the half-open rule decides them)
+    t, w = 1 / (2 * aperture), bin_px / aperture
+    edges = focus + np.array([t, t + w, t + 3 * w, -t, -(t + 2 * w)])
+    D.flat[: len(edges)] = edges
+    got = bin_pixel_index(D, focus, aperture, bin_px=bin_px)
+    with reference:
+        ref = bin_pixel_index(D, focus, aperture, bin_px=bin_px)
+    assert got.keys() == ref.keys()
+    for c in ref:
+        assert np.array_equal(got[c], ref[c])
+    # and the codes are bin_codes' (every pixel once, in-focus pixels left out)
+    codes = bin_codes(D, focus, aperture, bin_px=bin_px).ravel()
+    for c, idx in got.items():
+        assert (codes[idx] == c).all()
+    assert sum(len(v) for v in got.values()) == int((codes >= 0).sum())
+
+
+def test_scatter_taps_equals_add_at():
+    rng = np.random.default_rng(2)
+    ch, cw, K = 23, 31, 400
+    yc, xc = rng.integers(0, ch, K), rng.integers(0, cw, K)  # repeated pixels too
+    vals = rng.random((K, 4)).astype(np.float32)
+    k = rng.random((5, 5)) * (rng.random((5, 5)) > 0.4)
+    flat = np.zeros((ch * cw, 4), np.float32)
+    jit.scatter_taps(flat, ch, cw, yc, xc, vals, k)
+    ref = np.zeros((ch * cw, 4), np.float64)
+    for ty, tx in np.argwhere(k > 0):  # out(x + u) += k(u) vals(x), outside the crop dropped
+        yy, xx = yc + ty - 2, xc + tx - 2
+        ok = (yy >= 0) & (yy < ch) & (xx >= 0) & (xx < cw)
+        np.add.at(ref, yy[ok] * cw + xx[ok], k[ty, tx] * vals[ok])
+    assert np.abs(flat - ref).max() <= 1e-5 * ref.max()
+
+
+def test_gather_into_crop_equals_reference_gather(reference):
+    rng = np.random.default_rng(4)
+    views = rng.random((3, 40, 50, 3)).astype(np.float32)
+    idx = np.sort(rng.choice(40 * 50, 600, replace=False))
+    pix = [(idx // 50, idx % 50, rng.random(600).astype(np.float32)) for _ in range(3)]
+    place = CopyPlacement(np.array([[0, 0], [3, -2], [-5, 7]]), np.array([[0, 0], [1, 1], [-1, 0]]))
+    box = (4, 33, 6, 44)
+    for n in range(3):
+        got = ViewPixels(pix).gather(n, views, place, box)
+        with reference:
+            ref = ViewPixels(pix).gather(n, views, place, box)
+        for a, b in zip(got, ref):
+            assert np.array_equal(a, b)
+
+
+def test_premultiplied_and_add_rows():
+    rng = np.random.default_rng(5)
+    view = rng.random((9, 11, 3)).astype(np.float32)
+    idx = rng.choice(99, 40, replace=False)
+    wv = rng.random(40).astype(np.float32)
+    got = jit.premultiplied(view, idx, wv)
+    assert np.array_equal(got[:, :3], view.reshape(-1, 3)[idx] * wv[:, None]) and np.array_equal(got[:, 3], wv)
+    buf = np.zeros((99, 4), np.float32)
+    rep = np.concatenate([idx, idx[:10]])  # repeated rows are summed, as np.add.at
+    vals = rng.random((50, 4)).astype(np.float32)
+    jit.add_rows(buf, rep, vals)
+    ref = np.zeros((99, 4), np.float32)
+    np.add.at(ref, rep, vals)
+    assert np.allclose(buf, ref, rtol=1e-6, atol=0)
+
+
+@pytest.mark.parametrize("lvl", [1, 2, 3])
+@pytest.mark.parametrize("a", [(0.3, -2.7), (5.0, 1.25), (-3.99, 0.001), (2.0, 3.0)])
+def test_aligned_level_pixels_equals_reference(lvl, a, reference):
+    from lfbench_methods.spatio_angular import multiscale
+
+    rng = np.random.default_rng(lvl)
+    view = rng.random((60, 90, 3)).astype(np.float32)
+    idx = np.sort(rng.choice(60 * 90, 1500, replace=False))
+    got = multiscale.aligned_level_pixels(idx, view, lvl, np.array(a))
+    with reference:
+        ref = multiscale.aligned_level_pixels(idx, view, lvl, np.array(a))
+    assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+    assert np.abs(got[2] - ref[2]).max() <= 1e-6
+
+
+@pytest.mark.parametrize("border", ["edge", "zero", "reflect"])
+@pytest.mark.parametrize("shape", [(7, 9), (7, 9, 3), (6, 5, 1), (5, 8, 4), (4, 6, 5)])
+def test_integer_shifts_equal_the_numpy_taps(border, shape):
+    rng = np.random.default_rng(len(shape))
+    img = rng.random(shape).astype(np.float32)
+    for dy in (-10, -7, -3, 0, 1, 4, 9, 12):
+        for dx in (-9, -1, 0, 2, 5, 8, 11):
+            for interp in ("nearest", "bilinear", "bicubic"):
+                a = sample_shifted(img, dy, dx, interpolation=interp, border=border, backend="numpy")
+                b = sample_shifted(img, dy, dx, interpolation=interp, border=border)
+                assert a.shape == b.shape and np.array_equal(a, b), (dy, dx, interp)
+
+
+def test_map_threads_keeps_order():
+    items = list(range(17))
+    assert jit.map_threads(lambda x: x * x, items) == [x * x for x in items]
+
+
+def _ramp_lightfield(views: int = 5, size: int = 72):
+    """Textured slanted plane before a farther square: many bins, fractional disparities, occlusions."""
+    from lfbench import LightField
+
+    rng = np.random.default_rng(11)
+    c = (views - 1) // 2
+    H = W = size
+    tex = rng.random((H + 40, W + 40, 3)).astype(np.float32)
+    D = np.linspace(-3.2, 2.9, W)[None, :].repeat(H, 0)
+    D[20:45, 25:50] = -3.6
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
+    import cv2
+
+    out = np.empty((views, views, H, W, 3), np.float32)
+    for i in range(views):
+        for j in range(views):
+            # backward warp of the centre's texture by its own disparity (approximate views: enough for equality)
+            my = (yy + 20 + (i - c) * D).astype(np.float32)
+            mx = (xx + 20 + (j - c) * D).astype(np.float32)
+            out[i, j] = cv2.remap(tex, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+    disp = np.broadcast_to(D.astype(np.float32), (views, views, H, W)).copy()
+    return LightField.from_arrays(out, disparity=disp)
+
+
+@pytest.mark.parametrize("method", ["spatio_angular", "spatio_angular_ms", "spatio_angular_paper", "spatio_angular_paper_ms"])
+@pytest.mark.parametrize("focus", [0.0, 0.41])
+def test_methods_compiled_equal_numpy_reference(method, focus, reference):
+    """Whole refocuses on the compiled kernels against the numpy path: max abs diff <= 1e-4 (issue #12)."""
+    from lfbench.refocusing.registry import METHODS
+    from lfbench.refocusing.request import make_request, run_method
+
+    lf = _ramp_lightfield()
+    spec = METHODS.get(method)
+    params = spec.make_params()
+    req = make_request(lf, spec, focus=focus, aperture=2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        got = run_method(spec, lf, req, params).image
+        with reference:
+            ref = run_method(spec, lf, req, params).image
+    assert np.abs(got - ref).max() <= 1e-4
+    assert np.abs(ref).max() > 0.1  # not an empty image on both paths
