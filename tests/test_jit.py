@@ -3,6 +3,7 @@ reference; the warp and the bin index exactly, sums to float32 rounding, whole m
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -202,6 +203,8 @@ def test_methods_compiled_equal_numpy_reference(method, focus, reference):
     lf = _ramp_lightfield()
     spec = METHODS.get(method)
     params = spec.make_params()
+    if method == "spatio_angular_ms":  # levels 1 and 2 (the default cell bound keeps this field at level 0)
+        params = dataclasses.replace(params, max_cell_px=1.5)
     req = make_request(lf, spec, focus=focus, aperture=2.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -13,7 +13,7 @@ from tests.test_methods_spatio_angular import bar_neighbourhood, bars, point_lig
 
 def test_ms_equals_single_scale_where_kernels_fit_level_0():
     lf = two_planes(d_near=0.8, d_far=-1.0)
-    for focus in (-1.0, 0.8, 0.0):  # |d - d_F| <= 1.8 <= max_cell_px = 2: every bin at level 0
+    for focus in (-1.0, 0.8, 0.0):  # |d - d_F| <= 1.8 <= max_cell_px: every bin at level 0
         a = lfbench.refocus(lf, "spatio_angular", focus=focus, aperture=2.0)
         b = lfbench.refocus(lf, "spatio_angular_ms", focus=focus, aperture=2.0)
         assert np.array_equal(a, b)
@@ -22,7 +22,7 @@ def test_ms_equals_single_scale_where_kernels_fit_level_0():
 def test_ms_differs_but_keeps_energy_on_large_defocus():
     lf = point_lightfield(S=5, d=0.0)
     a = refocus_quiet(lf, "spatio_angular", focus=6.0, aperture=2.0)[..., 0]
-    b = refocus_quiet(lf, "spatio_angular_ms", focus=6.0, aperture=2.0)[..., 0]  # |Delta| = 6 -> level 2
+    b = refocus_quiet(lf, "spatio_angular_ms", focus=6.0, aperture=2.0, max_cell_px=2.0)[..., 0]  # |Delta| = 6 -> level 2
     assert level_for(6.0, 2.0) == 2
     assert not np.allclose(a, b)
     assert abs(b.sum() - 1) < 0.01  # box-down / linear-up keep the point's energy
@@ -193,8 +193,8 @@ def test_ms_thin_bars_leave_no_ghosts_at_level_1():
     ref = lfbench.refocus(lf, "sas", focus=0.5, aperture=4.0)
     sub = lf.subsample(2)
     region = bar_neighbourhood(128, 10, 20)
-    warped = lfbench.refocus(sub, "spatio_angular_ms", focus=1.0, aperture=2.0)
-    centre = lfbench.refocus(sub, "spatio_angular_ms", focus=1.0, aperture=2.0, masks="centre")
+    warped = lfbench.refocus(sub, "spatio_angular_ms", focus=1.0, aperture=2.0, max_cell_px=2.0)
+    centre = lfbench.refocus(sub, "spatio_angular_ms", focus=1.0, aperture=2.0, masks="centre", max_cell_px=2.0)
     err = lambda img: 10 * np.log10(1 / np.mean((img[region].astype(np.float64) - ref[region]) ** 2))  # noqa: E731
     assert err(warped) > 50.0
     assert err(centre) < 30.0

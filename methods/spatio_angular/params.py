@@ -60,18 +60,35 @@ class SpatioAngularMSParams(SpatioAngularParams):
     Attributes
     ----------
     max_cell_px : float in (0.5, 64]
-        Largest per-view cell (kernel side) filtered at any level, px (default 3).
-        Why 3 and not the paper's ~1: a level-l bin is blurred by the box
-        prefilter and the linear upsampling (variance ~ 4^l / 4 px^2) on top of
-        its CoC (rho_C^2 / 4 = rho_A^2 (Delta_l 2^l)^2 / 4), so cells under ~1.5
-        level px roughly double the blur; measured against dense SAS on the
-        rendered HCI fence / planes (3x3, rho_A = 1): 28.8 / 33.0 dB with 2, 36.9
-        / 42.1 dB with 3 (single scale 41.3 / 44.4), still faster than single scale
-        (measured before the kernels were compensated for the pyramid's blur, which
-        gives 39.0 / 43.5 dB with 3: :mod:`..multiscale`).
+        Largest per-view cell (kernel side) filtered at any level, px (default 5):
+        bin d goes to the first level l with |d - d_F| 2^-l <= max_cell_px.  The
+        rule is on the cell, not the CoC, so the kernels stay at most
+        (max_cell_px + 2)^2 taps whatever the defocus and a refocus costs
+        O(views x pixels) plus what the levels add.  Why 5 and not the paper's ~1
+        or the issue's ~2: a level-l bin is blurred by the splat, the box and the
+        linear upsampling on top of its CoC (compensated in variance,
+        :mod:`.multiscale`, but not in shape: rims and depth edges soften over
+        ~2^l px), and with the compiled kernels the time goes to the per-view
+        passes (warp, labels, gathers), not to the kernel size, so a coarser
+        level buys little.  Measured on the `paper` suite's rendered scenes
+        (512 px, no camera blur, GT disparity, d_F = 0; PSNR against dense SAS,
+        mean over the 4 scenes): loss to single scale / time relative to it:
+
+        ============  =================  =================  =================
+        max_cell_px   HCI alpha_s = 4    Stanford a_s = 4   Stanford a_s = 8
+        ============  =================  =================  =================
+        3 (before)    -1.32 dB / 0.79    -1.04 dB / 0.65    -2.39 dB / 0.52
+        4             -0.80 dB / 0.80    -0.74 dB / 0.67    -1.63 dB / 0.53
+        5             -0.13 dB / 0.95    -0.14 dB / 0.91    -0.72 dB / 0.55
+        6             0 (all level 0)    0 (all level 0)    -0.27 dB / 0.62
+        ============  =================  =================  =================
+
+        5 is the smallest that keeps every setting within the issue's 1.5 dB;
+        the multi-scale path then pays off where single scale is slow, at large
+        cells (Stanford alpha_s = 8 here; at 1024 px every |Delta| doubles).
     """
 
-    max_cell_px: float = 3.0
+    max_cell_px: float = 5.0
 
     def __post_init__(self):
         super().__post_init__()
