@@ -213,3 +213,25 @@ def test_methods_compiled_equal_numpy_reference(method, focus, reference):
             ref = run_method(spec, lf, req, params).image
     assert np.abs(got - ref).max() <= 1e-4
     assert np.abs(ref).max() > 0.1  # not an empty image on both paths
+
+
+def test_scatter_taps_split_over_threads_is_bit_identical(monkeypatch):
+    """The row split (two threads) adds the same terms in the same order as one thread: equal bits."""
+    rng = np.random.default_rng(8)
+    ch, cw, K = 300, 220, 40000
+    order = np.sort(rng.choice(ch * cw, K, replace=False))
+    yc, xc = order // cw, order % cw
+    vals = rng.random((K, 4)).astype(np.float32)
+    k = rng.random((6, 6)) * (rng.random((6, 6)) > 0.3)
+    outs = []
+    for n in (1, 2, 3):
+        monkeypatch.setattr(jit, "threads", lambda n=n: n)
+        for ys, xs in ((yc, xc), (yc[::-1], xc[::-1])):  # sorted rows, and not
+            flat = np.zeros((ch * cw, 4), np.float32)
+            jit.scatter_taps(flat, ch, cw, ys, xs, vals if ys is yc else vals[::-1], k)
+            outs.append(flat)
+    for o in outs[2::2]:
+        assert np.array_equal(o, outs[0])
+    for o in outs[3::2]:
+        assert np.array_equal(o, outs[1])
+    assert np.allclose(outs[0], outs[1], rtol=1e-5, atol=1e-6)

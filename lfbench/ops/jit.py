@@ -47,10 +47,19 @@ def map_threads(fn, items: list) -> list:
     n = threads() if enabled() else 1
     if n == 1 or len(items) < 2:
         return [fn(x) for x in items]
-    from concurrent.futures import ThreadPoolExecutor
+    return list(_pool(n).map(fn, items))
 
-    with ThreadPoolExecutor(max_workers=min(n, len(items))) as pool:
-        return list(pool.map(fn, items))
+
+_POOLS: dict = {}
+
+
+def _pool(n: int):
+    """One thread pool per size, kept (starting threads for every call cost more than small kernels)."""
+    if n not in _POOLS:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOLS[n] = ThreadPoolExecutor(max_workers=n, thread_name_prefix="lfbench-jit")
+    return _POOLS[n]
 
 
 def _jit(fn):
@@ -178,14 +187,15 @@ def bin_pixel_index(D_view: np.ndarray, focus: float, aperture: float, bin_px: f
 
 # ------------------------------------------------------------------ a bin's pixels through a kernel's taps
 @_jit
-def _scatter_taps(flat, ch, cw, yc, xc, vals, ty, tx, tw):
-    for i in range(len(yc)):
+def _scatter_taps(flat, ch, cw, yc, xc, vals, ty, tx, tw, i0, i1, r0, r1):
+    """Pixels i0..i1 through the taps into the output rows r0..r1 only (the others are another thread's)."""
+    for i in range(i0, i1):
         y0, x0 = yc[i], xc[i]
         v0, v1, v2, v3 = vals[i, 0], vals[i, 1], vals[i, 2], vals[i, 3]
         for t in range(len(tw)):
             yy = y0 + ty[t]
             xx = x0 + tx[t]
-            if 0 <= yy < ch and 0 <= xx < cw:
+            if r0 <= yy < r1 and 0 <= xx < cw:
                 j = yy * cw + xx
                 wk = tw[t]
                 flat[j, 0] += wk * v0
@@ -194,14 +204,50 @@ def _scatter_taps(flat, ch, cw, yc, xc, vals, ty, tx, tw):
                 flat[j, 3] += wk * v3
 
 
+@_jit
+def _is_sorted(a):
+    for i in range(1, len(a)):
+        if a[i] < a[i - 1]:
+            return False
+    return True
+
+
+#: Below this many pixel-taps a scatter runs on one thread (the pool costs more than it saves).
+PARALLEL_MIN_WORK = 200_000
+
+
 def scatter_taps(flat: np.ndarray, ch: int, cw: int, yc, xc, vals: np.ndarray, k: np.ndarray) -> None:
     """``flat`` (ch * cw, 4) float32 += every pixel (yc, xc) of ``vals`` (K, 4) spread through the non-zero
-    taps of the centred kernel ``k``: ``out(x + u) += k(u) vals(x)``, taps falling outside the crop dropped."""
+    taps of the centred kernel ``k``: ``out(x + u) += k(u) vals(x)``, taps falling outside the crop dropped.
+
+    On :func:`threads` > 1 the output rows are split between the threads (each reads the pixels whose
+    taps reach its rows: ``yc`` sorted, as the gathers give it, else all): every output element gets
+    the same additions in the same order as on one thread, so the sum is bit-identical (tested).
+    """
     hk = k.shape[0] // 2
     taps = np.argwhere(k > 0)
-    _scatter_taps(flat, int(ch), int(cw), np.ascontiguousarray(yc, np.int64), np.ascontiguousarray(xc, np.int64),
-                  np.ascontiguousarray(vals, np.float32), (taps[:, 0] - hk).astype(np.int64),
-                  (taps[:, 1] - hk).astype(np.int64), k[taps[:, 0], taps[:, 1]].astype(np.float32))
+    yc = np.ascontiguousarray(yc, np.int64)
+    xc = np.ascontiguousarray(xc, np.int64)
+    vals = np.ascontiguousarray(vals, np.float32)
+    ty = (taps[:, 0] - hk).astype(np.int64)
+    tx = (taps[:, 1] - hk).astype(np.int64)
+    tw = k[taps[:, 0], taps[:, 1]].astype(np.float32)
+    n = len(yc)
+    parts = min(threads(), max(1, ch // 16))
+    if parts == 1 or n * len(tw) < PARALLEL_MIN_WORK or len(tw) == 0:
+        _scatter_taps(flat, int(ch), int(cw), yc, xc, vals, ty, tx, tw, 0, n, 0, int(ch))
+        return
+    rows = np.linspace(0, ch, parts + 1).round().astype(np.int64)
+    ordered = _is_sorted(yc)
+    lo, hi = int(ty.min()), int(ty.max())
+
+    def part(p):
+        r0, r1 = int(rows[p]), int(rows[p + 1])
+        # pixels whose rows y satisfy r0 <= y + ty < r1 for some tap
+        i0, i1 = (int(np.searchsorted(yc, r0 - hi, "left")), int(np.searchsorted(yc, r1 - lo, "left"))) if ordered else (0, n)
+        _scatter_taps(flat, int(ch), int(cw), yc, xc, vals, ty, tx, tw, i0, i1, r0, r1)
+
+    map_threads(part, list(range(parts)))
 
 
 @_jit
