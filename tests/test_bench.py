@@ -63,6 +63,10 @@ def test_run_bench_rows_and_markdown():
     assert "t_bench2" in md and "3x3x32@2" in md and "FDL target" in md
     with pytest.raises(ValueError, match="repeats"):
         run_bench(cases, ["t_bench2"], repeats=0)
+    # a method slower than slow_seconds on its warm-up is timed by one more run, and says so
+    CALLS.clear()
+    df = run_bench(cases, ["t_bench2"], repeats=3, progress=False, memory=False, slow_seconds=0.0)
+    assert CALLS.count("prepare") == 2 * (1 + 1) and (df["repeats"] == 1).all() and (df["spread"] == 0).all()
 
 
 def test_fdl_target_line():

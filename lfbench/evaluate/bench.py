@@ -141,6 +141,7 @@ def two_plane_lightfield(views: int, size: int, alpha_s: int = 1, seed: int = 0)
                                                                     "disparity_scale": alpha_s})
 
 
+SLOW_SECONDS = 20.0  # a method whose warm-up takes longer is timed once more, not `repeats` times
 DEFAULT_FOCUS = 0.41  # px per view step: a generic fractional refocus, so that every shift interpolates
 
 
@@ -152,8 +153,14 @@ def run_bench(
     progress: bool = True,
     focus: float = DEFAULT_FOCUS,
     memory: bool = True,
+    slow_seconds: float = SLOW_SECONDS,
 ):
     """Time every method on every case; returns a DataFrame (one row per case and method).
+
+    A method whose warm-up on a case takes over `slow_seconds` is timed by one
+    more run there (its `repeats` column says 1), as the suites do: at the
+    paper's sizes FDL's calibration takes minutes, and repeating it would not
+    change what the table says.
 
     `focus` (d_F, px per view step of each benchmarked grid) defaults to a
     fractional value: at d_F = 0 (the suites' protocol) shift-and-sum shifts
@@ -188,27 +195,30 @@ def run_bench(
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     req = make_request(lf, spec, focus=focus, aperture=case.aperture)
-                    run_method(spec, lf, req, params)  # warm-up
-                jobs.append((spec, req, params, []))
+                    warm = run_method(spec, lf, req, params)  # warm-up
+                jobs.append((spec, req, params, [], 1 if warm.seconds > slow_seconds else repeats))
             except Exception as e:
                 rows.append({"case": case.name, "shape": case.shape, "method": spec.name, "status": "failed",
                              "error": f"{type(e).__name__}: {e}", **rec})
             bar.update(1)
-        for _ in range(repeats):
-            for spec, req, params, times in jobs:  # round-robin: side by side
+        bar.total -= sum(repeats - n for *_, n in jobs)
+        for r in range(repeats):
+            for spec, req, params, times, n in jobs:  # round-robin: side by side
+                if r >= n:
+                    continue
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     r = run_method(spec, lf, req, params)
                 times.append((r.seconds, r.prepare_seconds, r.render_seconds))
                 bar.update(1)
-        peaks = {spec.name: _peak_mib(spec, lf, req, params) for spec, req, params, _ in jobs} if memory else {}
+        peaks = {spec.name: _peak_mib(spec, lf, req, params) for spec, req, params, *_ in jobs} if memory else {}
         lf_mib = (lf.views.nbytes + (lf.disparity.nbytes if lf.disparity is not None else 0)) / 2**20
-        for spec, req, params, times in jobs:
+        for spec, req, params, times, n in jobs:
             t = np.array(times)
             rows.append({"peak_mib": peaks.get(spec.name, float("nan")), "input_mib": lf_mib, "case": case.name, "shape": case.shape, "method": spec.name, "status": "ok", "error": "",
                          "seconds": float(np.median(t[:, 0])), "spread": float(t[:, 0].max() - t[:, 0].min()),
                          "prepare_seconds": float(np.median(t[:, 1])), "render_seconds": float(np.median(t[:, 2])),
-                         "repeats": repeats, "two_phase": spec.two_phase, "aperture": case.aperture, "focus": focus,
+                         "repeats": n, "two_phase": spec.two_phase, "aperture": case.aperture, "focus": focus,
                          "alpha_s": case.alpha_s, "paper_column": f"{case.paper[0]} a={case.paper[1]}" if case.paper else "",
                          **rec})
         del lf
