@@ -65,8 +65,9 @@ def test_run_bench_rows_and_markdown():
         run_bench(cases, ["t_bench2"], repeats=0)
     # a method slower than slow_seconds on its warm-up is timed by one more run, and says so
     CALLS.clear()
-    df = run_bench(cases, ["t_bench2"], repeats=3, progress=False, memory=False, slow_seconds=0.0)
+    df = run_bench(cases, ["t_bench2", "sas"], repeats=3, progress=False, memory=False, slow_seconds=0.0)
     assert CALLS.count("prepare") == 2 * (1 + 1) and (df["repeats"] == 1).all() and (df["spread"] == 0).all()
+    assert len(df) == 4
 
 
 def test_fdl_target_line():

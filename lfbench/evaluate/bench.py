@@ -202,9 +202,9 @@ def run_bench(
                              "error": f"{type(e).__name__}: {e}", **rec})
             bar.update(1)
         bar.total -= sum(repeats - n for *_, n in jobs)
-        for r in range(repeats):
+        for rep in range(repeats):
             for spec, req, params, times, n in jobs:  # round-robin: side by side
-                if r >= n:
+                if rep >= n:
                     continue
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
