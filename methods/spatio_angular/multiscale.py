@@ -9,7 +9,9 @@ d is processed at level
 
 where its disparity is ``(d - d_F) sigma^l`` and the kernels are
 ``h^{(d - d_F) sigma^l}`` (Eq. 10 at that level): every view's cell is at
-most ``max_cell_px`` px, so the kernels stay a few taps whatever the defocus.
+most ``max_cell_px`` px (default 5: the measured choice, see
+:class:`..params.SpatioAngularMSParams`), so the kernels stay a few taps
+whatever the defocus.
 The paper's ``l = log_sigma(d)`` is read as ``log_{1/sigma}|d - d_F|`` (its
 only non-negative reading) rounded up so that the cell bound holds; the
 number of levels follows from the largest |d - d_F| (the paper's n).  Each
@@ -38,7 +40,8 @@ Kernel compensation: the level path blurs by itself (bilinear split, box,
 linear upsampling: :func:`pyramid_variance`, 0.27 level px^2 at level 1), so
 the level kernels use the CoC shrunk to keep the total variance,
 ``r'^2 = r^2 - 4 v`` (:func:`compensated_aperture`; a point's spread then
-has the CoC's variance r^2 / 4 within 3 %, tested).  Measured against
+has the CoC's variance r^2 / 4 within 3 %, tested).  Measured (then with
+``max_cell_px = 3``) against
 dense SAS on the rendered scenes (sharp, 512 px, GT): mean HCI alpha_s = 4
 40.11 -> 42.30 dB (single scale 44.24), Stanford alpha_s = 4 44.50 -> 45.72
 (47.41), alpha_s = 8 37.26 -> 39.57 (42.34); every one of the 12
