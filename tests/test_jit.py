@@ -235,3 +235,22 @@ def test_scatter_taps_split_over_threads_is_bit_identical(monkeypatch):
     for o in outs[3::2]:
         assert np.array_equal(o, outs[1])
     assert np.allclose(outs[0], outs[1], rtol=1e-5, atol=1e-6)
+
+
+def test_gather_scatter_equals_gather_then_scatter(monkeypatch):
+    """The fused pass gives the bits of the two steps, on one thread and on the row split."""
+    rng = np.random.default_rng(9)
+    view = rng.random((120, 90, 3)).astype(np.float32)
+    idx = np.sort(rng.choice(120 * 90, 5000, replace=False))
+    y, x, wv = idx // 90, idx % 90, rng.random(5000).astype(np.float32)
+    k = rng.random((5, 5)) * (rng.random((5, 5)) > 0.3)
+    ch, cw, dy, dx = 100, 80, -7, 4  # some pixels land outside the crop
+    yc, xc, vals = jit.gather_into_crop(view, y, x, wv, dy, dx, ch, cw)
+    monkeypatch.setattr(jit, "PARALLEL_MIN_WORK", 0)
+    for n in (1, 2):
+        monkeypatch.setattr(jit, "threads", lambda n=n: n)
+        two = np.zeros((ch * cw, 4), np.float32)
+        jit.scatter_taps(two, ch, cw, yc, xc, vals, k)
+        one = np.zeros((ch * cw, 4), np.float32)
+        jit.gather_scatter(one, ch, cw, view, y, x, wv, dy, dx, k)
+        assert np.array_equal(one, two) and one.any()

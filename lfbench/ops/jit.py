@@ -381,3 +381,58 @@ def gather_into_crop(view: np.ndarray, y, x, wv, dy: int, dx: int, ch: int, cw: 
     W = view.shape[1]
     return _gather_into_crop(view.reshape(-1, 3), W, np.ascontiguousarray(y), np.ascontiguousarray(x),
                              np.ascontiguousarray(wv, np.float32), int(dy), int(dx), int(ch), int(cw))
+
+
+# ------------------------------------------------------------------ gather and scatter in one pass
+@_jit
+def _gather_scatter(view, W, y, x, wv, dy, dx, ch, cw, flat, ty, tx, tw, i0, i1, r0, r1):
+    """View pixels (y, x) i0..i1, premultiplied by ``wv``, moved by (dy, dx), through the taps into rows r0..r1."""
+    for i in range(i0, i1):
+        y0, x0 = y[i] + dy, x[i] + dx
+        if not (0 <= y0 < ch and 0 <= x0 < cw):
+            continue  # the pixel is outside the crop: it is not read (as the gather drops it)
+        p = y[i] * W + x[i]
+        w = wv[i]
+        v0, v1, v2, v3 = view[p, 0] * w, view[p, 1] * w, view[p, 2] * w, w
+        for t in range(len(tw)):
+            yy = y0 + ty[t]
+            xx = x0 + tx[t]
+            if r0 <= yy < r1 and 0 <= xx < cw:
+                j = yy * cw + xx
+                wk = tw[t]
+                flat[j, 0] += wk * v0
+                flat[j, 1] += wk * v1
+                flat[j, 2] += wk * v2
+                flat[j, 3] += wk * v3
+
+
+def gather_scatter(flat: np.ndarray, ch: int, cw: int, view: np.ndarray, y, x, wv, dy: int, dx: int, k: np.ndarray) -> None:
+    """:func:`gather_into_crop` then :func:`scatter_taps`, without the gathered arrays: ``flat`` (ch * cw, 4) +=
+    view pixels (y, x) (``y`` sorted) times ``wv``, moved by (dy, dx) into the crop, through the taps of ``k``.
+    The same sums in the same order as the two steps (tested); the output rows split over the threads."""
+    hk = k.shape[0] // 2
+    taps = np.argwhere(k > 0)
+    ty = (taps[:, 0] - hk).astype(np.int64)
+    tx = (taps[:, 1] - hk).astype(np.int64)
+    tw = k[taps[:, 0], taps[:, 1]].astype(np.float32)
+    y = np.ascontiguousarray(y)
+    x = np.ascontiguousarray(x)
+    wv = np.ascontiguousarray(wv, np.float32)
+    src = view.reshape(-1, 3)
+    W = view.shape[1]
+    n = len(y)
+    parts = min(threads(), max(1, ch // 16))
+    if parts == 1 or n * len(tw) < PARALLEL_MIN_WORK or len(tw) == 0:
+        _gather_scatter(src, W, y, x, wv, int(dy), int(dx), int(ch), int(cw), flat, ty, tx, tw, 0, n, 0, int(ch))
+        return
+    rows = np.linspace(0, ch, parts + 1).round().astype(np.int64)
+    lo, hi = int(ty.min()), int(ty.max())
+
+    def part(p):
+        r0, r1 = int(rows[p]), int(rows[p + 1])
+        # pixels whose output rows y + dy + ty can reach r0..r1 (y sorted)
+        i0 = int(np.searchsorted(y, r0 - hi - dy, "left"))
+        i1 = int(np.searchsorted(y, r1 - lo - dy, "left"))
+        _gather_scatter(src, W, y, x, wv, int(dy), int(dx), int(ch), int(cw), flat, ty, tx, tw, i0, i1, r0, r1)
+
+    map_threads(part, list(range(parts)))

@@ -41,7 +41,11 @@ from lfbench.ops.shift import sample_shifted
 
 _SPARSE_MAX_TAPS = 2  # non-separable kernels: sparse scatter up to this many taps, else the accumulator (measured fastest on 5x5 and 9x9 x 512^2)
 _DIRECT_MAX_TAPS = 12  # kernels with at most this many non-zero taps are applied by direct sums
-_JIT_MAX_TAPS = 64  # compiled (lfbench.ops.jit): non-separable kernels up to this many taps scattered pixel by pixel
+# Compiled (lfbench.ops.jit): kernels up to this many taps are scattered pixel by pixel, straight from the
+# view (no gathered arrays: at 9x9 x 1024^2 those were 4 GiB of fresh pages a refocus, 40 % of it system
+# time); larger separable ones are grouped and convolved, larger others go through the FFT.
+_JIT_MAX_TAPS = 64
+_JIT_SEPARABLE_MAX_TAPS = 36
 
 
 MAX_RASTER_SAMPLES = 4096  # sub-samples per axis of one kernel raster: bounds its memory (4096^2 bools = 16 MiB)
@@ -315,16 +319,24 @@ class _ScatterSums:
         self.grouped: dict = {}
         self.acc: _Accumulator | None = None
 
+    def scatters_directly(self, k: np.ndarray, group: SeparableGroup | None) -> bool:
+        """Whether view kernel ``k`` goes straight through the compiled tap scatter (:mod:`lfbench.ops.jit`):
+        small kernels, separable or not; the others are grouped (separable) or go through the FFT."""
+        if not jit.enabled():
+            return False
+        return int(np.count_nonzero(k)) <= (_JIT_SEPARABLE_MAX_TAPS if group is not None else _JIT_MAX_TAPS)
+
     def add(self, k: np.ndarray, group: SeparableGroup | None, yc, xc, vals) -> None:
         ch, cw = self.ch, self.cw
+        if self.scatters_directly(k, group):
+            jit.scatter_taps(self.flat, ch, cw, yc, xc, vals, k)  # * h^d_{ij}: out(x + u) += h(u) M(x)
+            return
         if group is not None:
             v = vals if group.scale == 1.0 else np.float32(group.scale) * vals
             self.grouped.setdefault(group.key, [group.ky, group.kx, []])[2].append((yc * cw + xc, v))
             return
         taps = np.argwhere(k > 0)
-        if jit.enabled() and len(taps) <= _JIT_MAX_TAPS:
-            jit.scatter_taps(self.flat, ch, cw, yc, xc, vals, k)  # * h^d_{ij}: out(x + u) += h(u) M(x)
-        elif len(taps) <= _SPARSE_MAX_TAPS:
+        if len(taps) <= _SPARSE_MAX_TAPS:
             hk = k.shape[0] // 2
             for ty, tx in taps:  # * h^d_{ij}: out(x + u) += h(u) M(x)
                 uy, ux = ty - hk, tx - hk
@@ -380,8 +392,16 @@ def blur_sparse(views, masks, kernels: LayerKernels, place: CopyPlacement, box) 
     numerator RGB and denominator.
     """
     out = _ScatterSums(box[1] - box[0], box[3] - box[2])
+    fused = isinstance(masks, ViewPixels) and masks.values is None
     for n, k in enumerate(kernels.kernels):
         if k is None:
+            continue
+        if fused and out.scatters_directly(k, kernels.groups[n]):
+            y, x, wv = masks.pixels[n]
+            if len(y):  # gathered, moved and scattered in one compiled pass
+                g, t = place.gather[n], place.draw[n]
+                jit.gather_scatter(out.flat, out.ch, out.cw, views[n], y, x, wv, int(g[0] - t[0] - box[0]),
+                                   int(g[1] - t[1] - box[2]), k)
             continue
         got = masks.gather(n, views, place, box)
         if got is not None:
