@@ -187,21 +187,25 @@ def bin_pixel_index(D_view: np.ndarray, focus: float, aperture: float, bin_px: f
 
 # ------------------------------------------------------------------ a bin's pixels through a kernel's taps
 @_jit
+def _splat(flat, cw, y0, x0, v0, v1, v2, v3, ty, tx, tw, r0, r1):
+    """One pixel's (v0..v3) through the taps (ty, tx, tw) into the output rows r0..r1 of ``flat`` (rows of cw)."""
+    for t in range(len(tw)):
+        yy = y0 + ty[t]
+        xx = x0 + tx[t]
+        if r0 <= yy < r1 and 0 <= xx < cw:
+            j = yy * cw + xx
+            wk = tw[t]
+            flat[j, 0] += wk * v0
+            flat[j, 1] += wk * v1
+            flat[j, 2] += wk * v2
+            flat[j, 3] += wk * v3
+
+
+@_jit
 def _scatter_taps(flat, ch, cw, yc, xc, vals, ty, tx, tw, i0, i1, r0, r1):
     """Pixels i0..i1 through the taps into the output rows r0..r1 only (the others are another thread's)."""
     for i in range(i0, i1):
-        y0, x0 = yc[i], xc[i]
-        v0, v1, v2, v3 = vals[i, 0], vals[i, 1], vals[i, 2], vals[i, 3]
-        for t in range(len(tw)):
-            yy = y0 + ty[t]
-            xx = x0 + tx[t]
-            if r0 <= yy < r1 and 0 <= xx < cw:
-                j = yy * cw + xx
-                wk = tw[t]
-                flat[j, 0] += wk * v0
-                flat[j, 1] += wk * v1
-                flat[j, 2] += wk * v2
-                flat[j, 3] += wk * v3
+        _splat(flat, cw, yc[i], xc[i], vals[i, 0], vals[i, 1], vals[i, 2], vals[i, 3], ty, tx, tw, r0, r1)
 
 
 @_jit
@@ -216,38 +220,50 @@ def _is_sorted(a):
 PARALLEL_MIN_WORK = 200_000
 
 
+def _taps(k: np.ndarray):
+    """(ty, tx, tw): the non-zero taps of a centred kernel, offsets from its centre and weights (float32)."""
+    hk = k.shape[0] // 2
+    taps = np.argwhere(k > 0)
+    return (taps[:, 0] - hk).astype(np.int64), (taps[:, 1] - hk).astype(np.int64), k[taps[:, 0], taps[:, 1]].astype(np.float32)
+
+
+def _on_row_bands(run, ch: int, n: int, ty: np.ndarray, rows=None, offset: int = 0) -> None:
+    """``run(i0, i1, r0, r1)`` for bands r0..r1 of the ch output rows, one band per thread, each with the pixels
+    i0..i1 whose taps reach it: ``rows`` (sorted) + ``offset`` are the pixels' output rows (None: every pixel
+    for every band).  Each output element gets the same additions in the same order as on one thread, so the
+    sums are bit-identical whatever the thread count (tested)."""
+    parts = min(threads(), max(1, ch // 16))
+    if parts == 1 or n * len(ty) < PARALLEL_MIN_WORK or len(ty) == 0:
+        run(0, n, 0, int(ch))
+        return
+    bounds = np.linspace(0, ch, parts + 1).round().astype(np.int64)
+    lo, hi = int(ty.min()), int(ty.max())
+
+    def band(p):
+        r0, r1 = int(bounds[p]), int(bounds[p + 1])
+        if rows is None:
+            run(0, n, r0, r1)
+        else:  # pixels whose output rows y + offset + ty can reach r0..r1
+            run(int(np.searchsorted(rows, r0 - hi - offset, "left")), int(np.searchsorted(rows, r1 - lo - offset, "left")),
+                r0, r1)
+
+    map_threads(band, list(range(parts)))
+
+
 def scatter_taps(flat: np.ndarray, ch: int, cw: int, yc, xc, vals: np.ndarray, k: np.ndarray) -> None:
     """``flat`` (ch * cw, 4) float32 += every pixel (yc, xc) of ``vals`` (K, 4) spread through the non-zero
     taps of the centred kernel ``k``: ``out(x + u) += k(u) vals(x)``, taps falling outside the crop dropped.
-
-    On :func:`threads` > 1 the output rows are split between the threads (each reads the pixels whose
-    taps reach its rows: ``yc`` sorted, as the gathers give it, else all): every output element gets
-    the same additions in the same order as on one thread, so the sum is bit-identical (tested).
-    """
-    hk = k.shape[0] // 2
-    taps = np.argwhere(k > 0)
+    The output rows are split over :func:`threads` (:func:`_on_row_bands`; ``yc`` sorted, as the gathers
+    give it, else every thread reads every pixel)."""
+    ty, tx, tw = _taps(k)
     yc = np.ascontiguousarray(yc, np.int64)
     xc = np.ascontiguousarray(xc, np.int64)
     vals = np.ascontiguousarray(vals, np.float32)
-    ty = (taps[:, 0] - hk).astype(np.int64)
-    tx = (taps[:, 1] - hk).astype(np.int64)
-    tw = k[taps[:, 0], taps[:, 1]].astype(np.float32)
-    n = len(yc)
-    parts = min(threads(), max(1, ch // 16))
-    if parts == 1 or n * len(tw) < PARALLEL_MIN_WORK or len(tw) == 0:
-        _scatter_taps(flat, int(ch), int(cw), yc, xc, vals, ty, tx, tw, 0, n, 0, int(ch))
-        return
-    rows = np.linspace(0, ch, parts + 1).round().astype(np.int64)
-    ordered = _is_sorted(yc)
-    lo, hi = int(ty.min()), int(ty.max())
 
-    def part(p):
-        r0, r1 = int(rows[p]), int(rows[p + 1])
-        # pixels whose rows y satisfy r0 <= y + ty < r1 for some tap
-        i0, i1 = (int(np.searchsorted(yc, r0 - hi, "left")), int(np.searchsorted(yc, r1 - lo, "left"))) if ordered else (0, n)
+    def run(i0, i1, r0, r1):
         _scatter_taps(flat, int(ch), int(cw), yc, xc, vals, ty, tx, tw, i0, i1, r0, r1)
 
-    map_threads(part, list(range(parts)))
+    _on_row_bands(run, ch, len(yc), ty, yc if _is_sorted(yc) else None)
 
 
 @_jit
@@ -393,46 +409,21 @@ def _gather_scatter(view, W, y, x, wv, dy, dx, ch, cw, flat, ty, tx, tw, i0, i1,
             continue  # the pixel is outside the crop: it is not read (as the gather drops it)
         p = y[i] * W + x[i]
         w = wv[i]
-        v0, v1, v2, v3 = view[p, 0] * w, view[p, 1] * w, view[p, 2] * w, w
-        for t in range(len(tw)):
-            yy = y0 + ty[t]
-            xx = x0 + tx[t]
-            if r0 <= yy < r1 and 0 <= xx < cw:
-                j = yy * cw + xx
-                wk = tw[t]
-                flat[j, 0] += wk * v0
-                flat[j, 1] += wk * v1
-                flat[j, 2] += wk * v2
-                flat[j, 3] += wk * v3
+        _splat(flat, cw, y0, x0, view[p, 0] * w, view[p, 1] * w, view[p, 2] * w, w, ty, tx, tw, r0, r1)
 
 
 def gather_scatter(flat: np.ndarray, ch: int, cw: int, view: np.ndarray, y, x, wv, dy: int, dx: int, k: np.ndarray) -> None:
     """:func:`gather_into_crop` then :func:`scatter_taps`, without the gathered arrays: ``flat`` (ch * cw, 4) +=
     view pixels (y, x) (``y`` sorted) times ``wv``, moved by (dy, dx) into the crop, through the taps of ``k``.
     The same sums in the same order as the two steps (tested); the output rows split over the threads."""
-    hk = k.shape[0] // 2
-    taps = np.argwhere(k > 0)
-    ty = (taps[:, 0] - hk).astype(np.int64)
-    tx = (taps[:, 1] - hk).astype(np.int64)
-    tw = k[taps[:, 0], taps[:, 1]].astype(np.float32)
+    ty, tx, tw = _taps(k)
     y = np.ascontiguousarray(y)
     x = np.ascontiguousarray(x)
     wv = np.ascontiguousarray(wv, np.float32)
     src = view.reshape(-1, 3)
     W = view.shape[1]
-    n = len(y)
-    parts = min(threads(), max(1, ch // 16))
-    if parts == 1 or n * len(tw) < PARALLEL_MIN_WORK or len(tw) == 0:
-        _gather_scatter(src, W, y, x, wv, int(dy), int(dx), int(ch), int(cw), flat, ty, tx, tw, 0, n, 0, int(ch))
-        return
-    rows = np.linspace(0, ch, parts + 1).round().astype(np.int64)
-    lo, hi = int(ty.min()), int(ty.max())
 
-    def part(p):
-        r0, r1 = int(rows[p]), int(rows[p + 1])
-        # pixels whose output rows y + dy + ty can reach r0..r1 (y sorted)
-        i0 = int(np.searchsorted(y, r0 - hi - dy, "left"))
-        i1 = int(np.searchsorted(y, r1 - lo - dy, "left"))
+    def run(i0, i1, r0, r1):
         _gather_scatter(src, W, y, x, wv, int(dy), int(dx), int(ch), int(cw), flat, ty, tx, tw, i0, i1, r0, r1)
 
-    map_threads(part, list(range(parts)))
+    _on_row_bands(run, ch, len(y), ty, y, int(dy))
