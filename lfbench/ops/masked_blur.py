@@ -14,7 +14,11 @@ method supplies, for one bin and one pyramid level:
 and gets back the 4-channel crop ``(numerator RGB, denominator)``, which
 :class:`LayerSums` adds up per side and level and brings to full resolution.
 
-Performance: a kernel that is a (scaled) whole cell has a separable form,
+Performance: with the compiled kernels (:mod:`lfbench.ops.jit`, the
+default) every kernel of up to 64 taps (36 when separable) is applied by one
+pass over the view's pixels of the bin, read, premultiplied, moved and
+scattered through the taps at once.  Otherwise (larger kernels, or
+``LFBENCH_JIT=0``) a kernel that is a (scaled) whole cell has a separable form,
 so views with the same sub-pixel residuals are summed first and convolved
 once (an x pass per group, a y pass per row key); only the other kernels
 are applied view by view (direct taps when small, else FFT accumulated in
