@@ -54,8 +54,8 @@ class SIBRParams(LayeredParams):
     Attributes
     ----------
     max_radius_px : float in (0.5, 256]
-        Largest CoC radius filtered at any level, px (default 4, which at
-        rho_A = 2 is the same level as spatio_angular_ms's max_cell_px = 2).
+        Largest CoC radius filtered at any level, px (default 4: at rho_A = 2 a
+        cell of 2 px; spatio_angular_ms bounds the cell instead, at 5 px).
     """
 
     max_radius_px: float = 4.0
