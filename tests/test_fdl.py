@@ -376,8 +376,11 @@ def _traced_peak(lf, p):
 
 
 @pytest.mark.parametrize("gram", fdl.GRAMS)
-def test_working_memory_estimate_bounds_the_build(gram):
-    """working_memory_bytes is an upper bound of the traced peak, and a tight one.
+def test_working_memory_estimate_bounds_the_build(gram, monkeypatch):
+    """working_memory_bytes is an upper bound of the traced peak, and a tight one for the numpy solve.
+
+    The compiled solve of a real Gram (lfbench.ops.jit, the default) keeps no
+    per-block temporaries of the solve, so there the estimate is a bound only.
 
     Measured est / peak (4x4 x 48^2, 8 layers, 1 MiB blocks): 1.084 real, 1.085
     complex, 1.089 general with one worker (the slack is mostly the 256 KiB
@@ -387,6 +390,9 @@ def test_working_memory_estimate_bounds_the_build(gram):
     """
     S, H, K = 4, 48, 8
     lf = two_plane_lightfield(S, S, H, H, coords=_coords(gram, S, S))
+    p = fdl.FDLParams(n_layers=K, max_block_bytes=2**20, workers=2, layer_source="disparity")
+    assert _traced_peak(lf, p) <= fdl.working_memory_bytes(S, S, H, H, K, 3, p, gram=gram)  # compiled where real
+    monkeypatch.setenv("LFBENCH_JIT", "0")
     for workers, tight in ((1, 1.12), (2, 1.6)):
         p = fdl.FDLParams(n_layers=K, max_block_bytes=2**20, workers=workers, layer_source="disparity")
         peak = _traced_peak(lf, p)

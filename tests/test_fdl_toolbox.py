@@ -124,9 +124,15 @@ def test_tuned_preset_matches_the_previous_defaults(tuned_images):
 
 
 @pytest.mark.skipif(not GOLDEN.is_file(), reason=f"no golden images at {GOLDEN} (saved before the defaults changed)")
-def test_tuned_preset_is_bit_identical_to_the_previous_defaults(tuned_images):
+def test_tuned_preset_is_bit_identical_to_the_previous_defaults(monkeypatch):
+    """On the numpy solve that made the goldens (LFBENCH_JIT=0; the compiled one is held to it in test_jit.py)."""
+    monkeypatch.setenv("LFBENCH_JIT", "0")
     golden = np.load(GOLDEN)
-    for i, img in enumerate(tuned_images):
+    lfs = _golden_lightfields()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        images = [lfbench.refocus(lfs[name], "fdl_tuned", **{**fdl.TUNED_PARAMS, **kw}) for name, kw in GOLDEN_CASES]
+    for i, img in enumerate(images):
         assert np.array_equal(golden[f"case{i}"], img), GOLDEN_CASES[i]
 
 

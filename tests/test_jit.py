@@ -254,3 +254,89 @@ def test_gather_scatter_equals_gather_then_scatter(monkeypatch):
         one = np.zeros((ch * cw, 4), np.float32)
         jit.gather_scatter(one, ch, cw, view, y, x, wv, dy, dx, k)
         assert np.array_equal(one, two) and one.any()
+
+
+@pytest.mark.parametrize("method,extra", [("fdl_tuned", {}), ("fdl_tuned", {"lambdas": (1.0, 0.1)}), ("fdl", {})])
+def test_fdl_compiled_solve_equals_numpy_reference(method, extra, reference):
+    """FDL's per-frequency solve (Eq. 2, real Gram) compiled against the batched LAPACK reference, whole refocus."""
+    from lfbench.refocusing.registry import METHODS
+    from lfbench.refocusing.request import make_request, run_method
+
+    lf = _ramp_lightfield()
+    spec = METHODS.get(method)
+    params = dataclasses.replace(spec.make_params(), **extra)
+    req = make_request(lf, spec, focus=0.41, aperture=2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        got = run_method(spec, lf, req, params).image
+        with reference:
+            ref = run_method(spec, lf, req, params).image
+    assert np.abs(got - ref).max() <= 1e-4
+    assert np.abs(ref).max() > 0.1
+
+
+def test_fdl_compiled_solve_falls_back_where_the_gram_is_not_positive_definite():
+    """Frequencies whose Gram does not factorise are solved by the reference's LU (exactly), the rest by Cholesky."""
+    from lfbench_methods import fdl
+
+    rng = np.random.default_rng(3)
+    S = T = 3
+    H = W = 24
+    views = rng.random((S * T, H, W, 3), np.float32)
+    p = fdl.FDLTunedParams(lambdas=(1.0, 0.1))  # the toolbox's: well conditioned, so both solves agree closely
+    frame = fdl._Frame.padded(H, W, 4)
+    spec = fdl._view_spectra(views, frame, np.zeros(3, np.float32), p)
+    u = np.array([[i - 1.0, j - 1.0] for i in range(S) for j in range(T)])
+    system = fdl._layer_system(np.linspace(-1, 1, 5), u, (S, T), frame, p.lambdas)
+    assert system.gram == "real"
+    ref = np.zeros((frame.Hp, frame.Wr, 5, 3), np.complex64)
+    got = np.zeros_like(ref)
+    fdl._solve_rows_real(system, spec, ref, 0, system.n_rows)
+    fdl._solve_rows_real_compiled(system, spec, got, 0, system.n_rows)
+    assert np.abs(got - ref).max() <= 1e-5 * np.abs(ref).max()
+    # a Gram that is not positive definite at two frequencies of rows 2 and 5: those rows go to LU
+    bad = np.zeros((system.n_rows, frame.Wr, 5))
+    bad[2, 3, 1] = bad[5, 0, 0] = -1e6
+    gamma = system.gamma
+    object.__setattr__(system, "gamma", lambda a, b: gamma(a, b) + bad[a:b])
+    ref_bad = np.zeros_like(ref)
+    got_bad = np.zeros_like(ref)
+    fdl._solve_rows_real(system, spec, ref_bad, 0, system.n_rows)
+    fdl._solve_rows_real_compiled(system, spec, got_bad, 0, system.n_rows)
+    rows = [2, 5, frame.Hp - 2, frame.Hp - 5]  # and their mirrors
+    assert np.array_equal(got_bad[rows], ref_bad[rows])
+    others = np.setdiff1d(np.arange(frame.Hp), rows)
+    assert np.array_equal(got_bad[others], got[others])
+
+
+@pytest.mark.parametrize("lambdas", [(1e-6, 0.0), (0.01, 0.01), (1.0, 0.1)])
+def test_fdl_compiled_solve_is_as_accurate_as_the_reference_when_ill_conditioned(lambdas):
+    """Near-singular Grams (a ridge of 1e-6) amplify float32 rounding of A^H V; both solves then differ from
+    each other, so each is held to a float64 solve: the compiled one within 1.5x of the reference's error."""
+    from lfbench_methods import fdl
+
+    rng = np.random.default_rng(5)
+    S = T = 3
+    H = W = 24
+    K = 5
+    views = rng.random((S * T, H, W, 3), np.float32)
+    frame = fdl._Frame.padded(H, W, 4)
+    spec = fdl._view_spectra(views, frame, np.zeros(3, np.float32), fdl.FDLTunedParams())
+    u = np.array([[i - 1.0, j - 1.0] for i in range(S) for j in range(T)])
+    system = fdl._layer_system(np.linspace(-1, 1, K), u, (S, T), frame, lambdas)
+    ref = np.zeros((frame.Hp, frame.Wr, K, 3), np.complex64)
+    got = np.zeros_like(ref)
+    fdl._solve_rows_real(system, spec, ref, 0, system.n_rows)
+    fdl._solve_rows_real_compiled(system, spec, got, 0, system.n_rows)
+    truth = np.zeros(ref.shape, np.complex128)
+    for i in range(system.n_rows):
+        G = system.Gy[i, None] * system.Gx[None]
+        G.reshape(frame.Wr, K * K)[:, :: K + 1] += system.gamma(i, i + 1)[0]
+        for ys in {i, (-i) % frame.Hp}:
+            r = (system.EyH[ys, None].astype(np.complex128) * system.ExH[None]) @ spec[ys].astype(np.complex128)
+            truth[ys] = np.linalg.solve(G, r.real) + 1j * np.linalg.solve(G, r.imag)
+
+    def err(x):  # on the sum over layers, what a refocus through the whole aperture sees
+        return float(np.abs((x - truth).sum(axis=2)).max())
+
+    assert err(got) <= 1.5 * err(ref) + 1e-6 * np.abs(truth.sum(axis=2)).max()

@@ -60,6 +60,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     debug = bool(os.environ.get("LFBENCH_DEBUG"))
+    from lfbench.core.memory import keep_freed_memory
+
+    keep_freed_memory()  # reuse freed blocks: no page faults per temporary array (lfbench.core.memory)
     where = f"lfbench {args.command}"
     import warnings
 

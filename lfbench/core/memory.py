@@ -19,3 +19,56 @@ def available_bytes() -> int | None:
         return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (ValueError, OSError, AttributeError):
         return None
+
+
+#: glibc's mallopt parameters (malloc.h)
+_M_TRIM_THRESHOLD, _M_MMAP_MAX = -1, -4
+
+_kept: bool | None = None
+
+
+def keep_freed_memory() -> bool:
+    """Ask the C allocator to keep freed memory for the next allocation instead of handing it back to the OS.
+
+    Why: glibc serves every allocation over its mmap threshold (128 KiB to
+    32 MiB) with fresh pages and unmaps them on free, so each refocus pays a
+    page fault (and the kernel's zeroing) for every page of every temporary
+    view-sized array, again on every call; trimming does the same to the
+    heap's top.  Measured on the 2-core bench machine
+    (``/tmp/lfb/stages.py``-style runs of one refocus, medians of 2 processes):
+    ``spatio_angular`` 3x3x1024 1.75-2.9 s -> 0.85 s, 9x9x1024 4.0 -> 3.2 s,
+    ``spatio_angular_ms`` 3x3x1024 0.85 -> 0.63 s.  With ``M_MMAP_MAX = 0``
+    and no trimming, freed blocks are reused; the process's peak resident
+    memory is what it was (the peak is the largest working set either way;
+    measured at 17x17x1024 in ``reports/bench/bench.md``'s note), but it does
+    not shrink after the peak.
+
+    Called once by the command line and by each Dask worker; a library user
+    may call it too.  ``LFBENCH_KEEP_MEMORY=0`` leaves the allocator alone.
+    Returns whether the setting took (False off glibc, or when switched off).
+    """
+    global _kept
+    if _kept is not None:
+        return _kept
+    _kept = False
+    if os.environ.get("LFBENCH_KEEP_MEMORY", "1").strip() == "0":
+        return _kept
+    try:
+        import ctypes
+        import ctypes.util
+
+        name = ctypes.util.find_library("c")
+        libc = ctypes.CDLL(name) if name else None
+        mallopt = getattr(libc, "mallopt", None)
+        if mallopt is None:
+            return _kept
+        # largest int: never trim; 0 mmaps: big blocks come from the heap and are reused when freed
+        _kept = bool(mallopt(_M_TRIM_THRESHOLD, 2**31 - 1)) and bool(mallopt(_M_MMAP_MAX, 0))
+    except (OSError, AttributeError):  # pragma: no cover - not glibc
+        _kept = False
+    return _kept
+
+
+def freed_memory_kept() -> bool:
+    """Whether :func:`keep_freed_memory` took effect in this process."""
+    return bool(_kept)

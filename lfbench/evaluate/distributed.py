@@ -41,6 +41,9 @@ def threads_per_worker(workers: int) -> int:
 
 
 def _limit_threads(threads: int) -> None:
+    from lfbench.core.memory import keep_freed_memory
+
+    keep_freed_memory()  # as the command line does (lfbench.core.memory)
     try:
         import cv2
 

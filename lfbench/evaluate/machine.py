@@ -63,7 +63,15 @@ def record() -> dict:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "kernels": _kernels(),
+        "allocator": _allocator(),
     }
+
+
+def _allocator() -> str:
+    """``keep freed`` when lfbench.core.memory.keep_freed_memory took (the command line's default), else ``system``."""
+    from lfbench.core.memory import freed_memory_kept
+
+    return "keep freed" if freed_memory_kept() else "system"
 
 
 def _kernels() -> str:

@@ -66,6 +66,18 @@ def _jit(fn):
     return numba.njit(cache=True, nogil=True)(fn) if numba is not None else fn
 
 
+def compiled(fn=None, *, fastmath=False):
+    """The decorator for a method's own compiled loop (cached, GIL released; the plain function without numba).
+
+    Call the result only where :func:`enabled`, and keep a numpy reference
+    beside it; ``fastmath`` lets the compiler reorder float sums (SIMD).
+    """
+    def wrap(f):
+        return numba.njit(cache=True, nogil=True, fastmath=fastmath)(f) if numba is not None else f
+
+    return wrap(fn) if fn is not None else wrap
+
+
 # ------------------------------------------------------------------ forward warp of a disparity map
 @_jit
 def _fill_holes(buf, along_x):

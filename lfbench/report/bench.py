@@ -68,7 +68,8 @@ def render_markdown(df, cases) -> str:
     ok_rows = df[df["status"] == "ok"] if "status" in df.columns else df
     rec = ok_rows.iloc[0] if len(ok_rows) else (df.iloc[0] if len(df) else {})
     lines = ["# lfbench bench: time per refocus", "",
-             f"Machine: {rec.get('machine', '?')}, threads {rec.get('threads', '?')}, commit {rec.get('commit', '?')}. "
+             f"Machine: {rec.get('machine', '?')}, threads {rec.get('threads', '?')}, commit {rec.get('commit', '?')}, "
+             f"kernels {rec.get('kernels', '?')}, allocator {rec.get('allocator', '?')}. "
              f"Two-plane light field from arrays, refocused at d_F = {rec.get('focus', '?')} px/view with rho_A = half the grid; "
              "median (spread = max - min) of the repeats after one warm-up (a method whose warm-up took over "
              f"{_slow(df)} is timed by one run: spread 0), "
