@@ -340,3 +340,34 @@ def test_fdl_compiled_solve_is_as_accurate_as_the_reference_when_ill_conditioned
         return float(np.abs((x - truth).sum(axis=2)).max())
 
     assert err(got) <= 1.5 * err(ref) + 1e-6 * np.abs(truth.sum(axis=2)).max()
+
+
+@pytest.mark.parametrize("denominator", ["alpha_F", "one"])
+@pytest.mark.parametrize("foreground_alpha", ["coverage", "binary"])
+def test_composite_compiled_equals_reference(denominator, foreground_alpha, reference):
+    """Eq. 12 in one compiled pass against the numpy reference, on the cases its branches split:
+    pixels in focus (a_F = 1, D on the threshold too), no light (denominators 0), foreground masses 0, <1, >1."""
+    from lfbench.ops.composite import composite
+    from lfbench.ops.defocus import in_focus_threshold
+
+    rng = np.random.default_rng(11)
+    H, W = 37, 41
+    centre = rng.random((H, W, 3), np.float32)
+    D = rng.uniform(-2, 2, (H, W))
+    thr = in_focus_threshold(2.0)
+    D[:3] = 0.3 + thr  # exactly on a_F's threshold
+    D[3:6] = 0.3
+    db = rng.random((H, W)).astype(np.float32)
+    db[6:9] = 0.0  # no background light
+    nb = (rng.random((H, W, 3)) * db[..., None]).astype(np.float32)
+    df = rng.uniform(0, 1.3, (H, W)).astype(np.float32)
+    df[9:12] = 0.0
+    df[12:15] = 5e-7  # under the 1e-6 floor
+    nf = (rng.random((H, W, 3)) * df[..., None]).astype(np.float32)
+    kw = dict(denominator=denominator, foreground_alpha=foreground_alpha)
+    got = composite(centre, D, 0.3, 2.0, (nb, db), (nf, df), **kw)
+    with reference:
+        ref = composite(centre, D, 0.3, 2.0, (nb, db), (nf, df), **kw)
+    assert got.dtype == ref.dtype == np.float32 and got.shape == ref.shape
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-6)
+    assert np.isfinite(got).all()

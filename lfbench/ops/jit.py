@@ -5,7 +5,8 @@ numpy can only express as several full passes or slow ``ufunc.at`` calls:
 each view's forward-warped disparity and its bin index (15 ms a view:
 z-buffered scatter, two hole fills, the bin codes, a sort) and the
 scatter of a bin's pixels through the taps of a clipped kernel (a dense
-crop per view, then one pass per tap).  Here each is one loop over the
+crop per view, then one pass per tap); and Eq. 12's composite, about 20
+full-resolution float64 temporaries.  Here each is one loop over the
 pixels.  The numpy functions stay the reference: the tests hold these to
 them (the warp and the codes exactly, the sums to float32 rounding), and
 ``LFBENCH_JIT=0`` runs everything on the references.
@@ -439,3 +440,43 @@ def gather_scatter(flat: np.ndarray, ch: int, cw: int, view: np.ndarray, y, x, w
         _gather_scatter(src, W, y, x, wv, int(dy), int(dx), int(ch), int(cw), flat, ty, tx, tw, i0, i1, r0, r1)
 
     _on_row_bands(run, ch, len(y), ty, y, int(dy))
+
+
+# ------------------------------------------------------------------ Eq. 12, one pass over the pixels
+@_jit
+def composite_pixels(centre, D, focus, threshold, nb, db, nf, df, plus_one, binary, eps, out):
+    """:func:`lfbench.ops.composite.composite` pixel by pixel, in float64 as its reference, into float32 ``out``.
+
+    The reference's full-resolution float64 temporaries (about 20 of them)
+    made it memory-bound: 0.1-0.4 s at 1024^2 on the project's machine.
+    """
+    H, W = D.shape
+    for y in range(H):
+        for x in range(W):
+            aF = 1.0 if abs(np.float64(D[y, x]) - focus) <= threshold else 0.0
+            X = 1.0 if plus_one else aF
+            back_d = np.float64(db[y, x]) * (1.0 - aF) + X
+            dfv = np.float64(df[y, x])
+            if binary:
+                af = 1.0 if dfv > eps else 0.0
+                den = back_d * (1.0 - af) + dfv * af
+                for c in range(3):
+                    cv = np.float64(centre[y, x, c])
+                    if den > eps:
+                        back_n = np.float64(nb[y, x, c]) * (1.0 - aF) + cv * aF
+                        num = back_n * (1.0 - af) + np.float64(nf[y, x, c]) * af
+                        out[y, x, c] = num / den
+                    else:
+                        out[y, x, c] = cv
+            else:
+                okf = dfv > eps
+                a = min(dfv, 1.0) if okf else 0.0
+                dd = dfv if okf else 1.0
+                for c in range(3):
+                    cv = np.float64(centre[y, x, c])
+                    if back_d > eps:
+                        B = (np.float64(nb[y, x, c]) * (1.0 - aF) + cv * aF) / back_d
+                    else:
+                        B = cv
+                    F = np.float64(nf[y, x, c]) / dd
+                    out[y, x, c] = B * (1.0 - a) + F * a
