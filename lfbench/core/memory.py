@@ -39,9 +39,9 @@ def keep_freed_memory() -> bool:
     ``spatio_angular`` 3x3x1024 1.75-2.9 s -> 0.85 s, 9x9x1024 4.0 -> 3.2 s,
     ``spatio_angular_ms`` 3x3x1024 0.85 -> 0.63 s.  With ``M_MMAP_MAX = 0``
     and no trimming, freed blocks are reused; the process's peak resident
-    memory is what it was (the peak is the largest working set either way;
-    measured at 17x17x1024 in ``reports/bench/bench.md``'s note), but it does
-    not shrink after the peak.
+    memory is what it was (the peak is the largest working set either way:
+    sas, sibr and both filters at 17x17x1024, 6.16 GiB default, 6.17 GiB
+    kept), but it does not shrink after the peak.
 
     Called once by the command line and by each Dask worker; a library user
     may call it too.  ``LFBENCH_KEEP_MEMORY=0`` leaves the allocator alone.
