@@ -41,7 +41,7 @@ def _probe(mode: str, **env) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def test_kept_memory_is_reused_without_page_faults():
+def test_freed_memory_stays_resident_for_reuse():
     kept = _probe("call")
     default = _probe("skip")
     assert kept["took"] is True and kept["allocator"] == "keep freed"
