@@ -620,8 +620,10 @@ def _real_rows_kernel(Gy, Gx, gamma, EyH, ExH, spec, out, a, b, failed):
 
     Per (row i, column j): G = Gy[i] * Gx[j] + diag(gamma) (float64), its
     Cholesky factor (G is A^H A + Gamma, symmetric positive definite), and for
-    row i and its mirror -i the right-hand sides A^H V (complex, accumulated
-    in float64), both solved by the one factorisation.  A pivot that is not
+    row i and its mirror -i the right-hand sides A^H V (complex, in float32
+    as the reference's complex64 product), both solved by the one
+    factorisation in float64.  Not :func:`lfbench.ops.linalg.solve_spd`: that
+    needs the (R, Wr, K, K) Grams built first, the temporaries this avoids.  A pivot that is not
     positive and finite marks ``failed[i - a, j]`` (the caller solves those
     by LU); their outputs are left unwritten.
     """

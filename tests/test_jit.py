@@ -193,24 +193,29 @@ def _ramp_lightfield(views: int = 5, size: int = 72):
     return LightField.from_arrays(out, disparity=disp)
 
 
-@pytest.mark.parametrize("method", ["spatio_angular", "spatio_angular_ms", "spatio_angular_paper", "spatio_angular_paper_ms"])
-@pytest.mark.parametrize("focus", [0.0, 0.41])
-def test_methods_compiled_equal_numpy_reference(method, focus, reference):
-    """Whole refocuses on the compiled kernels against the numpy path: max abs diff <= 1e-4 (issue #12)."""
+def _refocus_both_paths(method: str, reference, focus: float, **changes):
+    """(compiled, numpy reference) images of `method` (its default parameters with `changes`) on the ramp field."""
     from lfbench.refocusing.registry import METHODS
     from lfbench.refocusing.request import make_request, run_method
 
     lf = _ramp_lightfield()
     spec = METHODS.get(method)
-    params = spec.make_params()
-    if method == "spatio_angular_ms":  # levels 1 and 2 (the default cell bound keeps this field at level 0)
-        params = dataclasses.replace(params, max_cell_px=1.5)
+    params = dataclasses.replace(spec.make_params(), **changes)
     req = make_request(lf, spec, focus=focus, aperture=2.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         got = run_method(spec, lf, req, params).image
         with reference:
             ref = run_method(spec, lf, req, params).image
+    return got, ref
+
+
+@pytest.mark.parametrize("method", ["spatio_angular", "spatio_angular_ms", "spatio_angular_paper", "spatio_angular_paper_ms"])
+@pytest.mark.parametrize("focus", [0.0, 0.41])
+def test_methods_compiled_equal_numpy_reference(method, focus, reference):
+    """Whole refocuses on the compiled kernels against the numpy path: max abs diff <= 1e-4 (issue #12)."""
+    # spatio_angular_ms: levels 1 and 2 (the default cell bound keeps this field at level 0)
+    got, ref = _refocus_both_paths(method, reference, focus, **({"max_cell_px": 1.5} if method == "spatio_angular_ms" else {}))
     assert np.abs(got - ref).max() <= 1e-4
     assert np.abs(ref).max() > 0.1  # not an empty image on both paths
 
@@ -259,35 +264,29 @@ def test_gather_scatter_equals_gather_then_scatter(monkeypatch):
 @pytest.mark.parametrize("method,extra", [("fdl_tuned", {}), ("fdl_tuned", {"lambdas": (1.0, 0.1)}), ("fdl", {})])
 def test_fdl_compiled_solve_equals_numpy_reference(method, extra, reference):
     """FDL's per-frequency solve (Eq. 2, real Gram) compiled against the batched LAPACK reference, whole refocus."""
-    from lfbench.refocusing.registry import METHODS
-    from lfbench.refocusing.request import make_request, run_method
-
-    lf = _ramp_lightfield()
-    spec = METHODS.get(method)
-    params = dataclasses.replace(spec.make_params(), **extra)
-    req = make_request(lf, spec, focus=0.41, aperture=2.0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        got = run_method(spec, lf, req, params).image
-        with reference:
-            ref = run_method(spec, lf, req, params).image
+    got, ref = _refocus_both_paths(method, reference, 0.41, **extra)
     assert np.abs(got - ref).max() <= 1e-4
     assert np.abs(ref).max() > 0.1
+
+
+def _small_real_layer_system(lambdas, *, n_layers: int, seed: int):
+    """FDL's Eq. 2 system (real Gram) for 3x3 random views of 24^2 px padded by 4: (system, spectra, frame)."""
+    from lfbench_methods import fdl
+
+    S = T = 3
+    views = np.random.default_rng(seed).random((S * T, 24, 24, 3), np.float32)
+    frame = fdl._Frame.padded(24, 24, 4)
+    spec = fdl._view_spectra(views, frame, np.zeros(3, np.float32), fdl.FDLTunedParams())
+    u = np.array([[i - 1.0, j - 1.0] for i in range(S) for j in range(T)])
+    return fdl._layer_system(np.linspace(-1, 1, n_layers), u, (S, T), frame, lambdas), spec, frame
 
 
 def test_fdl_compiled_solve_falls_back_where_the_gram_is_not_positive_definite():
     """Frequencies whose Gram does not factorise are solved by the reference's LU (exactly), the rest by Cholesky."""
     from lfbench_methods import fdl
 
-    rng = np.random.default_rng(3)
-    S = T = 3
-    H = W = 24
-    views = rng.random((S * T, H, W, 3), np.float32)
-    p = fdl.FDLTunedParams(lambdas=(1.0, 0.1))  # the toolbox's: well conditioned, so both solves agree closely
-    frame = fdl._Frame.padded(H, W, 4)
-    spec = fdl._view_spectra(views, frame, np.zeros(3, np.float32), p)
-    u = np.array([[i - 1.0, j - 1.0] for i in range(S) for j in range(T)])
-    system = fdl._layer_system(np.linspace(-1, 1, 5), u, (S, T), frame, p.lambdas)
+    # the toolbox's lambdas: well conditioned, so both solves agree closely
+    system, spec, frame = _small_real_layer_system((1.0, 0.1), n_layers=5, seed=3)
     assert system.gram == "real"
     ref = np.zeros((frame.Hp, frame.Wr, 5, 3), np.complex64)
     got = np.zeros_like(ref)
@@ -315,15 +314,8 @@ def test_fdl_compiled_solve_is_as_accurate_as_the_reference_when_ill_conditioned
     each other, so each is held to a float64 solve: the compiled one within 1.5x of the reference's error."""
     from lfbench_methods import fdl
 
-    rng = np.random.default_rng(5)
-    S = T = 3
-    H = W = 24
     K = 5
-    views = rng.random((S * T, H, W, 3), np.float32)
-    frame = fdl._Frame.padded(H, W, 4)
-    spec = fdl._view_spectra(views, frame, np.zeros(3, np.float32), fdl.FDLTunedParams())
-    u = np.array([[i - 1.0, j - 1.0] for i in range(S) for j in range(T)])
-    system = fdl._layer_system(np.linspace(-1, 1, K), u, (S, T), frame, lambdas)
+    system, spec, frame = _small_real_layer_system(lambdas, n_layers=K, seed=5)
     ref = np.zeros((frame.Hp, frame.Wr, K, 3), np.complex64)
     got = np.zeros_like(ref)
     fdl._solve_rows_real(system, spec, ref, 0, system.n_rows)

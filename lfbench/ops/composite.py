@@ -71,16 +71,17 @@ def composite(
     """
     choice("denominator", denominator, DENOMINATORS)
     choice("foreground_alpha", foreground_alpha, FOREGROUND_ALPHAS)
+    threshold = in_focus_threshold(aperture) + 1e-12  # Eq. 8's |D - d_F| bound
     if jit.enabled():  # one compiled pass, the same float64 arithmetic per pixel (the numpy below is its reference)
         out = np.empty((*np.shape(D), 3), np.float32)
         f32 = lambda x: np.ascontiguousarray(x, dtype=np.float32)  # noqa: E731
-        jit.composite_pixels(f32(centre), np.ascontiguousarray(D), float(focus), float(in_focus_threshold(aperture) + 1e-12),
+        jit.composite_pixels(f32(centre), np.ascontiguousarray(D), float(focus), float(threshold),
                              f32(bg[0]), f32(bg[1]), f32(fg[0]), f32(fg[1]), denominator == "one",
                              foreground_alpha == "binary", _EPS, out)
         return out
     centre = np.asarray(centre, dtype=np.float64)
     # line 8: alpha_F (Eq. 8)
-    aF = (np.abs(np.asarray(D, np.float64) - focus) <= in_focus_threshold(aperture) + 1e-12).astype(np.float64)
+    aF = (np.abs(np.asarray(D, np.float64) - focus) <= threshold).astype(np.float64)
     nb, db = (np.asarray(x, np.float64) for x in bg)
     nf, df = (np.asarray(x, np.float64) for x in fg)
     X = aF if denominator == "alpha_F" else 1.0

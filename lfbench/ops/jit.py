@@ -63,20 +63,20 @@ def _pool(n: int):
     return _POOLS[n]
 
 
-def _jit(fn):
-    return numba.njit(cache=True, nogil=True)(fn) if numba is not None else fn
-
-
 def compiled(fn=None, *, fastmath=False):
-    """The decorator for a method's own compiled loop (cached, GIL released; the plain function without numba).
+    """The decorator of every kernel here and of a method's own compiled loop (cached, GIL released; the plain
+    function without numba).
 
     Call the result only where :func:`enabled`, and keep a numpy reference
-    beside it; ``fastmath`` lets the compiler reorder float sums (SIMD).
+    beside it; ``fastmath`` (numba's flags) lets the compiler reorder float sums (SIMD).
     """
     def wrap(f):
         return numba.njit(cache=True, nogil=True, fastmath=fastmath)(f) if numba is not None else f
 
     return wrap(fn) if fn is not None else wrap
+
+
+_jit = compiled
 
 
 # ------------------------------------------------------------------ forward warp of a disparity map
@@ -448,7 +448,7 @@ def composite_pixels(centre, D, focus, threshold, nb, db, nf, df, plus_one, bina
     """:func:`lfbench.ops.composite.composite` pixel by pixel, in float64 as its reference, into float32 ``out``.
 
     The reference's full-resolution float64 temporaries (about 20 of them)
-    made it memory-bound: 0.1-0.4 s at 1024^2 on the project's machine.
+    made it memory-bound: 0.11-0.12 s at 1024^2 on the project's machine, this 0.01 s.
     """
     H, W = D.shape
     for y in range(H):
