@@ -758,7 +758,7 @@ def _solve_layers(system: _LayerSystem, spec: np.ndarray, params: FDLParams) -> 
     every rectangular grid lfbench renders) is solved by the compiled
     :func:`_real_rows_kernel` (lfbench.ops.jit; per frequency, Cholesky;
     ``LFBENCH_JIT=0`` runs the batched numpy reference): measured at 5x5 x 512^2
-    (83.5k systems of 20 layers, one thread) 1.4-1.7 s -> 0.75-0.95 s, the
+    (83.5k systems of 20 layers, one thread) 1.25-2.9 s (median 1.5) -> 0.76-0.97 s, the
     image within 1e-4 of the reference (tested; near-singular Grams are held to
     a float64 solve instead, as both float32 paths then differ).  What bounds
     it: A^H V, 2 x 20 x 25 x 3 complex products per frequency, about 2 GFlop.
