@@ -363,3 +363,74 @@ def test_composite_compiled_equals_reference(denominator, foreground_alpha, refe
     assert got.dtype == ref.dtype == np.float32 and got.shape == ref.shape
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-6)
     assert np.isfinite(got).all()
+
+
+_RENDER_SIZES = [((18, 23), 3), ((21, 26), 1), ((26, 19), 3), ((19, 19), 1)]
+
+
+@pytest.mark.parametrize("size,channels", _RENDER_SIZES)
+def test_fdl_compiled_render_equals_reference(size, channels, reference):
+    """Eq. 4's layer sum for a disk (the jinc on half the rows, the compiled sum) against the batched product,
+    within float32 rounding of a reordered sum (the reference's BLAS may sum in another order; measured: RGB
+    bit-identical, grey 1.2e-7): odd and even padded heights (the row fold), grey and RGB, a focus on a
+    layer (weight 1), and a centre off the origin (the reference runs there on both paths)."""
+    from lfbench_methods import fdl
+
+    rng = np.random.default_rng(3)
+    S = T = 3
+    H, W = size
+    views = rng.random((S, T, H, W, channels), dtype=np.float32)
+    coords = np.stack(np.meshgrid(np.arange(S), np.arange(T), indexing="ij"), -1).astype(np.float64)
+    p = fdl.FDLTunedParams(pad=3)
+    d = np.linspace(-1.0, 1.0, 6)
+    state = fdl.build_layers(views, coords, d, p)
+    for focus, radius, centre in [(0.37, 1.0, state.origin), (d[2], 0.8, state.origin), (0.1, 1.0, state.origin + 0.5)]:
+        got = fdl.render_layers(state, focus=focus, radius=radius, centre=centre)
+        with reference:
+            ref = fdl.render_layers(state, focus=focus, radius=radius, centre=centre)
+        assert np.abs(got - ref).max() <= 1e-6, focus
+        assert got.shape == (H, W, channels) and np.abs(ref).max() > 0.1
+
+
+def test_fdl_padded_heights_of_both_parities_are_tested():
+    """The render test above must see an odd and an even padded height (the row fold differs)."""
+    from lfbench_methods import fdl
+
+    heights = {fdl._Frame.padded(h, w, 3).Hp % 2 for (h, w), _ in _RENDER_SIZES}
+    assert heights == {0, 1}
+
+
+@pytest.mark.parametrize("shape,level,channels", [((64, 48), 1, 3), ((37, 29), 2, 3), ((5, 3), 3, 1), ((1, 1), 1, 3),
+                                                  ((33, 70), 1, 1)])
+def test_upsample_add_equals_reference_bit_for_bit(shape, level, channels, reference):
+    from lfbench.ops.pyramid import level_shape, upsample_add
+
+    rng = np.random.default_rng(level)
+    a = rng.standard_normal((*level_shape(shape, level), channels)).astype(np.float32)
+    base = rng.standard_normal((*shape, channels)).astype(np.float32)
+    got = base.copy()
+    upsample_add(got, a, level)
+    ref = base.copy()
+    with reference:
+        upsample_add(ref, a, level)
+    assert np.array_equal(got, ref)
+    assert not np.array_equal(got, base)
+
+
+@pytest.mark.parametrize("aperture,bin_px,focus", [(2.0, 1.0, 0.0), (1.0, 1.0, 0.41), (4.0, 0.5, -0.3), (0.5, 2.0, 1.0)])
+def test_compiled_bin_labels_and_bins_equal_reference(aperture, bin_px, focus, reference):
+    """The centre's bin labels (and so disparity_bins' masks, boxes and mean disparities), values on the edges included."""
+    from lfbench.ops.defocus import _bin_labels, disparity_bins
+
+    rng = np.random.default_rng(11)
+    D = rng.uniform(-4, 4, (29, 41))
+    t, w = 1 / (2 * aperture), bin_px / aperture
+    D.flat[:6] = focus + np.array([t, t + w, t + 3 * w, -t, -(t + 2 * w), 0.0])
+    assert np.array_equal(jit.bin_labels(D, focus, aperture, bin_px), _bin_labels(D - focus, aperture, bin_px))
+    got = disparity_bins(D, focus, aperture, bin_px=bin_px)
+    with reference:
+        ref = disparity_bins(D, focus, aperture, bin_px=bin_px)
+    assert len(got) == len(ref) > 2
+    for g, r in zip(got, ref):
+        assert (g.side, g.index, g.delta, g.bbox) == (r.side, r.index, r.delta, r.bbox)
+        assert np.array_equal(g.mask, r.mask)

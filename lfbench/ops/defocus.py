@@ -107,7 +107,7 @@ def disparity_bins(D: np.ndarray, focus: float, aperture: float, *, bin_px: floa
     """
     D = np.asarray(D, dtype=np.float64)
     delta = D - float(focus)
-    codes = _bin_labels(delta, aperture, bin_px)
+    codes = jit.bin_labels(D, focus, aperture, bin_px) if jit.enabled() else _bin_labels(delta, aperture, bin_px)
     flat = codes.ravel()
     valid = flat >= 0
     counts = np.bincount(flat[valid])

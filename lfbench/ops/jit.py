@@ -7,7 +7,9 @@ z-buffered scatter, two hole fills, the bin codes, a sort) and the
 scatter of a bin's pixels through the taps of a clipped kernel (a dense
 crop per view, then one pass per tap); and Eq. 12's composite, about 20
 full-resolution float64 temporaries.  Here each is one loop over the
-pixels.  The numpy functions stay the reference: the tests hold these to
+pixels; so are the multi-scale path's level sums brought back to full
+resolution (:func:`upsample_add`, 27 -> 7 ms per 1024^2 RGB level) and the
+centre's bin labels (:func:`bin_labels`).  The numpy functions stay the reference: the tests hold these to
 them (the warp and the codes exactly, the sums to float32 rounding), and
 ``LFBENCH_JIT=0`` runs everything on the references.
 
@@ -84,31 +86,57 @@ _jit = compiled
 def _fill_holes(buf, along_x):
     """In place: holes (-inf) take the smaller of their nearest valid values left and right on the line
     (along x when ``along_x``, else along y), read from the unfilled buffer; -inf where neither exists."""
+    if along_x:
+        _fill_rows(buf)
+    else:
+        _fill_columns(buf)
+
+
+@_jit
+def _fill_rows(buf):
+    """:func:`_fill_holes` along x, line by line."""
     H, W = buf.shape
-    n_lines, L = (H, W) if along_x else (W, H)
-    src = np.empty(L)
-    left = np.empty(L)
-    for line in range(n_lines):
-        for k in range(L):
-            src[k] = buf[line, k] if along_x else buf[k, line]
+    left = np.empty(W)
+    for y in range(H):
         last = np.inf
-        for k in range(L):
-            v = src[k]
+        for x in range(W):
+            v = buf[y, x]
             if np.isfinite(v):
                 last = v
-            left[k] = last
+            left[x] = last
         nxt = np.inf
-        for k in range(L - 1, -1, -1):
-            v = src[k]
+        for x in range(W - 1, -1, -1):
+            v = buf[y, x]  # read before it is filled (only positions right of x are filled yet)
             if np.isfinite(v):
                 nxt = v
                 continue
-            f = min(left[k], nxt)
-            f = f if np.isfinite(f) else -np.inf
-            if along_x:
-                buf[line, k] = f
-            else:
-                buf[k, line] = f
+            f = min(left[x], nxt)
+            buf[y, x] = f if np.isfinite(f) else -np.inf
+
+
+@_jit
+def _fill_columns(buf):
+    """:func:`_fill_holes` along y, all columns at once in row order (reading a column at a time strides
+    across rows: 3.6x slower at 1024^2, measured): the nearest valid value above each pixel first, then
+    upwards from the bottom with the nearest valid value below."""
+    H, W = buf.shape
+    above = np.empty((H, W))
+    last = np.full(W, np.inf)
+    for y in range(H):
+        for x in range(W):
+            v = buf[y, x]
+            if np.isfinite(v):
+                last[x] = v
+            above[y, x] = last[x]
+    nxt = np.full(W, np.inf)
+    for y in range(H - 1, -1, -1):
+        for x in range(W):
+            v = buf[y, x]  # row y is read before it is filled; the rows below were read before theirs
+            if np.isfinite(v):
+                nxt[x] = v
+                continue
+            f = min(above[y, x], nxt[x])
+            buf[y, x] = f if np.isfinite(f) else -np.inf
 
 
 @_jit
@@ -156,16 +184,12 @@ def warp_disparity(D: np.ndarray, offset, shift) -> np.ndarray:
 
 # ------------------------------------------------------------------ bin codes and their pixel lists
 @_jit
-def _codes_and_order(Dw, focus, t, w):
-    """Per pixel the code of :func:`lfbench.ops.defocus._bin_labels` (-1 in focus), and the pixels in a
-    stable order by code (a counting sort): ``(order int32, starts int64[n_codes + 2])``, code c's pixels
-    at ``order[starts[c + 1]:starts[c + 2]]``."""
-    H, W = Dw.shape
-    n = H * W
-    codes = np.empty(n, np.int64)
+def _label_pixels(D, focus, t, w, codes):
+    """``codes`` (flat, int64) = :func:`lfbench.ops.defocus._bin_labels` of ``D - focus`` (t, w: its threshold and
+    bin width); returns the largest code (-1 when every pixel is in focus)."""
     top = -1
-    for i in range(n):
-        delta = Dw.flat[i] - focus
+    for i in range(D.size):
+        delta = D.flat[i] - focus
         mag = abs(delta)
         c = -1
         if mag > t:
@@ -176,6 +200,25 @@ def _codes_and_order(Dw, focus, t, w):
         codes[i] = c
         if c > top:
             top = c
+    return top
+
+
+def bin_labels(D: np.ndarray, focus: float, aperture: float, bin_px: float) -> np.ndarray:
+    """:func:`lfbench.ops.defocus._bin_labels` of ``D - focus``, compiled (int64, D's shape; equal to it, tested)."""
+    D = np.ascontiguousarray(D, dtype=np.float64)
+    codes = np.empty(D.shape, np.int64)
+    _label_pixels(D, float(focus), 1.0 / (2.0 * float(aperture)), float(bin_px) / float(aperture), codes.reshape(-1))
+    return codes
+
+
+@_jit
+def _codes_and_order(Dw, focus, t, w):
+    """Per pixel the code of :func:`lfbench.ops.defocus._bin_labels` (-1 in focus), and the pixels in a
+    stable order by code (a counting sort): ``(order int32, starts int64[n_codes + 2])``, code c's pixels
+    at ``order[starts[c + 1]:starts[c + 2]]``."""
+    n = Dw.size
+    codes = np.empty(n, np.int32)  # < 8 max(H, W) + 2: the request's CoC bound (<= the image) and bin_px >= 0.25
+    top = _label_pixels(Dw, focus, t, w, codes)
     starts = np.zeros(top + 3, np.int64)
     for i in range(n):
         starts[codes[i] + 2] += 1
@@ -312,22 +355,34 @@ def add_rows(buf: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> None:
 
 # ------------------------------------------------------------------ multi-scale: a bin's pixels aligned onto a level
 @_jit
+def _row_of(p, r, base, W):
+    """Row of flat pixel ``p`` by stepping on from row ``r`` (starting at ``base = r W``): no division for
+    ascending pixels (a bin's, as :func:`bin_pixel_index` lists them), one for a step back."""
+    if p < base:
+        r = p // W
+        base = r * W
+    while p >= base + W:
+        r += 1
+        base += W
+    return r, base
+
+
+@_jit
 def _aligned_level_pixels(view, idx, W, ay, ax, lvl, eps):
     n = len(idx)
     fay, fax = np.floor(ay), np.floor(ax)
     fy, fx = np.float32(ay - fay), np.float32(ax - fax)
     iy, ix = int(fay), int(fax)
-    y1 = np.empty(n, np.int64)
-    x1 = np.empty(n, np.int64)
     ymin = xmin = 1 << 62
     ymax = xmax = -(1 << 62)
+    r, base = 0, 0
     for i in range(n):
-        y1[i] = idx[i] // W + iy
-        x1[i] = idx[i] % W + ix
-        ymin = min(ymin, y1[i])
-        ymax = max(ymax, y1[i])
-        xmin = min(xmin, x1[i])
-        xmax = max(xmax, x1[i])
+        r, base = _row_of(idx[i], r, base, W)
+        y1, x1 = r + iy, idx[i] - base + ix
+        ymin = min(ymin, y1)
+        ymax = max(ymax, y1)
+        xmin = min(xmin, x1)
+        xmax = max(xmax, x1)
     ly0, lx0 = ymin >> lvl, xmin >> lvl
     gh = ((ymax + 1) >> lvl) - ly0 + 1
     gw = ((xmax + 1) >> lvl) - lx0 + 1
@@ -335,20 +390,27 @@ def _aligned_level_pixels(view, idx, W, ay, ax, lvl, eps):
     box = np.float32(1.0 / (1 << (2 * lvl)))
     wy = (np.float32(1) - fy, fy)
     wx = (np.float32(1) - fx, fx)
+    w = np.empty((2, 2), np.float32)
+    for dy in range(2):
+        for dx in range(2):
+            w[dy, dx] = wy[dy] * wx[dx] * box
+    r, base = 0, 0
     for i in range(n):
         p = idx[i]
+        r, base = _row_of(p, r, base, W)
+        y1, x1 = r + iy, p - base + ix
         v0, v1, v2 = view[p, 0], view[p, 1], view[p, 2]
         for dy in range(2):
-            qy = ((y1[i] + dy) >> lvl) - ly0
+            qy = ((y1 + dy) >> lvl) - ly0
             for dx in range(2):
-                w = wy[dy] * wx[dx] * box
-                if w == 0:
+                wk = w[dy, dx]
+                if wk == 0:
                     continue
-                qx = ((x1[i] + dx) >> lvl) - lx0
-                L[qy, qx, 0] += w * v0
-                L[qy, qx, 1] += w * v1
-                L[qy, qx, 2] += w * v2
-                L[qy, qx, 3] += w
+                qx = ((x1 + dx) >> lvl) - lx0
+                L[qy, qx, 0] += wk * v0
+                L[qy, qx, 1] += wk * v1
+                L[qy, qx, 2] += wk * v2
+                L[qy, qx, 3] += wk
     k = 0
     for qy in range(gh):
         for qx in range(gw):
@@ -440,6 +502,30 @@ def gather_scatter(flat: np.ndarray, ch: int, cw: int, view: np.ndarray, y, x, w
         _gather_scatter(src, W, y, x, wv, int(dy), int(dx), int(ch), int(cw), flat, ty, tx, tw, i0, i1, r0, r1)
 
     _on_row_bands(run, ch, len(y), ty, y, int(dy))
+
+
+# ------------------------------------------------------------------ a level's sums back at full resolution
+@_jit
+def upsample_add(out, a, iy0, iy1, ty, ix0, ix1, tx):
+    """``out += upsample(a)`` (:func:`lfbench.ops.pyramid.upsample_add`): per output row the level rows
+    interpolated (float32, as the reference's pass along y), then along x, added into ``out``."""
+    H, W, C = out.shape
+    w = a.shape[1]
+    row = np.empty((w, C), np.float32)
+    one = np.float32(1.0)
+    for y in range(H):
+        t = ty[y]
+        u = one - t
+        r0, r1 = iy0[y], iy1[y]
+        for x in range(w):
+            for c in range(C):
+                row[x, c] = a[r0, x, c] * u + a[r1, x, c] * t
+        for x in range(W):
+            t2 = tx[x]
+            u2 = one - t2
+            c0, c1 = ix0[x], ix1[x]
+            for c in range(C):
+                out[y, x, c] += row[c0, c] * u2 + row[c1, c] * t2
 
 
 # ------------------------------------------------------------------ Eq. 12, one pass over the pixels

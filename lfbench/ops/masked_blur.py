@@ -40,7 +40,7 @@ from scipy.ndimage import convolve1d
 import cv2
 
 from lfbench.ops import jit
-from lfbench.ops.pyramid import upsample
+from lfbench.ops.pyramid import upsample_add
 from lfbench.ops.shift import sample_shifted
 
 _SPARSE_MAX_TAPS = 2  # non-separable kernels: sparse scatter up to this many taps, else the accumulator (measured fastest on 5x5 and 9x9 x 512^2)
@@ -477,6 +477,6 @@ class LayerSums:
                 num += n
                 den += d
             else:
-                num += upsample(n, lvl, shape)
-                den += upsample(d[..., None], lvl, shape)[..., 0]
+                upsample_add(num, n, lvl)
+                upsample_add(den[..., None], d[..., None], lvl)
         return num, np.maximum(den, 0)

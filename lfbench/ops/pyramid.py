@@ -44,13 +44,17 @@ def downsample_mask(mask: np.ndarray, box: tuple[int, int, int, int], level: int
     return soft, (r0 // s, -(-r1 // s), c0 // s, -(-c1 // s))
 
 
-def _up_axis(a: np.ndarray, axis: int, n: int, s: int) -> np.ndarray:
-    m = a.shape[axis]
+def _up_table(m: int, n: int, s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(i0, i1, t): output pixel k of ``n`` reads level pixels i0[k], i1[k] of ``m`` with weights 1 - t[k], t[k]."""
     x = (np.arange(n) - (s - 1) / 2.0) / s  # full-res pixel centre in level coordinates
     x = np.clip(x, 0, m - 1)
     i0 = np.floor(x).astype(np.int64)
     i1 = np.minimum(i0 + 1, m - 1)
-    t = (x - i0).astype(np.float32)
+    return i0, i1, (x - i0).astype(np.float32)
+
+
+def _up_axis(a: np.ndarray, axis: int, n: int, s: int) -> np.ndarray:
+    i0, i1, t = _up_table(a.shape[axis], n, s)
     shape = [1] * a.ndim
     shape[axis] = n
     t = t.reshape(shape)
@@ -69,6 +73,24 @@ def upsample(a: np.ndarray, level: int, shape: tuple[int, int]) -> np.ndarray:
     s = 2**level
     a = _up_axis(a, 0, shape[0], s)
     return _up_axis(a, 1, shape[1], s).astype(np.float32)
+
+
+def upsample_add(out: np.ndarray, a: np.ndarray, level: int) -> None:
+    """``out += upsample(a, level, out.shape[:2])`` for float32 ``(H, W, C)`` ``out`` and ``(h, w, C)`` ``a``.
+
+    Compiled (:mod:`lfbench.ops.jit`: one pass, no full-resolution
+    temporaries; the same float32 products and sums, bit for bit: tested),
+    else the numpy reference.
+    """
+    from lfbench.ops import jit
+
+    H, W = out.shape[:2]
+    if not jit.enabled():
+        out += upsample(a, level, (H, W))
+        return
+    s = 2**level
+    ty, tx = _up_table(a.shape[0], H, s), _up_table(a.shape[1], W, s)
+    jit.upsample_add(out, np.ascontiguousarray(a, np.float32), *ty, *tx)
 
 
 class Pyramid:

@@ -8,7 +8,8 @@ centre cannot see - filled from the farther neighbour, i.e. the paper's
 view synthesis by disparity warping, :func:`lfbench.ops.forward_warp.warp_disparity`),
 so the method still needs the centre's disparity alone.  The warp costs one
 z-buffered scatter, a hole fill and a sort per view (about 13 ms per 512^2
-view; compiled, :mod:`lfbench.ops.jit`: about 3.5 ms).
+view; compiled, :mod:`lfbench.ops.jit`: about 3.5 ms, and 15-18 ms per 1024^2
+view, where filling along columns row by row and int32 codes took it from 19-30 ms).
 
 ``masks="centre"`` keeps the first reading: the centre view's bin mask
 moved to each view's copy of it (``alpha_d(y + o (d - d_F))``,

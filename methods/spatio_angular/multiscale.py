@@ -16,7 +16,7 @@ The paper's ``l = log_sigma(d)`` is read as ``log_{1/sigma}|d - d_F|`` (its
 only non-negative reading) rounded up so that the cell bound holds; the
 number of levels follows from the largest |d - d_F| (the paper's n).  Each
 level's numerator/denominator (Eq. 11) is brought back to full resolution by
-linear interpolation before Eq. 12 (:func:`lfbench.ops.pyramid.upsample`).
+linear interpolation before Eq. 12 (:func:`lfbench.ops.pyramid.upsample_add`).
 Where every bin has |d - d_F| <= max_cell_px all bins sit at level 0 and the
 result equals ``spatio_angular`` exactly (tested).
 
@@ -170,14 +170,18 @@ def aligned_bin(b: Bin, lvl: int, shifted: ShiftedViews, settings: "BlurSettings
     kernels = view_kernels(all_off, delta, compensated_aperture(settings.aperture, delta, lvl), settings.shape,
                            residuals=np.round(all_od) - all_od, supersample=settings.supersample).take(rows)
     empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4), np.float32))
+    todo = [n for n, vp in enumerate(view_pixels)
+            if kernels.kernels[n] is not None and len(vp.get(b.code, ())) > 0]
+    # views are independent: on lfbench.ops.jit's threads when compiled (the same arrays whatever the count)
+    got = dict(zip(todo, jit.map_threads(
+        lambda n: aligned_level_pixels(view_pixels[n][b.code], views[n], lvl, a_full[n]), todo)))
     pix, pvals, ext = [], [], []
-    for n, vp in enumerate(view_pixels):
-        idx = vp.get(b.code)
-        if kernels.kernels[n] is None or idx is None or len(idx) == 0:
+    for n in range(len(view_pixels)):
+        if n not in got:
             pix.append(empty[:2] + (None,))
             pvals.append(empty[2])
             continue
-        y, x, v = aligned_level_pixels(idx, views[n], lvl, a_full[n])
+        y, x, v = got[n]
         pix.append((y, x, None))
         pvals.append(v)
         ext.append((y[0] - t_[n, 0], y[-1] - t_[n, 0], x.min() - t_[n, 1], x.max() - t_[n, 1]))

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lfbench.ops import jit
 from lfbench.ops.aperture import Aperture
 from lfbench.ops.shift import sample_shifted
 
@@ -60,10 +61,14 @@ def shift_to_focus(lf, request, shape: Aperture, border: str, rows: slice | None
     sel = np.arange(len(idx))[rows] if rows is not None else np.arange(len(idx))
     H, W = lf.image_shape
     views = np.empty((len(sel), H, W, 3), np.float32)
-    for n, m in enumerate(sel):
+
+    def one(n: int) -> None:
+        m = sel[n]
         i, j = idx[m]
         # Eq. 9, whole pixels: I_{ij}(k - round((i - i_r) d_F), l - round((j - j_r) d_F))
         views[n] = sample_shifted(lf.views[i, j], -all_q[m, 0], -all_q[m, 1], interpolation="nearest", border=border)
+
+    jit.map_threads(one, list(range(len(sel))))  # memory-bound copies, independent views
     if rows is None:
         return ShiftedViews(views, all_offsets, all_q, all_frac)
     return ShiftedViews(views, all_offsets[sel], all_q[sel], all_frac[sel], all_offsets, all_frac, sel)
