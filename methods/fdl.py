@@ -1367,8 +1367,10 @@ def _disk_sum_compiled(state: FDLState, q: np.ndarray, focus: float, radius: flo
     ``0..Hp//2`` only - row m > Hp//2 has the frequency -fy of row Hp - m and
     the same |w|, so the same float32 values - into a (K, Hp//2 + 1, Wr)
     float32 table, and one compiled pass per band of rows sums the layers.
-    Measured at 5x5 x 512^2 (K = 20, 576 x 289 frequencies): 0.076-0.087 s per
-    render -> see ``lfbench bench``.
+    Measured at 5x5 x 512^2 (K = 20, 576 x 289 frequencies, 2 threads, the two
+    paths alternated in one process): 0.093-0.114 s per render -> 0.046-0.053 s,
+    of which the jinc table is about half and the sum (80 MB of layer spectra
+    read) most of the rest.
     """
     Hp, Wr, K, C = state.spectra.shape
     d = state.disparities
