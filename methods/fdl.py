@@ -1383,7 +1383,7 @@ def _disk_sum_compiled(state: FDLState, q: np.ndarray, focus: float, radius: flo
         table[k] = 1.0 if s == 0 else jinc(qh * np.float32(abs(s)))
 
     out = np.empty((Hp, Wr, C), np.complex64)
-    spectra, flat = state.spectra.view(np.float32), out.view(np.float32)  # (re, im) pairs
+    spectra, flat = np.ascontiguousarray(state.spectra).view(np.float32), out.view(np.float32)  # (re, im) pairs
     bounds = np.linspace(0, Hp, max(1, state.workers) + 1).round().astype(int)
 
     def band(p: int) -> None:
