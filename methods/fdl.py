@@ -853,11 +853,14 @@ def _view_mean(views: np.ndarray, color_space: str) -> np.ndarray:
     every value without a temporary of their size).
     """
     C = views.shape[-1]
-    # column sums of rows of W C values in float64 (numpy vectorises a reduction along axis 0), then the
-    # W pixels folded: 0.11 s -> 0.016 s at 5x5 x 512^2 against np.mean over the leading axes (same float64 sums
-    # in another order)
-    rows = views.reshape(-1, views.shape[-2] * C)  # (S T H, W C)
-    total = rows.sum(axis=0, dtype=np.float64).reshape(-1, C).sum(axis=0) / (views.size // C)
+    if views.flags.c_contiguous:
+        # column sums of rows of W C values in float64 (numpy vectorises a reduction along axis 0), then the
+        # W pixels folded: 0.11 s -> 0.016 s at 5x5 x 512^2 against np.mean over the leading axes (the same
+        # float64 sums in another order); a strided input is not copied for it
+        rows = views.reshape(-1, views.shape[-2] * C)  # (S T H, W C)
+        total = rows.sum(axis=0, dtype=np.float64).reshape(-1, C).sum(axis=0) / (views.size // C)
+    else:
+        total = np.mean(views, axis=tuple(range(views.ndim - 1)), dtype=np.float64)
     if not np.isfinite(total).all():
         raise ValueError("fdl: views contain NaN or Inf values")
     m = total.astype(np.float32)

@@ -486,3 +486,20 @@ def test_regulariser_matches_toolbox_form():
     np.testing.assert_allclose(g10, g, rtol=1e-12)
     one = fdl.regulariser(np.array([0.3]), np.array([0.0]), [0.7], (2.0, 0.1), 4)
     np.testing.assert_allclose(one[0, 0], [2.0 * 0.005 * 4 * 1], rtol=1e-12)  # a single layer: l2 term only
+
+
+def test_view_mean_is_the_float64_mean_for_contiguous_and_strided_views():
+    """m of Eq. 1 by column sums (contiguous views) or np.mean (a strided view, not copied): both the mean."""
+    from lfbench_methods import fdl
+
+    rng = np.random.default_rng(5)
+    wide = rng.random((3, 2, 9, 14, 3), dtype=np.float32)
+    strided = wide[:, :, :, ::2]
+    contiguous = np.ascontiguousarray(strided)
+    expected = strided.astype(np.float64).mean(axis=(0, 1, 2, 3))
+    for v in (strided, contiguous):
+        assert np.allclose(fdl._view_mean(v, "linear"), expected, rtol=1e-7, atol=0)
+    bad = contiguous.copy()
+    bad[1, 1, 4, 3, 2] = np.inf
+    with pytest.raises(ValueError, match="NaN or Inf"):
+        fdl._view_mean(bad, "linear")

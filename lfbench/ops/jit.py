@@ -9,9 +9,10 @@ crop per view, then one pass per tap); and Eq. 12's composite, about 20
 full-resolution float64 temporaries.  Here each is one loop over the
 pixels; so are the multi-scale path's level sums brought back to full
 resolution (:func:`upsample_add`, 27 -> 7 ms per 1024^2 RGB level) and the
-centre's bin labels (:func:`bin_labels`).  The numpy functions stay the reference: the tests hold these to
-them (the warp and the codes exactly, the sums to float32 rounding), and
-``LFBENCH_JIT=0`` runs everything on the references.
+centre's bin labels (:func:`bin_labels`).  The numpy functions stay the
+reference: the tests hold these to them (the warp and the codes exactly,
+the sums to float32 rounding), and ``LFBENCH_JIT=0`` runs everything on
+the references.
 
 Kernels are compiled on first use and cached next to this file
 (``cache=True``; about 2 s once per machine and version).  Each kernel is
@@ -185,7 +186,7 @@ def warp_disparity(D: np.ndarray, offset, shift) -> np.ndarray:
 # ------------------------------------------------------------------ bin codes and their pixel lists
 @_jit
 def _label_pixels(D, focus, t, w, codes):
-    """``codes`` (flat, int64) = :func:`lfbench.ops.defocus._bin_labels` of ``D - focus`` (t, w: its threshold and
+    """``codes`` (flat, any int type) = :func:`lfbench.ops.defocus._bin_labels` of ``D - focus`` (t, w: its threshold and
     bin width); returns the largest code (-1 when every pixel is in focus)."""
     top = -1
     for i in range(D.size):

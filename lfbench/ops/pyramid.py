@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from lfbench.ops import jit
+
 
 def level_shape(shape: tuple[int, int], level: int) -> tuple[int, int]:
     """``(h, w)`` of level ``level`` of an image of ``shape`` (each halving rounds up)."""
@@ -82,8 +84,6 @@ def upsample_add(out: np.ndarray, a: np.ndarray, level: int) -> None:
     temporaries; the same float32 products and sums, bit for bit: tested),
     else the numpy reference.
     """
-    from lfbench.ops import jit
-
     H, W = out.shape[:2]
     if not jit.enabled():
         out += upsample(a, level, (H, W))
