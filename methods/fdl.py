@@ -772,13 +772,20 @@ def _solve_layers(system: _LayerSystem, spec: np.ndarray, params: FDLParams) -> 
     else:
         solve = _solve_rows_complex
     blocks = [(a, min(system.n_rows, a + rows)) for a in range(0, system.n_rows, rows)]
-    if params.workers > 1 and len(blocks) > 1:
-        with ThreadPoolExecutor(params.workers) as pool:
-            list(pool.map(lambda ab: solve(system, spec, out, *ab), blocks))
-    else:
-        for a, b in blocks:
-            solve(system, spec, out, a, b)
+    _on_workers(params.workers, lambda ab: solve(system, spec, out, *ab), blocks)
     return out
+
+
+def _on_workers(workers: int, fn, items) -> None:
+    """``fn(x)`` for every x of ``items``, on ``workers`` threads when there are several of both (numpy,
+    scipy.special, the FFT and the compiled kernels release the GIL), else in order on this thread."""
+    items = list(items)
+    if workers > 1 and len(items) > 1:
+        with ThreadPoolExecutor(workers) as pool:
+            list(pool.map(fn, items))
+    else:
+        for x in items:
+            fn(x)
 
 
 def build_layers(views: np.ndarray, view_coords: np.ndarray, disparities, params: FDLParams) -> FDLState:
@@ -1344,12 +1351,7 @@ def render_layers(state: FDLState, *, focus: float, radius: float, centre, apert
         spec = _disk_sum_compiled(state, q, focus, radius)
     else:
         weights = np.empty((Hr, Wr, 1, K), dtype=np.complex64)
-        if state.workers > 1 and K > 1:  # scipy.special and numpy release the GIL
-            with ThreadPoolExecutor(state.workers) as pool:
-                list(pool.map(layer_weight, range(K)))
-        else:
-            for k in range(K):  # K whole-spectrum array operations, no loop over frequencies
-                layer_weight(k)
+        _on_workers(state.workers, layer_weight, range(K))  # K whole-spectrum array operations
         spec = (weights @ state.spectra)[:, :, 0, :]  # sum_k W_k L_k: (Hp, Wr, C)
     img = sfft.irfft2(spec, s=(Hp, Wp), axes=(0, 1), workers=state.workers)
     top, left = state.offset
@@ -1392,14 +1394,8 @@ def _disk_sum_compiled(state: FDLState, q: np.ndarray, focus: float, radius: flo
     def band(p: int) -> None:
         _disk_sum_kernel(table, spectra, flat, int(bounds[p]), int(bounds[p + 1]))
 
-    if state.workers > 1:
-        with ThreadPoolExecutor(state.workers) as pool:
-            list(pool.map(layer, range(K)))
-            list(pool.map(band, range(len(bounds) - 1)))
-    else:
-        for k in range(K):
-            layer(k)
-        band(0)
+    _on_workers(state.workers, layer, range(K))
+    _on_workers(state.workers, band, range(len(bounds) - 1))
     return out
 
 

@@ -204,11 +204,16 @@ def _label_pixels(D, focus, t, w, codes):
     return top
 
 
+def _bin_steps(aperture: float, bin_px: float) -> tuple[float, float]:
+    """(t, w) of :func:`lfbench.ops.defocus._bin_labels`: the in-focus threshold 1 / (2 rho_A) and the bin width."""
+    return 1.0 / (2.0 * float(aperture)), float(bin_px) / float(aperture)
+
+
 def bin_labels(D: np.ndarray, focus: float, aperture: float, bin_px: float) -> np.ndarray:
     """:func:`lfbench.ops.defocus._bin_labels` of ``D - focus``, compiled (int64, D's shape; equal to it, tested)."""
     D = np.ascontiguousarray(D, dtype=np.float64)
     codes = np.empty(D.shape, np.int64)
-    _label_pixels(D, float(focus), 1.0 / (2.0 * float(aperture)), float(bin_px) / float(aperture), codes.reshape(-1))
+    _label_pixels(D, float(focus), *_bin_steps(aperture, bin_px), codes.reshape(-1))
     return codes
 
 
@@ -236,9 +241,8 @@ def _codes_and_order(Dw, focus, t, w):
 
 def bin_pixel_index(D_view: np.ndarray, focus: float, aperture: float, bin_px: float) -> dict[int, np.ndarray]:
     """``{bin code: flat pixel indices}`` of one view's disparity map (codes as :func:`lfbench.ops.defocus.bin_codes`)."""
-    t = 1.0 / (2.0 * float(aperture))
-    w = float(bin_px) / float(aperture)
-    order, starts = _codes_and_order(np.ascontiguousarray(D_view, dtype=np.float64), float(focus), t, w)
+    order, starts = _codes_and_order(np.ascontiguousarray(D_view, dtype=np.float64), float(focus),
+                                     *_bin_steps(aperture, bin_px))
     return {c: order[starts[c + 1]:starts[c + 2]] for c in range(len(starts) - 2) if starts[c + 2] > starts[c + 1]}
 
 
