@@ -10,7 +10,7 @@ from lfbench.core.geometry import GridGeometry
 from lfbench.core.lightfield import LightField, Reference, load
 from lfbench.refocusing.request import FocusOutsideRangeWarning, Request, Result, refocus, refocus_timed
 from lfbench.refocusing.registry import METHODS, Needs, register_method
-from lfbench.evaluate.regions import regions
+from lfbench.core.regions import regions
 
 __version__ = "0.1.0"
 

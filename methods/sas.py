@@ -29,7 +29,7 @@ class SASParams(ShiftSumParams):
 
 @register_method("sas", params=SASParams, needs="none", summary="shift-and-sum over the views inside the aperture (Eq. 9 + mean)")
 def sas(lf, request, params):
-    shape = Aperture(params.aperture_shape, blades=params.blades, rotation=params.rotation)
+    shape = Aperture.of(params)
     o = request.offsets
     inside = shape.contains(o[..., 0], o[..., 1], request.aperture)  # views whose position is in A(rho_A)
     acc = np.zeros((*lf.image_shape, 3), np.float64)

@@ -94,7 +94,7 @@ def coc_kernel(delta: float, aperture: float, shape: Aperture, supersample: int)
 @register_method("sibr", params=SIBRParams, needs="centre",
                  summary="single-image depth-based bokeh (multi-scale filter on the centre view)")
 def sibr(lf, request, params):
-    shape = Aperture(params.aperture_shape, blades=params.blades, rotation=params.rotation)
+    shape = Aperture.of(params)
     rho_A, d_F = request.aperture, request.focus
     D = np.asarray(request.disparity, dtype=np.float64)
     centre = all_in_focus_image(lf, request.centre)

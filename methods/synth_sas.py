@@ -137,7 +137,7 @@ def synth_sas(lf, request, params):
     positions, is_input = _lattice(lf.grid_shape, density)
     centre = np.asarray(request.centre, np.float64) - origin  # the refocus position in grid index units
     offsets = positions - centre  # (p_i - i_r, p_j - j_r)
-    shape = Aperture(params.aperture_shape, blades=params.blades, rotation=params.rotation)
+    shape = Aperture.of(params)
     inside = shape.contains(offsets[:, 0], offsets[:, 1], request.aperture)  # positions in A(rho_A)
     synth = _Synthesiser(lf, np.asarray(request.disparity), centre, params.visibility_tolerance)
     acc = np.zeros((*lf.image_shape, 3), np.float64)

@@ -118,15 +118,16 @@ def test_matching_blur_rule():
 
 @pytest.mark.render
 def test_render_with_camera_blur_derives_from_the_one_sharp_render(tmp_path):
-    from lfbench.render.grid import RenderArgumentError, cache_key, render_lightfield
+    from lfbench.render.grid import RenderArgumentError, RenderOptions, cache_key, render_lightfield
     from tests.test_scenes import write_scene, write_sidecar
 
     xml = write_scene(tmp_path / "plane.xml", [(3.0, 1.5, "gravel")])
     write_sidecar(tmp_path / "plane.toml", purpose="test plane", views=3, size=48, baseline=0.02,
                   focus_distance=3.0, fov=40.0)
     cache = tmp_path / "cache"
-    sharp = render_lightfield(xml, cache_dir=cache, progress=False, references=[(0.0, 1.0)])
-    blurred = render_lightfield(xml, cache_dir=cache, progress=False, references=[(0.0, 1.0)], camera_blur=0.7)
+    options = RenderOptions(cache_dir=cache, progress=False)
+    sharp = render_lightfield(xml, references=[(0.0, 1.0)], options=options)
+    blurred = render_lightfield(xml, references=[(0.0, 1.0)], camera_blur=0.7, options=options)
     assert blurred.meta["cache_hit"] and len(list((cache / "lightfields").iterdir())) == 1
     assert np.array_equal(blurred.views[0, 1], gaussian_mtf(sharp.views[0, 1], 0.7))
     assert np.array_equal(blurred.references[0].image, gaussian_mtf(sharp.references[0].image, 0.7))
@@ -135,7 +136,7 @@ def test_render_with_camera_blur_derives_from_the_one_sharp_render(tmp_path):
     assert sharp.meta["cache_key"] == cache_key(xml) == cache_key(xml, camera_blur=0.0)
     assert blurred.meta["cache_key"] == cache_key(xml, camera_blur=0.7) != sharp.meta["cache_key"]
     with pytest.raises(RenderArgumentError, match="^camera_blur must be"):
-        render_lightfield(xml, cache_dir=cache, progress=False, camera_blur=-1.0)
+        render_lightfield(xml, camera_blur=-1.0, options=options)
 
 
 def test_scene_key_takes_the_blur_and_keeps_sharp_keys(tmp_path):

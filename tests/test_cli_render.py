@@ -48,6 +48,8 @@ def test_doctor(capsys):
         (["planes", "--preset", "imax"], "--preset"),
         (["planes", "--preset", "hci", "--full"], "--full"),
         (["planes", "--ref", "0"], "--ref"),
+        (["planes", "--camera-blur", "x"], "--camera-blur"),
+        (["planes", "--camera-blur", "-1"], "--camera-blur must be a Gaussian sigma"),
         (["planes", "--out", "/proc/lfbench-out"], "--out"),
     ],
 )
@@ -116,6 +118,15 @@ def test_negative_reference_focus_is_accepted(argv):
     assert [float(v) for v in args.ref[0].split(",")] == [-0.5, 2.0] and args.ref[1] == "0,1"
 
 
+@pytest.mark.parametrize("text", ["-0.5", "-1e-3", "-.5"])
+def test_negative_focus_is_a_value_the_library_refuses(capsys, tmp_path, text):
+    args = build_parser().parse_args(["render", "planes", "--focus", text, "--ref", "0,1"])
+    assert args.focus == text and args.ref == ["0,1"]
+    code, _, err = run(capsys, "render", "planes", "--focus", text, "--cache", str(tmp_path))
+    assert code == 2
+    _one_line_error(err, f"--focus must be a finite depth > 0 (scene units from the camera plane), got {float(text)!r}")
+
+
 def test_malformed_and_missing_xml(capsys, tmp_path):
     bad = tmp_path / "bad.xml"
     bad.write_text("<scene version='3.0.0'><shape type='sphere'>")
@@ -164,11 +175,12 @@ def test_console_script_entry_point(tmp_path):
     r = subprocess.run([sys.executable, "-m", "lfbench", "render", "planes", "--size", "0"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
-    assert r.stderr.strip().splitlines() == ["lfbench render: error: --size must be > 0, got 0"]
+    assert r.stderr.strip().splitlines() == ["lfbench render: error: --size must be >= 1, got 0"]
 
 
+@pytest.mark.render
 def test_scene_without_integrator_through_the_cli(tmp_path):
-    """A real process (it used to die with SIGSEGV, exit 139): no <integrator>, no sidecar."""
+    """A real process renders a scene with no <integrator> and no sidecar (a None integrator would crash Mitsuba)."""
     xml = write_scene(tmp_path / "bare.xml", [(2.0, 0.5, "checker")], integrator=False)
     r = subprocess.run([sys.executable, "-m", "lfbench", "render", str(xml), "--views", "2", "--size", "16",
                         "--cache", str(tmp_path / "c"), "--quiet"], capture_output=True, text=True, timeout=300)

@@ -18,7 +18,7 @@ from lfbench.estimate import (
     estimate_with_confidence,
     registry,
 )
-from lfbench.estimate.registry import EstimatorRegistry
+from lfbench.estimate.registry import EstimatorRegistry, PluginNameError
 from tests.conftest import plane_lightfield
 
 PLUGIN = '''
@@ -157,3 +157,13 @@ def test_duplicate_name_is_an_error():
         ESTIMATORS.register("flow")(lambda lf, p: None)
     with pytest.raises(TypeError, match="must be a dataclass"):
         reg.register("no_dataclass", params=dict)
+
+
+@pytest.mark.parametrize("name", ["", 5, "my estimator/../x", "a b", ".hidden"])
+def test_bad_names_are_refused_with_the_registries_message(name):
+    with pytest.raises(PluginNameError, match=r"estimator name .* is not valid: it must be a non-empty string"):
+        ESTIMATORS.register(name)
+    reg = EstimatorRegistry()
+    reg._loaded = True
+    reg.register("flow-v2.1")(lambda lf, p: None)
+    assert reg.names() == ["flow-v2.1"]

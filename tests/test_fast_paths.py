@@ -1,4 +1,4 @@
-"""OpenCV fast paths of the building blocks against their scipy/numpy references (issue #12: <= 1e-4)."""
+"""OpenCV fast paths of the building blocks against their scipy/numpy references (within 1e-4)."""
 
 from __future__ import annotations
 

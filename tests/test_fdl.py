@@ -1,4 +1,4 @@
-"""Fourier Disparity Layers (methods/fdl.py): reconstruction, refocus, degenerate input, memory.
+"""Fourier Disparity Layers (methods/fdl/): reconstruction, refocus, degenerate input, memory.
 
 Light fields are built from arrays with exact Fourier shifts of band-limited
 textures (as tests/conftest.py does), so the expected images are known
@@ -20,7 +20,7 @@ import lfbench
 from lfbench.core.imaging import psnr
 from lfbench.ops.aperture import Aperture
 from lfbench.ops.shift import shift_views
-from lfbench.render.grid import render_lightfield
+from lfbench.render.grid import RenderOptions, render_lightfield
 from lfbench_methods import fdl
 
 from .conftest import plane_lightfield
@@ -174,7 +174,7 @@ def test_reconstructs_rendered_scene(setting, worst):
     (0.01, 0.01), 33.0 / 35.5 dB at the toolbox's (1, 0.1) (the toolbox
     itself: 35 / 32 dB at the same two settings).
     """
-    lf = render_lightfield("planes", views=5, size=128, progress=False)
+    lf = render_lightfield("planes", views=5, size=128, options=RenderOptions(progress=False))
     assert lf.centre_disparity is not None, "the rendered light field must carry its disparity"
     p = fdl.FDLParams(**UNIFORM[setting])
     state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
@@ -490,7 +490,7 @@ def test_regulariser_matches_toolbox_form():
 
 def test_view_mean_is_the_float64_mean_for_contiguous_and_strided_views():
     """m of Eq. 1 by column sums (contiguous views) or np.mean (a strided view, not copied): both the mean."""
-    from lfbench_methods import fdl
+    from lfbench_methods.fdl import spectra
 
     rng = np.random.default_rng(5)
     wide = rng.random((3, 2, 9, 14, 3), dtype=np.float32)
@@ -498,8 +498,8 @@ def test_view_mean_is_the_float64_mean_for_contiguous_and_strided_views():
     contiguous = np.ascontiguousarray(strided)
     expected = strided.astype(np.float64).mean(axis=(0, 1, 2, 3))
     for v in (strided, contiguous):
-        assert np.allclose(fdl._view_mean(v, "linear"), expected, rtol=1e-7, atol=0)
+        assert np.allclose(spectra.view_mean(v, "linear"), expected, rtol=1e-7, atol=0)
     bad = contiguous.copy()
     bad[1, 1, 4, 3, 2] = np.inf
     with pytest.raises(ValueError, match="NaN or Inf"):
-        fdl._view_mean(bad, "linear")
+        spectra.view_mean(bad, "linear")

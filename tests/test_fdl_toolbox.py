@@ -1,4 +1,4 @@
-"""FDL run as its authors' toolbox runs it (methods/fdl.py): defaults, calibration, the tuned preset.
+"""FDL run as its authors' toolbox runs it (methods/fdl/): defaults, calibration, the tuned preset.
 
 The toolbox is LEPENDUM/FDL-Toolbox; line numbers below are those of its files
 (``Demo/Demo_FDL_Simple.m``, ``Calibration/CalibrateFDL_UVD_cpu.m``).  The
@@ -8,6 +8,7 @@ project's 2-core machine): one with the toolbox's settings, the others shortened
 
 from __future__ import annotations
 
+import importlib.util
 import tracemalloc
 import warnings
 from pathlib import Path
@@ -19,6 +20,7 @@ import lfbench
 from lfbench.core.imaging import psnr
 from lfbench.evaluate.bench import two_plane_lightfield
 from lfbench_methods import fdl
+from lfbench_methods.fdl import calibration, layers
 
 SHORT = fdl.CalibrationSettings(max_iterations=25)  # the toolbox's loop, stopped early: for checks that need any layers
 
@@ -45,53 +47,37 @@ def test_defaults_are_the_toolbox_demos():
     assert c.batch == 4096  # :93 freqBlockSz
     assert c.momentum == 0.3  # :280 gradD = ... + .3*gradD
     assert c.step == 0.2  # :343 stepD = .2/(EpsgradD + sqrt(gradN2))
-    assert fdl.TUNED_PARAMS == {"layer_source": "disparity", "lambdas": (0.01, 0.01)}  # the defaults before
+    assert fdl.TUNED_PARAMS == {"layer_source": "disparity", "lambdas": (0.01, 0.01)}  # GOLDEN_COMMIT's defaults
 
 
 def test_calibration_regulariser_by_hand():
     """CalibrateFDL_UVD_cpu.m:149-162 for K = 4, 2, 1 layers and N = 25 views: lam N K / 4 L^T L with
     L = [1 0 0 0; -2 1 0 0; 1 -2 1 0; 0 1 -2 1; 0 0 1 -2; 0 0 0 1] (K = 4), [-2 1; 1 -2] (K = 2), 1 (K = 1)."""
     LtL = np.array([[6, -4, 1, 0], [-4, 6, -4, 1], [1, -4, 6, -4], [0, 1, -4, 6]], float)
-    np.testing.assert_allclose(fdl._calibration_regulariser(4, 1.0, 25), 25.0 * LtL, rtol=1e-6)
-    np.testing.assert_allclose(fdl._calibration_regulariser(2, 2.0, 25), 2.0 * 2 * 25 / 4 * np.array([[5, -4], [-4, 5]]), rtol=1e-6)
-    np.testing.assert_allclose(fdl._calibration_regulariser(1, 1.0, 25), [[25 / 4]], rtol=1e-6)
+    np.testing.assert_allclose(calibration._calibration_regulariser(4, 1.0, 25), 25.0 * LtL, rtol=1e-6)
+    np.testing.assert_allclose(calibration._calibration_regulariser(2, 2.0, 25), 2.0 * 2 * 25 / 4 * np.array([[5, -4], [-4, 5]]), rtol=1e-6)
+    np.testing.assert_allclose(calibration._calibration_regulariser(1, 1.0, 25), [[25 / 4]], rtol=1e-6)
 
 
 # ------------------------------------------------------------- the tuned preset
-GOLDEN = Path("/tmp/lfb/golden/fdl_toolbox/golden.npz")  # the defaults' images before the toolbox's were adopted
+def _golden_script():
+    """tests/data/make_fdl_golden.py, which made the golden images and defines their light fields and cases."""
+    path = Path(__file__).parent / "data" / "make_fdl_golden.py"
+    spec = importlib.util.spec_from_file_location("make_fdl_golden", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
-def _golden_lightfields():
-    rng = np.random.default_rng(7)
-    return {
-        "a": two_plane_lightfield(5, 48, 1, seed=1),
-        "b": two_plane_lightfield(5, 40, 2, seed=2),
-        "c": two_plane_lightfield(9, 40, 1, seed=3).subsample(2),
-        "d": lfbench.LightField.from_arrays(rng.random((4, 3, 32, 36, 3)).astype(np.float32)),  # no disparity
-    }
+_GOLDEN_SCRIPT = _golden_script()
+#: fdl's images at GOLDEN_COMMIT, whose defaults are today's TUNED_PARAMS (made by tests/data/make_fdl_golden.py).
+GOLDEN = Path(__file__).parent / "data" / "fdl_golden.npz"
+GOLDEN_COMMIT = _GOLDEN_SCRIPT.GOLDEN_COMMIT
+GOLDEN_CASES = _GOLDEN_SCRIPT.GOLDEN_CASES
+_golden_lightfields = _GOLDEN_SCRIPT.golden_lightfields
 
-
-GOLDEN_CASES = [
-    ("a", dict(focus=0.3, aperture=1.5)),
-    ("a", dict(focus=-1.0, aperture=2.0)),
-    ("a", dict(focus=1.0, aperture=1.0, centre=(1.0, 3.0))),
-    ("a", dict(focus=0.0, aperture=2.0, disparity=np.full((48, 48), 0.5, np.float32))),
-    ("a", dict(focus=0.2, aperture=1.5, color_space="srgb")),
-    ("a", dict(focus=0.2, aperture=1.5, window="none", pad=4)),
-    ("a", dict(focus=0.2, aperture=1.5, n_layers=7)),
-    ("a", dict(focus=0.2, aperture=1.5, lambdas=(1.0, 0.1))),
-    ("a", dict(focus=0.2, aperture=1.5, aperture_shape="polygon", blades=6)),
-    ("b", dict(focus=0.7, aperture=1.2)),
-    ("b", dict(focus=-2.0, aperture=2.0, disparity_range=(-2.5, 2.5))),
-    ("b", dict(focus=1.0, aperture=2.0, layers=(-2.0, 0.0, 2.0))),
-    ("c", dict(focus=0.5, aperture=1.0)),
-    ("c", dict(focus=-2.0, aperture=0.8, centre=(1.0, 2.0))),
-    ("d", dict(focus=0.4, aperture=1.0, disparity_range=(-1.0, 1.0))),
-    ("d", dict(focus=0.4, aperture=1.0, disparity_range=(-1.0, 1.0), n_layers=5, workers=1)),
-]
-
-# (mean, pixel (H // 3, W // 2, green), mean |horizontal difference|) of each image above with the
-# defaults before the toolbox's, from the same run as GOLDEN (rounded to 9 digits).
+# (mean, pixel (H // 3, W // 2, green), mean |horizontal difference|) of each image above at GOLDEN_COMMIT
+# (rounded to 9 digits; recorded with the first golden images, within 2e-7 of those of GOLDEN).
 FINGERPRINTS = [
     (0.538759839, 0.786269307, 0.037643367), (0.539151837, 0.645690799, 0.036489173),
     (0.539191795, 0.771038771, 0.042837478), (0.538486404, 0.743364811, 0.019800296),
@@ -108,12 +94,12 @@ FINGERPRINTS = [
 def tuned_images():
     lfs = _golden_lightfields()
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # FocusOutsideRangeWarning, DegenerateLayersWarning: as when the goldens were made
+        warnings.simplefilter("ignore")  # FocusOutsideRangeWarning, DegenerateLayersWarning, as make_fdl_golden.py
         return [lfbench.refocus(lfs[name], "fdl_tuned", **{**fdl.TUNED_PARAMS, **kw}) for name, kw in GOLDEN_CASES]
 
 
-def test_tuned_preset_matches_the_previous_defaults(tuned_images):
-    """Every path of the former defaults (layer range from the request, the light field or
+def test_tuned_preset_matches_the_fingerprints_of_the_golden_commit(tuned_images):
+    """Every path of GOLDEN_COMMIT's defaults (layer range from the request, the light field or
     disparity_range; explicit layers; sRGB; no window; other lambdas; shaped apertures; off-grid
     centres; a 4x3 grid without disparity) against fingerprints of their images."""
     for (name, kw), img, want in zip(GOLDEN_CASES, tuned_images, FINGERPRINTS):
@@ -123,17 +109,19 @@ def test_tuned_preset_matches_the_previous_defaults(tuned_images):
         np.testing.assert_allclose(got, want, rtol=1e-5, err_msg=f"{name} {kw}")
 
 
-@pytest.mark.skipif(not GOLDEN.is_file(), reason=f"no golden images at {GOLDEN} (saved before the defaults changed)")
-def test_tuned_preset_is_bit_identical_to_the_previous_defaults(monkeypatch):
-    """On the numpy solve that made the goldens (LFBENCH_JIT=0; the compiled one is held to it in test_jit.py)."""
+def test_tuned_preset_is_bit_identical_to_the_golden_commit(monkeypatch):
+    """fdl_tuned with TUNED_PARAMS and each case's parameters gives GOLDEN_COMMIT's fdl images bit for bit, on
+    the numpy solve that made them (LFBENCH_JIT=0, as make_fdl_golden.py; the compiled one is held to it in
+    test_jit.py)."""
     monkeypatch.setenv("LFBENCH_JIT", "0")
     golden = np.load(GOLDEN)
+    assert str(golden["commit"]) == GOLDEN_COMMIT and len(golden.files) == len(GOLDEN_CASES) + 1
     lfs = _golden_lightfields()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         images = [lfbench.refocus(lfs[name], "fdl_tuned", **{**fdl.TUNED_PARAMS, **kw}) for name, kw in GOLDEN_CASES]
     for i, img in enumerate(images):
-        assert np.array_equal(golden[f"case{i}"], img), GOLDEN_CASES[i]
+        assert img.dtype == golden[f"case{i}"].dtype and np.array_equal(golden[f"case{i}"], img), GOLDEN_CASES[i]
 
 
 # ------------------------------------------------------------- layer source
@@ -146,7 +134,7 @@ def test_default_layers_ignore_the_request_disparity(monkeypatch):
         calls.append(views.shape)
         return fdl.Calibration(np.linspace(-1.0, 1.0, params.n_layers), 1, True, np.zeros(1))
 
-    monkeypatch.setattr(fdl, "calibrate_layers", calibrated)
+    monkeypatch.setattr(layers, "calibrate_layers", calibrated)  # where layer_disparities looks it up
     lf = two_plane_lightfield(3, 24, 1)
     wild = np.full((24, 24), 3.0, np.float32)
     for d in (None, wild):
@@ -185,11 +173,11 @@ def test_calibration_gradient_is_the_objectives(path):
     lf = lfbench.LightField(two_plane_lightfield(3, 16, 1).views, view_coords=coords)
     params = fdl.FDLParams(n_layers=5)
     pos = coords.reshape(-1, 2) - coords.reshape(-1, 2).mean(axis=0)
-    data = fdl._calibration_data(lf.views, pos, params, fdl.TOOLBOX_CALIBRATION)
+    data = calibration._calibration_data(lf.views, pos, params, fdl.TOOLBOX_CALIBRATION)
     assert (data.grid is not None, data.real_gram) == {"real": (True, True), "complex": (True, False), "general": (False, False)}[path]
     ids = np.random.default_rng(1).choice(data.index.size, 64, replace=False)
     D = np.array([-1.3, -0.4, 0.2, 0.9, 1.7])
-    res, grad = fdl._calibration_fit(data, D, ids, gradient=True)
+    res, grad = calibration._calibration_fit(data, D, ids, gradient=True)
     V = data.spectra[data.index[ids]].astype(np.complex128)
     fy, fx, R = data.fy[ids], data.fx[ids], data.reg.astype(np.float64)
     h = 1e-5

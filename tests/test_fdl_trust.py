@@ -1,4 +1,4 @@
-"""FDL (methods/fdl.py) against hostile input, and what every method owes a constant light field.
+"""FDL (methods/fdl/) against hostile input, and what every method owes a constant light field.
 
 A constant light field refocuses to the same constant at any focus, aperture and viewpoint
 (every view sees the same value everywhere).  FDL must give it back within 1e-5 relative
@@ -16,6 +16,7 @@ import pytest
 import lfbench
 from lfbench.ops.aperture import Aperture
 from lfbench_methods import fdl
+from lfbench_methods.fdl import memory
 
 
 # ------------------------------------------------------------- constant fields
@@ -127,7 +128,7 @@ def test_memory_is_checked_before_anything_is_allocated(monkeypatch):
     lf = lfbench.LightField(np.random.default_rng(0).random((5, 5, 64, 64, 3)).astype(np.float32))
     p = fdl.FDLParams(disparity_range=(-1.0, 1.0))
     need = fdl.working_memory_bytes(5, 5, 64, 64, 20, 3, p)
-    monkeypatch.setattr(fdl, "_available_bytes", lambda: need - 1)
+    monkeypatch.setattr(memory, "available_bytes", lambda: need - 1)
     tracemalloc.start()
     try:
         with pytest.raises(ValueError, match=r"fdl: 20 layers .* need about .* GiB of working memory"):
@@ -136,7 +137,7 @@ def test_memory_is_checked_before_anything_is_allocated(monkeypatch):
     finally:
         tracemalloc.stop()
     assert peak < need / 20, (peak, need)
-    monkeypatch.setattr(fdl, "_available_bytes", lambda: need)
+    monkeypatch.setattr(memory, "available_bytes", lambda: need)
     assert lfbench.refocus(lf, "fdl", focus=0.0, aperture=1.0, disparity_range=(-1.0, 1.0)).shape == (64, 64, 3)
 
 
@@ -144,7 +145,7 @@ def test_calibration_checks_the_builds_memory_first(monkeypatch):
     """The calibration needs less than the build after it, whose estimate it checks before its own spectra exist."""
     lf = lfbench.LightField(np.random.default_rng(0).random((5, 5, 64, 64, 3)).astype(np.float32))
     need = fdl.working_memory_bytes(5, 5, 64, 64, 20, 3, fdl.FDLParams())
-    monkeypatch.setattr(fdl, "_available_bytes", lambda: need - 1)
+    monkeypatch.setattr(memory, "available_bytes", lambda: need - 1)
     tracemalloc.start()
     try:
         with pytest.raises(ValueError, match=r"fdl: 20 layers .* need about .* GiB of working memory"):

@@ -144,6 +144,18 @@ def test_hci_per_view_disparity_and_errors(tmp_path):
         lfbench.load(tmp_path / "h2")
 
 
+def test_hci_depth_units_are_read_against_the_centre_view_of_an_even_grid(tmp_path):
+    """A 4x4 grid's centre view is (1, 1): its depth map is checked against that view's disparity."""
+    lf = _plane(d=1.0, S=4, T=4)
+    disparity = (1.0 + 0.25 * np.arange(16, dtype=np.float32)).reshape(4, 4, 1, 1) * np.ones((1, 1, 40, 48), np.float32)
+    lf = lfbench.LightField(lf.views, geometry=lf.geometry, disparity=disparity,
+                            depth=lf.geometry.disparity_to_depth(disparity).astype(np.float32))
+    export(lf, tmp_path / "hci", format="hci")
+    back = lfbench.load(tmp_path / "hci")
+    assert back.centre_index == (1, 1) and back.meta["depth_unit_in_file"] == "metres"
+    assert np.allclose(back.centre_disparity, 1.0 + 0.25 * 5) and np.allclose(back.depth, lf.depth[1, 1], rtol=1e-6)
+
+
 # ----------------------------------------------------------- PNG folders
 @pytest.mark.parametrize("pattern,start,desc", [
     ("{i}_{j}.png", 1, "R_C.png"),
@@ -279,6 +291,7 @@ def test_suite_over_a_folder_without_ground_truth_takes_its_focus_from_the_estim
     """PNG views (no geometry, no disparity): d_F from the suite's estimate; GT rows skipped, estimated rows scored."""
     from lfbench.evaluate.runner import SetupError, run_suite
     from lfbench.evaluate.suite import parse_suite
+    from lfbench.evaluate.runfolder import RunFolder
     from lfbench.report import build_reports
 
     lf = _plane(d=1.0, S=5, T=5, H=64, W=64, geometry=False)
@@ -292,7 +305,7 @@ def test_suite_over_a_folder_without_ground_truth_takes_its_focus_from_the_estim
     ok = df[(df["status"] == "ok") & (df["reference"] == "dense_sas")]
     assert set(ok["method"]) == {"sas", "spatio_angular"} and set(ok[ok["method"] == "spatio_angular"]["disparity"]) == {"estimated"}
     assert df[df["disparity"] == "gt"]["psnr"].isna().all()
-    build_reports(df, tmp_path / "out", cases_dir=tmp_path / "out" / "cases")
+    build_reports(df, tmp_path / "out", run=RunFolder(tmp_path / "out"))
     assert "Without ground truth (png)" in (tmp_path / "out" / "tables.md").read_text()
     doc["disparity"] = ["gt"]
     with pytest.raises(SetupError, match="add \"estimated\""):

@@ -1,5 +1,5 @@
-"""The compiled kernels (lfbench.ops.jit) against their numpy references (issue #12: the plain numpy path stays the
-reference; the warp and the bin index exactly, sums to float32 rounding, whole methods within 1e-4)."""
+"""The compiled kernels (lfbench.ops.jit) against their numpy references (the plain numpy path is the reference:
+the warp and the bin index exactly, sums to float32 rounding, whole methods within 1e-4)."""
 
 from __future__ import annotations
 
@@ -213,7 +213,7 @@ def _refocus_both_paths(method: str, reference, focus: float, **changes):
 @pytest.mark.parametrize("method", ["spatio_angular", "spatio_angular_ms", "spatio_angular_paper", "spatio_angular_paper_ms"])
 @pytest.mark.parametrize("focus", [0.0, 0.41])
 def test_methods_compiled_equal_numpy_reference(method, focus, reference):
-    """Whole refocuses on the compiled kernels against the numpy path: max abs diff <= 1e-4 (issue #12)."""
+    """Whole refocuses on the compiled kernels against the numpy path: max abs diff <= 1e-4."""
     # spatio_angular_ms: levels 1 and 2 (the default cell bound keeps this field at level 0)
     got, ref = _refocus_both_paths(method, reference, focus, **({"max_cell_px": 1.5} if method == "spatio_angular_ms" else {}))
     assert np.abs(got - ref).max() <= 1e-4
@@ -257,7 +257,7 @@ def test_gather_scatter_equals_gather_then_scatter(monkeypatch):
         two = np.zeros((ch * cw, 4), np.float32)
         jit.scatter_taps(two, ch, cw, yc, xc, vals, k)
         one = np.zeros((ch * cw, 4), np.float32)
-        jit.gather_scatter(one, ch, cw, view, y, x, wv, dy, dx, k)
+        jit.gather_scatter(one, ch, cw, view, (y, x, wv), (dy, dx), k)
         assert np.array_equal(one, two) and one.any()
 
 
@@ -269,78 +269,13 @@ def test_fdl_compiled_solve_equals_numpy_reference(method, extra, reference):
     assert np.abs(ref).max() > 0.1
 
 
-def _small_real_layer_system(lambdas, *, n_layers: int, seed: int):
-    """FDL's Eq. 2 system (real Gram) for 3x3 random views of 24^2 px padded by 4: (system, spectra, frame)."""
-    from lfbench_methods import fdl
-
-    S = T = 3
-    views = np.random.default_rng(seed).random((S * T, 24, 24, 3), np.float32)
-    frame = fdl._Frame.padded(24, 24, 4)
-    spec = fdl._view_spectra(views, frame, np.zeros(3, np.float32), fdl.FDLTunedParams())
-    u = np.array([[i - 1.0, j - 1.0] for i in range(S) for j in range(T)])
-    return fdl._layer_system(np.linspace(-1, 1, n_layers), u, (S, T), frame, lambdas), spec, frame
-
-
-def test_fdl_compiled_solve_falls_back_where_the_gram_is_not_positive_definite():
-    """Frequencies whose Gram does not factorise are solved by the reference's LU (exactly), the rest by Cholesky."""
-    from lfbench_methods import fdl
-
-    # the toolbox's lambdas: well conditioned, so both solves agree closely
-    system, spec, frame = _small_real_layer_system((1.0, 0.1), n_layers=5, seed=3)
-    assert system.gram == "real"
-    ref = np.zeros((frame.Hp, frame.Wr, 5, 3), np.complex64)
-    got = np.zeros_like(ref)
-    fdl._solve_rows_real(system, spec, ref, 0, system.n_rows)
-    fdl._solve_rows_real_compiled(system, spec, got, 0, system.n_rows)
-    assert np.abs(got - ref).max() <= 1e-5 * np.abs(ref).max()
-    # a Gram that is not positive definite at two frequencies of rows 2 and 5: those rows go to LU
-    bad = np.zeros((system.n_rows, frame.Wr, 5))
-    bad[2, 3, 1] = bad[5, 0, 0] = -1e6
-    gamma = system.gamma
-    object.__setattr__(system, "gamma", lambda a, b: gamma(a, b) + bad[a:b])
-    ref_bad = np.zeros_like(ref)
-    got_bad = np.zeros_like(ref)
-    fdl._solve_rows_real(system, spec, ref_bad, 0, system.n_rows)
-    fdl._solve_rows_real_compiled(system, spec, got_bad, 0, system.n_rows)
-    rows = [2, 5, frame.Hp - 2, frame.Hp - 5]  # and their mirrors
-    assert np.array_equal(got_bad[rows], ref_bad[rows])
-    others = np.setdiff1d(np.arange(frame.Hp), rows)
-    assert np.array_equal(got_bad[others], got[others])
-
-
-@pytest.mark.parametrize("lambdas", [(1e-6, 0.0), (0.01, 0.01), (1.0, 0.1)])
-def test_fdl_compiled_solve_is_as_accurate_as_the_reference_when_ill_conditioned(lambdas):
-    """Near-singular Grams (a ridge of 1e-6) amplify float32 rounding of A^H V; both solves then differ from
-    each other, so each is held to a float64 solve: the compiled one within 1.5x of the reference's error."""
-    from lfbench_methods import fdl
-
-    K = 5
-    system, spec, frame = _small_real_layer_system(lambdas, n_layers=K, seed=5)
-    ref = np.zeros((frame.Hp, frame.Wr, K, 3), np.complex64)
-    got = np.zeros_like(ref)
-    fdl._solve_rows_real(system, spec, ref, 0, system.n_rows)
-    fdl._solve_rows_real_compiled(system, spec, got, 0, system.n_rows)
-    truth = np.zeros(ref.shape, np.complex128)
-    for i in range(system.n_rows):
-        G = system.Gy[i, None] * system.Gx[None]
-        G.reshape(frame.Wr, K * K)[:, :: K + 1] += system.gamma(i, i + 1)[0]
-        for ys in {i, (-i) % frame.Hp}:
-            r = (system.EyH[ys, None].astype(np.complex128) * system.ExH[None]) @ spec[ys].astype(np.complex128)
-            truth[ys] = np.linalg.solve(G, r.real) + 1j * np.linalg.solve(G, r.imag)
-
-    def err(x):  # on the sum over layers, what a refocus through the whole aperture sees
-        return float(np.abs((x - truth).sum(axis=2)).max())
-
-    assert err(got) <= 1.5 * err(ref) + 1e-6 * np.abs(truth.sum(axis=2)).max()
-
-
 @pytest.mark.parametrize("denominator", ["alpha_F", "one"])
 @pytest.mark.parametrize("foreground_alpha", ["coverage", "binary"])
 def test_composite_compiled_equals_reference(denominator, foreground_alpha, reference):
     """Eq. 12 in one compiled pass against the numpy reference, on the cases its branches split:
     pixels in focus (a_F = 1, D on the threshold too), no light (denominators 0), foreground masses 0, <1, >1."""
+    from lfbench.core.rules import in_focus_threshold
     from lfbench.ops.composite import composite
-    from lfbench.ops.defocus import in_focus_threshold
 
     rng = np.random.default_rng(11)
     H, W = 37, 41
@@ -365,41 +300,6 @@ def test_composite_compiled_equals_reference(denominator, foreground_alpha, refe
     assert np.isfinite(got).all()
 
 
-_RENDER_SIZES = [((18, 23), 3), ((21, 26), 1), ((26, 19), 3), ((19, 19), 1)]
-
-
-@pytest.mark.parametrize("size,channels", _RENDER_SIZES)
-def test_fdl_compiled_render_equals_reference(size, channels, reference):
-    """Eq. 4's layer sum for a disk (the jinc on half the rows, the compiled sum) against the batched product,
-    within float32 rounding of a reordered sum (the reference's BLAS may sum in another order; measured: RGB
-    bit-identical, grey 1.2e-7): odd and even padded heights (the row fold), grey and RGB, a focus on a
-    layer (weight 1), and a centre off the origin (the reference runs there on both paths)."""
-    from lfbench_methods import fdl
-
-    rng = np.random.default_rng(3)
-    S = T = 3
-    H, W = size
-    views = rng.random((S, T, H, W, channels), dtype=np.float32)
-    coords = np.stack(np.meshgrid(np.arange(S), np.arange(T), indexing="ij"), -1).astype(np.float64)
-    p = fdl.FDLTunedParams(pad=3)
-    d = np.linspace(-1.0, 1.0, 6)
-    state = fdl.build_layers(views, coords, d, p)
-    for focus, radius, centre in [(0.37, 1.0, state.origin), (d[2], 0.8, state.origin), (0.1, 1.0, state.origin + 0.5)]:
-        got = fdl.render_layers(state, focus=focus, radius=radius, centre=centre)
-        with reference:
-            ref = fdl.render_layers(state, focus=focus, radius=radius, centre=centre)
-        assert np.abs(got - ref).max() <= 1e-6, focus
-        assert got.shape == (H, W, channels) and np.abs(ref).max() > 0.1
-
-
-def test_fdl_padded_heights_of_both_parities_are_tested():
-    """The render test above must see an odd and an even padded height (the row fold differs)."""
-    from lfbench_methods import fdl
-
-    heights = {fdl._Frame.padded(h, w, 3).Hp % 2 for (h, w), _ in _RENDER_SIZES}
-    assert heights == {0, 1}
-
-
 @pytest.mark.parametrize("shape,level,channels", [((64, 48), 1, 3), ((37, 29), 2, 3), ((5, 3), 3, 1), ((1, 1), 1, 3),
                                                   ((33, 70), 1, 1)])
 def test_upsample_add_equals_reference_bit_for_bit(shape, level, channels, reference):
@@ -420,13 +320,13 @@ def test_upsample_add_equals_reference_bit_for_bit(shape, level, channels, refer
 @pytest.mark.parametrize("aperture,bin_px,focus", [(2.0, 1.0, 0.0), (1.0, 1.0, 0.41), (4.0, 0.5, -0.3), (0.5, 2.0, 1.0)])
 def test_compiled_bin_labels_and_bins_equal_reference(aperture, bin_px, focus, reference):
     """The centre's bin labels (and so disparity_bins' masks, boxes and mean disparities), values on the edges included."""
-    from lfbench.ops.defocus import _bin_labels, disparity_bins
+    from lfbench.ops.defocus import bin_labels, disparity_bins
 
     rng = np.random.default_rng(11)
     D = rng.uniform(-4, 4, (29, 41))
     t, w = 1 / (2 * aperture), bin_px / aperture
     D.flat[:6] = focus + np.array([t, t + w, t + 3 * w, -t, -(t + 2 * w), 0.0])
-    assert np.array_equal(jit.bin_labels(D, focus, aperture, bin_px), _bin_labels(D - focus, aperture, bin_px))
+    assert np.array_equal(jit.bin_labels(D, focus, aperture, bin_px), bin_labels(D, focus, aperture, bin_px=bin_px))
     got = disparity_bins(D, focus, aperture, bin_px=bin_px)
     with reference:
         ref = disparity_bins(D, focus, aperture, bin_px=bin_px)

@@ -9,7 +9,7 @@ import pytest
 
 import lfbench
 from lfbench.core.atomic import atomic_dir
-from lfbench.core.geometry import GridGeometry, grid_positions
+from lfbench.core.geometry import GridGeometry
 from tests.conftest import plane_lightfield
 
 
@@ -23,20 +23,6 @@ def test_eq2_round_trip_and_sign():
     np.testing.assert_allclose(g.disparity_to_depth(d[:4]), z[:4], rtol=1e-12)
     # Eq. 2 literally: Z = b f / (d + b f / Z_F)
     np.testing.assert_allclose(z[:4], g.bf / (d[:4] + g.bf / g.focus_distance), rtol=1e-12)
-
-
-def test_refocused_geometry_moves_disparity_by_a_constant():
-    g = GridGeometry(0.05, 400.0, 4.0)
-    g2 = g.refocused(1.5)
-    z = np.array([1.0, 3.0, 10.0])
-    np.testing.assert_allclose(g2.depth_to_disparity(z), g.depth_to_disparity(z) - 1.5, atol=1e-12)
-
-
-def test_grid_positions_row0_is_top():
-    p = grid_positions(3, 3, 0.1)
-    assert p[0, 1, 1] > 0  # row 0 is up (+y)
-    assert p[1, 0, 0] < 0  # col 0 is left (-x)
-    assert np.allclose(p[1, 1], 0)
 
 
 @pytest.mark.parametrize(

@@ -229,9 +229,9 @@ def test_warped_disparity_on_rendered_fence(tmp_path):
     are sub-pixel edge positions that a nearest-pixel warp cannot place.
     Bounds: < 3.5 % and at least 1 point below the unwarped map.
     """
-    from lfbench.render.grid import render_lightfield
+    from lfbench.render.grid import RenderOptions, render_lightfield
 
-    lf = render_lightfield("fence", views=5, size=128, cache_dir=tmp_path, progress=False)
+    lf = render_lightfield("fence", views=5, size=128, options=RenderOptions(cache_dir=tmp_path, progress=False))
     D = lf.centre_disparity
     offs = lf.view_offsets(lf.centre_index)
     wrong = []
@@ -274,11 +274,11 @@ def test_dense_rendered_lightfield_matches_sas(tmp_path):
     SAS's interpolation softens the in-focus plane that the filter takes sharp
     from the centre view, and occlusion edges differ.
     """
-    from lfbench.render.grid import render_lightfield
+    from lfbench.render.grid import RenderOptions, render_lightfield
+    from lfbench.render.quality import RenderQuality
 
-    lf = render_lightfield(
-        "planes", views=5, size=160, focus="middle", cache_dir=tmp_path, progress=False, view_target_db=45.0
-    )
+    options = RenderOptions(cache_dir=tmp_path, progress=False, quality=RenderQuality(view_target_db=45.0))
+    lf = render_lightfield("planes", views=5, size=160, focus="middle", options=options)
     ref = lfbench.refocus(lf, "sas", focus=0.0, aperture=2.0)
     img = lfbench.refocus(lf, "spatio_angular", focus=0.0, aperture=2.0)
     assert psnr(lf.centre, ref) < 37.0  # something is defocused

@@ -14,7 +14,7 @@ from lfbench.cli import main
 from lfbench.evaluate import metric_registry, metrics
 from lfbench.evaluate.check import compare
 from lfbench.evaluate.metric_registry import METRICS, MetricValue, register_metric
-from lfbench.evaluate.regions import regions
+from lfbench.core.regions import regions
 from lfbench.evaluate.results import COLUMNS, read_results, to_long, to_wide, write_results
 
 from .test_runner import plugins, tiny_suite  # noqa: F401  (registers the runner's test methods)
@@ -64,7 +64,7 @@ def test_region_scores_see_only_their_region():
     d[5:25, 50:70] = 2.0  # foreground patch
     ref, img = _pair(1, H, W)
     img[:, :40] = np.clip(img[:, :40] * 1.1, 0, 1)
-    s = metrics.score_all(ref, img, 3, disparity=d, focus=0.0, aperture=1.0)
+    s = metrics.score_all(ref, img, 3, truth=metrics.Truth(disparity=d, focus=0.0, aperture=1.0))
     assert math.isinf(s["psnr_in_focus"]["value"]) and math.isinf(s["psnr_foreground"]["value"])
     m = regions(d, focus=0.0, aperture=1.0)["background"][3:-3, 3:-3]
     r, t = metrics.prepare(ref, 3), metrics.prepare(img, 3)
@@ -82,7 +82,7 @@ def test_small_regions_and_missing_ground_truth_are_not_scored():
     assert math.isnan(s["psnr_background"]["value"]) and s["psnr_background"]["pixels"] == 0
     d = np.zeros((48, 64))
     d[10:13, 10:13] = 3.0  # a 9-pixel foreground
-    s = metrics.score_all(ref, img, 2, disparity=d, focus=0.0, aperture=1.0)
+    s = metrics.score_all(ref, img, 2, truth=metrics.Truth(disparity=d, focus=0.0, aperture=1.0))
     assert math.isnan(s["psnr_foreground"]["value"]) and s["psnr_foreground"]["pixels"] == 9
     assert math.isfinite(s["psnr_in_focus"]["value"])
 
@@ -98,6 +98,9 @@ def test_flip_is_zero_for_identical_images_and_grows_with_the_error():
 def test_bad_registrations_are_refused():
     with pytest.raises(ValueError, match="metric id"):
         register_metric("Bad-Name", higher_is_better=True, summary="x")
+    for name in ("", 5, "a/b", "psnr ssim"):
+        with pytest.raises(ValueError, match=r"metric id .* is not valid: it must be a non-empty string"):
+            register_metric(name, higher_is_better=True, summary="x")
     with pytest.raises(ValueError, match="tolerance"):
         register_metric("ok_name", higher_is_better=True, summary="x", tolerance=-1)
     with pytest.raises(ValueError, match="higher_is_better"):
@@ -119,11 +122,12 @@ def test_readme_metric_plugin_appears_everywhere(tmp_path, monkeypatch, capsys):
         assert main(["metrics"]) == 0
         assert "mae_background" in capsys.readouterr().out
         from lfbench.evaluate.runner import run_suite
+        from lfbench.evaluate.runfolder import RunFolder
         from lfbench.report import build_reports
 
         out = tmp_path / "out"
         df = run_suite(tiny_suite(tmp_path), out=out, progress=False)
-        build_reports(df, out, cases_dir=out / "cases")
+        build_reports(df, out, run=RunFolder(out))
         long = pd.read_csv(out / "results.csv")
         rows = long[long["metric"] == "mae_background"]
         assert len(rows) == len(df) and rows["value"].notna().any()

@@ -5,7 +5,7 @@ import pytest
 from scipy import ndimage
 
 import lfbench
-from lfbench.evaluate.regions import REGIONS, regions
+from lfbench.core.regions import REGIONS, regions
 
 
 def two_planes_and_patch(H=80, W=100):

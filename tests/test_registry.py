@@ -139,3 +139,21 @@ def test_builtin_plugins_have_one_import_identity():
     root = Path(__file__).resolve().parent.parent
     out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.startswith("ok"), out.stderr[-2000:]
+
+
+@pytest.mark.parametrize("name", ["", 5, None, "my method/../x", "a/b", "a b", ".hidden", "-x", "tab\tname", "new\n"])
+def test_bad_names_are_refused_with_one_message(name):
+    with pytest.raises(plugins.PluginNameError, match=r"method name .* is not valid: it must be a non-empty string") as e:
+        lfbench.register_method(name)
+    assert isinstance(e.value, ValueError) and isinstance(e.value, TypeError)
+    assert name not in METHODS.names()
+
+
+def test_names_of_letters_digits_underscores_dashes_and_dots_are_valid():
+    reg = Registry()
+    reg._loaded = True  # no plugin discovery for this private registry
+    for name in ("sas", "fdl_tuned", "_nan", "t_bench2", "my-method.v2", "3d"):
+        reg.register(name)(lambda lf, r, p: None)
+    assert reg.names() == sorted(["sas", "fdl_tuned", "_nan", "t_bench2", "my-method.v2", "3d"])
+    with pytest.raises(TypeError, match="params of method 'x' must be a dataclass"):
+        reg.register("x", params=plugins.NoParams())  # an instance, not the class

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import warnings
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -18,10 +19,15 @@ import pytest
 import lfbench
 import lfbench.render.grid as R
 from lfbench.cli import main
-from lfbench.render.grid import CacheEntryWarning, RenderArgumentError, RenderQuality, render_lightfield
+from lfbench.render.grid import CacheEntryWarning, RenderArgumentError, RenderOptions, RenderQuality, render_lightfield
 
-TINY = dict(views=3, size=16, progress=False)
-FAST = dict(view_target_db=30.0, reference_target_db=30.0)
+TINY = dict(views=3, size=16)
+FAST = RenderQuality(view_target_db=30.0, reference_target_db=30.0)
+
+
+def opts(cache, quality: RenderQuality = RenderQuality()) -> RenderOptions:
+    """Render options of these tests: the cache folder `cache`, no progress bar."""
+    return RenderOptions(cache_dir=cache, progress=False, quality=quality)
 
 
 def _no_rendering(monkeypatch):
@@ -30,8 +36,8 @@ def _no_rendering(monkeypatch):
     def boom(*args, **kwargs):
         raise AssertionError("rendered before every argument was checked")
 
-    monkeypatch.setattr(R, "_GridRenderer", boom)
-    monkeypatch.setattr(R, "_render_grid", boom)
+    monkeypatch.setattr(R, "GridRenderer", boom)
+    monkeypatch.setattr(R, "render_grid", boom)
 
 
 @pytest.fixture
@@ -52,16 +58,19 @@ def one_thread():
 @pytest.mark.parametrize(
     "argv, needle",
     [
-        (["--ref", "-1000,1"], "--ref -1000,1 (d_F=-1000, rho_A=1): d_F shifts the outermost view"),
-        (["--views", "3", "--ref", "0,5"], "--ref 0,5 (d_F=0, rho_A=5): rho_A is larger than the 3x3 grid"),
-        (["--views", "3", "--size", "16", "--ref", "17,1"], "--ref 17,1 (d_F=17, rho_A=1): d_F shifts"),
+        (["--ref", "-1000,1"], "--ref -1000,1 (d_F=-1000, rho_A=1): focus d_F=-1000 px/view shifts the outermost view"),
+        (["--views", "3", "--ref", "0,5"], "--ref 0,5 (d_F=0, rho_A=5): rho_A=5 view steps is larger than the 3x3 grid"),
+        (["--views", "3", "--size", "16", "--ref", "17,1"], "--ref 17,1 (d_F=17, rho_A=1): focus d_F=17 px/view shifts"),
         (["--ref", "0,1", "--ref", "0,1.0"], "--ref 0,1.0 (d_F=0, rho_A=1) repeats --ref 0,1"),
         (["--ref", "inf,1"], "--ref inf,1 (d_F, rho_A) needs finite d_F"),
         (["--views", "66"], "--views must be <= 65"),
         (["--size", "100000"], "--size must be <= 8192"),
         (["--focus", "1e-300"], "--focus: focus=1e-300 places the focal plane"),
+        (["--views", "65", "--size", "8192"], "--views 65 and --size 8192 need about"),
+        (["--camera-blur", "-1"], "--camera-blur must be a Gaussian sigma"),
     ],
-    ids=["shift", "reach", "shift-small", "duplicate", "infinite", "views-cap", "size-cap", "focal-plane"],
+    ids=["shift", "reach", "shift-small", "duplicate", "infinite", "views-cap", "size-cap", "focal-plane", "memory",
+         "blur"],
 )
 def test_cli_refuses_before_rendering(capsys, tmp_path, monkeypatch, argv, needle):
     _no_rendering(monkeypatch)
@@ -100,9 +109,12 @@ def test_cli_refuses_before_rendering(capsys, tmp_path, monkeypatch, argv, needl
 )
 def test_library_refuses_before_rendering(tmp_path, monkeypatch, kw, argument):
     _no_rendering(monkeypatch)
-    args = {**TINY, "cache_dir": tmp_path, **kw}
+    quality = {k: v for k, v in kw.items() if k in {f.name for f in fields(RenderQuality)}}
+    options = {k: v for k, v in kw.items() if k in {f.name for f in fields(RenderOptions)}}
+    args = {**TINY, **{k: v for k, v in kw.items() if k not in quality and k not in options}}
     with pytest.raises(RenderArgumentError) as e:
-        render_lightfield("planes", **args)
+        render_lightfield("planes", **args, options=RenderOptions(**{"cache_dir": tmp_path, "progress": False, **options},
+                                                                  quality=RenderQuality(**quality)))
     assert e.value.argument == argument and str(e.value).startswith(argument), str(e.value)
     assert "\n" not in str(e.value)
 
@@ -110,7 +122,7 @@ def test_library_refuses_before_rendering(tmp_path, monkeypatch, kw, argument):
 def test_quality_must_be_render_quality(tmp_path, monkeypatch):
     _no_rendering(monkeypatch)
     with pytest.raises(TypeError, match="quality must be a RenderQuality"):
-        render_lightfield("planes", **TINY, cache_dir=tmp_path, quality={"seed": 1})
+        render_lightfield("planes", **TINY, options=RenderOptions(cache_dir=tmp_path, quality={"seed": 1}))
     assert RenderQuality(seed=np.int64(7)).seed == 7
 
 
@@ -122,17 +134,17 @@ def test_blur_and_infinity_refused_after_ray_casting_only(tmp_path, monkeypatch)
     def no_render(self, *args, **kwargs):
         raise AssertionError("rendered a reference that can never be used")
 
-    monkeypatch.setattr(R._GridRenderer, "render", no_render)
+    monkeypatch.setattr(R.GridRenderer, "render", no_render)
     # d_F = 15 passes the shift bound (15 px <= 16 px) but blurs by 1.5 * 15.07 px > 16 px
     with pytest.raises(RenderArgumentError, match=r"references\[1\] .* circle of confusion of 22.6 px"):
-        render_lightfield("planes", **TINY, cache_dir=tmp_path, references=[(0.0, 1.0), (15.0, 1.5)])
+        render_lightfield("planes", **TINY, references=[(0.0, 1.0), (15.0, 1.5)], options=opts(tmp_path))
     with pytest.raises(RenderArgumentError, match=r"references\[0\] .* at or beyond infinity"):
-        render_lightfield("planes", **TINY, cache_dir=tmp_path, references=[(-1.0, 1.0)])
+        render_lightfield("planes", **TINY, references=[(-1.0, 1.0)], options=opts(tmp_path))
     monkeypatch.undo()
-    lf = render_lightfield("planes", **TINY, cache_dir=tmp_path, **FAST)
+    lf = render_lightfield("planes", **TINY, options=opts(tmp_path, FAST))
     _no_rendering(monkeypatch)  # the cached light field's disparity decides; no scene is loaded
     with pytest.raises(RenderArgumentError, match=r"references\[0\] .* circle of confusion"):
-        render_lightfield("planes", **TINY, cache_dir=tmp_path, references=[(15.0, 1.5)], **FAST)
+        render_lightfield("planes", **TINY, references=[(15.0, 1.5)], options=opts(tmp_path, FAST))
     assert lf.meta["cache_hit"] is False
 
 
@@ -149,10 +161,10 @@ def test_cli_names_the_reference_refused_after_ray_casting(capsys, tmp_path):
 def test_reference_is_the_same_image_in_any_order(tmp_path, one_thread):
     """A then B, B then A, and A now with B in a later call (from the cache): identical images."""
     a, b = (0.0, 1.0), (0.03, 1.0)
-    ab = render_lightfield("planes", **TINY, cache_dir=tmp_path / "ab", references=[a, b], **FAST)
-    ba = render_lightfield("planes", **TINY, cache_dir=tmp_path / "ba", references=[b, a], **FAST)
-    render_lightfield("planes", **TINY, cache_dir=tmp_path / "b_then_a", references=[b], **FAST)
-    later = render_lightfield("planes", **TINY, cache_dir=tmp_path / "b_then_a", references=[a, b], **FAST)
+    ab = render_lightfield("planes", **TINY, references=[a, b], options=opts(tmp_path / "ab", FAST))
+    ba = render_lightfield("planes", **TINY, references=[b, a], options=opts(tmp_path / "ba", FAST))
+    render_lightfield("planes", **TINY, references=[b], options=opts(tmp_path / "b_then_a", FAST))
+    later = render_lightfield("planes", **TINY, references=[a, b], options=opts(tmp_path / "b_then_a", FAST))
     assert later.meta["cache_hit"] is False  # a was missing
     for ref in (a, b):
         img = ab.reference(*ref).image
@@ -168,8 +180,8 @@ def test_reference_is_the_same_image_in_any_order(tmp_path, one_thread):
 @pytest.mark.render
 def test_references_of_the_old_seed_rule_are_rendered_again_not_mixed(tmp_path, one_thread, monkeypatch):
     a, b = (0.0, 1.0), (0.03, 1.0)
-    fresh = render_lightfield("planes", **TINY, cache_dir=tmp_path / "fresh", references=[a], **FAST)
-    old = render_lightfield("planes", **TINY, cache_dir=tmp_path / "old", references=[a, b], **FAST)
+    fresh = render_lightfield("planes", **TINY, references=[a], options=opts(tmp_path / "fresh", FAST))
+    old = render_lightfield("planes", **TINY, references=[a, b], options=opts(tmp_path / "old", FAST))
     folder = old.meta["cache_folder"]
     doc_path = f"{folder}/lightfield.json"
     doc = json.loads(open(doc_path).read())
@@ -180,8 +192,8 @@ def test_references_of_the_old_seed_rule_are_rendered_again_not_mixed(tmp_path, 
     def boom(*args, **kwargs):
         raise AssertionError("the views are cached: only the reference renders again")
 
-    monkeypatch.setattr(R, "_render_grid", boom)
-    lf = render_lightfield("planes", **TINY, cache_dir=tmp_path / "old", references=[a], **FAST)
+    monkeypatch.setattr(R, "render_grid", boom)
+    lf = render_lightfield("planes", **TINY, references=[a], options=opts(tmp_path / "old", FAST))
     assert [(r.focus, r.aperture) for r in lf.references] == [a]  # b (old rule, not asked for) is dropped
     assert lf.reference(*a).meta["seed_rule"] == R.REFERENCE_SEED_RULE
     np.testing.assert_array_equal(lf.reference(*a).image, fresh.reference(*a).image)
@@ -213,7 +225,7 @@ def _other_key(folder):
 @pytest.mark.render
 @pytest.mark.parametrize("corrupt", [_corrupt_views, _corrupt_json, _corrupt_reference, _other_key])
 def test_unusable_cache_entry_is_rendered_again(tmp_path, one_thread, corrupt):
-    kw = dict(**TINY, cache_dir=tmp_path, references=[(0.0, 1.0)], **FAST)
+    kw = dict(**TINY, references=[(0.0, 1.0)], options=opts(tmp_path, FAST))
     good = render_lightfield("planes", **kw)
     folder = Path(good.meta["cache_folder"])
     corrupt(folder)
@@ -238,5 +250,5 @@ def test_cache_folder_that_is_no_light_field_is_refused_before_rendering(tmp_pat
     (folder / "views.npy").write_bytes(b"left behind")
     _no_rendering(monkeypatch)
     with pytest.raises(FileExistsError, match="not a light field folder"):
-        render_lightfield("planes", **TINY, cache_dir=tmp_path)
+        render_lightfield("planes", **TINY, options=opts(tmp_path))
     assert (folder / "views.npy").read_bytes() == b"left behind"

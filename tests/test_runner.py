@@ -15,6 +15,7 @@ from lfbench.evaluate.bench import two_plane_lightfield
 from lfbench.refocusing.registry import METHODS, register_method
 from lfbench.evaluate.results import COLUMNS, read_results
 from lfbench.evaluate.runner import plan, run_suite
+from lfbench.evaluate.runfolder import RunFolder
 from lfbench.report import build_reports
 from lfbench.evaluate.suite import parse_suite
 
@@ -106,7 +107,7 @@ def test_results_columns_and_rows(tmp_path):
     suite = tiny_suite(tmp_path)
     CALLS.clear()
     df = run_suite(suite, out=tmp_path / "out", progress=False)
-    build_reports(df, tmp_path / "out", cases_dir=tmp_path / "out" / "cases")
+    build_reports(df, tmp_path / "out", run=RunFolder(tmp_path / "out"))
     csv = read_results(tmp_path / "out" / "results.csv")  # the wide view of the long-form file
     assert list(csv.columns[: len(COLUMNS)]) == COLUMNS
     # 2 scenes x 2 methods x 2 alphas x 1 reference; t_centre gets "gt", t_mean "none"
@@ -248,7 +249,7 @@ def test_fractional_focus_study_is_written(tmp_path):
            "fractional_focus": {"group": 0, "scene": "frac", "focus": 0.41}}
     df = run_suite(parse_suite(doc), out=tmp_path / "out", progress=False)
     assert (tmp_path / "out" / "fractional_focus.json").is_file()
-    build_reports(df, tmp_path / "out", cases_dir=tmp_path / "out" / "cases")  # the report renders the .md
+    build_reports(df, tmp_path / "out", run=RunFolder(tmp_path / "out"))  # the report renders the .md
     text = (tmp_path / "out" / "fractional_focus.md").read_text()
     assert "| 0.000 |" in text and "| 0.410 |" in text
     if "sas" in METHODS:
@@ -272,7 +273,7 @@ def test_estimated_disparity_rows_are_computed_cached_and_scored(tmp_path):
     assert np.isfinite(est["est_mse100"]).all()
     assert df[df["disparity"] == "gt"]["estimator"].isna().all()
     assert len(list((tmp_path / "cache" / "estimates").glob("flow-*.npz"))) == 2  # one per alpha_s
-    written = build_reports(df, tmp_path / "out", cases_dir=tmp_path / "out" / "cases")
+    written = build_reports(df, tmp_path / "out", run=RunFolder(tmp_path / "out"))
     md = (tmp_path / "out" / "disparity.md").read_text()
     assert "BadPix 0.07" in md and "| hci | lf_twoplane | 2 | flow |" in md
     assert tmp_path / "out" / "disparity.png" in written

@@ -66,11 +66,11 @@ def test_builtin_scenes_have_purpose_and_params():
 def _gt_centre_range(scene, size):
     """Disparity range of the centre view from pixel-centre rays (no rendering)."""
     from lfbench.render.mitsuba import mitsuba
-    from lfbench.render.grid import _GridRenderer
+    from lfbench.render.renderer import GridRenderer
 
     mi = mitsuba()
     p = scene.params
-    gr = _GridRenderer(mi, scene.load(_texdir()), p, size, p.focus_distance, p.views, scene.name)
+    gr = GridRenderer(mi, scene.load(_texdir()), p, size, p.focus_distance, p.views, scene.name)
     gr.set_view(*gr.c)
     z, hit = gr.ground_truth()
     d = gr.geometry().depth_to_disparity(z)

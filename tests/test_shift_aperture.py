@@ -89,7 +89,7 @@ def test_shift_is_bounded_before_the_padded_copy():
 
 @pytest.mark.parametrize("border", ["edge", "zero", "reflect"])
 def test_opencv_bilinear_matches_the_numpy_reference(border):
-    """The default backend (cv2.warpAffine) against the numpy taps: max abs diff <= 1e-4 (issue #12's bound).
+    """The default backend (cv2.warpAffine) against the numpy taps: max abs diff <= 1e-4.
 
     OpenCV 4.x quantised the bilinear weights to 1/32 px (errors ~1e-2 on this texture): this test catches it.
     """

@@ -48,7 +48,8 @@ def _refused(folder: Path, *needles: str, exc=ValueError) -> str:
     for n in needles:
         assert n in msg, (n, msg)
     # raised by lfbench with the file named, not escaping from numpy or json
-    assert Path(str(info.traceback[-1].path)).name == "lightfield.py", info.traceback[-1].path
+    raised_in = Path(str(info.traceback[-1].path))
+    assert raised_in.parent == REPO / "lfbench" / "core" and raised_in.name in ("folder.py", "lightfield.py"), raised_in
     return msg
 
 

@@ -1,17 +1,26 @@
-"""The listing that ``lfbench methods`` and ``lfbench estimators`` share: one spec per block, then the failures."""
+"""The listing that ``lfbench methods``, ``lfbench estimators`` and ``lfbench metrics`` share: one spec per
+block, then the plugins that failed to load."""
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Iterable
 
 
-def print_registry(registry, heading: Callable[[object], str], option: str) -> int:
-    """Print every spec of `registry` (its `heading`, summary, parameters as `option` lines) and the plugins
-    that failed to load; exit code 0."""
-    for spec in registry.specs():
+def print_registry(registry, heading: Callable[[object], str], option: str | None = None,
+                   names: Iterable[str] | None = None) -> int:
+    """Print the specs of `registry` and the plugins that failed to load; exit code 0.
+
+    Each spec is its `heading`, its summary and, when `option` names the
+    command-line option that sets them, its parameters as ``option name=default``
+    lines.  `names` orders the specs (default: by name).
+    """
+    specs = registry.specs() if names is None else [registry.get(n) for n in names]
+    for spec in specs:
         print(heading(spec))
         if spec.summary:
             print(f"    {spec.summary}")
+        if option is None:
+            continue
         rows = spec.parameter_table()
         for name, t, default in rows:
             print(f"    {option} {name}={default!s}   [{t}]")

@@ -15,17 +15,12 @@ def register(sub) -> None:
 
 
 def cmd_metrics(args) -> int:
+    from lfbench.cli._listing import print_registry
     from lfbench.evaluate.metric_registry import METRICS, ordered_names
 
-    for name in ordered_names():
-        s = METRICS.get(name)
+    def heading(s) -> str:
         tol = "not checked" if s.tolerance is None else f"check tolerance {s.tolerance:g}"
         better = "higher is better" if s.higher_is_better else "lower is better"
-        print(f"{s.name}  ({s.display}; {better}; {tol}; source: {s.source})")
-        if s.summary:
-            print(f"    {s.summary}")
-    if METRICS.errors:
-        print("\nfailed to load:")
-        for source, err in sorted(METRICS.errors.items()):
-            print(f"  {source}: {err}")
-    return 0
+        return f"{s.name}  ({s.display}; {better}; {tol}; source: {s.source})"
+
+    return print_registry(METRICS, heading, names=ordered_names())

@@ -166,6 +166,7 @@ def write_image(path: Path, img: np.ndarray) -> None:
 
 def cmd_refocus(args) -> int:
     import lfbench
+    from lfbench.core import rules
     from lfbench.refocusing.request import make_request, run_method
     from lfbench.refocusing.registry import METHODS, Needs
 
@@ -178,8 +179,9 @@ def cmd_refocus(args) -> int:
         raise UsageError(f"--out {out} exists; refusing to replace it (pass --force to replace it)")
     if not out.parent.is_dir():
         raise UsageError(f"--out {out}: the folder {out.parent} does not exist")
-    if args.subsample < 1:
-        raise UsageError(f"--subsample must be an integer >= 1, got {args.subsample}")
+    problem = rules.alpha_s_problem(args.subsample)
+    if problem:
+        raise UsageError(f"--subsample {problem}")
     spec = METHODS.get(args.method)
     try:
         params = spec.make_params(**parse_params(spec, args.param))
@@ -200,9 +202,9 @@ def cmd_refocus(args) -> int:
             # may accept it (rho_A is then 0 views), but for the CLI it is a mistake.
             raise UsageError(
                 f"--subsample {A} leaves a 1x1 grid of the {S0}x{T0} light field: nothing to refocus; "
-                f"use --subsample <= {max((min(S0, T0) - 1) // 2, 1)}"
+                f"use --subsample <= {rules.largest_subsampling(S0, T0)}"
             )
-    focus, aperture = args.focus * A, args.aperture / A
+    focus, aperture = rules.on_subgrid(args.focus, args.aperture, A)
     disparity = None
     if spec.needs is Needs.OPTIONAL and source == "none":
         pass  # the method works without: it gets none

@@ -1,8 +1,10 @@
 """``lfbench render SCENE``: render (cached) a scene's light field and say where it went.
 
-Bad arguments raise :class:`lfbench.cli.UsageError` (or ValueError from the
-library) naming the argument; :func:`lfbench.cli.main` prints them as one
-line and exits with code 2.
+The command parses its options (text to numbers) and leaves every check to
+the library (:func:`lfbench.render.grid.render_lightfield`), whose
+:class:`~lfbench.render.errors.RenderArgumentError` it words with the
+option's name (``--ref 0,5``, ``--size``) as a :class:`lfbench.cli.UsageError`;
+:func:`lfbench.cli.main` prints it as one line and exits with code 2.
 """
 
 from __future__ import annotations
@@ -49,19 +51,41 @@ def register(sub) -> None:
     p.add_argument("--cache", default=None, help="cache folder (default $LFBENCH_CACHE or ~/.cache/lfbench)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_render)
-    _accept_negative_values(p)
+    _join_negative_values(p, NUMBER_OPTIONS)
 
 
-def _accept_negative_values(parser) -> None:
-    """Let ``--ref -0.5,2`` pass: an argument starting with ``-`` and a digit is a value.
+#: Options whose value may start with ``-`` and a digit (``--ref -0.5,2``, ``--focus -1e-3``).
+NUMBER_OPTIONS = ("--ref", "--focus", "--camera-blur", "--views", "--size")
+_NEGATIVE = re.compile(r"-\.?\d")
 
-    Why: argparse (before Python 3.13) takes a string for an option unless it
-    is a plain negative number, so ``-0.5,2`` ("expected one argument") was
-    rejected.  No option of ``render`` starts with a digit, so this is safe;
-    it is the rule Python 3.13's argparse itself uses.
+
+def joined_negative_values(argv: list[str], options=NUMBER_OPTIONS) -> list[str]:
+    """`argv` with ``OPTION VALUE`` written ``OPTION=VALUE`` where VALUE starts with ``-`` and a digit.
+
+    argparse (before Python 3.13) takes such a VALUE for an option unless it
+    is a plain negative number (``-0.5`` is a value, ``-0.5,2`` and ``-1e-3``
+    are not: "expected one argument"); ``--ref=-0.5,2`` is always a value.
+    Nothing after ``--`` is touched.
     """
-    if hasattr(parser, "_negative_number_matcher"):
-        parser._negative_number_matcher = re.compile(r"^-\.?\d")
+    out: list[str] = []
+    for k, a in enumerate(argv):
+        if a == "--":
+            return out + list(argv[k:])
+        if out and out[-1] in options and _NEGATIVE.match(a):
+            out[-1] = f"{out[-1]}={a}"
+        else:
+            out.append(a)
+    return out
+
+
+def _join_negative_values(parser, options) -> None:
+    """Make `parser` read its arguments through :func:`joined_negative_values` (``--ref -0.5,2`` is a value)."""
+    parse = parser.parse_known_args
+
+    def parse_known_args(args=None, namespace=None):
+        return parse(None if args is None else joined_negative_values(list(args), options), namespace)
+
+    parser.parse_known_args = parse_known_args
 
 
 def _check_writable(text: str, name: str, *, replaced: bool) -> Path:
@@ -115,70 +139,59 @@ def _mitsuba_message(e: BaseException) -> str:
     return lines[-1] if lines else type(e).__name__
 
 
-def _parse_focus(text):
-    """Text to a number; the library's `check_focus` says what is valid, named here as --focus."""
-    from lfbench.render.grid import RenderArgumentError, check_focus
-
-    if text is not None and text != "middle":
-        try:
-            text = float(text)
-        except ValueError:
-            raise UsageError(f"--focus must be a depth > 0 or 'middle', got {text!r}") from None
+def _focus_value(text):
+    """``--focus`` as the library takes it: a number when the text is one, else the text (``middle``)."""
+    if text is None:
+        return None
     try:
-        return check_focus(text)
-    except RenderArgumentError as e:
-        raise UsageError(f"--focus{e.detail}") from None
+        return float(text)
+    except ValueError:
+        return text
 
 
-def _ref_labels(items) -> list[str]:
-    """How errors name each --ref: by the text given (``--ref -1000,1``)."""
-    return [f"--ref {t}" for t in items]
-
-
-def _parse_refs(items):
-    """'d_F,rho_A' texts to pairs; validated by the library's `check_references`, named as --ref."""
-    from lfbench.render.grid import RenderArgumentError, check_references
-
-    refs = []
-    for t in items:
-        try:
-            f, a = (float(v) for v in t.split(","))
-        except ValueError:
-            raise UsageError(f"--ref must be 'd_F,rho_A' (two numbers), got {t!r}") from None
-        refs.append((f, a))
+def _ref_pair(text: str) -> tuple[float, float]:
+    """``--ref d_F,rho_A`` as two numbers; what makes a usable reference is the library's to say."""
     try:
-        return check_references(refs, labels=_ref_labels(items))
-    except RenderArgumentError as e:
-        raise UsageError(str(e)) from None
+        f, a = (float(v) for v in text.split(","))
+    except ValueError:
+        raise UsageError(f"--ref must be 'd_F,rho_A' (two numbers), got {text!r}") from None
+    return f, a
 
 
-def _option(argument: str, refs) -> str:
-    """The command-line option for an argument named by the library (``references[1]`` -> ``--ref 0,2``)."""
-    if argument.startswith("references[") and argument.endswith("]"):
-        k = int(argument[len("references["):-1])
-        if k < len(refs):
-            return _ref_labels(refs)[k]
-    return {"views": "--views", "size": "--size", "focus": "--focus", "cache_dir": "--cache"}.get(argument, argument)
+def _blur_px(text) -> float:
+    """``--camera-blur`` as a number; the library says which numbers are a camera blur."""
+    try:
+        return float(text)
+    except ValueError:
+        raise UsageError(f"--camera-blur must be a number of px, got {text!r}") from None
 
 
-def cmd_render(args) -> int:
-    from lfbench.render.grid import RenderArgumentError, check_fits, check_references, render_lightfield, resolve_grid
-    from lfbench.render.scene import resolve_scene
-
-    views = _int_arg("--views", args.views)
-    size = _int_arg("--size", args.size)
-    if views is not None and views < 2:
-        raise UsageError(f"--views must be >= 2, got {views}")
-    if size is not None and size <= 0:
-        raise UsageError(f"--size must be > 0, got {size}")
+def _preset(args) -> str | None:
+    """The grid preset the options name: ``--preset hci|stanford``, ``--full`` for Stanford's full size."""
     if args.preset not in (None, "hci", "stanford"):
         raise UsageError(f"--preset must be 'hci' or 'stanford', got {args.preset!r}")
     if args.full and args.preset == "hci":
         raise UsageError("--full applies to --preset stanford only")
-    preset = "stanford_full" if args.full else args.preset
-    focus = _parse_focus(args.focus)
-    refs = _parse_refs(args.ref)
-    blur = _parse_blur(args.camera_blur)
+    return "stanford_full" if args.full else args.preset
+
+
+def _option_names(refs) -> dict[str, str]:
+    """The command-line option of each argument the library names (``references[1]`` -> ``--ref 0,2``)."""
+    names = {"views": "--views", "size": "--size", "preset": "--preset", "focus": "--focus",
+             "camera_blur": "--camera-blur", "cache_dir": "--cache"}
+    names.update({f"references[{k}]": f"--ref {t}" for k, t in enumerate(refs)})
+    return names
+
+
+def cmd_render(args) -> int:
+    from lfbench.render.grid import RenderArgumentError, RenderOptions, render_lightfield
+    from lfbench.render.scene import resolve_scene
+
+    views = _int_arg("--views", args.views)
+    size = _int_arg("--size", args.size)
+    preset = _preset(args)
+    refs = [_ref_pair(t) for t in args.ref]
+    blur = _blur_px(args.camera_blur)
     out = _check_writable(args.out, "--out", replaced=True) if args.out else None
     try:
         scene = resolve_scene(args.scene)
@@ -187,20 +200,23 @@ def cmd_render(args) -> int:
     if args.cache:
         _check_writable(args.cache, "--cache", replaced=False)
     try:
-        v, sz = resolve_grid(scene, views, size, preset)
-        check_references(refs, views=v, size=sz, labels=_ref_labels(args.ref))
-        check_fits(v, sz, names=("--views", "--size"), references=len(refs))
-        lf = render_lightfield(scene, views=views, size=size, preset=preset, focus=focus, references=refs,
-                               cache_dir=args.cache, progress=not args.quiet, camera_blur=blur)
+        lf = render_lightfield(scene, views=views, size=size, preset=preset, focus=_focus_value(args.focus),
+                               references=refs, camera_blur=blur,
+                               options=RenderOptions(cache_dir=args.cache, progress=not args.quiet))
     except RenderArgumentError as e:  # named as the library takes it: say the option instead
-        raise UsageError(f"{_option(e.argument, args.ref)}{e.detail}") from None
+        raise UsageError(e.named_as(_option_names(args.ref))) from None
     except RuntimeError as e:  # Mitsuba/Dr.Jit: long multi-line messages
         raise UsageError(f"rendering {scene.name!r} failed in Mitsuba: {_mitsuba_message(e)}") from None
-    folder = Path(lf.meta["cache_folder"])
-    where = folder
+    where = Path(lf.meta["cache_folder"])
     if out is not None:
         lf.save(out)
         where = out
+    _print_summary(lf, where, blur, saved=out is not None)
+    return 0
+
+
+def _print_summary(lf, where: Path, blur: float, *, saved: bool) -> None:
+    """What was rendered (or loaded), its noise floors, and where the light field is."""
     m = lf.meta
     S, T, H, W, _ = lf.views.shape
     rng = m.get("disparity_range_centre")  # hit pixels of the centre view, = lf.disparity_range()
@@ -211,21 +227,8 @@ def cmd_render(args) -> int:
     for r in lf.references:
         print(f"  reference d_F={r.focus:g} rho_A={r.aperture:g}: {r.meta.get('spp')} spp, "
               f"noise floor {r.meta.get('noise_psnr', float('nan')):.1f} dB")
-    if blur and out is None:
+    if blur and not saved:
         print(f"light field: {where} (the sharp render; the camera blur of {blur:g} px is applied on load: "
               "pass --out to save the blurred light field)")
     else:
         print(f"light field: {where}" + (f" (camera blur {blur:g} px)" if blur else ""))
-    return 0
-
-
-def _parse_blur(text) -> float:
-    from lfbench.render.camera import CAMERA_BLUR_RULE, is_camera_blur
-
-    try:
-        blur = float(text)
-    except ValueError:
-        raise UsageError(f"--camera-blur must be a number of px, got {text!r}") from None
-    if not is_camera_blur(blur):
-        raise UsageError(f"--camera-blur must be {CAMERA_BLUR_RULE}, got {blur!r}")
-    return blur + 0.0

@@ -16,19 +16,19 @@ def register(sub) -> None:
 
 
 def _report(args) -> int:
-    from lfbench.evaluate.results import read_results
-    from lfbench.report import build_reports
-
     from lfbench.core.outdir import claim_output_dir
+    from lfbench.evaluate.results import read_results
+    from lfbench.evaluate.runfolder import RunFolder
+    from lfbench.report import build_reports
 
     csv = Path(args.results)
     out = claim_output_dir(Path(args.out) if args.out else csv.parent, force=args.force,
                            what="--out" if args.out else "the folder of RESULTS.csv")
     df = read_results(csv)
-    cases = csv.parent / "cases"
-    written = build_reports(df, out, cases_dir=cases if cases.is_dir() else None)
+    run = RunFolder(csv.parent)
+    written = build_reports(df, out, run=run if run.cases.is_dir() else None)
     for p in written:
         print(p)
-    if not cases.is_dir():
-        print(f"note: no {cases} folder next to the CSV: visual_<scene>.png skipped (they need the run's case images)")
+    if not run.cases.is_dir():
+        print(f"note: no {run.cases} folder next to the CSV: visual_<scene>.png skipped (they need the run's case images)")
     return 0

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import UsageError
 
 
 def register(sub) -> None:
@@ -30,18 +29,18 @@ def register(sub) -> None:
 
 
 def _run(args) -> int:
-    from lfbench.evaluate.runner import run_suite
+    from lfbench.evaluate.runfolder import RunFolder
+    from lfbench.evaluate.runner import RunOptions, run_suite
     from lfbench.evaluate.suite import load_suite
     from lfbench.report import build_reports
 
-    if args.repeats is not None and not 1 <= args.repeats <= 1000:
-        raise UsageError(f"--repeats must be an integer in [1, 1000], got {args.repeats}")
+    options = RunOptions(methods=args.methods, full=args.full, repeats=args.repeats, progress=not args.no_progress,
+                         cache_dir=args.cache_dir, retry_failed=args.retry_failed, force=args.force,
+                         scheduler=args.scheduler, workers=args.workers)
     suite = load_suite(args.suite, full=args.full)
     out = Path(args.out) if args.out else Path("reports") / suite.name
-    df = run_suite(suite, out=out, methods=args.methods, full=args.full, repeats=args.repeats,
-                   progress=not args.no_progress, cache_dir=args.cache_dir, retry_failed=args.retry_failed,
-                   force=args.force, scheduler=args.scheduler, workers=args.workers)
-    build_reports(df, out, cases_dir=out / "cases")
+    df = run_suite(suite, out=out, options=options)
+    build_reports(df, out, run=RunFolder(out))
     n_ok = int((df["status"] == "ok").sum())
     n_fail = int((df["status"] == "failed").sum())
     n_skip = int((df["status"] == "skipped").sum())

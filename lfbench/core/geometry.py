@@ -85,10 +85,6 @@ class GridGeometry:
         """The geometry of the grid subsampled by ``alpha`` (baseline times alpha)."""
         return GridGeometry(self.baseline * alpha, self.focal_px, self.focus_distance)
 
-    def refocused(self, focus_disparity: float) -> "GridGeometry":
-        """Geometry whose own focal plane lies at disparity ``focus_disparity`` of this one."""
-        return GridGeometry(self.baseline, self.focal_px, float(self.disparity_to_depth(focus_disparity)))
-
     def to_dict(self) -> dict:
         return {"baseline": self.baseline, "focal_px": self.focal_px, "focus_distance": self.focus_distance}
 
@@ -104,17 +100,6 @@ class GridGeometry:
             if isinstance(d[name], bool) or not isinstance(d[name], numbers.Real):
                 raise ValueError(f"{name} must be a number, got {d[name]!r}")
         return cls(float(d["baseline"]), float(d["focal_px"]), float(d["focus_distance"]))
-
-
-def grid_positions(rows: int, cols: int, baseline: float) -> np.ndarray:
-    """Camera centres ``(rows, cols, 2)`` as (x, y) in scene units, centred on the grid.
-
-    Row 0 is the top row (+y), column 0 the left column (-x).
-    """
-    i = np.arange(rows, dtype=np.float64) - (rows - 1) / 2
-    j = np.arange(cols, dtype=np.float64) - (cols - 1) / 2
-    jj, ii = np.meshgrid(j, i)
-    return np.stack([jj * baseline, -ii * baseline], axis=-1)
 
 
 def centre_index(rows: int, cols: int) -> tuple[int, int]:

@@ -34,14 +34,9 @@ def keep_freed_memory() -> bool:
     32 MiB) with fresh pages and unmaps them on free, so each refocus pays a
     page fault (and the kernel's zeroing) for every page of every temporary
     view-sized array, again on every call; trimming does the same to the
-    heap's top.  Measured on the 2-core bench machine
-    (``/tmp/lfb/stages.py``-style runs of one refocus, medians of 2 processes):
-    ``spatio_angular`` 3x3x1024 1.75-2.9 s -> 0.85 s, 9x9x1024 4.0 -> 3.2 s,
-    ``spatio_angular_ms`` 3x3x1024 0.85 -> 0.63 s.  With ``M_MMAP_MAX = 0``
-    and no trimming, freed blocks are reused; the process's peak resident
-    memory is what it was (the peak is the largest working set either way:
-    sas, sibr and both filters at 17x17x1024, 6.16 GiB default, 6.17 GiB
-    kept), but it does not shrink after the peak.
+    heap's top.  With ``M_MMAP_MAX = 0`` and no trimming, freed blocks are
+    reused: the process's peak resident memory stays the largest working
+    set, as without the setting, but it does not shrink after the peak.
 
     Called once by the command line and by each Dask worker; a library user
     may call it too.  ``LFBENCH_KEEP_MEMORY=0`` leaves the allocator alone.

@@ -1,9 +1,15 @@
 """A registry of named plugins, written once: discovery, contained failures, "did you mean", parameters.
 
 :class:`PluginRegistry` is the one implementation behind the method registry
-(:mod:`lfbench.refocusing.registry`) and the estimator registry
-(:mod:`lfbench.estimate.registry`); it imports only the standard library and
-:mod:`lfbench.core.validate`.
+(:mod:`lfbench.refocusing.registry`), the estimator registry
+(:mod:`lfbench.estimate.registry`) and the metric registry
+(:mod:`lfbench.evaluate.metric_registry`); it imports only the standard
+library and :mod:`lfbench.core.validate`.  Their ``register`` decorators
+check a registration with :meth:`PluginRegistry.check_registration`: a
+name is a non-empty string of ASCII letters, digits, ``_``, ``-`` and
+``.`` that starts with a letter, a digit or ``_`` (:data:`NAME_PATTERN`:
+no ``/``, no spaces, nothing that reads as a path or an option), and
+parameters are a dataclass.
 
 Where plugins come from, loaded once on first use (``force`` rescans):
 
@@ -22,8 +28,10 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import importlib.util
+import inspect
 import os
 import pkgutil
+import re
 import sys
 import warnings
 from importlib import metadata
@@ -31,6 +39,14 @@ from pathlib import Path
 from typing import Any, Callable
 
 from lfbench.core.validate import did_you_mean
+
+
+#: What a plugin may be named (see module docstring); ``fullmatch`` it.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
+
+
+class PluginNameError(TypeError, ValueError):
+    """A plugin cannot be registered under that name (a ValueError: bad input, not a bug)."""
 
 
 class UnknownNameError(KeyError, ValueError):
@@ -71,6 +87,11 @@ def parameter_table(params: type) -> list[tuple[str, str, Any]]:
     return rows
 
 
+def plugin_summary(summary: str | None, impl: Any) -> str:
+    """`summary`, else the first line of `impl`'s docstring ("" without one)."""
+    return summary or (inspect.getdoc(impl) or "").split("\n")[0]
+
+
 @dataclasses.dataclass(frozen=True)
 class NoParams:
     """For plugins without parameters."""
@@ -94,10 +115,12 @@ class PluginRegistry:
     """Named specs found in a built-in package, an entry-point group and a path variable.
 
     A subclass sets the class attributes and adds a ``register`` decorator
-    that calls :meth:`_add`.
+    that checks its arguments with :meth:`check_registration` and calls
+    :meth:`_add`.
     """
 
     kind = "plugin"  # what one entry is, for messages ("estimator")
+    name_word = "name"  # what a name is called in messages ("id" for metrics)
     builtin_package = ""
     entry_point_group = ""
     path_variable = ""
@@ -109,6 +132,17 @@ class PluginRegistry:
         self._loading_source = "builtin"
         self.errors: dict[str, str] = {}  # plugin source -> error, for the listing command
         self._imported: set[str] = set()  # sources already imported (a rescan skips them)
+
+    def check_registration(self, name: Any, params: Any = None) -> None:
+        """Refuse a name that :data:`NAME_PATTERN` does not match (:class:`PluginNameError`) and, when given,
+        `params` that are not a dataclass (TypeError); one message each, for every registry."""
+        if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+            raise PluginNameError(
+                f"{self.kind} {self.name_word} {name!r} is not valid: it must be a non-empty string of letters, "
+                "digits, '_', '-' and '.', starting with a letter, a digit or '_'"
+            )
+        if params is not None and not (dataclasses.is_dataclass(params) and isinstance(params, type)):
+            raise TypeError(f"params of {self.kind} {name!r} must be a dataclass, got {params!r}")
 
     def _add(self, name: str, make_spec: Callable[[str], Any]) -> None:
         """Register ``make_spec(source)`` under ``name``; a name registered twice is a ValueError."""

@@ -22,7 +22,7 @@ measurement.
 z-buffer (:func:`lfbench.ops.forward_warp.warp_disparity`: the nearest
 surface wins, disocclusions take the farther neighbour), rather than
 estimating per view: one estimate, consistent across views, at the cost of
-one warp per view (~13 ms at 512^2).  A view's confidence is the centre's
+one warp per view.  A view's confidence is the centre's
 at the pixel it came from, and 0 where the warp filled a hole.
 """
 

@@ -4,8 +4,9 @@ The paper (Alain & Smolic 2021) reports every disparity-based method twice:
 with ground-truth disparity ("- GT") and with disparity estimated from the
 input light field (its ref. [5]).  Estimators are plugins, so that the
 runner, the CLI and third parties look them up by name, like the methods of
-:mod:`lfbench.refocusing.registry`: a duplicate name is an error, an unknown
-name says "did you mean", and so does an unknown parameter.
+:mod:`lfbench.refocusing.registry`: a duplicate name is an error, a name
+with a space or a ``/`` is refused, an unknown name says "did you mean", and
+so does an unknown parameter.
 
 Where estimators come from, loaded once on first use
 (:class:`lfbench.core.plugins.PluginRegistry`):
@@ -25,15 +26,21 @@ whose views :func:`lfbench.estimate.estimate_disparity` has already checked
 
 from __future__ import annotations
 
-import dataclasses
 import enum
-import inspect
 from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 
-from lfbench.core.plugins import HasParams, NoParams, ParameterError, PluginRegistry, UnknownNameError
+from lfbench.core.plugins import (
+    HasParams,
+    NoParams,
+    ParameterError,
+    PluginNameError,
+    PluginRegistry,
+    UnknownNameError,
+    plugin_summary,
+)
 
 ENTRY_POINT_GROUP = "lfbench.estimators"
 PATH_VARIABLE = "LFBENCH_ESTIMATORS_PATH"
@@ -48,6 +55,7 @@ __all__ = [
     "EstimatorSpec",
     "NoParams",
     "ParameterError",
+    "PluginNameError",
     "UnknownEstimatorError",
     "ViewsNeeded",
     "register_estimator",
@@ -108,17 +116,15 @@ class EstimatorRegistry(PluginRegistry):
         needs_views: ViewsNeeded | str = ViewsNeeded.ALL,
         summary: str | None = None,
     ) -> Callable:
-        """Decorator registering ``fn(lf, params)`` under ``name``."""
+        """Decorator registering ``fn(lf, params)`` under ``name``
+        (a name as :data:`lfbench.core.plugins.NAME_PATTERN` says)."""
+        self.check_registration(name, params)
         needs_views = ViewsNeeded(needs_views)
-        if not isinstance(name, str) or not name:
-            raise TypeError(f"an estimator's name must be a non-empty string, got {name!r}")
-        if not (dataclasses.is_dataclass(params) and isinstance(params, type)):
-            raise TypeError(f"params of estimator {name!r} must be a dataclass, got {params!r}")
 
         def deco(fn):
             if not callable(fn):
                 raise TypeError(f"estimator {name!r} must be a function fn(lf, params), got {fn!r}")
-            doc = summary or (inspect.getdoc(fn) or "").split("\n")[0]
+            doc = plugin_summary(summary, fn)
             self._add(name, lambda source: EstimatorSpec(name, fn, params, needs_views, doc, source))
             return fn
 

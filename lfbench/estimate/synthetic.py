@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from lfbench.core.geometry import centre_index
 from lfbench.core.lightfield import LightField
 
 
@@ -50,7 +51,7 @@ def two_planes(
     The square spans the middle half of the centre view.  Returns a
     LightField with every view's ground-truth disparity.
     """
-    c = (views - 1) // 2
+    c = centre_index(views, views)[0]
     pad = int(math.ceil(max(abs(d_far), abs(d_near)) * c)) + 8
     big = size + 2 * pad
     far = np.fft.fft2(band_limited_texture((big, big), seed=seed), axes=(0, 1))

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfbench.evaluate import machine as _machine
+from lfbench.core import rules
+from lfbench.core.geometry import centre_index
 from lfbench.core.lightfield import LightField
 from lfbench.core.memory import available_bytes
 from lfbench.refocusing.registry import METHODS
@@ -43,7 +45,7 @@ class BenchCase:
 
     @property
     def aperture(self) -> float:
-        return (self.views - 1) / 2
+        return rules.grid_aperture(self.views)
 
 
 #: The paper's Table 3 shapes at its sizes (HCI 512 px, Stanford 1024 px): `lfbench bench`'s default.
@@ -110,7 +112,7 @@ def parse_size(spec: str) -> BenchCase:
 def two_plane_lightfield(views: int, size: int, alpha_s: int = 1, seed: int = 0) -> LightField:
     """Textured background at d = -alpha_s, a textured square at d = +alpha_s (integer shifts, exact)."""
     rng = np.random.default_rng(seed)
-    c = (views - 1) // 2
+    c = centre_index(views, views)[0]
     dmax = alpha_s
     pad = dmax * c + 1
     n = size + 2 * pad

@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["DaskUnavailable", "run_scenes", "scene_task", "threads_per_worker"]
+__all__ = ["DaskUnavailable", "require_dask", "run_scenes", "scene_task", "threads_per_worker"]
 
 from lfbench.evaluate.machine import THREAD_VARIABLES  # the variables every result row records
 
@@ -28,7 +28,8 @@ class DaskUnavailable(ValueError):
     """``--scheduler``/``--workers`` without dask.distributed installed (a usage error)."""
 
 
-def _distributed():
+def require_dask():
+    """The dask.distributed module, or :class:`DaskUnavailable` saying how to install it."""
     try:
         import distributed
     except ImportError:
@@ -69,21 +70,23 @@ class _NoBar:
         pass
 
 
-def scene_task(suite, gi: int, cases: list, out: str, cases_dir: str, repeats: int, cache_dir, threads: int) -> dict:
+def scene_task(suite, gi: int, cases: list, out: str, repeats: int, cache_dir, threads: int) -> dict:
     """Run one scene's cases (see module docstring); returns ``{case key: record}``."""
-    from lfbench.evaluate import runner
+    from lfbench.evaluate.cases import RunState, run_scene
+    from lfbench.evaluate.runfolder import RunFolder
 
     _limit_threads(threads)
     records: dict = {}
-    run = runner._Run(suite, Path(out), Path(cases_dir), repeats, cache_dir, False, records, _NoBar())
-    runner._run_scene(run, gi, cases)
+    run_scene(RunState(suite, RunFolder(Path(out)), repeats, cache_dir, False, records, _NoBar()), gi, cases)
     return records
 
 
-def run_scenes(scenes: dict, *, suite, out: Path, cases_dir: Path, repeats: int, cache_dir, records: dict, bar,
-               scheduler: str | None = None, workers: int | None = None) -> None:
-    """Run ``{(group, scene): cases}`` on a cluster, filling ``records`` and the progress bar as scenes finish."""
-    distributed = _distributed()
+def run_scenes(scenes: dict, state, *, scheduler: str | None = None, workers: int | None = None) -> None:
+    """Run ``{(group, scene): cases}`` on a cluster, filling ``state.records`` and its progress bar as scenes finish.
+
+    ``state`` is the runner's :class:`lfbench.evaluate.cases.RunState` (suite, run folder, repeats, cache).
+    """
+    distributed = require_dask()
     cluster = None
     if scheduler:
         client = distributed.Client(scheduler, timeout="30s")
@@ -95,15 +98,16 @@ def run_scenes(scenes: dict, *, suite, out: Path, cases_dir: Path, repeats: int,
         cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                            env=env)
         client = distributed.Client(cluster)
+    cache_dir = None if state.cache_dir is None else str(state.cache_dir)
     try:
         futures = {}
         for (gi, _), group_cases in scenes.items():
-            f = client.submit(scene_task, suite, gi, group_cases, str(out), str(cases_dir), repeats,
-                              None if cache_dir is None else str(cache_dir), threads, pure=False)
+            f = client.submit(scene_task, state.suite, gi, group_cases, str(state.folder.root), state.repeats,
+                              cache_dir, threads, pure=False)
             futures[f] = len(group_cases)
         for f in distributed.as_completed(list(futures)):
-            records.update(f.result())  # a task's exception surfaces here, as in-process
-            bar.update(futures[f])
+            state.records.update(f.result())  # a task's exception surfaces here, as in-process
+            state.bar.update(futures[f])
     finally:
         client.close()
         if cluster is not None:

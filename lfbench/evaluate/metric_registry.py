@@ -10,7 +10,10 @@ scored here" (a region too small, no ground truth): the row keeps its
 pixel count and no value.
 
 Metric ids are stable, lower-case and HCI-style (``psnr``, ``ssim``,
-``psnr_background``); what tables print is ``display``.  ``tolerance`` is
+``psnr_background``): a name of every registry
+(:data:`lfbench.core.plugins.NAME_PATTERN`) of lower-case letters, digits
+and ``_`` only, starting with a letter, since it names the columns of the
+results; what tables print is ``display``.  ``tolerance`` is
 how far ``lfbench check`` lets the metric move the wrong way before it
 calls a row regressed (None: not checked).
 
@@ -32,13 +35,13 @@ from typing import Any, Callable
 
 import numpy as np
 
-from lfbench.core.plugins import PluginRegistry, UnknownNameError
-from lfbench.evaluate.regions import REGIONS
+from lfbench.core.plugins import PluginNameError, PluginRegistry, UnknownNameError
+from lfbench.core.regions import REGIONS
 
 ENTRY_POINT_GROUP = "lfbench.metrics"
 PATH_VARIABLE = "LFBENCH_METRICS_PATH"
 BUILTIN_PACKAGE = "lfbench.evaluate.metric_plugins"
-_ID = re.compile(r"^[a-z][a-z0-9_]*$")
+_ID = re.compile(r"[a-z][a-z0-9_]*")  # a metric id (see module docstring); ``fullmatch`` it
 
 __all__ = ["METRICS", "MetricContext", "MetricSpec", "MetricValue", "UnknownMetricError", "register_metric"]
 
@@ -61,7 +64,7 @@ class MetricContext:
 
     ``disparity``: the centre view's ground-truth disparity (None without one);
     ``focus``, ``aperture``: the request (d_F, rho_A) in the full grid's units;
-    ``regions``: :func:`lfbench.evaluate.regions.regions` of ``disparity`` (None without it);
+    ``regions``: :func:`lfbench.core.regions.regions` of ``disparity`` (None without it);
     ``scene``: the scene's name; ``cache``: shared by the metrics of one (image, reference) pair,
     for intermediate maps (the SSIM map) that several metrics read.
     """
@@ -93,7 +96,10 @@ class MetricSpec:
 
 
 class MetricRegistry(PluginRegistry):
+    """Named image metrics; a metric's name is its id (see module docstring)."""
+
     kind = "metric"
+    name_word = "id"
     builtin_package = BUILTIN_PACKAGE
     entry_point_group = ENTRY_POINT_GROUP
     path_variable = PATH_VARIABLE
@@ -101,8 +107,11 @@ class MetricRegistry(PluginRegistry):
 
     def register(self, name: str, *, higher_is_better: bool, summary: str, tolerance: float | None = None,
                  display: str | None = None):
-        if not isinstance(name, str) or not _ID.match(name):
-            raise ValueError(f"metric id must be lower-case letters, digits and '_' (starting with a letter), got {name!r}")
+        """Decorator registering ``fn(image, reference, context)`` as the metric `name`."""
+        self.check_registration(name)
+        if not _ID.fullmatch(name):
+            raise PluginNameError(f"metric id must be lower-case letters, digits and '_' (starting with a letter), "
+                                  f"got {name!r}")
         if not isinstance(higher_is_better, bool):
             raise ValueError(f"metric {name!r}: higher_is_better must be True or False, got {higher_is_better!r}")
         if tolerance is not None and (isinstance(tolerance, bool) or not isinstance(tolerance, (int, float))

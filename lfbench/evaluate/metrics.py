@@ -20,6 +20,7 @@ subsampling (rho_A / alpha_s times alpha_s d).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,7 +28,6 @@ from lfbench.core.imaging import psnr as _psnr
 from lfbench.core.imaging import srgb_encode
 
 DATA_RANGE = 1.0
-PIPELINE = "linear float -> clip [0,1] -> sRGB-encoded float64, data_range=1, no quantisation"
 
 
 def to_display(image: np.ndarray) -> np.ndarray:
@@ -94,28 +94,38 @@ def worst_error(reference: np.ndarray, test: np.ndarray, width: int) -> float:
     return _max_error(r, t)
 
 
-def score_all(reference: np.ndarray, test: np.ndarray, width: int, *, disparity: np.ndarray | None = None,
-              focus: float = math.nan, aperture: float = math.nan, scene: str = "",
-              names: list[str] | None = None, regions: dict | None = None) -> dict[str, dict]:
+@dataclass(frozen=True)
+class Truth:
+    """What region-aware metrics need besides the two images: the centre view's ground-truth disparity
+    of the full image and the (d_F, rho_A) its regions are cut at (:func:`lfbench.core.regions.regions`;
+    ``regions``: those masks, when the caller has them already), and the scene's name."""
+
+    disparity: np.ndarray | None = None
+    focus: float = math.nan
+    aperture: float = math.nan
+    scene: str = ""
+    regions: dict | None = None
+
+
+def score_all(reference: np.ndarray, test: np.ndarray, width: int, *, truth: Truth = Truth(),
+              names: list[str] | None = None) -> dict[str, dict]:
     """Every registered metric (or ``names``) of two linear images, the pipeline and crop applied once.
 
-    ``disparity`` is the centre view's ground truth of the full image (None without one); the
-    regions (:func:`lfbench.evaluate.regions.regions` at ``focus``, ``aperture``) are cut by the
-    same crop (``regions``: those masks of the full image, when the caller has them already).  Returns ``{metric id: {"value": float, "pixels": int}}``
+    Regions (from ``truth``) are cut by the same crop.  Returns ``{metric id: {"value": float, "pixels": int}}``
     (:mod:`lfbench.evaluate.metric_registry`).
     """
     from lfbench.evaluate.metric_registry import METRICS, MetricContext, ordered_names
-    from lfbench.evaluate.regions import regions as make_regions
+    from lfbench.core.regions import regions as make_regions
 
     r, t = prepare(reference, width), prepare(test, width)
     _same_shape(r, t)
-    ctx = MetricContext(focus=float(focus), aperture=float(aperture), scene=scene)
-    if disparity is not None and np.isfinite(focus) and np.isfinite(aperture) and aperture > 0:
-        d = np.asarray(disparity, np.float64)
+    focus, aperture = truth.focus, truth.aperture
+    ctx = MetricContext(focus=float(focus), aperture=float(aperture), scene=truth.scene)
+    if truth.disparity is not None and np.isfinite(focus) and np.isfinite(aperture) and aperture > 0:
+        d = np.asarray(truth.disparity, np.float64)
         if d.shape != reference.shape[:2]:
             raise ValueError(f"disparity has shape {d.shape}, the images {reference.shape[:2]}")
-        if regions is None:
-            regions = make_regions(d, focus=focus, aperture=aperture)
+        regions = truth.regions if truth.regions is not None else make_regions(d, focus=focus, aperture=aperture)
         ctx.regions = {k: crop(m, width) for k, m in regions.items()}
         ctx.disparity = crop(d, width)
     out = {}

@@ -51,10 +51,6 @@ from pathlib import Path
 
 REFERENCES = ("dense_sas", "thin_lens")
 FOCUS_MODES = ("middle", "near", "far")
-# Grid size per renderer preset, used when lfbench.render.grid is absent or a preset is
-# only a label (the renderer's own table wins when it exists).
-PRESET_VIEWS = {"hci": 9, "stanford": 17, "stanford_full": 17}
-PRESET_SIZES = {"hci": 512, "stanford": 512, "stanford_full": 1024}
 
 _TOP_KEYS = {"name", "description", "methods", "disparity", "references", "repeats", "warmup", "crop", "estimator", "gt_only",
              "slow_seconds", "groups", "params", "fractional_focus"}

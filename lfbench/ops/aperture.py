@@ -41,6 +41,11 @@ class Aperture:
         if isinstance(self.rotation, (bool, np.bool_)) or not isinstance(self.rotation, real) or not math.isfinite(self.rotation):
             raise ValueError(f"aperture rotation must be a finite number of radians, got {self.rotation!r}")
 
+    @classmethod
+    def of(cls, params) -> "Aperture":
+        """The aperture a method's parameters name (``aperture_shape``, ``blades``, ``rotation``)."""
+        return cls(params.aperture_shape, blades=params.blades, rotation=params.rotation)
+
     def contains(self, dy, dx, radius: float, *, eps: float = 1e-9) -> np.ndarray:
         """Whether points (dy, dx) lie inside the shape of `radius` (boundary included)."""
         dy = np.asarray(dy, dtype=np.float64)

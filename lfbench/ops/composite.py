@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from lfbench.core.rules import in_focus_threshold
 from lfbench.core.validate import choice
 from lfbench.ops import jit
-from lfbench.ops.defocus import in_focus_threshold
 
 DENOMINATORS = ("alpha_F", "one")
 FOREGROUND_ALPHAS = ("binary", "coverage")
@@ -67,7 +67,7 @@ def composite(
 
     Runs as one compiled pass (:func:`lfbench.ops.jit.composite_pixels`, the
     same float64 arithmetic per pixel: bit-identical to the numpy below, which
-    ``LFBENCH_JIT=0`` runs); measured at 1024^2: 0.11-0.12 s -> 0.01 s.
+    ``LFBENCH_JIT=0`` runs).
     """
     choice("denominator", denominator, DENOMINATORS)
     choice("foreground_alpha", foreground_alpha, FOREGROUND_ALPHAS)
@@ -75,9 +75,9 @@ def composite(
     if jit.enabled():  # one compiled pass, the same float64 arithmetic per pixel (the numpy below is its reference)
         out = np.empty((*np.shape(D), 3), np.float32)
         f32 = lambda x: np.ascontiguousarray(x, dtype=np.float32)  # noqa: E731
-        jit.composite_pixels(f32(centre), np.ascontiguousarray(D), float(focus), float(threshold),
-                             f32(bg[0]), f32(bg[1]), f32(fg[0]), f32(fg[1]), denominator == "one",
-                             foreground_alpha == "binary", _EPS, out)
+        jit.composite_pixels(f32(centre), np.ascontiguousarray(D), (float(focus), float(threshold)),
+                             (f32(bg[0]), f32(bg[1])), (f32(fg[0]), f32(fg[1])),
+                             (denominator == "one", foreground_alpha == "binary", _EPS), out)
         return out
     centre = np.asarray(centre, dtype=np.float64)
     # line 8: alpha_F (Eq. 8)

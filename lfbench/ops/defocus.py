@@ -29,11 +29,6 @@ def coc_radius(delta, aperture: float):
     return float(aperture) * np.abs(delta)
 
 
-def in_focus_threshold(aperture: float) -> float:
-    """Eq. 8: a point is in focus when ``|d - d_F| <= 1 / (2 rho_A)`` (CoC <= 1/2 px)."""
-    return 1.0 / (2.0 * float(aperture))
-
-
 @dataclass(frozen=True)
 class Bin:
     """One step of the disparity loop of Algorithm 1 (DISPBLUR, lines 14-21)."""
@@ -50,22 +45,24 @@ class Bin:
         return 2 * self.index + (1 if self.side > 0 else 0)
 
 
-def _bin_labels(delta: np.ndarray, aperture: float, bin_px: float) -> np.ndarray:
-    """int64 ``2 n + (Delta > 0)`` of every pixel's bin n, -1 in focus: the one quantisation rule.
+def bin_labels(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1.0) -> np.ndarray:
+    """int64 ``2 n + (Delta > 0)`` of every pixel's bin n (``Delta = D - d_F``), -1 in focus: the one
+    quantisation rule (numpy; :func:`lfbench.ops.jit.bin_labels` is its compiled form).
 
     Why these bins: the paper's "for d = d_start to d_end" has no step, and
     line 17's ``d <= |D - d_F| <= d + 1`` is a unit step in disparity whose
-    closed ends put a pixel in two bins.  We use half-open bins of width
+    closed ends put a pixel in two bins.  The bins are half-open, of width
     ``w = bin_px / rho_A`` in ``|Delta|``, counted outwards from the in-focus
-    threshold ``t = 1/(2 rho_A)``: bin n holds ``t + n w < |Delta| <= t + (n+1)
-    w`` on its side.  Between two bins the CoC radius changes by ``bin_px``
+    threshold ``t = 1/(2 rho_A)`` of Eq. 8 (t and w from
+    :func:`lfbench.ops.jit.bin_steps`): bin n holds ``t + n w < |Delta| <=
+    t + (n+1) w`` on its side.  Between two bins the CoC radius changes by ``bin_px``
     pixels (1 px by default), and inside a bin a view's copy of a point is
     misplaced by at most ``|o| w / 2 <= bin_px / 2`` px when the bin's
     ``Delta`` (the mean of its pixels, exact for a plane) is used.  At rho_A =
     1 and bin_px = 1 this is the paper's unit step.
     """
-    t = in_focus_threshold(aperture)
-    w = float(bin_px) / float(aperture)
+    t, w = jit.bin_steps(aperture, bin_px)
+    delta = np.asarray(D, dtype=np.float64) - float(focus)
     mag = np.abs(delta)
     out = np.full(delta.shape, -1, dtype=np.int64)
     sel = mag > t  # outside Eq. 8's in-focus range
@@ -82,8 +79,7 @@ def bin_codes(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1
     forward-warped map) with the centre's bins; int16 keeps a radix sort of
     the codes cheap.
     """
-    delta = np.asarray(D, dtype=np.float64) - float(focus)
-    return _bin_labels(delta, aperture, bin_px).astype(np.int16)
+    return bin_labels(D, focus, aperture, bin_px=bin_px).astype(np.int16)
 
 
 def bin_pixel_index(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1.0) -> dict[int, np.ndarray]:
@@ -100,14 +96,17 @@ def bin_pixel_index(D: np.ndarray, focus: float, aperture: float, *, bin_px: flo
 
 
 def disparity_bins(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1.0) -> list[Bin]:
-    """Quantise ``Delta = D - d_F`` into the bins of the disparity loop (rule: :func:`_bin_labels`).
+    """Quantise ``Delta = D - d_F`` into the bins of the disparity loop (rule: :func:`bin_labels`).
 
     Background bins first, then foreground, each from the focal plane
     outwards; empty bins are skipped.
     """
     D = np.asarray(D, dtype=np.float64)
     delta = D - float(focus)
-    codes = jit.bin_labels(D, focus, aperture, bin_px) if jit.enabled() else _bin_labels(delta, aperture, bin_px)
+    if jit.enabled():
+        codes = jit.bin_labels(D, focus, aperture, bin_px)
+    else:
+        codes = bin_labels(D, focus, aperture, bin_px=bin_px)
     flat = codes.ravel()
     valid = flat >= 0
     counts = np.bincount(flat[valid])

@@ -42,7 +42,7 @@ def _fill_line(buf: np.ndarray, axis: int) -> np.ndarray:
 
 def warp_disparity(D: np.ndarray, offset, shift) -> np.ndarray:
     """View ``offset``'s own disparity map, forward-warped from the centre's ``D`` (:func:`warp_disparity_reference`;
-    compiled when :func:`lfbench.ops.jit.enabled`, equal to it: about 2 ms instead of 9-13 ms per 512^2 view)."""
+    compiled when :func:`lfbench.ops.jit.enabled`, equal to it)."""
     if jit.enabled():
         return jit.warp_disparity(D, offset, shift)
     return warp_disparity_reference(D, offset, shift)
@@ -59,7 +59,7 @@ def warp_disparity_reference(D: np.ndarray, offset, shift) -> np.ndarray:
     - take the farther of their nearest filled neighbours along the offset's
     main axis (disoccluded content is background), then along the other
     axis; what is left (no neighbour) takes the centre's value at that pixel.
-    Cost: one z-buffered scatter and the hole fill, about 13 ms per 512^2 view.
+    Cost: one z-buffered scatter and the hole fill.
     """
     D = np.asarray(D, dtype=np.float64)
     H, W = D.shape

@@ -1,25 +1,34 @@
 """Compiled (numba) forms of the per-pixel loops of the layered filters, beside their numpy references.
 
-Why: in ``spatio_angular`` at 5x5 x 512^2 most of the time went to loops
-numpy can only express as several full passes or slow ``ufunc.at`` calls:
-each view's forward-warped disparity and its bin index (15 ms a view:
-z-buffered scatter, two hole fills, the bin codes, a sort) and the
-scatter of a bin's pixels through the taps of a clipped kernel (a dense
-crop per view, then one pass per tap); and Eq. 12's composite, about 20
-full-resolution float64 temporaries.  Here each is one loop over the
-pixels; so are the multi-scale path's level sums brought back to full
-resolution (:func:`upsample_add`, 27 -> 7 ms per 1024^2 RGB level) and the
-centre's bin labels (:func:`bin_labels`).  The numpy functions stay the
-reference: the tests hold these to them (the warp and the codes exactly,
-the sums to float32 rounding), and ``LFBENCH_JIT=0`` runs everything on
-the references.
+Each kernel here is one loop over the pixels where numpy needs several
+full passes or slow ``ufunc.at`` calls: a view's forward-warped disparity
+and its bin index (z-buffered scatter, two hole fills, the bin codes, a
+counting sort), the scatter of a bin's pixels through the taps of a
+clipped kernel, Eq. 12's composite (about 20 full-resolution float64
+temporaries in numpy), the multi-scale path's level sums brought back to
+full resolution (:func:`upsample_add`) and the centre's bin labels
+(:func:`bin_labels`).  The numpy functions stay the reference: the tests
+hold these to them (the warp and the codes exactly, the sums to float32
+rounding), and ``LFBENCH_JIT=0`` runs everything on the references.
 
 Kernels are compiled on first use and cached next to this file
-(``cache=True``; about 2 s once per machine and version).  Each kernel is
-single-threaded (a scatter's targets collide across pixels) and releases
-the GIL, so independent views run on :func:`map_threads` - as many threads
-as OpenCV is allowed (``cv2.setNumThreads``: the Dask workers set it, so
-they do not oversubscribe the cores).
+(``cache=True``).  Each kernel is single-threaded (a scatter's targets
+collide across pixels) and releases the GIL, so independent views run on
+:func:`map_threads` - as many threads as OpenCV is allowed
+(``cv2.setNumThreads``: the Dask workers set it, so they do not
+oversubscribe the cores).
+
+Arrays and numbers that travel together are one tuple argument (numba
+types a tuple as one value; each kernel unpacks it on its first lines):
+
+* ``taps = (ty, tx, tw)``: a kernel's non-zero taps, offsets from its
+  centre (int64) and weights (float32), from :func:`_taps`;
+* ``pixels = (y, x, weight)``: a view's pixels of a bin (y sorted) and
+  their alpha_d (float32);
+* ``crop = (dy, dx, ch, cw)``: the pixels move by (dy, dx) into a ch x cw
+  crop, and those that land outside it are dropped;
+* ``band = (i0, i1, r0, r1)``: one call's share of a scatter, the pixels
+  i0..i1 and the output rows r0..r1 (:func:`_on_row_bands`).
 """
 
 from __future__ import annotations
@@ -27,6 +36,8 @@ from __future__ import annotations
 import os
 
 import numpy as np
+
+from lfbench.core.rules import in_focus_threshold
 
 try:  # a dependency (pyproject); the references run without it
     import numba
@@ -117,9 +128,9 @@ def _fill_rows(buf):
 
 @_jit
 def _fill_columns(buf):
-    """:func:`_fill_holes` along y, all columns at once in row order (reading a column at a time strides
-    across rows: 3.6x slower at 1024^2, measured): the nearest valid value above each pixel first, then
-    upwards from the bottom with the nearest valid value below."""
+    """:func:`_fill_holes` along y, all columns at once in row order (a column at a time would stride
+    across rows): the nearest valid value above each pixel first, then upwards from the bottom with the
+    nearest valid value below."""
     H, W = buf.shape
     above = np.empty((H, W))
     last = np.full(W, np.inf)
@@ -186,8 +197,8 @@ def warp_disparity(D: np.ndarray, offset, shift) -> np.ndarray:
 # ------------------------------------------------------------------ bin codes and their pixel lists
 @_jit
 def _label_pixels(D, focus, t, w, codes):
-    """``codes`` (flat, any int type) = :func:`lfbench.ops.defocus._bin_labels` of ``D - focus`` (t, w: its threshold and
-    bin width); returns the largest code (-1 when every pixel is in focus)."""
+    """``codes`` (flat, any int type) = :func:`lfbench.ops.defocus.bin_labels` of ``D`` at ``focus`` (t, w: its
+    threshold and bin width, :func:`bin_steps`); returns the largest code (-1 when every pixel is in focus)."""
     top = -1
     for i in range(D.size):
         delta = D.flat[i] - focus
@@ -204,22 +215,23 @@ def _label_pixels(D, focus, t, w, codes):
     return top
 
 
-def _bin_steps(aperture: float, bin_px: float) -> tuple[float, float]:
-    """(t, w) of :func:`lfbench.ops.defocus._bin_labels`: the in-focus threshold 1 / (2 rho_A) and the bin width."""
-    return 1.0 / (2.0 * float(aperture)), float(bin_px) / float(aperture)
+def bin_steps(aperture: float, bin_px: float) -> tuple[float, float]:
+    """(t, w) of the disparity bins, for :func:`lfbench.ops.defocus.bin_labels` (the numpy reference) and the
+    kernels here: Eq. 8's in-focus threshold ``1 / (2 rho_A)`` and the bin width ``bin_px / rho_A``."""
+    return in_focus_threshold(aperture), float(bin_px) / float(aperture)
 
 
 def bin_labels(D: np.ndarray, focus: float, aperture: float, bin_px: float) -> np.ndarray:
-    """:func:`lfbench.ops.defocus._bin_labels` of ``D - focus``, compiled (int64, D's shape; equal to it, tested)."""
+    """:func:`lfbench.ops.defocus.bin_labels`, compiled (int64, D's shape; equal to it, tested)."""
     D = np.ascontiguousarray(D, dtype=np.float64)
     codes = np.empty(D.shape, np.int64)
-    _label_pixels(D, float(focus), *_bin_steps(aperture, bin_px), codes.reshape(-1))
+    _label_pixels(D, float(focus), *bin_steps(aperture, bin_px), codes.reshape(-1))
     return codes
 
 
 @_jit
 def _codes_and_order(Dw, focus, t, w):
-    """Per pixel the code of :func:`lfbench.ops.defocus._bin_labels` (-1 in focus), and the pixels in a
+    """Per pixel the code of :func:`lfbench.ops.defocus.bin_labels` (-1 in focus), and the pixels in a
     stable order by code (a counting sort): ``(order int32, starts int64[n_codes + 2])``, code c's pixels
     at ``order[starts[c + 1]:starts[c + 2]]``."""
     n = Dw.size
@@ -242,14 +254,18 @@ def _codes_and_order(Dw, focus, t, w):
 def bin_pixel_index(D_view: np.ndarray, focus: float, aperture: float, bin_px: float) -> dict[int, np.ndarray]:
     """``{bin code: flat pixel indices}`` of one view's disparity map (codes as :func:`lfbench.ops.defocus.bin_codes`)."""
     order, starts = _codes_and_order(np.ascontiguousarray(D_view, dtype=np.float64), float(focus),
-                                     *_bin_steps(aperture, bin_px))
+                                     *bin_steps(aperture, bin_px))
     return {c: order[starts[c + 1]:starts[c + 2]] for c in range(len(starts) - 2) if starts[c + 2] > starts[c + 1]}
 
 
 # ------------------------------------------------------------------ a bin's pixels through a kernel's taps
 @_jit
-def _splat(flat, cw, y0, x0, v0, v1, v2, v3, ty, tx, tw, r0, r1):
-    """One pixel's (v0..v3) through the taps (ty, tx, tw) into the output rows r0..r1 of ``flat`` (rows of cw)."""
+def _splat(flat, cw, y0, x0, v, taps, rows):
+    """One pixel's values ``v`` (4) at (y0, x0) through ``taps`` into the output rows ``rows = (r0, r1)`` of
+    ``flat`` (rows of cw)."""
+    ty, tx, tw = taps
+    r0, r1 = rows
+    v0, v1, v2, v3 = v
     for t in range(len(tw)):
         yy = y0 + ty[t]
         xx = x0 + tx[t]
@@ -263,10 +279,13 @@ def _splat(flat, cw, y0, x0, v0, v1, v2, v3, ty, tx, tw, r0, r1):
 
 
 @_jit
-def _scatter_taps(flat, ch, cw, yc, xc, vals, ty, tx, tw, i0, i1, r0, r1):
-    """Pixels i0..i1 through the taps into the output rows r0..r1 only (the others are another thread's)."""
+def _scatter_taps(flat, cw, yc, xc, vals, taps, band):
+    """The pixels i0..i1 of ``band`` through ``taps`` into its output rows r0..r1 only (the others are another
+    thread's)."""
+    i0, i1, r0, r1 = band
+    rows = (r0, r1)
     for i in range(i0, i1):
-        _splat(flat, cw, yc[i], xc[i], vals[i, 0], vals[i, 1], vals[i, 2], vals[i, 3], ty, tx, tw, r0, r1)
+        _splat(flat, cw, yc[i], xc[i], (vals[i, 0], vals[i, 1], vals[i, 2], vals[i, 3]), taps, rows)
 
 
 @_jit
@@ -282,7 +301,8 @@ PARALLEL_MIN_WORK = 200_000
 
 
 def _taps(k: np.ndarray):
-    """(ty, tx, tw): the non-zero taps of a centred kernel, offsets from its centre and weights (float32)."""
+    """``taps = (ty, tx, tw)``: the non-zero taps of a centred kernel, offsets from its centre and weights
+    (float32)."""
     hk = k.shape[0] // 2
     taps = np.argwhere(k > 0)
     return (taps[:, 0] - hk).astype(np.int64), (taps[:, 1] - hk).astype(np.int64), k[taps[:, 0], taps[:, 1]].astype(np.float32)
@@ -316,15 +336,16 @@ def scatter_taps(flat: np.ndarray, ch: int, cw: int, yc, xc, vals: np.ndarray, k
     taps of the centred kernel ``k``: ``out(x + u) += k(u) vals(x)``, taps falling outside the crop dropped.
     The output rows are split over :func:`threads` (:func:`_on_row_bands`; ``yc`` sorted, as the gathers
     give it, else every thread reads every pixel)."""
-    ty, tx, tw = _taps(k)
+    taps = _taps(k)
     yc = np.ascontiguousarray(yc, np.int64)
     xc = np.ascontiguousarray(xc, np.int64)
     vals = np.ascontiguousarray(vals, np.float32)
+    cw = int(cw)
 
     def run(i0, i1, r0, r1):
-        _scatter_taps(flat, int(ch), int(cw), yc, xc, vals, ty, tx, tw, i0, i1, r0, r1)
+        _scatter_taps(flat, cw, yc, xc, vals, taps, (i0, i1, r0, r1))
 
-    _on_row_bands(run, ch, len(yc), ty, yc if _is_sorted(yc) else None)
+    _on_row_bands(run, ch, len(yc), taps[0], yc if _is_sorted(yc) else None)
 
 
 @_jit
@@ -358,95 +379,12 @@ def add_rows(buf: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> None:
     _add_rows(buf, np.ascontiguousarray(idx), np.ascontiguousarray(vals, buf.dtype))
 
 
-# ------------------------------------------------------------------ multi-scale: a bin's pixels aligned onto a level
-@_jit
-def _row_of(p, r, base, W):
-    """Row of flat pixel ``p`` by stepping on from row ``r`` (starting at ``base = r W``): no division for
-    ascending pixels (a bin's, as :func:`bin_pixel_index` lists them), one for a step back."""
-    if p < base:
-        r = p // W
-        base = r * W
-    while p >= base + W:
-        r += 1
-        base += W
-    return r, base
-
-
-@_jit
-def _aligned_level_pixels(view, idx, W, ay, ax, lvl, eps):
-    n = len(idx)
-    fay, fax = np.floor(ay), np.floor(ax)
-    fy, fx = np.float32(ay - fay), np.float32(ax - fax)
-    iy, ix = int(fay), int(fax)
-    ymin = xmin = 1 << 62
-    ymax = xmax = -(1 << 62)
-    r, base = 0, 0
-    for i in range(n):
-        r, base = _row_of(idx[i], r, base, W)
-        y1, x1 = r + iy, idx[i] - base + ix
-        ymin = min(ymin, y1)
-        ymax = max(ymax, y1)
-        xmin = min(xmin, x1)
-        xmax = max(xmax, x1)
-    ly0, lx0 = ymin >> lvl, xmin >> lvl
-    gh = ((ymax + 1) >> lvl) - ly0 + 1
-    gw = ((xmax + 1) >> lvl) - lx0 + 1
-    L = np.zeros((gh, gw, 4), np.float32)
-    box = np.float32(1.0 / (1 << (2 * lvl)))
-    wy = (np.float32(1) - fy, fy)
-    wx = (np.float32(1) - fx, fx)
-    w = np.empty((2, 2), np.float32)
-    for dy in range(2):
-        for dx in range(2):
-            w[dy, dx] = wy[dy] * wx[dx] * box
-    r, base = 0, 0
-    for i in range(n):
-        p = idx[i]
-        r, base = _row_of(p, r, base, W)
-        y1, x1 = r + iy, p - base + ix
-        v0, v1, v2 = view[p, 0], view[p, 1], view[p, 2]
-        for dy in range(2):
-            qy = ((y1 + dy) >> lvl) - ly0
-            for dx in range(2):
-                wk = w[dy, dx]
-                if wk == 0:
-                    continue
-                qx = ((x1 + dx) >> lvl) - lx0
-                L[qy, qx, 0] += wk * v0
-                L[qy, qx, 1] += wk * v1
-                L[qy, qx, 2] += wk * v2
-                L[qy, qx, 3] += wk
-    k = 0
-    for qy in range(gh):
-        for qx in range(gw):
-            if L[qy, qx, 3] > eps:
-                k += 1
-    ny = np.empty(k, np.int64)
-    nx = np.empty(k, np.int64)
-    vals = np.empty((k, 4), np.float32)
-    k = 0
-    for qy in range(gh):
-        for qx in range(gw):
-            if L[qy, qx, 3] > eps:
-                ny[k], nx[k] = qy + ly0, qx + lx0
-                for c in range(4):
-                    vals[k, c] = L[qy, qx, c]
-                k += 1
-    return ny, nx, vals
-
-
-def aligned_level_pixels(idx: np.ndarray, view: np.ndarray, lvl: int, a, eps: float = 1e-7):
-    """:func:`lfbench_methods...multiscale.aligned_level_pixels`' sums, compiled: each pixel's four bilinear
-    taps (the shift ``a``) added straight into its level pixels (weight 1 / 4^l), so the cost is the bin's
-    pixels, not its full-resolution bounding box.  Returns ``(y, x, vals (K, 4))``, y sorted."""
-    H, W = view.shape[:2]
-    return _aligned_level_pixels(view.reshape(-1, 3), np.ascontiguousarray(idx), W, float(a[0]), float(a[1]),
-                                 int(lvl), float(eps))
-
-
 # ------------------------------------------------------------------ a view's pixels of a bin, read into a crop
 @_jit
-def _gather_into_crop(view, W, y, x, wv, dy, dx, ch, cw):
+def _gather_into_crop(view, W, pixels, crop):
+    """``pixels`` of ``view`` (flat rows of W pixels) moved into ``crop``: (yc, xc, vals) of those inside."""
+    y, x, wv = pixels
+    dy, dx, ch, cw = crop
     n = len(y)
     keep = 0
     for i in range(n):
@@ -474,39 +412,46 @@ def _gather_into_crop(view, W, y, x, wv, dy, dx, ch, cw):
 def gather_into_crop(view: np.ndarray, y, x, wv, dy: int, dx: int, ch: int, cw: int):
     """View pixels (y, x) of weights ``wv`` moved by (dy, dx) into a ch x cw crop: ``(yc, xc, vals (K, 4))`` of those
     that land inside, vals = (I x alpha_d, alpha_d) - :class:`lfbench.ops.masked_blur.ViewPixels`' gather in one pass."""
-    W = view.shape[1]
-    return _gather_into_crop(view.reshape(-1, 3), W, np.ascontiguousarray(y), np.ascontiguousarray(x),
-                             np.ascontiguousarray(wv, np.float32), int(dy), int(dx), int(ch), int(cw))
+    pixels = (np.ascontiguousarray(y), np.ascontiguousarray(x), np.ascontiguousarray(wv, np.float32))
+    return _gather_into_crop(view.reshape(-1, 3), view.shape[1], pixels, (int(dy), int(dx), int(ch), int(cw)))
 
 
 # ------------------------------------------------------------------ gather and scatter in one pass
 @_jit
-def _gather_scatter(view, W, y, x, wv, dy, dx, ch, cw, flat, ty, tx, tw, i0, i1, r0, r1):
-    """View pixels (y, x) i0..i1, premultiplied by ``wv``, moved by (dy, dx), through the taps into rows r0..r1."""
+def _gather_scatter(flat, view, W, pixels, crop, taps, band):
+    """The ``pixels`` i0..i1 of ``band`` read from ``view`` (flat rows of W pixels), premultiplied by their
+    weights, moved into ``crop`` and scattered through ``taps`` into the band's output rows r0..r1."""
+    y, x, wv = pixels
+    dy, dx, ch, cw = crop
+    i0, i1, r0, r1 = band
+    rows = (r0, r1)
     for i in range(i0, i1):
         y0, x0 = y[i] + dy, x[i] + dx
         if not (0 <= y0 < ch and 0 <= x0 < cw):
             continue  # the pixel is outside the crop: it is not read (as the gather drops it)
         p = y[i] * W + x[i]
         w = wv[i]
-        _splat(flat, cw, y0, x0, view[p, 0] * w, view[p, 1] * w, view[p, 2] * w, w, ty, tx, tw, r0, r1)
+        _splat(flat, cw, y0, x0, (view[p, 0] * w, view[p, 1] * w, view[p, 2] * w, w), taps, rows)
 
 
-def gather_scatter(flat: np.ndarray, ch: int, cw: int, view: np.ndarray, y, x, wv, dy: int, dx: int, k: np.ndarray) -> None:
+def gather_scatter(flat: np.ndarray, ch: int, cw: int, view: np.ndarray, pixels, move, k: np.ndarray) -> None:
     """:func:`gather_into_crop` then :func:`scatter_taps`, without the gathered arrays: ``flat`` (ch * cw, 4) +=
-    view pixels (y, x) (``y`` sorted) times ``wv``, moved by (dy, dx) into the crop, through the taps of ``k``.
-    The same sums in the same order as the two steps (tested); the output rows split over the threads."""
-    ty, tx, tw = _taps(k)
+    the view's ``pixels = (y, x, weight)`` (``y`` sorted) times their weights, moved by ``move = (dy, dx)``
+    into the crop, through the taps of ``k``.  The same sums in the same order as the two steps (tested);
+    the output rows split over the threads."""
+    taps = _taps(k)
+    y, x, wv = pixels
     y = np.ascontiguousarray(y)
-    x = np.ascontiguousarray(x)
-    wv = np.ascontiguousarray(wv, np.float32)
+    pixels = (y, np.ascontiguousarray(x), np.ascontiguousarray(wv, np.float32))
     src = view.reshape(-1, 3)
     W = view.shape[1]
+    dy = int(move[0])
+    crop = (dy, int(move[1]), int(ch), int(cw))
 
     def run(i0, i1, r0, r1):
-        _gather_scatter(src, W, y, x, wv, int(dy), int(dx), int(ch), int(cw), flat, ty, tx, tw, i0, i1, r0, r1)
+        _gather_scatter(flat, src, W, pixels, crop, taps, (i0, i1, r0, r1))
 
-    _on_row_bands(run, ch, len(y), ty, y, int(dy))
+    _on_row_bands(run, ch, len(y), taps[0], y, dy)
 
 
 # ------------------------------------------------------------------ a level's sums back at full resolution
@@ -535,12 +480,19 @@ def upsample_add(out, a, iy0, iy1, ty, ix0, ix1, tx):
 
 # ------------------------------------------------------------------ Eq. 12, one pass over the pixels
 @_jit
-def composite_pixels(centre, D, focus, threshold, nb, db, nf, df, plus_one, binary, eps, out):
+def composite_pixels(centre, D, in_focus, bg, fg, rule, out):
     """:func:`lfbench.ops.composite.composite` pixel by pixel, in float64 as its reference, into float32 ``out``.
 
-    The reference's full-resolution float64 temporaries (about 20 of them)
-    made it memory-bound: 0.11-0.12 s at 1024^2 on the project's machine, this 0.01 s.
+    ``in_focus = (d_F, threshold)``: alpha_F where ``|D - d_F| <= threshold``;
+    ``bg``, ``fg``: each side's (numerator, denominator) of Eq. 11;
+    ``rule = (plus_one, binary, eps)``: Eq. 12's ``X`` is 1 (else alpha_F),
+    alpha_f is binary (else the coverage), masses up to ``eps`` are noise.
+    One pass, without the reference's full-resolution temporaries.
     """
+    focus, threshold = in_focus
+    nb, db = bg
+    nf, df = fg
+    plus_one, binary, eps = rule
     H, W = D.shape
     for y in range(H):
         for x in range(W):

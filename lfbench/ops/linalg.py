@@ -1,14 +1,12 @@
 """Batched solves of many small symmetric positive definite systems.
 
 ``np.linalg.solve`` on a ``(F, K, K)`` stack factorises one matrix per LAPACK
-call; for thousands of 20 x 20 systems the per-call cost dominates (4096
-systems with 2 right-hand sides: 17 ms in float32 on the project's machine).
+call; for thousands of 20 x 20 systems the per-call cost dominates.
 :func:`solve_spd` runs the Cholesky factorisation and both triangular
 substitutions column by column, each step vectorised over the whole batch
 (the batch is the last, contiguous axis): K steps of numpy work instead of F
-LAPACK calls (the same stack: 4.6 ms).  In float64 it is no faster than LAPACK (numpy's
-float64 einsum reductions are slower; 4096 systems: 17 vs 14 ms), so it is
-meant for float32 stacks.
+LAPACK calls.  In float64 it is no faster than LAPACK (numpy's float64
+einsum reductions are slower), so it is meant for float32 stacks.
 
     G = L L^T,  L_jj = sqrt(G_jj - sum_{k<j} L_jk^2),
     L_ij = (G_ij - sum_{k<j} L_ik L_jk) / L_jj  (i > j);

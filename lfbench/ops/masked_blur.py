@@ -43,11 +43,12 @@ from lfbench.ops import jit
 from lfbench.ops.pyramid import upsample_add
 from lfbench.ops.shift import sample_shifted
 
-_SPARSE_MAX_TAPS = 2  # non-separable kernels: sparse scatter up to this many taps, else the accumulator (measured fastest on 5x5 and 9x9 x 512^2)
+# non-separable kernels: sparse scatter up to this many taps, else the accumulator (faster on 5x5 and 9x9 x 512^2)
+_SPARSE_MAX_TAPS = 2
 _DIRECT_MAX_TAPS = 12  # kernels with at most this many non-zero taps are applied by direct sums
 # Compiled (lfbench.ops.jit): kernels up to this many taps are scattered pixel by pixel, straight from the
-# view (no gathered arrays: at 9x9 x 1024^2 those were 4 GiB of fresh pages a refocus, 40 % of it system
-# time); larger separable ones are grouped and convolved, larger others go through the FFT.
+# view (no gathered arrays, so no fresh pages per view and bin); larger separable ones are grouped and
+# convolved, larger others go through the FFT.
 _JIT_MAX_TAPS = 64
 _JIT_SEPARABLE_MAX_TAPS = 36
 
@@ -230,9 +231,9 @@ def conv1d(M: np.ndarray, k: np.ndarray, axis: int) -> np.ndarray:
     """``scipy.ndimage.convolve1d(M, k, axis, mode="constant")`` of an ``(h, w, C <= 4)`` float32 array.
 
     Through OpenCV's ``sepFilter2D`` (a correlation, so with the kernel
-    reversed; zero border) for odd kernels, 1.2-2.5x faster than scipy's on
-    this project's 2-core machine; the tests hold the two within 1e-6 of the
-    result's scale.  Even kernels and more channels take scipy.
+    reversed; zero border) for odd kernels, which is faster than scipy's;
+    the tests hold the two within 1e-6 of the result's scale.  Even kernels
+    and more channels take scipy.
     """
     k = np.asarray(k, np.float32)
     if k.size % 2 == 0 or M.ndim != 3 or M.shape[2] > 4 or M.dtype != np.float32 or min(M.shape[:2]) == 0:
@@ -401,11 +402,11 @@ def blur_sparse(views, masks, kernels: LayerKernels, place: CopyPlacement, box) 
         if k is None:
             continue
         if fused and out.scatters_directly(k, kernels.groups[n]):
-            y, x, wv = masks.pixels[n]
-            if len(y):  # gathered, moved and scattered in one compiled pass
+            pixels = masks.pixels[n]
+            if len(pixels[0]):  # gathered, moved and scattered in one compiled pass
                 g, t = place.gather[n], place.draw[n]
-                jit.gather_scatter(out.flat, out.ch, out.cw, views[n], y, x, wv, int(g[0] - t[0] - box[0]),
-                                   int(g[1] - t[1] - box[2]), k)
+                move = (int(g[0] - t[0] - box[0]), int(g[1] - t[1] - box[2]))
+                jit.gather_scatter(out.flat, out.ch, out.cw, views[n], pixels, move, k)
             continue
         got = masks.gather(n, views, place, box)
         if got is not None:

@@ -21,7 +21,7 @@ image (``reflect``).  Integer shifts are exact with every interpolation.
 
 Backends (``backend=``): fractional ``bilinear`` shifts go through OpenCV's
 ``warpAffine`` (``"opencv"``, default; float32, ``WARP_INVERSE_MAP``, the
-border modes above), 6-8x faster than the taps on a padded copy that
+border modes above), faster than the taps on a padded copy that
 ``"numpy"`` computes and the tests hold it to (max abs difference 1e-5 over
 random shifts, every border; OpenCV >= 5 computes exact bilinear weights,
 4.x quantised them to 1/32 px, which that test would catch).  Every other

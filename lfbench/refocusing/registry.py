@@ -2,7 +2,8 @@
 
 Why one explicit registry (as pyiqa/timm do, minus timm's silent overwrite):
 the runner, the CLI and third parties all look methods up by name, a
-duplicate name is an error, and an unknown name says "did you mean".
+duplicate name is an error, a name with a space or a ``/`` is refused, and
+an unknown name says "did you mean".
 
 Where plugins come from, loaded once on first use:
 
@@ -15,7 +16,7 @@ Where plugins come from, loaded once on first use:
 A plugin that fails to import becomes a warning naming it, never a crash of
 the whole run, and what it registered is taken back
 (:class:`lfbench.core.plugins.PluginRegistry`, shared with the estimator
-registry).
+and metric registries).
 
 A method is either a function ``fn(lf, request, params) -> image`` or a class
 with ``prepare(lf, request, params) -> state`` and ``render(state, request,
@@ -26,7 +27,6 @@ benchmark time the two phases apart.
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import importlib
 import importlib.util
@@ -36,14 +36,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from lfbench.core.plugins import HasParams, NoParams, ParameterError, PluginRegistry, UnknownNameError
+from lfbench.core.plugins import (
+    HasParams,
+    NoParams,
+    ParameterError,
+    PluginNameError,
+    PluginRegistry,
+    UnknownNameError,
+    plugin_summary,
+)
 
 ENTRY_POINT_GROUP = "lfbench.methods"
 PATH_VARIABLE = "LFBENCH_METHODS_PATH"
 BUILTIN_PACKAGE = "lfbench_methods"
 
-__all__ = ["METHODS", "MethodSpec", "Needs", "NoParams", "ParameterError", "Registry", "UnknownMethodError",
-           "register_method"]
+__all__ = ["METHODS", "MethodSpec", "Needs", "NoParams", "ParameterError", "PluginNameError", "Registry",
+           "UnknownMethodError", "register_method"]
 
 
 class UnknownMethodError(UnknownNameError):
@@ -91,10 +99,10 @@ class Registry(PluginRegistry):
         needs: Needs | str = Needs.NONE,
         summary: str | None = None,
     ) -> Callable:
-        """Decorator registering a function or a prepare/render class under `name`."""
+        """Decorator registering a function or a prepare/render class under `name`
+        (a name as :data:`lfbench.core.plugins.NAME_PATTERN` says)."""
+        self.check_registration(name, params)
         needs = Needs(needs)
-        if not dataclasses.is_dataclass(params):
-            raise TypeError(f"params of method {name!r} must be a dataclass, got {params!r}")
 
         def deco(impl):
             two_phase = inspect.isclass(impl)
@@ -102,7 +110,7 @@ class Registry(PluginRegistry):
                 raise TypeError(f"class method {name!r} must define prepare() and render()")
             if not two_phase and not callable(impl):
                 raise TypeError(f"method {name!r} must be a function or a class, got {impl!r}")
-            doc = summary or (inspect.getdoc(impl) or "").split("\n")[0]
+            doc = plugin_summary(summary, impl)
             self._add(name, lambda source: MethodSpec(name, impl, params, needs, doc, source, two_phase))
             return impl
 

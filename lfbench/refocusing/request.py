@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lfbench.core import rules
 from lfbench.core.lightfield import LightField
 from lfbench.refocusing.registry import METHODS, MethodSpec, Needs
 
@@ -95,25 +96,18 @@ def make_request(
         if not (lo[0] <= c[0] <= hi[0] and lo[1] <= c[1] <= hi[1]):
             raise ValueError(f"centre {c} lies outside the grid of views ({lo.tolist()} to {hi.tolist()})")
     offsets = lf.view_offsets(c)
-    # The aperture may reach half a view step past the outermost views (their
-    # cells end there); beyond that part of it would be covered by no camera.
-    reach = np.minimum(-offsets.reshape(-1, 2).min(0), offsets.reshape(-1, 2).max(0)).min() + 0.5
-    if aperture > reach + 1e-9:
-        raise ValueError(
-            f"aperture (rho_A={aperture:g} view steps) is larger than the {S}x{T} grid around centre {c}: "
-            f"at most {reach:g} is covered by views"
-        )
-
-    nearest = float(np.sqrt((offsets**2).sum(-1)).min())
-    if nearest > aperture + 1e-9:
-        raise ValueError(
-            f"no view lies inside the aperture (rho_A={aperture:g}) around centre {c}: "
-            f"the nearest is {nearest:.3g} view steps away"
-        )
-    _check_shift_bound(focus, offsets, (H, W))
+    for problem in (rules.reach_problem(aperture, offsets, f"the {S}x{T} grid around centre {c}"),
+                    rules.empty_aperture_problem(aperture, offsets)):
+        if problem:
+            raise ValueError(f"aperture: {problem}")
+    problem = rules.shift_problem(focus, offsets, (H, W))
+    if problem:
+        raise ValueError(problem)
     d = _resolve_disparity(lf, spec, disparity, c)
     if d is not None:
-        _check_coc_bound(d, focus, aperture, (H, W))
+        problem = rules.coc_problem((float(np.min(d)), float(np.max(d))), focus, aperture, (H, W))
+        if problem:
+            raise ValueError(problem)
     d_range = _scene_range(lf, disparity)
     if d_range is not None:
         dmin, dmax = d_range
@@ -132,34 +126,6 @@ def _read_only(a):
     a = np.array(a, copy=True)  # the method's own copy of what the caller passed, and it cannot write to it
     a.flags.writeable = False
     return a
-
-
-def _check_shift_bound(focus: float, offsets: np.ndarray, image_shape: tuple[int, int]) -> None:
-    """Refuse a refocus shift |o| |d_F| (Eq. 9) larger than the image: it moves every view's content out of it.
-
-    Checked before any work, so that an absurd focus (1e20) is one error, not an
-    allocation of terabytes or an integer overflow inside a method.
-    """
-    reach = float(np.abs(offsets).max(initial=0.0))
-    limit = float(max(image_shape))
-    if reach * abs(focus) > limit:
-        raise ValueError(
-            f"focus d_F={focus:g} px/view shifts the outermost view (|i - i_r| = {reach:g}) by {reach * abs(focus):.3g} px, "
-            f"more than the {image_shape[0]}x{image_shape[1]} image: |d_F| must be at most {limit / max(reach, 1e-12):.4g}"
-        )
-
-
-def _check_coc_bound(d: np.ndarray, focus: float, aperture: float, image_shape: tuple[int, int]) -> None:
-    """Refuse a circle of confusion rho_A |d - d_F| (Eq. 6) larger than the image (every pixel would blur over all of it)."""
-    lo, hi = float(np.min(d)), float(np.max(d))
-    worst = aperture * max(abs(lo - focus), abs(hi - focus))
-    limit = float(max(image_shape))
-    if worst > limit:
-        raise ValueError(
-            f"disparity [{lo:.4g}, {hi:.4g}] px/view with focus d_F={focus:g} and aperture rho_A={aperture:g} gives a "
-            f"circle of confusion of {worst:.3g} px, more than the {image_shape[0]}x{image_shape[1]} image: "
-            f"|d - d_F| must stay within {limit / aperture:.4g} px/view"
-        )
 
 
 def _scene_range(lf: LightField, disparity) -> tuple[float, float] | None:

@@ -24,7 +24,7 @@ borders (:func:`gaussian_mtf`; a sampled Gaussian kernel would not be this
 MTF below about 0.7 px).  The renderer caches the sharp render and derives a blurred
 light field from it on each load (about 1 s for 9x9 x 512^2), so blur values
 share one render; the blurred light field's ``cache_key`` includes the blur
-(:func:`lfbench.render.grid.cache_key`) and its meta records
+(:func:`lfbench.render.cache.cache_key`) and its meta records
 ``camera_blur_px``.  The noise floors in the meta (``noise_psnr_views``,
 each reference's ``noise_psnr``) are those of the sharp render: a lower
 bound once blurred, as the blur only averages noise away.
@@ -38,6 +38,7 @@ import math
 import numpy as np
 
 from lfbench.core.lightfield import LightField, Reference
+from lfbench.render.errors import RenderArgumentError
 
 #: The largest camera blur accepted, px (far beyond any camera's).
 MAX_CAMERA_BLUR = 16.0
@@ -55,9 +56,9 @@ def is_camera_blur(value) -> bool:
 
 
 def check_camera_blur(value, name: str = "camera_blur") -> float:
-    """``value`` as a float in [0, :data:`MAX_CAMERA_BLUR`] px, else ValueError naming `name`."""
+    """``value`` as a float in [0, :data:`MAX_CAMERA_BLUR`] px, else a RenderArgumentError (a ValueError) naming `name`."""
     if not is_camera_blur(value):
-        raise ValueError(f"{name} must be {CAMERA_BLUR_RULE}, got {value!r}")
+        raise RenderArgumentError(name, f" must be {CAMERA_BLUR_RULE}, got {value!r}")
     return float(value) + 0.0
 
 
@@ -83,9 +84,13 @@ def gaussian_mtf(image: np.ndarray, sigma: float) -> np.ndarray:
     side (``"symmetric"``, OpenCV's ``BORDER_REFLECT``) before the FFT, so the
     FFT's wrap-around reaches only mirrored content, and cropped after.
     """
+    return _mtf_applied(image, check_camera_blur(sigma, "sigma"))
+
+
+def _mtf_applied(image: np.ndarray, sigma: float) -> np.ndarray:
+    """:func:`gaussian_mtf` of a checked `sigma` (a float in [0, :data:`MAX_CAMERA_BLUR`])."""
     from scipy import fft
 
-    sigma = check_camera_blur(sigma, "sigma")
     img = np.asarray(image, dtype=np.float32)
     if sigma == 0.0:
         return img.copy()
@@ -119,8 +124,8 @@ def blur_lightfield(lf: LightField, sigma: float, *, cache_key: str | None = Non
     views = np.empty(lf.views.shape, np.float32)
     for i in range(S):
         for j in range(T):
-            views[i, j] = gaussian_mtf(lf.views[i, j], sigma)
-    refs = [Reference(r.focus, r.aperture, gaussian_mtf(r.image, sigma), {**r.meta, "camera_blur_px": sigma})
+            views[i, j] = _mtf_applied(lf.views[i, j], sigma)
+    refs = [Reference(r.focus, r.aperture, _mtf_applied(r.image, sigma), {**r.meta, "camera_blur_px": sigma})
             for r in lf.references]
     meta = dict(lf.meta)
     meta["camera_blur_px"] = sigma

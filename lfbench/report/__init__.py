@@ -8,36 +8,33 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from lfbench.evaluate.runfolder import RunFolder
 
-def build_reports(df, out: str | Path, *, cases_dir: Path | None = None) -> list[Path]:
-    """tables.md/.tex, claims.md, metrics.md, scenes.md, regions.md (when rows have region scores), speed_vs_error.png, visual_<scene>.png (when case images exist),
-    fractional_focus.md (when the run made that study) and sharpness.md/.png (when the rows hold two
-    or more camera blurs): every file of a report, from the run's data."""
-    from lfbench.report import claims
-    from lfbench.report import plots
-    from lfbench.report import tables
 
+def build_reports(df, out: str | Path, *, run: RunFolder | None = None) -> list[Path]:
+    """Every file of a report, from the rows `df` and the run folder `run` (None: the rows alone).
+
+    tables.md/.tex, claims.md, metrics.md, scenes.md, regions.md (when rows have region scores),
+    speed_vs_error.png; from the run folder: visual_<scene>.png (case images), disparity.md/.png,
+    fractional_focus.md (when the run made that study); sharpness.md/.png when the rows hold two or
+    more camera blurs."""
     from lfbench.evaluate.results import check_unique
+    from lfbench.report import claims, plots, scores, tables
+    from lfbench.report.disparity import write_disparity_report
+    from lfbench.report.sharpness import write_sharpness
 
     check_unique(df, "results")
     out = Path(out)
     written = tables.write_tables(df, out)
     written.append(claims.write_claims(df, out / "claims.md", sharpness=_sibling_sharpness(out)))
     written.append(plots.speed_vs_error(df, out / "speed_vs_error.png"))
-    from lfbench.report import scores
-
     written.extend(scores.write_all(df, out))
-    if cases_dir is not None and Path(cases_dir).is_dir():
-        written.extend(plots.visuals(df, out, Path(cases_dir)))
-    from lfbench.report.disparity import write_disparity_report
-
-    written.extend(write_disparity_report(df, out, cases_dir))
-    from lfbench.report.sharpness import write_sharpness
-
-    written.extend(write_sharpness(df, out, cases_dir))
-    study = Path(cases_dir).parent / "fractional_focus.json" if cases_dir is not None else None
-    if study is not None and study.is_file():
-        written.append(write_fractional_focus(study, out / "fractional_focus.md"))
+    if run is not None and run.cases.is_dir():
+        written.extend(plots.visuals(df, out, run))
+    written.extend(write_disparity_report(df, out, run))
+    written.extend(write_sharpness(df, out, run))
+    if run is not None and run.fractional.is_file():
+        written.append(write_fractional_focus(run.fractional, out / "fractional_focus.md"))
     return written
 
 
@@ -45,11 +42,11 @@ def _sibling_sharpness(out: Path):
     """The results of a `sharpness` run beside this report (``OUT/../sharpness/results.csv``), or None.
 
     The committed reports live side by side in ``reports/<suite>/``, so the paper's claims.md can
-    say at which camera blurs each claim holds (issue #11) without running the sharpness study itself.
+    say at which camera blurs each claim holds without running the sharpness study itself.
     """
     if out.name == "sharpness":
         return None
-    path = out.parent / "sharpness" / "results.csv"
+    path = RunFolder(out.parent / "sharpness").results
     if not path.is_file():
         return None
     from lfbench.evaluate.results import read_results

@@ -11,11 +11,11 @@ from lfbench.core.atomic import atomic_file
 from lfbench.evaluate.results import write_csv
 from lfbench.report.published import PAPER_NAMES, PUBLISHED_TIMES
 
-# FDL's speed targets (issue #12): 5x5 x 512x512 on the project's 2-core machine, for the toolbox setting
+# FDL's speed targets: 5x5 x 512x512 on the project's 2-core machine, for the toolbox setting
 # (`fdl`, whose build includes the toolbox's calibration of the layers) and the tuned one alike.
 FDL_TARGETS = {"case": "5x5x512", "prepare": 0.5, "render": 0.05}
 
-#: The filter's speed targets of issue #12, seconds per refocus at the paper's shapes and sizes
+#: The filter's speed targets, seconds per refocus at the paper's shapes and sizes
 #: (shape -> (Ours, Ours w/ MS)), checked on lfbench's variants (spatio_angular, spatio_angular_ms).
 FILTER_TARGETS = {"5x5x512": (0.3, 0.1), "3x3x512": (0.2, 0.06), "9x9x1024": (6.0, 1.0), "5x5x1024": (3.0, 0.4),
                   "3x3x1024": (2.0, 0.25)}
@@ -131,7 +131,7 @@ def render_markdown(df, cases) -> str:
             lines.append("| " + " | ".join(cells) + " |")
     sizes = ", ".join(sorted({f"{c.size}x{c.size}" for c in cases}))
     lines += ["", f"Published Table 3: C++ on a CPU (FDL in Matlab on a GPU), Stanford at 1024x1024; ours is Python/numpy at {sizes}.",
-              "", "Speed targets (issue #12; a target applies at its own shape and size):", "",
+              "", "Speed targets (a target applies at its own shape and size):", "",
               *filter_target_lines(df), f"- {fdl_target_line(df)}", f"- {fdl_target_line(df, 'fdl_tuned')}", ""]
     return "\n".join(lines)
 
@@ -168,7 +168,7 @@ def write_estimator_bench(rows: list[dict], path: Path) -> Path:
 def write_scaling(df, out: str | Path) -> list[Path]:
     """``scaling.csv``, ``scaling.md`` (fitted exponents) and ``scaling.png`` (time against each axis, log-log)."""
     from lfbench.evaluate.bench import fit_exponent
-    from lfbench.report.plots import _plt, _save
+    from lfbench.report.plots import pyplot, save_figure
 
     out = Path(out)
     write_csv(df, out / "scaling.csv")
@@ -190,7 +190,7 @@ def write_scaling(df, out: str | Path) -> list[Path]:
     lines += ["", "![time against pixels, views and disparity range](scaling.png)", ""]
     with atomic_file(out / "scaling.md") as f:
         f.write("\n".join(lines))
-    plt = _plt()
+    plt = pyplot()
     fig, axs = plt.subplots(1, len(axes), figsize=(5 * len(axes), 4), squeeze=False)
     for ax, a in zip(axs[0], axes):
         for m in methods:
@@ -203,5 +203,5 @@ def write_scaling(df, out: str | Path) -> list[Path]:
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=6)
     fig.tight_layout()
-    png = _save(fig, out / "scaling.png")
+    png = save_figure(fig, out / "scaling.png")
     return [out / "scaling.csv", out / "scaling.md", png]

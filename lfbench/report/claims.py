@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lfbench.core.atomic import atomic_file
+from lfbench.evaluate.results import camera_blurs
 from lfbench.report.published import capped_psnr
 
 # The proposed filter in two variants, each claim checked for each: as printed, and lfbench's improved one.
@@ -220,16 +221,37 @@ def render_claims(claims: list[Claim], blurs: list[float] | None = None) -> str:
 def write_claims(df, path: str | Path, sharpness=None) -> Path:
     """claims.md; `sharpness` (a results table with two or more camera blurs) adds the quality claims at each blur."""
     path = Path(path)
-    from lfbench.evaluate.results import camera_blurs
-
     blurs = camera_blurs(df)
     text = render_claims(evaluate(df), blurs)
     if sharpness is not None:
-        from lfbench.report.sharpness import blurs_of, claims_lines
-
-        if len(blurs_of(sharpness)) >= 2:
+        other = camera_blurs(sharpness)
+        if len(other) >= 2:
             text += "\n" + "\n".join(["## At other camera blurs (the `sharpness` run beside this report)", "",
-                                       *claims_lines(sharpness, blurs_of(sharpness))[2:]])
+                                       *claims_at_blurs(sharpness, other)[2:]])
     with atomic_file(path) as f:
         f.write(text)
     return path
+
+
+QUALITY_CLAIMS = ("sparsest", "sas_dense", "ms_quality")  # the claims whose numbers are PSNRs (CLAIMS)
+
+
+def claims_at_blurs(df, blurs) -> list[str]:
+    """The quality claims (:data:`QUALITY_CLAIMS`) on each camera blur's rows alone, as markdown lines."""
+    by_blur = {}
+    for b in blurs:
+        sub = df[df["camera_blur"] == b].copy()
+        if "render_preset" in sub.columns:
+            sub["preset"] = sub["render_preset"].where(sub["render_preset"].fillna("") != "", sub["preset"])
+        by_blur[b] = {(c.id, c.variant, c.scope): c.status for c in evaluate(sub) if c.id in QUALITY_CLAIMS}
+    keys = list(dict.fromkeys(k for b in blurs for k in by_blur[b]))
+    lines = ["## The paper's claims at each blur", "",
+             "`lfbench/report/claims.py` on each blur's rows alone (same rules and 5 % margin as `claims.md`); the "
+             "claims about quality only, since a sharpness run may time each case once.", "",
+             "| claim | variant | scope | " + " | ".join(f"blur {b:g} px" for b in blurs) + " |",
+             "|---|---|---|" + "---|" * len(blurs)]
+    for cid, variant, scope in keys:
+        cells = [by_blur[b].get((cid, variant, scope), "-") for b in blurs]
+        lines.append(f"| `{cid}` | {variant} | {scope} | " + " | ".join(cells) + " |")
+    lines.append("")
+    return lines

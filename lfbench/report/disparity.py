@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from lfbench.core.atomic import atomic_file
+from lfbench.evaluate.runfolder import RunFolder
 
 COLUMNS = [("est_mse100", "MSE x100", "{:.3f}"), ("est_badpix_007", "BadPix 0.07", "{:.1%}"),
            ("est_badpix_003", "BadPix 0.03", "{:.1%}"), ("est_badpix_001", "BadPix 0.01", "{:.1%}"),
@@ -27,7 +28,7 @@ def estimate_rows(df):
     return est.drop_duplicates(["preset", "scene", "alpha_s", "estimator"]).sort_values(["preset", "scene", "alpha_s"])
 
 
-def write_disparity_report(df, out: Path, cases_dir: Path | None) -> list[Path]:
+def write_disparity_report(df, out: Path, run: RunFolder | None) -> list[Path]:
     """Write ``disparity.md`` (and ``disparity.png`` when the run's maps exist); nothing without estimated rows."""
     rows = estimate_rows(df)
     if rows.empty:
@@ -51,19 +52,19 @@ def write_disparity_report(df, out: Path, cases_dir: Path | None) -> list[Path]:
     with atomic_file(path) as f:
         f.write("\n".join(lines) + "\n")
     written = [path]
-    fig = _figure(rows, Path(cases_dir) / "estimates" if cases_dir else None, Path(out) / "disparity.png")
+    fig = _figure(rows, run, Path(out) / "disparity.png")
     if fig is not None:
         written.append(fig)
     return written
 
 
-def _figure(rows, folder: Path | None, path: Path) -> Path | None:
-    if folder is None or not folder.is_dir():
+def _figure(rows, run: RunFolder | None, path: Path) -> Path | None:
+    if run is None or not run.estimates.is_dir():
         return None
     picks = []
     for (p, s), g in rows.groupby(["preset", "scene"]):
         r = g.loc[g["alpha_s"].idxmax()]
-        f = folder / f"{p}-{s}-a{int(r['alpha_s'])}-{r['estimator']}.npz"
+        f = run.estimate(p, s, int(r['alpha_s']), r['estimator'])
         if f.is_file():
             with np.load(f) as z:
                 picks.append((f"{p} {s}, alpha_s = {int(r['alpha_s'])} ({r['estimator']})", z["estimate"], z["truth"]))

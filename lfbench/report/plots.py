@@ -12,13 +12,14 @@ from pathlib import Path
 import numpy as np
 
 from lfbench.core.atomic import atomic_file
+from lfbench.evaluate.runfolder import RunFolder
 from lfbench.report.published import METHOD_ORDER, capped_psnr
 from lfbench.report.tables import row_label
 
 MARKERS = "osD^vP*Xhp<>"
 
 
-def _plt():
+def pyplot():
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -27,11 +28,11 @@ def _plt():
     return plt
 
 
-def _save(fig, path: Path, dpi: int = 110) -> Path:
+def save_figure(fig, path: Path, dpi: int = 110) -> Path:
     path = Path(path)
     with atomic_file(path, "wb") as f:
         fig.savefig(f, format="png", dpi=dpi, bbox_inches="tight")
-    _plt().close(fig)
+    pyplot().close(fig)
     return path
 
 
@@ -48,7 +49,7 @@ def _pareto(points):
 
 def speed_vs_error(df, path: str | Path) -> Path:
     """Time (log) against mean PSNR, one marker per method (shape) and alpha_s (colour); a panel per preset and reference."""
-    plt = _plt()
+    plt = pyplot()
     ok = df[(df["status"].fillna("ok") == "ok") & df["psnr"].notna() & df["seconds"].notna()]
     panels = sorted({(p, r) for p, r in zip(df["preset"], df["reference"])})
     n = max(len(panels), 1)
@@ -89,7 +90,7 @@ def speed_vs_error(df, path: str | Path) -> Path:
         axes[0][0].text(0.5, 0.5, "no scored results", transform=axes[0][0].transAxes, ha="center")
     fig.suptitle("Speed vs quality (mean over scenes; up and left is better)")
     fig.subplots_adjust(hspace=0.35, wspace=0.25)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _read_png(path: Path):
@@ -142,7 +143,7 @@ def visual(scene: str, references: dict, outputs: dict, path: str | Path, *, cro
     """One figure: a column per reference and method (zoomed crop, and |error| against the first reference),
     then, given the label image of the scored regions, the error in the window that holds most of the
     background, of the foreground and of the depth-edge band."""
-    plt = _plt()
+    plt = pyplot()
     names = list(references) + list(outputs)
     images = {**references, **outputs}
     ref0 = next(iter(references.values())) if references else next(iter(outputs.values()))
@@ -179,11 +180,11 @@ def visual(scene: str, references: dict, outputs: dict, path: str | Path, *, cro
     axes[1][0].set_ylabel("zoom (red box)", fontsize=8)
     axes[2][0].set_ylabel(f"|error| vs {ref_name}\n(sRGB, 0..0.1)", fontsize=8)
     fig.suptitle(title or scene, fontsize=10)
-    return _save(fig, path, dpi=80)  # committed with the report: keep it small
+    return save_figure(fig, path, dpi=80)  # committed with the report: keep it small
 
 
-def visuals(df, out: Path, cases_dir: Path) -> list[Path]:
-    """visual_<scene>.png per scene: largest alpha_s, the first disparity source per method."""
+def visuals(df, out: Path, run: RunFolder) -> list[Path]:
+    """visual_<scene>.png per scene from the run folder's images: largest alpha_s, the first disparity source per method."""
     written = []
     if "case_key" not in df.columns or "scene_key" not in df.columns:
         return written
@@ -194,7 +195,7 @@ def visuals(df, out: Path, cases_dir: Path) -> list[Path]:
         skey = str(g["scene_key"].iloc[0])
         refs = {}
         for r in ("thin_lens", "dense_sas"):
-            p = cases_dir / "refs" / f"{skey}-{r}.png"
+            p = run.reference_image(skey, r)
             if p.is_file():
                 refs[r] = _read_png(p)
         outs = {}
@@ -202,7 +203,7 @@ def visuals(df, out: Path, cases_dir: Path) -> list[Path]:
             gm = g[g["method"] == m]
             d = next((s for s in ("gt", "none", "estimated") if s in set(gm["disparity"])), gm["disparity"].iloc[0])
             key = gm[gm["disparity"] == d]["case_key"].iloc[0]
-            p = cases_dir / f"{key}.png"
+            p = run.case_image(key)
             if p.is_file():
                 outs[row_label(m, d)] = _read_png(p)
         if not outs:
@@ -211,7 +212,7 @@ def visuals(df, out: Path, cases_dir: Path) -> list[Path]:
         safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in str(scene))
         twice = ok[ok["scene"] == scene]["preset"].nunique() > 1  # same scene name in two presets
         name = f"visual_{preset}_{safe}.png" if twice else f"visual_{safe}.png"
-        labels = cases_dir / "refs" / f"{skey}-regions.png"
+        labels = run.region_labels(skey)
         regions = None
         if labels.is_file():
             import imageio.v3 as iio

@@ -3,7 +3,7 @@
 * ``metrics.md``: the whole-image metrics (every registered metric but the per-region ones,
   plugins included), mean over the scenes, one table per (preset, reference), columns alpha_s x metric.
 * ``regions.md``: PSNR and SSIM inside each region of the centre view's ground-truth disparity
-  (:func:`lfbench.evaluate.regions.regions`: in focus, background, foreground, and the band around depth
+  (:func:`lfbench.core.regions.regions`: in focus, background, foreground, and the band around depth
   edges), mean over the scenes, the region's mean share of the image, and for each method the region
   where it loses most against its whole-image PSNR.
 * ``scenes.md``: PSNR / SSIM per scene beside the mean (the paper's tables average scenes away).
@@ -18,9 +18,9 @@ import math
 from pathlib import Path
 
 from lfbench.core.atomic import atomic_file
-from lfbench.evaluate.regions import REGIONS
+from lfbench.core.regions import REGIONS
 from lfbench.evaluate.results import PIXELS, metric_columns
-from lfbench.report.tables import _row_order, capped_psnr, row_label
+from lfbench.report.tables import row_order, capped_psnr, row_label
 
 REGION_METRICS = tuple(f"{m}_{r}" for m in ("psnr", "ssim") for r in REGIONS)
 
@@ -71,7 +71,7 @@ def write_metrics(df, path: Path) -> Path:
         lines += [f"## {preset}, reference {ref}", ""]
         head = "| Method | " + " | ".join(f"a={a} {m}" for a in alphas for m in names) + " |"
         lines += [head, "|---|" + "---:|" * (len(alphas) * len(names))]
-        for m, d in _row_order(set(zip(g["method"], g["disparity"]))):
+        for m, d in row_order(set(zip(g["method"], g["disparity"]))):
             rows = g[(g["method"] == m) & (g["disparity"] == d)]
             cells = []
             for a in alphas:
@@ -117,7 +117,7 @@ def write_regions(df, path: Path) -> Path | None:
             lines += [f"## {preset}, alpha_s = {a}, reference {ref}", "", "share: " + ", ".join(shares), "",
                       "| Method | PSNR all | " + " | ".join(REGIONS) + " | SSIM all | " + " | ".join(REGIONS) + " | weakest |",
                       "|---|" + "---:|" * (2 * len(REGIONS) + 2) + "---|"]
-            for m, d in _row_order(set(zip(ga["method"], ga["disparity"]))):
+            for m, d in row_order(set(zip(ga["method"], ga["disparity"]))):
                 rows = ga[(ga["method"] == m) & (ga["disparity"] == d)]
                 whole, nw = _mean(rows, "psnr")
                 ps = [_mean(rows, f"psnr_{r}") for r in REGIONS]
@@ -150,7 +150,7 @@ def write_scenes(df, path: Path) -> Path:
             ga = g[g["alpha_s"] == a]
             lines += [f"## {preset}, alpha_s = {a}, reference {ref}", "",
                       "| Method | " + " | ".join(scenes) + " | mean |", "|---|" + "---:|" * (len(scenes) + 1)]
-            for m, d in _row_order(set(zip(ga["method"], ga["disparity"]))):
+            for m, d in row_order(set(zip(ga["method"], ga["disparity"]))):
                 rows = ga[(ga["method"] == m) & (ga["disparity"] == d)]
                 cells = []
                 for s in scenes:

@@ -26,17 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from lfbench.core.atomic import atomic_file
+from lfbench.evaluate.results import camera_blurs
+from lfbench.evaluate.runfolder import RunFolder
+from lfbench.report.claims import claims_at_blurs
 from lfbench.report.published import METHOD_ORDER, capped_psnr
-
-QUALITY_CLAIMS = ("sparsest", "sas_dense", "ms_quality")  # the claims whose numbers are PSNRs (claims.CLAIMS)
-
-
-def blurs_of(df) -> list[float]:
-    """The distinct camera blurs of the rows (:func:`lfbench.evaluate.results.camera_blurs`)."""
-    from lfbench.evaluate.results import camera_blurs
-
-    return camera_blurs(df)
-
 
 def _ordered(methods) -> list[str]:
     return sorted(methods, key=lambda m: (METHOD_ORDER.index(m) if m in METHOD_ORDER else 99, m))
@@ -64,13 +57,12 @@ def _rank_of(values: dict[str, float]) -> dict[str, int]:
     return {m: order.index(m) + 1 for m in values}
 
 
-def _spectra(cases_dir: Path | None) -> list[dict]:
-    from lfbench.evaluate.runner import SPECTRA_DIR  # cases/<SPECTRA_DIR>/<preset>-<scene>.json, one per scene
-
-    if cases_dir is None or not (Path(cases_dir) / SPECTRA_DIR).is_dir():
+def _spectra(run: RunFolder | None) -> list[dict]:
+    """The centre views' spectral sharpness the run saved, one per scene."""
+    if run is None or not run.spectra.is_dir():
         return []
     rows = []
-    for p in sorted((Path(cases_dir) / SPECTRA_DIR).glob("*.json")):
+    for p in sorted(run.spectra.glob("*.json")):
         try:
             rows.append(json.loads(p.read_text()))
         except (OSError, ValueError):
@@ -106,9 +98,9 @@ def _spectrum_lines(spectra: list[dict]) -> list[str]:
     return lines
 
 
-def write_sharpness(df, out: str | Path, cases_dir: Path | None = None) -> list[Path]:
+def write_sharpness(df, out: str | Path, run: RunFolder | None = None) -> list[Path]:
     """sharpness.md and sharpness.png when the rows hold two or more camera blurs; else nothing."""
-    blurs = blurs_of(df)
+    blurs = camera_blurs(df)
     if len(blurs) < 2:
         return []
     out = Path(out)
@@ -135,36 +127,14 @@ def write_sharpness(df, out: str | Path, cases_dir: Path | None = None) -> list[
             lines.append("")
             if r == refs[0]:
                 figs.append((a, r, means, methods))
-    lines += claims_lines(df, blurs)
-    lines += _spectrum_lines(_spectra(cases_dir))
+    lines += claims_at_blurs(df, blurs)
+    lines += _spectrum_lines(_spectra(run))
     png = _plot(df, figs, blurs, out / "sharpness.png")
     lines += ["![PSNR against camera blur](sharpness.png)", ""]
     path = out / "sharpness.md"
     with atomic_file(path) as f:
         f.write("\n".join(lines))
     return [path, png]
-
-
-def claims_lines(df, blurs) -> list[str]:
-    from lfbench.report.claims import evaluate
-
-    by_blur = {}
-    for b in blurs:
-        sub = df[df["camera_blur"] == b].copy()
-        if "render_preset" in sub.columns:
-            sub["preset"] = sub["render_preset"].where(sub["render_preset"].fillna("") != "", sub["preset"])
-        by_blur[b] = {(c.id, c.variant, c.scope): c.status for c in evaluate(sub) if c.id in QUALITY_CLAIMS}
-    keys = list(dict.fromkeys(k for b in blurs for k in by_blur[b]))
-    lines = ["## The paper's claims at each blur", "",
-             "`lfbench/report/claims.py` on each blur's rows alone (same rules and 5 % margin as `claims.md`); the "
-             "claims about quality only, since a sharpness run may time each case once.", "",
-             "| claim | variant | scope | " + " | ".join(f"blur {b:g} px" for b in blurs) + " |",
-             "|---|---|---|" + "---|" * len(blurs)]
-    for cid, variant, scope in keys:
-        cells = [by_blur[b].get((cid, variant, scope), "-") for b in blurs]
-        lines.append(f"| `{cid}` | {variant} | {scope} | " + " | ".join(cells) + " |")
-    lines.append("")
-    return lines
 
 
 def _label(df, m: str) -> str:
@@ -176,9 +146,9 @@ def _label(df, m: str) -> str:
 
 
 def _plot(df, figs, blurs, path: Path) -> Path:
-    from lfbench.report.plots import _plt, _save
+    from lfbench.report.plots import pyplot, save_figure
 
-    plt = _plt()
+    plt = pyplot()
     every = _ordered({m for *_, methods in figs for m in methods})
     colours = {m: plt.get_cmap("tab20")(k % 20) for k, m in enumerate(every)}  # one colour per method in every panel
     fig, axes = plt.subplots(1, max(1, len(figs)), figsize=(5.0 * max(1, len(figs)) + 2.5, 4.2), squeeze=False)
@@ -196,4 +166,4 @@ def _plot(df, figs, blurs, path: Path) -> Path:
             handles.setdefault(lab, h)
     fig.legend(list(handles.values()), list(handles), fontsize=7, loc="center right")
     fig.tight_layout(rect=(0, 0, 1 - 2.3 / (5.0 * max(1, len(figs)) + 2.5), 1))
-    return _save(fig, path)
+    return save_figure(fig, path)

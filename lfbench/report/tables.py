@@ -31,7 +31,7 @@ def row_label(method: str, disparity: str) -> str:
     return PAPER_NAMES.get(method, method) + DISPARITY_SUFFIX.get(disparity, f" - {disparity}")
 
 
-def _row_order(pairs):
+def row_order(pairs):
     def k(p):
         m, d = p
         return ({"gt": 0, "none": 0}.get(d, 1), METHOD_ORDER.index(m) if m in METHOD_ORDER else 99, m, d)
@@ -48,7 +48,7 @@ def score_table(df, preset: str, reference: str) -> dict:
     sub = df[(df["preset"] == preset) & (df["reference"] == reference)]
     alphas = sorted(int(a) for a in sub["alpha_s"].unique())
     n_scenes = sub["scene"].nunique()
-    pairs = _row_order(set(zip(sub["method"], sub["disparity"])))
+    pairs = row_order(set(zip(sub["method"], sub["disparity"])))
     rows = []
     for m, d in pairs:
         cells = {}
@@ -150,7 +150,7 @@ def time_table(df) -> dict:
     cases = df.drop_duplicates("case_key") if "case_key" in df.columns else df.drop_duplicates(
         ["preset", "scene", "method", "alpha_s", "disparity"])
     cols = sorted({(p, int(a)) for p, a in zip(cases["preset"], cases["alpha_s"])}, key=lambda c: (_preset_order(c[0]), c[1]))
-    pairs = _row_order(set(zip(cases["method"], cases["disparity"])))
+    pairs = row_order(set(zip(cases["method"], cases["disparity"])))
     rows = []
     for m, d in pairs:
         vals = []
@@ -180,7 +180,7 @@ def worst_error_lines(df) -> list[str]:
         sub = df[df["reference"] == reference]
         cols = sorted({(p, int(a)) for p, a in zip(sub["preset"], sub["alpha_s"])}, key=lambda c: (_preset_order(c[0]), c[0], c[1]))
         rows = []
-        for m, d in _row_order(set(zip(sub["method"], sub["disparity"]))):
+        for m, d in row_order(set(zip(sub["method"], sub["disparity"]))):
             cells = []
             for p, a in cols:
                 c = sub[(sub["method"] == m) & (sub["disparity"] == d) & (sub["preset"] == p) & (sub["alpha_s"] == a)]

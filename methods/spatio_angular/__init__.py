@@ -24,6 +24,7 @@ Where each step is, in the order of Algorithm 1:
   the centre's moved to the copies (``"centre"``): :mod:`.masks`;
 * lines 11-22, DISPBLUR (Eq. 11): :mod:`.dispblur`, on the machinery of
   :mod:`lfbench.ops.masked_blur`; the multi-scale levels: :mod:`.multiscale`;
+  how both blur (aperture, reads, levels): :class:`.settings.BlurSettings`;
 * lines 8-10, Eq. 12 (``+ 1`` in the denominator read as a misprint of
   ``+ alpha_F``; alpha_f as the foreground's coverage):
   :func:`lfbench.ops.composite.composite`;

@@ -20,11 +20,9 @@ and the default, each view's own pixels of the bin, are in :mod:`.masks`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from lfbench.ops.aperture import Aperture
 from lfbench.ops.defocus import Bin
 from lfbench.ops.masked_blur import (
     CentreMask,
@@ -35,31 +33,13 @@ from lfbench.ops.masked_blur import (
     blur_sparse,
     crop_around,
 )
-from lfbench.ops.pyramid import Pyramid, downsample_mask, level_for
+from lfbench.ops.pyramid import Pyramid, downsample_mask
 
 from .kernels import copy_residuals, view_kernels
 from .masks import own_masks_at_level
 from .multiscale import aligned_bin
+from .settings import BlurSettings
 from .shift import ShiftedViews
-
-
-@dataclass(frozen=True)
-class BlurSettings:
-    """How DISPBLUR blurs: the aperture (Eq. 10), the masks' and reads' interpolation, the levels."""
-
-    aperture: float  # rho_A, view steps
-    shape: Aperture
-    supersample: int  # minimum sub-samples per pixel and axis of the kernels
-    mask_interpolation: str  # "nearest" (sparse path) or "bilinear" (dense path)
-    read: str  # "bilinear" or "nearest": how a view's content is read at its copy's sub-pixel position
-    max_cell_px: float | None = None  # multi-scale: largest cell at any level; None = single scale
-    max_level: int = 0
-
-    def level(self, delta: float) -> int:
-        """Pyramid level of a bin of d - d_F = ``delta``: the bound is on each view's cell, |Delta| px wide."""
-        if self.max_cell_px is None:
-            return 0
-        return min(level_for(delta, self.max_cell_px), self.max_level)
 
 
 def dispblur(shifted: ShiftedViews, bins: list[Bin], settings: BlurSettings, view_pixels=None) -> LayerSums:

@@ -35,9 +35,9 @@ bilinear read folded into the kernel) and its cell rasterised at that exact
 position, so all cells are one partition of a shared sub-sample grid and
 tile the CoC exactly (:func:`copy_residuals`; for cells under 2.5 px the
 draw position is blended towards the read pixel, :func:`exact_weight`).
-Drawing the cells around whole pixels of interpolated views misplaced them
-by up to 1/2 px: at Delta = 4.5 a point's disk had max/min 1.65 (bilinear)
-to 4.0 (nearest).
+Drawn around whole pixels of interpolated views, the cells would be
+misplaced by up to 1/2 px (at Delta = 4.5 a point's disk: max/min 1.65
+bilinear, 4.0 nearest).
 """
 
 from __future__ import annotations
@@ -69,9 +69,8 @@ def exact_weight(delta: float) -> float:
     """How much of a copy's sub-pixel position its cell is drawn at: 0 for cells <= 1.5 px, 1 from 2.5 px.
 
     Why not always 1: a small cell drawn at its exact position is area-sampled
-    into mostly one pixel, which places the content to the nearest pixel (the
-    dense rendered test fell from 43.2 to 39.0 dB against SAS with 1
-    everywhere); drawn around the pixel its content is read at (0), the
+    into mostly one pixel, which places the content to the nearest pixel (with
+    1 everywhere the dense rendered test loses 4 dB against SAS); drawn around the pixel its content is read at (0), the
     content stays registered, as with an interpolated shift.  Large cells
     must tile exactly (uniform bokeh: max/min 1.000 at |Delta| = 2.5 ... 4.5
     instead of up to 1.65); in between the two are blended (1.06 at 2.2).

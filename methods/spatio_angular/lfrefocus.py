@@ -10,20 +10,20 @@ from lfbench.ops.defocus import disparity_bins
 from lfbench.ops.masked_blur import LayerSums
 from lfbench.ops.pyramid import max_level_for
 
-from .dispblur import BlurSettings, dispblur
+from .dispblur import dispblur
 from .masks import view_pixel_index
+from .settings import BlurSettings
 from .shift import shift_to_focus, views_in_aperture
 
 #: Bytes per pixel of a view while it is blurred: shifted copy (12), its pyramid (4), its pixel index
-#: (int32 order, codes, warped map: 12), slack (8).  Measured all at once on 17x17 x 1024^2: 9.4 GiB
-#: above the input; the paper's and ci suites' grids fit in one group (the same arithmetic as before).
+#: (int32 order, codes, warped map: 12), slack (8).  The paper's and ci suites' grids fit in one group.
 BYTES_PER_VIEW_PIXEL = 36
 VIEW_GROUP_BYTES = 2 * 2**30
 
 
 def lf_refocus(lf, request, params, *, multiscale: bool = False) -> np.ndarray:
     """The refocused image of ``request``; ``multiscale`` blurs each bin at its pyramid level (``params.max_cell_px``)."""
-    shape = Aperture(params.aperture_shape, blades=params.blades, rotation=params.rotation)
+    shape = Aperture.of(params)
     rho_A, d_F = request.aperture, request.focus
     D = np.asarray(request.disparity, dtype=np.float64)  # line 3: D_{i_r,j_r}
     centre = all_in_focus_image(lf, request.centre)  # line 2: I_{i_r,j_r}

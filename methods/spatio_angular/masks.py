@@ -7,11 +7,10 @@ centre's D forward-warped into it (z-buffer, nearer wins; holes - what the
 centre cannot see - filled from the farther neighbour, i.e. the paper's
 view synthesis by disparity warping, :func:`lfbench.ops.forward_warp.warp_disparity`),
 so the method still needs the centre's disparity alone.  The warp costs one
-z-buffered scatter, a hole fill and a sort per view (about 13 ms per 512^2
-view; compiled, :mod:`lfbench.ops.jit`: about 3.5 ms, and 15-18 ms per 1024^2
-view, where filling along columns row by row and int32 codes took it from 19-30 ms).
+z-buffered scatter, a hole fill and a sort per view (compiled:
+:mod:`lfbench.ops.jit`).
 
-``masks="centre"`` keeps the first reading: the centre view's bin mask
+``masks="centre"`` is the paper-literal reading: the centre view's bin mask
 moved to each view's copy of it (``alpha_d(y + o (d - d_F))``,
 :class:`lfbench.ops.masked_blur.CentreMask`).  Where a side view's copy of a
 background point shows an occluder, that reading blurs the occluder's

@@ -28,8 +28,8 @@ splatted bilinearly onto the level-l grid, so every view's copy of a point
 lands on the same level pixels; each view's cell is then drawn at its exact
 level-l offset ``-o Delta 2^-l``.  Only the blur is coarse: the cells tile
 the CoC as at level 0 (an isolated point's disk: max/min 1.12 at level 1,
-1.30 at level 2 inside r' - 2^l; the box-pyramid path, which snaps
-each view's copy to the 2^l grid on its own, gave 3.8 and up to 5.1), and
+1.30 at level 2 inside r' - 2^l, tested; the box-pyramid path, which snaps
+each view's copy to the 2^l grid on its own, gives 3.8 and up to 5.1), and
 what remains lost is the rim and depth edges softened over ~2^l px (splat +
 coarse rasterisation + linear upsampling) and the CoC radius quantised to
 the bins as in single scale.  With ``masks="centre"`` or
@@ -40,21 +40,13 @@ Kernel compensation: the level path blurs by itself (bilinear split, box,
 linear upsampling: :func:`pyramid_variance`, 0.27 level px^2 at level 1), so
 the level kernels use the CoC shrunk to keep the total variance,
 ``r'^2 = r^2 - 4 v`` (:func:`compensated_aperture`; a point's spread then
-has the CoC's variance r^2 / 4 within 3 %, tested).  Measured (then with
-``max_cell_px = 3``) against
-dense SAS on the rendered scenes (sharp, 512 px, GT): mean HCI alpha_s = 4
-40.11 -> 42.30 dB (single scale 44.24), Stanford alpha_s = 4 44.50 -> 45.72
-(47.41), alpha_s = 8 37.26 -> 39.57 (42.34); every one of the 12
-multi-scale cases gained 1.2-3.3 dB.  Without it the level path's extra blur
-and the box pyramid's loss of fine texture in defocused interiors (where
-most of the gap lay: 2.4x single scale's squared error more than 16 px
-from any depth step, 1.1-1.4x near them) cost 2-5 dB.
+has the CoC's variance r^2 / 4 within 3 %, tested).  Without it the level
+path's own blur would widen every defocused region beyond its CoC.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -65,40 +57,39 @@ from lfbench.ops.masked_blur import CopyPlacement, ViewPixels, blur_sparse, crop
 from lfbench.ops.pyramid import level_shape
 
 from .kernels import view_kernels
+from .settings import BlurSettings
 from .shift import ShiftedViews
 
-if TYPE_CHECKING:
-    from .dispblur import BlurSettings
+_NOTHING_LANDED = 1e-7  # a level pixel's alpha_d mass at most this is empty (OpenCV's float rounding leaves ~1e-9)
 
 
 def aligned_level_pixels(idx: np.ndarray, view: np.ndarray, lvl: int, a):
     """View pixels ``idx`` (its own alpha_d) moved to where they belong in the centre frame, at level ``lvl``.
 
-    Why: box-downsampling each view and then placing its copy snaps every
-    copy to the 2^l grid on its own, so the cells no longer tile the CoC (a
-    point's disk had max/min 5.3 at level 2).  Here each full-resolution
+    Why: box-downsampling each view and then placing its copy would snap
+    every copy to the 2^l grid on its own, and the cells would not tile the
+    CoC (a point's disk: max/min 5.3 at level 2).  Here each full-resolution
     pixel ``y`` of the view goes to its centre position ``p = y + a`` (``a =
     o Delta + frac``, exact, fractional), split bilinearly over the two
     full-res pixels around it along each axis, and box-averaged to level l
     (weight ``1 / 4^l``: a level pixel stands for 4^l full-res pixels), i.e.
     the pyramid's box downsampling of the *aligned* content.  All views'
     copies of a point then land on the same level pixels with the same
-    weights, and the kernels (cells at ``-o Delta 2^-l``, exact) tile.
-    (Measured alternatives, not kept: a tent splat onto the level grid gives
-    an exact centroid, point disk max/min 1.16 instead of 1.27 at level 2, but
-    a wider prefilter, 0.3-1 dB lower on the rendered HCI scenes; rounding to
-    the nearest level pixel was better on fence and worse on planes.)
+    weights, and the kernels (cells at ``-o Delta 2^-l``, exact) tile.  (A
+    tent splat onto the level grid would centre a point exactly but prefilter
+    wider; rounding to the nearest level pixel would misplace planes.)
     Returns ``(y, x, vals (K, 4))`` on level coordinates that may lie outside
     the image (their cells can still reach in); y sorted.
     """
     if jit.enabled():  # the same sums pixel by pixel: the bin's pixels, not its full-resolution box
-        return jit.aligned_level_pixels(idx, view, lvl, a)
+        return _aligned_level_sums(view.reshape(-1, 3), np.ascontiguousarray(idx), view.shape[1], float(a[0]),
+                                   float(a[1]), int(lvl), _NOTHING_LANDED)
     H, W = view.shape[:2]
     y, x = idx // W, idx % W
     s = 1 << lvl
     # bilinear at full resolution (the same fraction for every pixel of the view), then the 2^l box, on a
-    # dense frame over the pixels' bounding box aligned to the level grid: its cost is that box, about
-    # 3x less than scattering every pixel's four bilinear taps with np.bincount (same sums).
+    # dense frame over the pixels' bounding box aligned to the level grid: its cost is that box, less
+    # than scattering every pixel's four bilinear taps with np.bincount (same sums).
     fay, fax = math.floor(float(a[0])), math.floor(float(a[1]))
     fy, fx = np.float32(float(a[0]) - fay), np.float32(float(a[1]) - fax)
     y1, x1 = y + fay, x + fax
@@ -115,8 +106,87 @@ def aligned_level_pixels(idx: np.ndarray, view: np.ndarray, lvl: int, a):
     F = cv2.warpAffine(D, np.array([[1.0, 0.0, -float(fx)], [0.0, 1.0, -float(fy)]]), (gw * s, gh * s),
                        flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     L = cv2.resize(F, (gw, gh), interpolation=cv2.INTER_AREA).reshape(gh, gw, 4)
-    ny, nx = np.nonzero(L[..., 3] > 1e-7)  # den > 0 (OpenCV's float rounding leaves ~1e-9 where nothing landed)
+    ny, nx = np.nonzero(L[..., 3] > _NOTHING_LANDED)  # den > 0
     return ny + ly0, nx + lx0, L[ny, nx]
+
+
+@jit.compiled
+def _row_of(p, r, base, W):
+    """Row of flat pixel ``p`` by stepping on from row ``r`` (starting at ``base = r W``): no division for
+    ascending pixels (a bin's, as :func:`lfbench.ops.defocus.bin_pixel_index` lists them), one for a step back."""
+    if p < base:
+        r = p // W
+        base = r * W
+    while p >= base + W:
+        r += 1
+        base += W
+    return r, base
+
+
+@jit.compiled
+def _aligned_level_sums(view, idx, W, ay, ax, lvl, eps):
+    """:func:`aligned_level_pixels` pixel by pixel: each pixel's four bilinear taps (the shift (ay, ax)) added
+    straight into its level pixels (weight 1 / 4^l), so the cost is the bin's pixels, not their bounding box;
+    returns the level pixels of mass above ``eps`` as ``(y, x, vals (K, 4))``, y sorted."""
+    n = len(idx)
+    fay, fax = np.floor(ay), np.floor(ax)
+    fy, fx = np.float32(ay - fay), np.float32(ax - fax)
+    iy, ix = int(fay), int(fax)
+    ymin = xmin = 1 << 62
+    ymax = xmax = -(1 << 62)
+    r, base = 0, 0
+    for i in range(n):
+        r, base = _row_of(idx[i], r, base, W)
+        y1, x1 = r + iy, idx[i] - base + ix
+        ymin = min(ymin, y1)
+        ymax = max(ymax, y1)
+        xmin = min(xmin, x1)
+        xmax = max(xmax, x1)
+    ly0, lx0 = ymin >> lvl, xmin >> lvl
+    gh = ((ymax + 1) >> lvl) - ly0 + 1
+    gw = ((xmax + 1) >> lvl) - lx0 + 1
+    L = np.zeros((gh, gw, 4), np.float32)
+    box = np.float32(1.0 / (1 << (2 * lvl)))
+    wy = (np.float32(1) - fy, fy)
+    wx = (np.float32(1) - fx, fx)
+    w = np.empty((2, 2), np.float32)
+    for dy in range(2):
+        for dx in range(2):
+            w[dy, dx] = wy[dy] * wx[dx] * box
+    r, base = 0, 0
+    for i in range(n):
+        p = idx[i]
+        r, base = _row_of(p, r, base, W)
+        y1, x1 = r + iy, p - base + ix
+        v0, v1, v2 = view[p, 0], view[p, 1], view[p, 2]
+        for dy in range(2):
+            qy = ((y1 + dy) >> lvl) - ly0
+            for dx in range(2):
+                wk = w[dy, dx]
+                if wk == 0:
+                    continue
+                qx = ((x1 + dx) >> lvl) - lx0
+                L[qy, qx, 0] += wk * v0
+                L[qy, qx, 1] += wk * v1
+                L[qy, qx, 2] += wk * v2
+                L[qy, qx, 3] += wk
+    k = 0
+    for qy in range(gh):
+        for qx in range(gw):
+            if L[qy, qx, 3] > eps:
+                k += 1
+    ny = np.empty(k, np.int64)
+    nx = np.empty(k, np.int64)
+    vals = np.empty((k, 4), np.float32)
+    k = 0
+    for qy in range(gh):
+        for qx in range(gw):
+            if L[qy, qx, 3] > eps:
+                ny[k], nx[k] = qy + ly0, qx + lx0
+                for c in range(4):
+                    vals[k, c] = L[qy, qx, c]
+                k += 1
+    return ny, nx, vals
 
 
 def pyramid_variance(lvl: int) -> float:
@@ -137,9 +207,7 @@ def compensated_aperture(aperture: float, delta: float, lvl: int) -> float:
     A disk of radius r has variance r^2 / 4 per axis; the level path adds
     :func:`pyramid_variance`, so the kernels use ``r'^2 = r^2 - 4 v`` (never
     below r^2 / 4), ``r = rho_A |delta|``, and the total blur keeps the
-    CoC's variance.  Measured against dense SAS on the rendered scenes
-    (3x3 and 5x5 inputs, alpha_s 4 and 8): +0.8 to +2.9 dB over the
-    uncompensated kernels; compensating twice that variance lost again.
+    CoC's variance.
     """
     r = float(aperture) * abs(float(delta))
     if lvl <= 0 or r == 0.0:
@@ -148,7 +216,7 @@ def compensated_aperture(aperture: float, delta: float, lvl: int) -> float:
     return math.sqrt(r2) / abs(float(delta))
 
 
-def aligned_bin(b: Bin, lvl: int, shifted: ShiftedViews, settings: "BlurSettings", view_pixels):
+def aligned_bin(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettings, view_pixels):
     """One multi-scale bin (level ``lvl`` > 0) with the exact sub-pixel geometry of level 0.
 
     Each view's own pixels of the bin are read at full resolution and moved

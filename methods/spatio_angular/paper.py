@@ -44,8 +44,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lfbench.core.rules import in_focus_threshold
 from lfbench.ops.composite import all_in_focus_image, composite
-from lfbench.ops.defocus import in_focus_threshold
 from lfbench.ops.masked_blur import CentreMask, CopyPlacement, LayerSums, blur_sparse, crop_around
 from lfbench.ops.pyramid import Pyramid, downsample_mask, max_level_for
 from lfbench.ops.shift import sample_shifted

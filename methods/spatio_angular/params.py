@@ -64,28 +64,17 @@ class SpatioAngularMSParams(SpatioAngularParams):
         bin d goes to the first level l with |d - d_F| 2^-l <= max_cell_px.  The
         rule is on the cell, not the CoC, so the kernels stay at most
         (max_cell_px + 2)^2 taps whatever the defocus and a refocus costs
-        O(views x pixels) plus what the levels add.  Why 5 and not the paper's ~1
-        or the issue's ~2: a level-l bin is blurred by the splat, the box and the
-        linear upsampling on top of its CoC (compensated in variance,
-        :mod:`.multiscale`, but not in shape: rims and depth edges soften over
-        ~2^l px), and with the compiled kernels the time goes to the per-view
-        passes (warp, labels, gathers), not to the kernel size, so a coarser
-        level buys little.  Measured on the `paper` suite's rendered scenes
-        (512 px, no camera blur, GT disparity, d_F = 0; PSNR against dense SAS,
-        mean over the 4 scenes): loss to single scale / time relative to it:
-
-        ============  =================  =================  =================
-        max_cell_px   HCI alpha_s = 4    Stanford a_s = 4   Stanford a_s = 8
-        ============  =================  =================  =================
-        3 (before)    -1.32 dB / 0.79    -1.04 dB / 0.65    -2.39 dB / 0.52
-        4             -0.80 dB / 0.80    -0.74 dB / 0.67    -1.63 dB / 0.53
-        5             -0.13 dB / 0.95    -0.14 dB / 0.91    -0.72 dB / 0.55
-        6             0 (all level 0)    0 (all level 0)    -0.27 dB / 0.62
-        ============  =================  =================  =================
-
-        5 is the smallest that keeps every setting within the issue's 1.5 dB;
-        the multi-scale path then pays off where single scale is slow, at large
-        cells (Stanford alpha_s = 8 here; at 1024 px every |Delta| doubles).
+        O(views x pixels) plus what the levels add.  Why 5 and not the paper's
+        ~1: a level-l bin is blurred by the splat, the box and the linear
+        upsampling on top of its CoC (compensated in variance, :mod:`.multiscale`,
+        but not in shape: rims and depth edges soften over ~2^l px), and with the
+        compiled kernels the time goes to the per-view passes (warp, labels,
+        gathers), not to the kernel size, so a coarser level buys little.  5 is
+        the smallest bound that keeps the loss to single scale within 1.5 dB on
+        the `paper` suite's rendered scenes (PSNR against dense SAS, HCI and
+        Stanford subsampled by 4, Stanford by 8); the multi-scale path pays off
+        where single scale is slow, at large cells (at 1024 px every |Delta|
+        doubles).
     """
 
     max_cell_px: float = 5.0

@@ -6,7 +6,7 @@ split into an integer shift of the views (exact, no interpolation) and the
 sub-pixel rest ``frac``, which the kernels of DISPBLUR apply by drawing each
 view's cell at its exact position (:func:`.kernels.copy_residuals`):
 interpolating the views and then drawing the cells around whole pixels
-misplaced them by up to 1/2 px (non-uniform bokeh).
+would misplace them by up to 1/2 px (non-uniform bokeh).
 """
 
 from __future__ import annotations

@@ -43,6 +43,11 @@ from pathlib import Path
 
 import numpy as np
 
+from lfbench.core.formats.pfm import read_pfm
+from lfbench.core.geometry import GridGeometry, centre_index
+from lfbench.core.imaging import srgb_decode
+from lfbench.core.model import LightField
+
 __all__ = ["Detected", "OrientationWarning", "detect", "load_folder", "read_view"]
 
 _HCI_VIEW = re.compile(r"^input_Cam(\d{3})\.png$")
@@ -89,8 +94,6 @@ def read_view(path: Path, *, linear: bool = False) -> np.ndarray:
         raise ValueError(f"{path}: expected a grey, RGB or RGBA image, got shape {a.shape}")
     if linear:
         return x
-    from lfbench.core.imaging import srgb_decode
-
     return srgb_decode(x).astype(np.float32)
 
 
@@ -173,10 +176,8 @@ def _stack(files: dict, linear: bool) -> np.ndarray:
     return views
 
 
-def load_folder(folder, *, linear: bool = False):
+def load_folder(folder, *, linear: bool = False) -> LightField:
     """A :class:`LightField` from a folder in one of the layouts of the module docstring."""
-    from lfbench.core.lightfield import LightField
-
     folder = Path(folder)
     det = detect(folder)
     meta = {"source_format": det.format, "source_layout": det.description, "source_folder": str(folder),
@@ -263,10 +264,6 @@ def read_hci_parameters(path: Path) -> dict:
 
 
 def _load_hci(folder: Path, det: Detected, linear: bool, meta: dict):
-    from lfbench.core.formats.pfm import read_pfm
-    from lfbench.core.geometry import GridGeometry
-    from lfbench.core.lightfield import LightField
-
     cfg_path = folder / "parameters.cfg"
     p = read_hci_parameters(cfg_path)
     T, S = int(p["num_cams_x"]), int(p["num_cams_y"])
@@ -321,7 +318,7 @@ def _hci_depth_units(depth: np.ndarray, disparity, geometry, path: Path) -> tupl
     """Depth in metres, and the unit the file held it in (see module docstring)."""
     if disparity is None:
         return depth, "assumed metres (no disparity map to check it against)"
-    d = disparity if disparity.ndim == 2 else disparity[disparity.shape[0] // 2, disparity.shape[1] // 2]
+    d = disparity if disparity.ndim == 2 else disparity[centre_index(*disparity.shape[:2])]
     ok = np.isfinite(depth) & (depth > 0)
     if not ok.any():
         raise ValueError(f"{path}: no finite positive depth")

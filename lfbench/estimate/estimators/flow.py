@@ -16,16 +16,15 @@ them consistent.  Done here with OpenCV's flow and our own edge-aware step:
    using dense inverse search", ECCV 2016) from the centre view to each view,
    on the sRGB-encoded luminance as 8-bit grey (DIS takes 8-bit grey;
    encoded values weigh dark texture like bright texture).  DIS is a
-   coarse-to-fine patch search, so it needs no disparity range.  Settings
-   measured on textured planes at 0.37 and -1.23 px/view, the two-plane
-   occlusion scene of :mod:`lfbench.estimate.synthetic` and the Middlebury
-   pair of ``tests/test_estimate_real.py``: DIS must run down to the full
-   resolution (``finest_scale=0``; the presets' 1-2 leave a bias of
-   0.02-0.09 px); 4 px patches at a stride of 3 instead of the ultrafast
-   preset's 8 and 6 cut BadPix(0.07) of the two-plane scene (5x5, 256^2)
-   by 3x (0.031 -> 0.009 after step 5) and BadPix(1 px) on Middlebury from
-   0.18 to 0.13, for about twice the time; DIS's variational refinement
-   (5 iterations) made both slightly worse at 1.5-3x the time and is off.
+   coarse-to-fine patch search, so it needs no disparity range.  The
+   settings, chosen on textured planes, the two-plane occlusion scene of
+   :mod:`lfbench.estimate.synthetic` and the Middlebury pair of
+   ``tests/test_estimate_real.py``: DIS runs down to the full resolution
+   (``finest_scale=0``: the presets' coarser finest scales leave a bias of
+   a few hundredths of a pixel); 4 px patches at a stride of 3, smaller and
+   denser than the ultrafast preset's 8 and 6, for fewer bad pixels at the
+   occlusion edges at about twice the time; DIS's variational refinement is
+   off (it does not help these scenes and costs time).
 3. **Disparity.**  A point at centre pixel ``p`` with disparity ``d``
    appears at ``p - o d`` in the view at offset ``o`` (README
    "Conventions"), so the flow is ``f = -o d`` and
@@ -41,12 +40,10 @@ them consistent.  Done here with OpenCV's flow and our own edge-aware step:
    encoded luminance and weighted by the confidence
    (:func:`lfbench.estimate.guided.weighted_median`, Ma et al. ICCV 2013):
    it moves the pixels that DIS's patches dragged across an occlusion edge
-   back to their side of it and keeps the others' values.  Measured: a plain
-   guided filter of the map *raised* BadPix(0.07) at the edges (it averages
-   across a disparity step it cannot see in a textured guide); the weighted
-   median cut it from 0.032 to 0.009 (two planes, 5x5) and BadPix(1 px) on
-   Middlebury from 0.145 to 0.132; the colour guide measured no better than
-   grey.
+   back to their side of it and keeps the others' values.  A weighted
+   median, not a guided filter of the map: the filter averages across a
+   disparity step it cannot see in a textured guide.  The guide is grey:
+   the colour guide does no better.
    ``radius = 0`` switches the refinement off.
 """
 

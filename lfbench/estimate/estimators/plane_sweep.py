@@ -12,10 +12,8 @@ beyond", TPAMI 35(2) 2013.  Steps:
    quarter of the image); the 0.5th-99.5th percentiles of its confident
    pixels, widened by half a coarse candidate step, are the range.
    Candidates are spaced so that the *nearest* views move ``step_px`` px
-   between neighbouring planes.  Measured on 3x3 and 5x5 textured planes at
-   0.37 and -1.23 px/view: 0.5 px leaves the sub-pixel fit locked towards
-   the candidates (errors up to 0.064 px on 3x3), 0.25 px keeps them under
-   0.035 px.
+   between neighbouring planes (0.25 px by default: a coarser spacing leaves
+   the sub-pixel fit locked towards the candidates).
 2. **Matching cost** of each view at each candidate ``d``: the view is
    shifted to the centre's frame, ``J(p) = V(p - o d)`` (README
    "Conventions"), with ``cv2.warpAffine`` (bilinear, float32; samples
@@ -26,9 +24,9 @@ beyond", TPAMI 35(2) 2013.  Steps:
    sRGB-encoded colours (truncated per channel, then averaged) and the
    luminance gradient ``g_o`` along the view's offset ``o`` (the epipolar
    direction; texture across it carries no disparity).  Their tight
-   truncation is what keeps occlusion edges sharp: with ``tau`` 4-6 times
-   looser, BadPix(0.07) of the 3x3 two-plane scene of
-   :func:`lfbench.estimate.synthetic.two_planes` rose from 0.005 to 0.06.
+   truncation is what keeps occlusion edges sharp (on
+   :func:`lfbench.estimate.synthetic.two_planes`, a looser ``tau`` gives
+   many more bad pixels there).
 3. **Occlusion handling** (``occlusion=True``): a background point next to
    a nearer object is hidden from the views on the object's side only, so
    per pixel the cost is the mean over the better of the four half-grids of
@@ -42,16 +40,15 @@ beyond", TPAMI 35(2) 2013.  Steps:
 4. **Aggregation**: each plane filtered by the guided filter of the centre
    view's grey (Rec. 709 weights of its encoded colours; Hosni et al. Eq. 5-7;
    :mod:`lfbench.estimate.guided`): edge-aware windows in time independent
-   of the radius.  The colour guide measured no better (BadPix at 1 px on
-   the Middlebury pair 0.100 vs 0.102) at three times the cost.
+   of the radius.  The colour guide does no better at three times the
+   cost.
 5. **Winner-take-all** per pixel, refined by the equiangular (V) fit through
    the costs at the winner and its neighbours,
    ``delta = (c_- - c_+) / (2 (max(c_-, c_+) - c_0))`` planes: the
    counterpart of the parabola for absolute-difference costs, whose minimum
    is a V, not a parabola (Shimizu & Okutomi, "Sub-pixel estimation error
-   cancellation on area-based matching", IJCV 63(3) 2005).  Measured: the
-   parabola's errors on the 3x3 planes were up to 0.12 px where the V's were
-   0.02.  Streamed plane by plane: memory is a few ``(H, W)`` arrays, not
+   cancellation on area-based matching", IJCV 63(3) 2005); on textured
+   planes the parabola's errors are several times the V's.  Streamed plane by plane: memory is a few ``(H, W)`` arrays, not
    the volume.  Confidence ``1 - c_min / mean(c)``: 0 where the cost is flat
    (no texture), near 1 at a sharp minimum.  When more than ``MAX_AT_END``
    of the confident pixels win at an end of the range, an

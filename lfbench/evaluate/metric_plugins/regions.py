@@ -1,4 +1,4 @@
-"""PSNR and SSIM inside each region of :func:`lfbench.evaluate.regions.regions` (ground truth needed).
+"""PSNR and SSIM inside each region of :func:`lfbench.core.regions.regions` (ground truth needed).
 
 ``psnr_<region>``: PSNR of the region's pixels alone; ``ssim_<region>``: the mean of the SSIM map
 (:func:`lfbench.evaluate.metric_plugins.image.ssim_map`) inside the region, leaving out the border
@@ -16,7 +16,7 @@ import numpy as np
 from lfbench.evaluate import metrics
 from lfbench.evaluate.metric_plugins.image import SSIM_WIN, ssim_map
 from lfbench.evaluate.metric_registry import MetricValue, register_metric
-from lfbench.evaluate.regions import EDGE_PX, REGIONS
+from lfbench.core.regions import EDGE_PX, REGIONS
 
 MIN_PIXELS = 64
 MIN_FRACTION = 0.002

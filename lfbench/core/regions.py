@@ -3,7 +3,7 @@
 Whole-image scores average over parts that fail differently: shift-and-sum
 breaks into copies in the defocused background, a filter leaves halos at
 foreground rims, FDL rings at depth edges.  With the ground truth, each part
-can be scored alone (:mod:`lfbench.evaluate.metric_plugins.regions`).
+can be scored alone (the region metrics of the evaluate stage).
 
 For a request ``(d_F, rho_A)`` (any grid's units: they scale together under
 subsampling, so the regions are the same for every alpha_s):
@@ -22,6 +22,8 @@ pixels of the step marked.
 from __future__ import annotations
 
 import numpy as np
+
+from lfbench.core.rules import in_focus_threshold
 
 __all__ = ["EDGE_PX", "REGIONS", "regions"]
 
@@ -48,7 +50,7 @@ def regions(disparity, *, focus: float, aperture: float, edge_px: int = EDGE_PX)
         raise ValueError(f"aperture must be a finite number > 0, got {aperture!r}")
     if isinstance(edge_px, bool) or not isinstance(edge_px, (int, np.integer)) or edge_px < 0:
         raise ValueError(f"edge_px must be an integer >= 0, got {edge_px!r}")
-    tol = 1.0 / (2.0 * float(aperture))
+    tol = in_focus_threshold(aperture)
     delta = d - float(focus)
     out = {
         "in_focus": np.abs(delta) <= tol,

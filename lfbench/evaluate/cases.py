@@ -1,0 +1,236 @@
+"""Running cases: one scene's cases after its preparation, each timed, scored and saved.
+
+* :func:`run_scene` loads (or renders) one scene, prepares it (:mod:`lfbench.evaluate.scene_prep`),
+  then runs and saves each of its cases through the run folder; the in-process runner and each
+  Dask task (:mod:`lfbench.evaluate.distributed`) call it alike;
+* :func:`run_case` computes one case: its sub-grid (:meth:`Setting.on_grid`), the disparity its
+  source gives, the method's image and times, and the scores against every reference;
+* time: ``warmup`` runs (the first one's image is scored) then the median of ``repeats`` runs of
+  the method alone (no I/O).
+
+A case's record is written atomically after its image, so a case is complete or absent.  A failed
+case is recorded with its error; a case that cannot run (no such disparity, the method raises
+NotImplementedError) is *skipped*.
+"""
+
+from __future__ import annotations
+
+import math
+import traceback
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from lfbench.core.atomic import atomic_file, write_json
+from lfbench.core.lightfield import LightField
+from lfbench.evaluate import machine
+from lfbench.evaluate import metrics
+from lfbench.evaluate.protocol import ESTIMATED, Case, SetupError, scene_key
+from lfbench.evaluate.runfolder import RunFolder
+from lfbench.evaluate.scene_prep import (Prepared, fractional_study, load_lightfield, prepare_scene, save_png,
+                                         save_spectrum)
+from lfbench.evaluate.suite import Suite
+from lfbench.refocusing.registry import METHODS
+from lfbench.refocusing.request import MethodError, make_request, run_method
+
+
+def _gt(lf: LightField):
+    """The light field's own (ground-truth) disparity."""
+    return lf.disparity if lf.disparity is not None else lf.centre_disparity
+
+
+DISPARITY_SOURCES: dict[str, Callable[[LightField], np.ndarray | None]] = {"gt": _gt}
+"""Name -> function(light field as the method sees it) -> disparity or None (skipped).
+
+Other sources plug in with ``register_disparity_source(name, fn)``, ``fn`` taking the
+(subsampled) light field the method sees.  ``estimated`` is built in (the suite's
+estimator, :func:`_disparity_for`); ``none`` is implicit: the source of every method
+with ``needs="none"``."""
+
+
+def register_disparity_source(name: str, fn: Callable[[LightField], np.ndarray | None]) -> None:
+    if name in DISPARITY_SOURCES or name in ("none", ESTIMATED):
+        raise ValueError(f"disparity source {name!r} is registered already")
+    DISPARITY_SOURCES[name] = fn
+
+
+class Skip(Exception):
+    """A case that cannot run (recorded as skipped, NaN)."""
+
+
+@dataclass(frozen=True)
+class Timing:
+    """How a case is timed: ``warmup`` runs, then the median of ``repeats``; a first run over
+    ``slow_seconds`` is the only one."""
+
+    repeats: int
+    warmup: int
+    slow_seconds: float
+
+
+@dataclass(frozen=True)
+class RunState:
+    """What the run loop holds while it works through the scenes."""
+
+    suite: Suite
+    folder: RunFolder
+    repeats: int
+    cache_dir: str | Path | None
+    progress: bool
+    records: dict  # case key -> record, filled as cases finish
+    bar: object  # a progress bar (tqdm's set_postfix_str and update)
+
+
+def run_scene(run: RunState, gi: int, group_cases: list[Case]) -> None:
+    """Load (or render) one scene, then run and save each of its cases; a scene that cannot load fails its cases."""
+    suite, folder, bar = run.suite, run.folder, run.bar
+    sc = group_cases[0].scene
+    skey = scene_key(suite, gi, sc)
+    bar.set_postfix_str(f"{sc.name}: loading")
+    try:
+        lf = load_lightfield(suite, gi, sc, cache_dir=run.cache_dir, progress=run.progress)
+        prep = prepare_scene(suite, gi, lf, folder=folder, skey=skey, cache_dir=run.cache_dir)
+    except (ValueError, RuntimeError) as e:  # OSError, MemoryError and bugs go through as they are
+        raise SetupError(f"scene {sc.name!r} could not be prepared: {type(e).__name__}: {e}") from e
+    save_spectrum(folder, suite.groups[gi], sc.name, lf)
+    ff = suite.fractional_focus
+    if ff and ff.group == gi and ff.scene == sc.name:
+        fractional_study(suite, prep, folder)
+    timing = Timing(run.repeats, suite.warmup, suite.slow_seconds)
+    for c in group_cases:
+        bar.set_postfix_str(f"{sc.name} {c.method} a={c.alpha_s} {c.disparity}")
+        rec = run_case(suite, c, prep, timing)
+        rec["scene_key"] = skey
+        write_json(folder.case_record(c.key), rec)  # the completion marker, written last
+        run.records[c.key] = rec
+        bar.update(1)
+
+
+def _record(suite: Suite, case: Case, prep: Prepared, lf: LightField) -> dict:
+    """The case's identity and the protocol's numbers, before it runs."""
+    g = suite.groups[case.group]
+    s = prep.setting.on_grid(case.alpha_s)
+    return {
+        "key": case.key, "suite": suite.name, "preset": g.preset, "scene": case.scene.name, "method": case.method,
+        "alpha_s": case.alpha_s, "disparity": case.disparity, "params": case.params, "focus": s.focus,
+        "aperture": s.aperture, "focus_full": s.full_focus, "aperture_full": s.full_aperture,
+        "focus_midpoint": prep.midpoint, "d_min": prep.d_range[0], "d_max": prep.d_range[1], "crop": prep.crop,
+        "d_range_source": prep.range_source,
+        "grid": "x".join(map(str, lf.grid_shape)), "size": "x".join(map(str, lf.image_shape)),
+        "render_preset": g.render_preset if case.scene.kind != "lightfield" else "",
+        "camera_blur": float(prep.lf.meta.get("camera_blur_px", math.nan)),  # a saved light field: what it was made with
+        **machine.record(),
+    }
+
+
+def run_case(suite: Suite, case: Case, prep: Prepared, timing: Timing) -> dict:
+    """Compute one case (image, timing, scores) and return its record (not yet saved)."""
+    lf = prep.lf.subsample(case.alpha_s) if case.alpha_s > 1 else prep.lf
+    setting = prep.setting.on_grid(case.alpha_s)
+    rec = _record(suite, case, prep, lf)
+    try:
+        request_kwargs = _disparity_for(case, lf, suite, prep)
+    except Skip as e:
+        rec.update(status="skipped", error=str(e))
+        return rec
+    rec.update(request_kwargs.pop("_estimate", {}))
+    spec = METHODS.get(case.method)
+    params = spec.make_params(**case.params)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            request = make_request(lf, spec, focus=setting.focus, aperture=setting.aperture, **request_kwargs)
+        except ValueError as e:  # the suite asks this light field for something impossible: not a result
+            raise SetupError(f"{case.scene.name} {case.method} alpha_s={case.alpha_s}: {e}") from None
+        try:
+            image, times = _timed_runs(spec, lf, request, params, timing)
+        except NotImplementedError as e:
+            rec.update(status="skipped", error=f"NotImplementedError: {e}", warnings=_messages(caught))
+            return rec
+        except (MethodError, ValueError) as e:  # the method's own failure on a valid request: a result
+            rec.update(status="failed", error=f"{type(e).__name__}: {e}", warnings=_messages(caught),
+                       traceback=traceback.format_exc(limit=8))
+            return rec
+    rec["warnings"] = _messages(caught)
+    t = np.array(times)
+    rec.update(status="ok", error="", seconds=float(np.median(t[:, 0])), seconds_spread=float(t[:, 0].max() - t[:, 0].min()),
+               prepare_seconds=float(np.median(t[:, 1])), render_seconds=float(np.median(t[:, 2])), repeats=len(times))
+    rec["scores"] = _scores(prep, case, image)
+    save_png(prep.folder.case_image(case.key), image)
+    return rec
+
+
+def _scores(prep: Prepared, case: Case, image: np.ndarray) -> dict:
+    """Every metric of `image` against each reference (a missing reference: skipped, with its reason)."""
+    truth = metrics.Truth(disparity=prep.lf.centre_disparity, focus=prep.focus, aperture=prep.aperture,
+                          scene=case.scene.name, regions=prep.regions)
+    scores = {}
+    for name, ref in prep.references.items():
+        if isinstance(ref, str):
+            scores[name] = {"status": "skipped", "error": ref}
+        else:
+            scores[name] = {"status": "ok", "metrics": metrics.score_all(ref, image, prep.crop, truth=truth)}
+    return scores
+
+
+def _disparity_for(case: Case, lf: LightField, suite: Suite, prep: Prepared) -> dict:
+    """``{"disparity": map}`` from the case's disparity source, ``{}`` for ``none``; Skip when unavailable.
+
+    ``estimated`` is the suite's estimator run on `lf`, the light field the method sees
+    (:mod:`lfbench.evaluate.estimates`: cached, scored against the ground truth); its record goes
+    into ``{"estimate": ...}`` beside the map.
+    """
+    if case.disparity == "none":
+        return {}
+    if case.disparity == ESTIMATED:
+        from lfbench.evaluate.estimates import estimate_for_case
+
+        try:
+            est = estimate_for_case(lf, scene_key=prep.scene_key, alpha_s=case.alpha_s, estimator=suite.estimator,
+                                    params=suite.estimator_params, cache_dir=prep.cache_dir)
+        except ValueError as e:  # an estimator that cannot serve this light field (too few views, ...)
+            raise Skip(f"no estimated disparity: {e}") from None
+        if prep.folder is not None:
+            _save_estimate(prep.folder.estimate(suite.groups[case.group].preset, case.scene.name, case.alpha_s,
+                                                est.estimator), case, est, lf)
+        info = {"estimator": est.estimator, "estimate_seconds": est.seconds,
+                **{f"est_{k}": v for k, v in est.accuracy.items() if k != "pixels"}}
+        return {"disparity": est.disparity, "_estimate": info}
+    if case.disparity not in DISPARITY_SOURCES:
+        raise Skip(f"disparity source {case.disparity!r} is not available (known: {', '.join(DISPARITY_SOURCES)}, {ESTIMATED})")
+    d = DISPARITY_SOURCES[case.disparity](lf)
+    if d is None:
+        raise Skip(f"the light field has no {case.disparity!r} disparity")
+    return {"disparity": d}
+
+
+def _save_estimate(path: Path, case: Case, est, lf: LightField) -> None:
+    """The estimated and ground-truth centre maps, in full-grid px, for ``disparity.png`` (once per scene, alpha_s)."""
+    if path.is_file():
+        return
+    gt = lf.centre_disparity
+    with atomic_file(path, "wb") as f:
+        np.savez_compressed(f, estimate=est.disparity / case.alpha_s,
+                            truth=(gt / case.alpha_s) if gt is not None else np.full_like(est.disparity, np.nan))
+
+
+def _timed_runs(spec, lf: LightField, request, params, timing: Timing):
+    """(image of the first run, [(seconds, prepare, render)] of the timed runs): warm-ups, then the median's samples."""
+    first = run_method(spec, lf, request, params)  # the first run is a warm-up and gives the image
+    if first.seconds > timing.slow_seconds:  # a slow method: its own first run is the one timing (warm-up is noise there)
+        return first.image, [(first.seconds, first.prepare_seconds, first.render_seconds)]
+    for _ in range(max(timing.warmup, 1) - 1):
+        run_method(spec, lf, request, params)
+    times = []
+    for _ in range(timing.repeats):
+        r = run_method(spec, lf, request, params)
+        times.append((r.seconds, r.prepare_seconds, r.render_seconds))
+    return first.image, times
+
+
+def _messages(caught) -> list[str]:
+    """Distinct warning messages of a case, in order, with their category."""
+    return list(dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in caught))

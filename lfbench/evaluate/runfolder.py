@@ -1,0 +1,135 @@
+"""The run folder: every path of one ``lfbench run`` in one object.
+
+A run folder ``OUT`` holds::
+
+    OUT/results.csv                      the rows (lfbench.evaluate.results)
+    OUT/run.json                         what ran: suite, options, counts, wall time, machine
+    OUT/fractional_focus.json            the fractional-focus study, when the suite asks for it
+    OUT/cases/<key>.json, <key>.png      one case: its record (written last: the completion marker) and image
+    OUT/cases/refs/<scene key>-...       per scene: reference images, the dense-SAS cache, region labels
+    OUT/cases/estimates/<...>.npz        estimated and ground-truth centre maps (the report's disparity figure)
+    OUT/cases/spectra/<...>.json         the centre view's spectral sharpness (the report's sharpness study)
+
+The runner writes through a :class:`RunFolder`, the report and ``check`` read through one, and Dask
+workers receive one; no other module spells these names.  Paths that a run records in its files
+(``run.json``'s suite path) are relative to the repository or the run folder.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+CASES = "cases"
+RESULTS = "results.csv"
+RUN_INFO = "run.json"
+FRACTIONAL = "fractional_focus.json"
+REFS = "refs"
+ESTIMATES = "estimates"
+SPECTRA = "spectra"
+_IGNORE = "# per-case cache of `lfbench run` (images, JSON): never committed\n*\n"
+
+
+@dataclass(frozen=True)
+class RunFolder:
+    """The files of the run in :attr:`root` (which need not exist yet: :meth:`create_cases` makes ``cases/``)."""
+
+    root: Path
+
+    def __post_init__(self):
+        object.__setattr__(self, "root", Path(self.root))
+
+    # ------------------------------------------------------------------ top level
+    @property
+    def results(self) -> Path:
+        return self.root / RESULTS
+
+    @property
+    def run_info(self) -> Path:
+        return self.root / RUN_INFO
+
+    @property
+    def fractional(self) -> Path:
+        return self.root / FRACTIONAL
+
+    @property
+    def cases(self) -> Path:
+        return self.root / CASES
+
+    def create_cases(self) -> Path:
+        """``cases/``, created with a .gitignore (the per-case cache is never committed)."""
+        self.cases.mkdir(parents=True, exist_ok=True)
+        ignore = self.cases / ".gitignore"
+        if not ignore.exists():
+            ignore.write_text(_IGNORE)
+        return self.cases
+
+    # ---------------------------------------------------------------------- cases
+    def case_record(self, key: str) -> Path:
+        return self.cases / f"{key}.json"
+
+    def case_image(self, key: str) -> Path:
+        return self.cases / f"{key}.png"
+
+    def read_record(self, key: str) -> dict | None:
+        """A case's record, or None when it is absent or unreadable (then it is computed again)."""
+        path = self.case_record(key)
+        if not path.is_file():
+            return None
+        try:
+            rec = json.loads(path.read_text())
+        except (OSError, ValueError):
+            return None
+        return rec if isinstance(rec, dict) else None
+
+    # ---------------------------------------------------------------- per scene
+    def reference_image(self, scene_key: str, reference: str) -> Path:
+        """The 8-bit picture of a scene's reference (``dense_sas``, ``thin_lens``)."""
+        return self.cases / REFS / f"{scene_key}-{reference}.png"
+
+    def dense_sas_cache(self, scene_key: str, version: str) -> Path:
+        """The float image of the dense-SAS reference, keyed by its focus, aperture and code version."""
+        return self.cases / REFS / f"{scene_key}-dense_sas-{version}.npy"
+
+    def region_labels(self, scene_key: str) -> Path:
+        """The scored regions as one label image (lfbench.evaluate.scenes.save_regions)."""
+        return self.cases / REFS / f"{scene_key}-regions.png"
+
+    def fractional_rows(self, scene_key: str) -> Path:
+        return self.cases / REFS / f"{scene_key}-fractional.json"
+
+    @property
+    def estimates(self) -> Path:
+        return self.cases / ESTIMATES
+
+    def estimate(self, preset: str, scene: str, alpha_s: int, estimator: str) -> Path:
+        return self.estimates / f"{preset}-{scene}-a{alpha_s}-{estimator}.npz"
+
+    @property
+    def spectra(self) -> Path:
+        return self.cases / SPECTRA
+
+    def spectrum(self, preset: str, scene: str) -> Path:
+        return self.spectra / f"{preset}-{scene}.json"
+
+    @classmethod
+    def of_cases(cls, cases_dir: str | Path | None) -> "RunFolder | None":
+        """The run folder whose ``cases/`` is `cases_dir` (None stays None)."""
+        return None if cases_dir is None else cls(Path(cases_dir).parent)
+
+
+def portable_path(path: str | Path | None, *, base: str | Path | None = None) -> str | None:
+    """`path` relative to `base` (default the working directory) when it lies below it, else its name alone.
+
+    What a run records in its files must not carry the absolute paths of the machine that made it.
+    """
+    if path is None:
+        return None
+    p = Path(path).resolve()
+    b = Path(base).resolve() if base is not None else Path(os.getcwd()).resolve()
+    try:
+        return p.relative_to(b).as_posix()
+    except ValueError:
+        return p.name

@@ -1,0 +1,221 @@
+"""One scene made ready for its cases: the light field, the protocol's setting, the references.
+
+* :func:`load_lightfield` renders a scene (through the renderer's cache) with the thin-lens
+  references the protocol scores against, or loads a saved light field;
+* :func:`prepare_scene` fixes the protocol's numbers (:class:`lfbench.evaluate.protocol.Setting`:
+  d_F at the middle of the disparity range, or at its near or far end, rho_A of the whole grid),
+  the crop, the reference images (``dense_sas``: ``sas`` on the full grid, cached in the run folder;
+  ``thin_lens``: the Mitsuba render stored in the light field) and the scored regions.
+
+A stored reference whose focus lies within Eq. 8's in-focus band of the midpoint is taken as the
+focus, so that d_F matches the thin-lens render exactly (rendered scenes put their focal plane
+there, so d_F = 0 and the in-focus region is never resampled).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lfbench.core import rules
+from lfbench.core.atomic import atomic_file, write_json
+from lfbench.core.lightfield import LightField
+from lfbench.evaluate import metrics
+from lfbench.evaluate.protocol import Setting, digest, method_version, preset_views
+from lfbench.evaluate.runfolder import RunFolder
+from lfbench.evaluate.suite import Suite
+from lfbench.refocusing.registry import METHODS
+
+#: Without ground truth the disparity range is that of the suite's estimate on the full grid, between
+#: these percentiles (an estimate's outliers would otherwise set d_F and the crop).
+ESTIMATED_RANGE_PERCENTILES = (0.5, 99.5)
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """A scene ready to score against: light field, the protocol's setting, reference images."""
+
+    lf: LightField
+    setting: Setting  # d_F and rho_A on the full grid (Setting.on_grid gives a case's)
+    midpoint: float
+    d_range: tuple[float, float]
+    crop: int
+    references: dict  # name -> image or an error string (skipped)
+    scene_key: str = ""
+    cache_dir: str | Path | None = None  # the render cache, where estimates are cached too
+    folder: RunFolder | None = None  # the run folder (estimated maps for the report's figure)
+    range_source: str = "gt"  # where d_min, d_max (so d_F and the crop) came from: "gt" or "estimated:<estimator>"
+    regions: dict | None = None  # lfbench.core.regions of the centre's ground truth at (d_F, rho_A)
+
+    @property
+    def focus(self) -> float:
+        """d_F on the full grid."""
+        return self.setting.full_focus
+
+    @property
+    def aperture(self) -> float:
+        """rho_A on the full grid."""
+        return self.setting.full_aperture
+
+
+def load_lightfield(suite: Suite, gi: int, scene, *, cache_dir=None, progress=True) -> LightField:
+    """Render (cached by the renderer) or load the light field of a scene."""
+    g = suite.groups[gi]
+    if scene.kind == "lightfield":
+        from lfbench.core.lightfield import load
+
+        return load(scene.source)
+    try:
+        from lfbench.render.grid import RenderOptions, render_lightfield
+    except ImportError as e:
+        raise RuntimeError(f"scene {scene.name!r} needs lfbench.render.grid, which cannot be imported ({e})") from None
+    n = preset_views(g.render_preset, g.views, scene.source)
+    rho = rules.grid_aperture(n) if n else None
+    refs = [(0.0, rho)] if rho else []
+    ff = suite.fractional_focus
+    if ff is not None and ff.group == gi and ff.scene == scene.name and rho and ff.focus != 0.0:
+        refs.append((ff.focus, rho))
+    kwargs = dict(focus="middle", references=refs, camera_blur=g.camera_blur,
+                  options=RenderOptions(cache_dir=cache_dir, progress=progress))
+    if g.views:
+        kwargs["views"] = g.views
+    if g.size:
+        kwargs["size"] = g.size
+    preset = None if g.render_preset == "scene" else g.render_preset
+    lf = render_lightfield(scene.source, preset=preset, **kwargs)
+    if g.focus != "middle" and rho:
+        d_min, d_max = lf.disparity_range()
+        d_end = d_max if g.focus == "near" else d_min
+        if lf.reference(d_end, rules.grid_aperture(*lf.grid_shape)) is None:
+            # A second call adds the thin-lens image at the extreme focus (views come from the cache).
+            lf = render_lightfield(scene.source, preset=preset, **{**kwargs, "references": refs + [(d_end, rho)]})
+    return lf
+
+
+def _disparity_range(suite: Suite, lf: LightField, skey: str, cache_dir) -> tuple[float, float, str]:
+    """(d_min, d_max, where they came from): the ground truth's, else the suite's estimate on the full grid."""
+    if lf.centre_disparity is not None:
+        d_min, d_max = lf.disparity_range()
+        return d_min, d_max, "gt"
+    from lfbench.evaluate.estimates import estimate_for_case
+
+    est = estimate_for_case(lf, scene_key=skey, alpha_s=1, estimator=suite.estimator,
+                            params=suite.estimator_params, cache_dir=cache_dir)
+    d_min, d_max = (float(v) for v in np.percentile(est.disparity, ESTIMATED_RANGE_PERCENTILES))
+    return d_min, d_max, f"estimated:{est.estimator}"
+
+
+def _focus(rule: str, lf: LightField, d_min: float, d_max: float) -> float:
+    """d_F by the group's rule: the near or far end of the range, else its middle (snapped to a stored reference)."""
+    if rule == "near":
+        return d_max
+    if rule == "far":
+        return d_min
+    mid = 0.5 * (d_min + d_max)
+    rho = rules.grid_aperture(*lf.grid_shape)
+    band = rules.in_focus_threshold(rho)
+    near = [r.focus for r in lf.references if abs(r.aperture - rho) < 1e-6 and abs(r.focus - mid) <= band]
+    return min(near, key=lambda f: abs(f - mid)) if near else mid
+
+
+def prepare_scene(suite: Suite, gi: int, lf: LightField, *, folder: RunFolder, skey: str, cache_dir=None) -> Prepared:
+    """The scene's setting, crop, references and regions (see the module docstring)."""
+    g = suite.groups[gi]
+    d_min, d_max, range_source = _disparity_range(suite, lf, skey, cache_dir)
+    setting = Setting.of_grid(lf.grid_shape, _focus(g.focus, lf, d_min, d_max))
+    focus, rho = setting.full_focus, setting.full_aperture
+    crop = suite.crop if suite.crop is not None else metrics.border_crop(rho, focus, (d_min, d_max))
+    refs = {name: _reference(name, lf, setting, folder, skey) for name in suite.references}
+    for name, img in refs.items():
+        if not isinstance(img, str):
+            save_png(folder.reference_image(skey, name), img)
+    masks = None
+    if lf.centre_disparity is not None:  # the scored regions, once per scene; saved for the visuals' crops
+        from lfbench.core.regions import regions
+
+        masks = regions(lf.centre_disparity, focus=focus, aperture=rho)
+        save_regions(folder.region_labels(skey), masks)
+    return Prepared(lf, setting, 0.5 * (d_min + d_max), (d_min, d_max), crop, refs, scene_key=skey,
+                    cache_dir=cache_dir, folder=folder, range_source=range_source, regions=masks)
+
+
+def _reference(name: str, lf: LightField, setting: Setting, folder: RunFolder, skey: str):
+    """A reference image at the setting's (d_F, rho_A), or the reason it is missing (its cases are skipped)."""
+    focus, rho = setting.full_focus, setting.full_aperture
+    if name == "thin_lens":
+        r = lf.reference(focus, rho)
+        return r.image if r is not None else f"no thin-lens reference at d_F={focus:g}, rho_A={rho:g} in the light field"
+    if "sas" not in METHODS:
+        return "method 'sas' is not registered"
+    path = folder.dense_sas_cache(skey, digest([focus, rho, method_version(METHODS.get("sas"))]))
+    if path.is_file():
+        return np.load(path)
+    from lfbench.refocusing.request import refocus
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        img = refocus(lf, "sas", focus=focus, aperture=rho)
+    with atomic_file(path, "wb") as f:
+        np.save(f, img)
+    return img
+
+
+def save_regions(path: Path, r: dict) -> None:
+    """Region masks (:func:`lfbench.core.regions.regions`) as one 8-bit label image:
+    0 in focus, 1 background, 2 foreground, + 4 inside the depth-edge band."""
+    import imageio.v3 as iio
+
+    label = (r["background"] * 1 + r["foreground"] * 2 + r["edges"] * 4).astype(np.uint8)
+    with atomic_file(path, "wb") as f:
+        f.write(iio.imwrite("<bytes>", label, extension=".png"))
+
+
+def save_png(path: Path, image: np.ndarray) -> None:
+    """An image as 8-bit sRGB PNG (the visuals; scores are computed on the float image)."""
+    import imageio.v3 as iio
+
+    data = np.round(metrics.to_display(image) * 255).astype(np.uint8)
+    with atomic_file(path, "wb") as f:
+        f.write(iio.imwrite("<bytes>", data, extension=".png"))
+
+
+def save_spectrum(folder: RunFolder, g, scene: str, lf: LightField) -> None:
+    """The centre view's spectral sharpness (:func:`lfbench.evaluate.spectrum.sharpness`), for the report."""
+    from lfbench.evaluate.spectrum import sharpness
+
+    try:
+        s = sharpness(lf.centre)
+    except ValueError:  # a constant view has no spectrum to fit
+        return
+    write_json(folder.spectrum(g.preset, scene),
+               {"preset": g.preset, "scene": scene, "render_preset": g.render_preset,
+                "camera_blur": float(lf.meta.get("camera_blur_px", math.nan)), "s2": s.s2, "slope": s.slope,
+                "high_fraction": s.high_fraction})
+
+
+def fractional_study(suite: Suite, prep: Prepared, folder: RunFolder) -> None:
+    """dense_sas vs thin_lens at d_F = 0 and at a fractional d_F (what interpolation costs the reference)."""
+    from lfbench.refocusing.request import refocus
+
+    ff = suite.fractional_focus
+    rows = []
+    for f in (prep.focus, prep.focus + ff.focus):
+        r = prep.lf.reference(f, prep.aperture)
+        row = {"scene": ff.scene, "focus": f, "aperture": prep.aperture}
+        if r is None or "sas" not in METHODS:
+            row.update(psnr=math.nan, ssim=math.nan, note="no thin-lens reference" if r is None else "no sas")
+        else:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                img = refocus(prep.lf, "sas", focus=f, aperture=prep.aperture)
+            crop = suite.crop if suite.crop is not None else metrics.border_crop(prep.aperture, f, prep.d_range)
+            p, s = metrics.score(r.image, img, crop)
+            row.update(psnr=p, ssim=s, crop=crop, note="")
+        rows.append(row)
+    S, T = prep.lf.grid_shape
+    write_json(folder.fractional, {"scene": ff.scene, "grid": f"{S}x{T}", "aperture": prep.aperture, "rows": rows})
+    write_json(folder.fractional_rows(prep.scene_key), rows)

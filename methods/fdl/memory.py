@@ -1,0 +1,128 @@
+"""What FDL's build needs in memory, counted before anything is allocated.
+
+:func:`working_memory_bytes` is the peak of :func:`.layers.build_layers` (stage
+by stage); :func:`check_memory` refuses a build or a calibration whose peak
+exceeds the memory available; :func:`solve_block_rows` sizes the frequency
+blocks of the solve (the toolbox's ``freqBlockSz`` loop of ``ComputeFDL_cpu.m``)
+so that each fits ``max_block_bytes``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lfbench.core.memory import available_bytes
+
+from .params import FDLParams
+from .spectra import Frame, fft_bytes_per_view, fft_chunk
+
+__all__ = ["GRAMS", "TABLE_CHUNK", "block_bytes_per_frequency", "solve_block_rows", "working_memory_bytes",
+           "check_memory"]
+
+#: The paths of the solve: a real separable Gram (views symmetric about their mean on a
+#: rectangular grid), a complex separable one (rectangular grid), any positions.
+GRAMS = ("real", "complex", "general")
+#: Elements of one float64 phase chunk of the phase tables of A^H (4 MiB).
+TABLE_CHUNK = 2**19
+
+
+def block_bytes_per_frequency(n_views: int, n_layers: int, n_channels: int, gram: str = "real") -> int:
+    """Peak bytes per frequency (per solved row x column) of one block of the solve.
+
+    The largest of the stages of :func:`.solve.solve_rows_real` and
+    :func:`.solve.solve_rows_complex`, every array alive at that stage counted (N
+    views, K layers, C channels):
+
+    * ``"real"`` (views symmetric about the origin on a rectangular grid; a
+      block row is solved with its mirror row): real Gram G 8KK and the
+      right-hand sides b (4C real columns) 32KC held throughout; while b is
+      filled, A^H (K x N complex64) 8KN, the mirror rows' copy of the spectra
+      8NC and A^H V 8KC; during the solve, the solution 32KC.
+    * ``"complex"`` (rectangular grid, not symmetric): A^H 8KN and A^H V 8KC;
+      then G complex128 16KK with A^H V in complex64 and complex128 24KC; during
+      the solve G, A^H V in complex128 and the solution 32KC.
+    * ``"general"`` (any positions): A^H 8KN with its real and imaginary parts in
+      float64 16KN and A^H V 8KC; then the parts, the Gram's real and imaginary
+      parts and a product 24KK; then those and G 32KK; the solve as ``"complex"``.
+
+    Not per frequency: NumPy's casting buffers (``np.getbufsize()`` elements of
+    source and destination), counted once per block by :func:`working_memory_bytes`.
+    """
+    N, K, C = int(n_views), int(n_layers), int(n_channels)
+    if gram == "real":
+        return 8 * K * K + 32 * K * C + max(8 * K * N + 8 * N * C + 8 * K * C, 32 * K * C)
+    if gram == "complex":
+        return max(8 * K * N + 8 * K * C, 16 * K * K + 32 * K * C)
+    if gram == "general":
+        return max(24 * K * N + 8 * K * C, 16 * K * N + 8 * K * C + 24 * K * K, 32 * K * K + 8 * K * C, 16 * K * K + 32 * K * C)
+    raise ValueError(f"gram must be one of {GRAMS}, got {gram!r}")
+
+
+def solve_block_rows(n_rows: int, n_cols: int, n_views: int, n_layers: int, n_channels: int, max_bytes: int, gram: str = "real") -> int:
+    """Rows of the half spectrum solved at once so that a block's arrays fit `max_bytes`.
+
+    ``rows * n_cols * block_bytes_per_frequency(...) <= max_bytes``, at least
+    one row and at most `n_rows`.  For ``gram="real"`` a row is solved with its
+    mirror row and `n_rows` counts the rows wy >= 0 only.
+    """
+    per_freq = block_bytes_per_frequency(n_views, n_layers, n_channels, gram)
+    rows = max_bytes // max(1, per_freq * n_cols)
+    return int(min(n_rows, max(1, rows)))
+
+
+def working_memory_bytes(S: int, T: int, H: int, W: int, n_layers: int, n_channels: int = 3, params: FDLParams | None = None, gram: str | None = None) -> int:
+    """Peak bytes that :func:`.layers.build_layers` allocates (the layers it returns included).
+
+    Included: the view spectra ``Hp Wr N C`` complex64, the layers ``Hp Wr K C``
+    complex64 (the result), the phase tables of A^H ``(Hp + Wr) K N`` complex64,
+    the separable Gram factors ``(Hp + Wr) K K`` complex128 and their building
+    chunks, one solve block per worker (:func:`block_bytes_per_frequency`, plus
+    NumPy's casting buffers), and in the FFT stage the taper and one chunk of
+    padded views, their spectra and (sRGB) the encoding's temporaries.  The
+    stages do not overlap, so the peak is the largest of their sums.
+    Excluded: the input views themselves (the caller's, float32: a different
+    dtype adds one float32 copy), the light field's disparity and depth arrays,
+    the interpreter and libraries, and the per-matrix scratch of LAPACK and
+    pocketfft (kilobytes).  `gram` None takes the largest of the three paths.
+
+    tests/test_fdl.py holds it to tracemalloc's peak of the build.  17x17 views
+    of 1024^2 with 20 layers and the default parameters: 4.35 GiB, which with
+    the 3.39 GiB float32 input is 7.74 GiB, under 8 GiB.
+    """
+    p = params or FDLParams()
+    N, K, C = S * T, n_layers, n_channels
+    frame = Frame.padded(H, W, p.pad)
+    Hp, Wp, Wr = frame.Hp, frame.Wp, frame.Wr
+    spectra = Hp * Wr * N * C * 8
+    layers = Hp * Wr * K * C * 8
+    tables = (Hp + Wr) * K * N * 8
+    table_chunk = 2 * 8 * min(max(Hp, Wr) * K * N, max(TABLE_CHUNK, K * N))  # phase + cos/sin
+    gram_tables = (Hp + Wr) * K * K * 16
+    gram_chunk = 2 * 8 * max(Hp, Wr) * K * K
+    chunk = fft_chunk(N, frame, C, p)
+    taper = 12 * Hp * Wp if p.window == "hann" else 0  # float32 taper, built in float64
+    fft = taper + chunk * fft_bytes_per_view(frame, C, p)
+    cast = 32 * np.getbufsize()  # NumPy's casting buffers (<= 16 + 16 bytes an element)
+    solve = 0
+    for g in GRAMS if gram is None else (gram,):
+        n_rows = Hp // 2 + 1 if g == "real" else Hp
+        rows = solve_block_rows(n_rows, Wr, N, K, C, p.max_block_bytes // p.workers, g)
+        # + the block's rows of the phase table EyH[rows], a temporary of the A^H product
+        per_worker = rows * Wr * block_bytes_per_frequency(N, K, C, g) + rows * K * N * 8 + cast
+        blocks = min(p.workers, -(-n_rows // rows)) * per_worker
+        gt = 0 if g == "general" else gram_tables  # the separable Gram factors
+        solve = max(solve, table_chunk, gt + gram_chunk * (g != "general"), gt + layers + blocks)
+    return int(spectra + max(fft, tables + solve))
+
+
+def check_memory(S: int, T: int, H: int, W: int, K: int, C: int, params: FDLParams) -> None:
+    """ValueError, before anything is allocated, when :func:`working_memory_bytes` exceeds the available memory."""
+    need = working_memory_bytes(S, T, H, W, K, C, params)
+    avail = available_bytes()
+    if avail is not None and need > avail:
+        gib = 2.0**30
+        raise ValueError(
+            f"fdl: {K} layers (n_layers / layers) of {S}x{T} views of {H}x{W} px with pad={params.pad} and "
+            f"max_block_bytes={params.max_block_bytes} need about {need / gib:.3g} GiB of working memory, but only "
+            f"{avail / gib:.3g} GiB is available; use fewer layers, smaller blocks or a smaller light field"
+        )
