@@ -11,7 +11,7 @@ import pytest
 
 from lfbench.ops import jit
 from lfbench.ops.defocus import bin_codes, bin_pixel_index
-from lfbench.ops.forward_warp import warp_disparity, warp_disparity_reference
+from lfbench.ops.forward_warp import warp_disparity_reference
 from lfbench.ops.masked_blur import CopyPlacement, ViewPixels
 from lfbench.ops.shift import sample_shifted
 

@@ -13,7 +13,7 @@ import pytest
 from lfbench.cli import main
 from lfbench.evaluate import metric_registry, metrics
 from lfbench.evaluate.check import compare
-from lfbench.evaluate.metric_registry import METRICS, MetricValue, register_metric
+from lfbench.evaluate.metric_registry import METRICS, register_metric
 from lfbench.core.regions import regions
 from lfbench.evaluate.results import COLUMNS, read_results, to_long, to_wide, write_results
 

@@ -6,6 +6,11 @@ from __future__ import annotations
 from typing import Callable, Iterable
 
 
+def add_listing(sub, name: str, help: str, description: str, func: Callable) -> None:
+    """Add the listing command `name` (no options of its own) that runs ``func(args)``."""
+    sub.add_parser(name, help=help, description=description).set_defaults(func=func)
+
+
 def print_registry(registry, heading: Callable[[object], str], option: str | None = None,
                    names: Iterable[str] | None = None) -> int:
     """Print the specs of `registry` and the plugins that failed to load; exit code 0.

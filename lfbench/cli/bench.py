@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 
 from . import UsageError
 
@@ -39,26 +38,21 @@ def register(sub) -> None:
 
 
 def _bench(args) -> int:
-    from lfbench.evaluate.bench import (DEFAULT_FOCUS, PAPER_CASES, QUICK_CASES, SCALING_METHODS, parse_size, run_bench,
-                                        run_scaling)
-    from lfbench.report.bench import fdl_target_line, write_bench
-    from lfbench.refocusing.registry import METHODS
-
     from lfbench.core.outdir import claim_output_dir
+    from lfbench.evaluate.bench import (DEFAULT_FOCUS, PAPER_CASES, QUICK_CASES, SCALING_METHODS, BenchOptions,
+                                        parse_size, run_bench, run_scaling)
+    from lfbench.refocusing.registry import METHODS
+    from lfbench.report.bench import fdl_target_line, write_bench
 
-    if not 1 <= args.repeats <= 1000:
-        raise UsageError(f"--repeats must be an integer in [1, 1000], got {args.repeats}")
+    options = BenchOptions(repeats=args.repeats, focus=DEFAULT_FOCUS if args.focus is None else args.focus,
+                           progress=not args.no_progress, memory=not args.no_memory)
     if args.sizes and args.quick:
         raise UsageError("--quick and --sizes exclude each other (--quick is the paper's shapes at 512 px)")
     cases = [parse_size(s) for s in args.sizes] if args.sizes else list(QUICK_CASES if args.quick else PAPER_CASES)
     for m in args.methods or []:
         METHODS.get(m)
-    focus = DEFAULT_FOCUS if args.focus is None else args.focus
-    if not math.isfinite(focus) or abs(focus) > 64:
-        raise UsageError(f"--focus must be a finite number of px per view step in [-64, 64], got {args.focus}")
     out = claim_output_dir(args.out, force=args.force)
-    df = run_bench(cases, args.methods, repeats=args.repeats, progress=not args.no_progress, focus=focus,
-                   memory=not args.no_memory)
+    df = run_bench(cases, args.methods, options=options)
     for p in write_bench(df, cases, out):
         print(p)
     print(fdl_target_line(df))
@@ -67,7 +61,7 @@ def _bench(args) -> int:
         from lfbench.report.bench import write_scaling
 
         methods = args.methods or [m for m in SCALING_METHODS if m in METHODS]
-        for p in write_scaling(run_scaling(methods, repeats=args.repeats, progress=not args.no_progress, focus=focus), out):
+        for p in write_scaling(run_scaling(methods, options), out):
             print(p)
     if not args.no_estimators:
         from lfbench.estimate.bench import bench_estimators

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from . import UsageError
-
 
 def register(sub) -> None:
     p = sub.add_parser("check", help="fail (exit 1) when quality regressed against a baseline",
@@ -21,8 +19,6 @@ def register(sub) -> None:
 def _check(args) -> int:
     from lfbench.evaluate.check import check_files
 
-    if args.psnr_tol < 0 or args.ssim_tol < 0:
-        raise UsageError("--psnr-tol and --ssim-tol must be >= 0")
     res, msg = check_files(args.results, args.baseline, update=args.update, psnr_tol=args.psnr_tol, ssim_tol=args.ssim_tol)
     print(msg)
     return 0 if res is None or res.ok else 1

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "estimators",
-        help="list the disparity estimators",
-        description="List the registered disparity estimators (the `estimated` disparity source): name, the "
-        "views it reads, parameters with defaults, and where each was loaded from; plugins that failed to "
-        "load are listed too.",
-    )
-    p.set_defaults(func=cmd_estimators)
+    from lfbench.cli._listing import add_listing
+
+    add_listing(sub, "estimators", "list the disparity estimators",
+                "List the registered disparity estimators (the `estimated` disparity source): name, the "
+                "views it reads, parameters with defaults, and where each was loaded from; plugins that failed to "
+                "load are listed too.",
+                cmd_estimators)
 
 
 def cmd_estimators(args) -> int:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from . import UsageError
 
 
 def register(sub) -> None:
@@ -21,12 +20,7 @@ def register(sub) -> None:
 
 def _export(args) -> int:
     from lfbench.core.formats.export import export
-    from lfbench.core.lightfield import load
 
-    if args.format == "hci" and args.bits != 8:
-        raise UsageError("--bits 16 needs --format png (HCI folders hold 8-bit views)")
-    lf = load(args.lightfield, linear=args.linear)
-    files = export(lf, args.out, format=args.format, bits=args.bits, force=args.force)
-    print(f"{args.out}: {len(files)} files ({args.format}, {lf.grid_shape[0]}x{lf.grid_shape[1]} views of "
-          f"{lf.image_shape[1]}x{lf.image_shape[0]})")
+    files = export(args.lightfield, args.out, format=args.format, bits=args.bits, force=args.force, linear=args.linear)
+    print(f"{args.out}: {len(files)} files ({args.format})")
     return 0

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    m = sub.add_parser(
-        "methods",
-        help="list the refocusing methods",
-        description="List the registered refocusing methods: name, needed disparity, parameters "
-        "with defaults, and where each was loaded from; plugins that failed to load are listed too.",
-    )
-    m.set_defaults(func=cmd_methods)
+    from lfbench.cli._listing import add_listing
+
+    add_listing(sub, "methods", "list the refocusing methods",
+                "List the registered refocusing methods: name, needed disparity, parameters "
+                "with defaults, and where each was loaded from; plugins that failed to load are listed too.",
+                cmd_methods)
 
 
 def cmd_methods(args) -> int:

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "metrics",
-        help="list the image metrics",
-        description="List the registered metrics (every one is scored in `lfbench run` and compared by "
-        "`lfbench check`): id, display name, whether higher is better, the tolerance `check` allows, where "
-        "each was loaded from; plugins that failed to load are listed too.",
-    )
-    p.set_defaults(func=cmd_metrics)
+    from lfbench.cli._listing import add_listing
+
+    add_listing(sub, "metrics", "list the image metrics",
+                "List the registered metrics (every one is scored in `lfbench run` and compared by "
+                "`lfbench check`): id, display name, whether higher is better, the tolerance `check` allows, where "
+                "each was loaded from; plugins that failed to load are listed too.",
+                cmd_metrics)
 
 
 def cmd_metrics(args) -> int:

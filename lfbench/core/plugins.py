@@ -45,6 +45,19 @@ from lfbench.core.validate import did_you_mean
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 
 
+@dataclasses.dataclass(frozen=True)
+class PluginKind:
+    """What a registry holds and where it finds its plugins: the built-in package, the entry-point
+    group, the variable of plugin folders, the error of an unknown name, and the words of its messages."""
+
+    kind: str
+    builtin_package: str
+    entry_point_group: str
+    path_variable: str
+    unknown_error: type
+    name_word: str = "name"
+
+
 class PluginNameError(TypeError, ValueError):
     """A plugin cannot be registered under that name (a ValueError: bad input, not a bug)."""
 
@@ -114,17 +127,23 @@ class HasParams:
 class PluginRegistry:
     """Named specs found in a built-in package, an entry-point group and a path variable.
 
-    A subclass sets the class attributes and adds a ``register`` decorator
-    that checks its arguments with :meth:`check_registration` and calls
-    :meth:`_add`.
+    A subclass names its :class:`PluginKind` (``plugins = PluginKind(...)``) and adds a ``register``
+    decorator that checks its arguments with :meth:`check_registration` and returns :meth:`decorator`.
     """
 
+    plugins = None  # the subclass's PluginKind; its fields become the class attributes below
     kind = "plugin"  # what one entry is, for messages ("estimator")
     name_word = "name"  # what a name is called in messages ("id" for metrics)
     builtin_package = ""
     entry_point_group = ""
     path_variable = ""
     unknown_error: type[UnknownNameError] = UnknownNameError
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if cls.plugins is not None:
+            for f in dataclasses.fields(cls.plugins):
+                setattr(cls, f.name, getattr(cls.plugins, f.name))
 
     def __init__(self):
         self._specs: dict[str, Any] = {}
@@ -143,6 +162,17 @@ class PluginRegistry:
             )
         if params is not None and not (dataclasses.is_dataclass(params) and isinstance(params, type)):
             raise TypeError(f"params of {self.kind} {name!r} must be a dataclass, got {params!r}")
+
+    def decorator(self, name: str, check: Callable[[Any], None], make_spec: Callable[..., Any]) -> Callable:
+        """The decorator of a front-end's ``register``: it checks the object (``check(obj)`` raises
+        TypeError), registers ``make_spec(obj, source)`` under ``name`` and returns the object unchanged."""
+
+        def deco(obj):
+            check(obj)
+            self._add(name, lambda source: make_spec(obj, source))
+            return obj
+
+        return deco
 
     def _add(self, name: str, make_spec: Callable[[str], Any]) -> None:
         """Register ``make_spec(source)`` under ``name``; a name registered twice is a ValueError."""

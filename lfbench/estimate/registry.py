@@ -36,6 +36,7 @@ from lfbench.core.plugins import (
     HasParams,
     NoParams,
     ParameterError,
+    PluginKind,
     PluginNameError,
     PluginRegistry,
     UnknownNameError,
@@ -102,33 +103,21 @@ class EstimatorSpec(HasParams):
 class EstimatorRegistry(PluginRegistry):
     """Named disparity estimators."""
 
-    kind = "estimator"
-    builtin_package = BUILTIN_PACKAGE
-    entry_point_group = ENTRY_POINT_GROUP
-    path_variable = PATH_VARIABLE
-    unknown_error = UnknownEstimatorError
+    plugins = PluginKind("estimator", BUILTIN_PACKAGE, ENTRY_POINT_GROUP, PATH_VARIABLE, UnknownEstimatorError)
 
-    def register(
-        self,
-        name: str,
-        *,
-        params: type = NoParams,
-        needs_views: ViewsNeeded | str = ViewsNeeded.ALL,
-        summary: str | None = None,
-    ) -> Callable:
+    def register(self, name: str, *, params: type = NoParams, needs_views: ViewsNeeded | str = ViewsNeeded.ALL,
+                 summary: str | None = None) -> Callable:
         """Decorator registering ``fn(lf, params)`` under ``name``
         (a name as :data:`lfbench.core.plugins.NAME_PATTERN` says)."""
         self.check_registration(name, params)
         needs_views = ViewsNeeded(needs_views)
 
-        def deco(fn):
+        def check(fn):
             if not callable(fn):
                 raise TypeError(f"estimator {name!r} must be a function fn(lf, params), got {fn!r}")
-            doc = plugin_summary(summary, fn)
-            self._add(name, lambda source: EstimatorSpec(name, fn, params, needs_views, doc, source))
-            return fn
 
-        return deco
+        return self.decorator(name, check, lambda fn, source: EstimatorSpec(
+            name, fn, params, needs_views, plugin_summary(summary, fn), source))
 
 
 ESTIMATORS = EstimatorRegistry()

@@ -18,6 +18,8 @@ reported with the machine and thread count.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import re
 import warnings
 from dataclasses import dataclass
@@ -29,6 +31,7 @@ from lfbench.core import rules
 from lfbench.core.geometry import centre_index
 from lfbench.core.lightfield import LightField
 from lfbench.core.memory import available_bytes
+from lfbench.core.validate import integer
 from lfbench.refocusing.registry import METHODS
 
 @dataclass(frozen=True)
@@ -145,42 +148,50 @@ def two_plane_lightfield(views: int, size: int, alpha_s: int = 1, seed: int = 0)
 
 SLOW_SECONDS = 20.0  # a method whose warm-up takes longer is timed once more, not `repeats` times
 DEFAULT_FOCUS = 0.41  # px per view step: a generic fractional refocus, so that every shift interpolates
+MAX_FOCUS = 64.0  # px per view step: a larger |d_F| moves the bench's grids out of their frames
 
 
-def run_bench(
-    cases=PAPER_CASES,
-    methods: list[str] | None = None,
-    *,
-    repeats: int = 3,
-    progress: bool = True,
-    focus: float = DEFAULT_FOCUS,
-    memory: bool = True,
-    slow_seconds: float = SLOW_SECONDS,
-):
-    """Time every method on every case; returns a DataFrame (one row per case and method).
+@dataclass(frozen=True)
+class BenchOptions:
+    """How `lfbench bench` times (its options one to one), checked when made.
 
-    A method whose warm-up on a case takes over `slow_seconds` is timed by one
-    more run there (its `repeats` column says 1), as the suites do: at the
-    paper's sizes FDL's calibration takes minutes, and repeating it would not
-    change what the table says.
-
-    `focus` (d_F, px per view step of each benchmarked grid) defaults to a
-    fractional value: at d_F = 0 (the suites' protocol) shift-and-sum shifts
-    nothing and would be timed as a plain mean, not as refocusing.  With
-    `memory`, each method runs once more, untimed, under ``tracemalloc``:
-    ``peak_mib`` is the peak of the Python and numpy allocations made by that
-    run (the light field itself excluded; native scratch of OpenCV or
-    pocketfft is not seen).
+    ``repeats`` timed runs after one warm-up; a method whose warm-up takes over ``slow_seconds``
+    is timed by one more run (its `repeats` column says 1), as the suites do: at the paper's sizes
+    FDL's calibration takes minutes.  ``focus`` (d_F, px per view step of each benchmarked grid) is
+    fractional by default: at d_F = 0 shift-and-sum shifts nothing and would be timed as a plain
+    mean.  With ``memory``, each method runs once more, untimed, under ``tracemalloc``:
+    ``peak_mib`` is the peak of the Python and numpy allocations of that run (the light field
+    itself excluded; native scratch of OpenCV or pocketfft is not seen).
     """
-    if not np.isfinite(focus):
-        raise ValueError(f"focus must be finite, got {focus!r}")
+
+    repeats: int = 3
+    focus: float = DEFAULT_FOCUS
+    progress: bool = True
+    memory: bool = True
+    slow_seconds: float = SLOW_SECONDS
+
+    def __post_init__(self):
+        integer("--repeats", self.repeats, 1, 1000)
+        f = self.focus
+        if isinstance(f, bool) or not isinstance(f, (int, float, np.integer, np.floating)) or not (
+                math.isfinite(f) and abs(f) <= MAX_FOCUS):
+            raise ValueError(f"--focus must be a finite number of px per view step in [-{MAX_FOCUS:g}, {MAX_FOCUS:g}], "
+                             f"got {f!r}")
+
+
+def run_bench(cases=PAPER_CASES, methods: list[str] | None = None, options: BenchOptions | None = None, **values):
+    """Time every method on every case (:class:`BenchOptions`: ``options`` or its keyword ``values``);
+    returns a DataFrame (one row per case and method)."""
+    if options is not None and values:
+        raise TypeError("run_bench takes options= or option keywords, not both")
+    opts = options if options is not None else BenchOptions(**values)
+    repeats, focus, progress, memory, slow_seconds = (opts.repeats, opts.focus, opts.progress, opts.memory,
+                                                      opts.slow_seconds)
     import pandas as pd
     from tqdm import tqdm
 
     from lfbench.refocusing.request import make_request, run_method
 
-    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
-        raise ValueError(f"repeats must be an integer >= 1, got {repeats!r}")
     names = methods or METHODS.names()
     specs = [METHODS.get(m) for m in names]
     if not specs:
@@ -249,13 +260,13 @@ def _peak_mib(spec, lf, req, params) -> float:
         tracemalloc.stop()
 
 
-def run_scaling(methods: list[str], *, repeats: int = 3, progress: bool = True, focus: float = DEFAULT_FOCUS):
+def run_scaling(methods: list[str], options: BenchOptions = BenchOptions()):
     """Time `methods` along each axis of :data:`SCALING_AXES`; one row per axis, case and method (``x`` its value)."""
     import pandas as pd
 
     frames = []
     for axis, cases in SCALING_AXES.items():
-        df = run_bench(cases, methods, repeats=repeats, progress=progress, focus=focus, memory=False)
+        df = run_bench(cases, methods, options=dataclasses.replace(options, memory=False))
         df.insert(0, "axis", axis)
         df.insert(1, "x", [axis_value(axis, next(c for c in cases if c.name == n)) for n in df["case"]])
         frames.append(df)

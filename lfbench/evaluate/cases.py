@@ -45,16 +45,8 @@ def _gt(lf: LightField):
 DISPARITY_SOURCES: dict[str, Callable[[LightField], np.ndarray | None]] = {"gt": _gt}
 """Name -> function(light field as the method sees it) -> disparity or None (skipped).
 
-Other sources plug in with ``register_disparity_source(name, fn)``, ``fn`` taking the
-(subsampled) light field the method sees.  ``estimated`` is built in (the suite's
-estimator, :func:`_disparity_for`); ``none`` is implicit: the source of every method
-with ``needs="none"``."""
-
-
-def register_disparity_source(name: str, fn: Callable[[LightField], np.ndarray | None]) -> None:
-    if name in DISPARITY_SOURCES or name in ("none", ESTIMATED):
-        raise ValueError(f"disparity source {name!r} is registered already")
-    DISPARITY_SOURCES[name] = fn
+``estimated`` is the suite's estimator (:func:`_disparity_for`; a new estimator is a plugin of
+:mod:`lfbench.estimate`); ``none`` is implicit: the source of every method with ``needs="none"``."""
 
 
 class Skip(Exception):

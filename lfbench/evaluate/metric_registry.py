@@ -35,7 +35,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from lfbench.core.plugins import PluginNameError, PluginRegistry, UnknownNameError
+from lfbench.core.plugins import PluginKind, PluginNameError, PluginRegistry, UnknownNameError
 from lfbench.core.regions import REGIONS
 
 ENTRY_POINT_GROUP = "lfbench.metrics"
@@ -98,12 +98,7 @@ class MetricSpec:
 class MetricRegistry(PluginRegistry):
     """Named image metrics; a metric's name is its id (see module docstring)."""
 
-    kind = "metric"
-    name_word = "id"
-    builtin_package = BUILTIN_PACKAGE
-    entry_point_group = ENTRY_POINT_GROUP
-    path_variable = PATH_VARIABLE
-    unknown_error = UnknownMetricError
+    plugins = PluginKind("metric", BUILTIN_PACKAGE, ENTRY_POINT_GROUP, PATH_VARIABLE, UnknownMetricError, name_word="id")
 
     def register(self, name: str, *, higher_is_better: bool, summary: str, tolerance: float | None = None,
                  display: str | None = None):
@@ -118,15 +113,13 @@ class MetricRegistry(PluginRegistry):
                                       or not math.isfinite(tolerance) or tolerance < 0):
             raise ValueError(f"metric {name!r}: tolerance must be None or a finite number >= 0, got {tolerance!r}")
 
-        def deco(fn):
+        def check(fn):
             if not callable(fn):
                 raise ValueError(f"metric {name!r}: register_metric decorates a function fn(image, reference, context)")
-            self._add(name, lambda source: MetricSpec(name, fn, higher_is_better, str(summary),
-                                                      None if tolerance is None else float(tolerance),
-                                                      display or name, source))
-            return fn
 
-        return deco
+        return self.decorator(name, check, lambda fn, source: MetricSpec(
+            name, fn, higher_is_better, str(summary), None if tolerance is None else float(tolerance), display or name,
+            source))
 
 
 #: The registry of metrics (``METRICS.get("psnr")``, ``METRICS.names()``).

@@ -105,12 +105,15 @@ class Case:
     params: dict
     key: str = ""
 
+
 def digest(obj) -> str:
     """A short hash of a JSON-able value (a cache key)."""
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
+
 def _file_hash(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
 
 def method_version(spec) -> str:
     """Version of the code a method runs (asv-style): its module's import closure, or its whole package
@@ -120,10 +123,12 @@ def method_version(spec) -> str:
     except (ValueError, OSError, SyntaxError):
         return digest(spec.source)
 
+
 def core_version() -> str:
     """Version of the protocol code every case runs through (the runner's import closure: metrics,
     light field, request validation, ...)."""
     return module_version(RUNNER_MODULE)
+
 
 def preset_views(render_preset: str, views: int | None, scene=None) -> int | None:
     """Grid size a scene will be rendered with: `views`, else the preset's, else the scene sidecar's."""
@@ -137,6 +142,7 @@ def preset_views(render_preset: str, views: int | None, scene=None) -> int | Non
         return int(p.views) if p is not None else None
     return preset_grid_views(render_preset)
 
+
 def scene_key(suite: Suite, gi: int, scene, references=()) -> str:
     """Identity of a group's scene before loading it (the light-field cache key)."""
     g = suite.groups[gi]
@@ -149,12 +155,14 @@ def scene_key(suite: Suite, gi: int, scene, references=()) -> str:
         content = resolve_scene(scene.source).content_hash()
     except Exception as e:  # unknown scene: the case records the failure
         content = f"unresolved: {e}"
-    spec = {"kind": scene.kind, "source": scene.source, "content": content, "preset": g.render_preset,
+    source = scene.source if scene.kind == "builtin" else portable_path(scene.source)
+    spec = {"kind": scene.kind, "source": source, "content": content, "preset": g.render_preset,
             "views": g.views, "size": g.size, "focus": g.focus, "references": list(references),
             "renderer": module_version(RENDERER_MODULE)}
     if g.camera_blur:  # absent at 0: a sharp scene's key does not name the blur option
         spec["camera_blur"] = g.camera_blur
     return digest(spec)
+
 
 def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
     """Every case of the suite, in run order (scene by scene), with its cache key."""
@@ -192,6 +200,7 @@ def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
                         cases.append(Case(gi, sc, m, a, src, params, key))
     return cases
 
+
 def _check_scene_usable(scene, suite: Suite) -> None:
     """A saved light field needs disparity for the protocol's focus (the middle of its range): ground truth,
     or - for a folder without it - the suite's estimate (``estimated`` among its disparity sources)."""
@@ -215,6 +224,7 @@ def _check_scene_usable(scene, suite: Suite) -> None:
         raise SetupError(f"scene {scene.name!r}: {scene.source} has no disparity, so the protocol's focus "
                          "(the middle of the disparity range) is undefined")
 
+
 def _estimator_id(suite: Suite) -> list:
     """What an estimated case's result depends on besides the protocol: the estimator, its code, its parameters."""
     from lfbench.estimate import DEFAULT_ESTIMATOR, ESTIMATORS
@@ -222,6 +232,7 @@ def _estimator_id(suite: Suite) -> list:
     name = suite.estimator or DEFAULT_ESTIMATOR
     spec = ESTIMATORS.get(name)
     return [name, object_version(spec.fn), sorted(suite.estimator_params.items())]
+
 
 def _methods(suite: Suite, methods: list[str] | None) -> list[str]:
     known = METHODS.names()

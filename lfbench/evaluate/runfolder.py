@@ -114,22 +114,21 @@ class RunFolder:
     def spectrum(self, preset: str, scene: str) -> Path:
         return self.spectra / f"{preset}-{scene}.json"
 
-    @classmethod
-    def of_cases(cls, cases_dir: str | Path | None) -> "RunFolder | None":
-        """The run folder whose ``cases/`` is `cases_dir` (None stays None)."""
-        return None if cases_dir is None else cls(Path(cases_dir).parent)
+
+REPOSITORY = Path(__file__).resolve().parents[2]  # the checkout (or site-packages) lfbench runs from
 
 
-def portable_path(path: str | Path | None, *, base: str | Path | None = None) -> str | None:
-    """`path` relative to `base` (default the working directory) when it lies below it, else its name alone.
+def portable_path(path: str | Path | None) -> str | None:
+    """`path` as a run may record it: relative to the repository, else to the working directory, else its name.
 
-    What a run records in its files must not carry the absolute paths of the machine that made it.
+    What a run writes into its files must not carry the absolute paths of the machine that made it.
     """
     if path is None:
         return None
     p = Path(path).resolve()
-    b = Path(base).resolve() if base is not None else Path(os.getcwd()).resolve()
-    try:
-        return p.relative_to(b).as_posix()
-    except ValueError:
-        return p.name
+    for base in (REPOSITORY, Path(os.getcwd()).resolve()):
+        try:
+            return p.relative_to(base).as_posix()
+        except ValueError:
+            continue
+    return p.name

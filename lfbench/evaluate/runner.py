@@ -24,14 +24,14 @@ from pathlib import Path
 from lfbench.core.atomic import write_json
 from lfbench.core.outdir import claim_output_dir
 from lfbench.evaluate import machine
-from lfbench.evaluate.cases import DISPARITY_SOURCES, RunState, register_disparity_source, run_scene
+from lfbench.evaluate.cases import DISPARITY_SOURCES, RunState, run_scene
 from lfbench.evaluate.protocol import Case, SetupError, Setting, core_version, method_version, plan, scene_key
 from lfbench.evaluate.results import rows_from_record, wide_frame, write_results
 from lfbench.evaluate.runfolder import RunFolder, portable_path
 from lfbench.evaluate.suite import Suite, load_suite
 
 __all__ = ["DISPARITY_SOURCES", "Case", "RunOptions", "SetupError", "Setting", "core_version", "method_version",
-           "plan", "register_disparity_source", "run_suite", "scene_key"]
+           "plan", "run_suite", "scene_key"]
 
 
 @dataclass(frozen=True)

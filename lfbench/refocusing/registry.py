@@ -40,6 +40,7 @@ from lfbench.core.plugins import (
     HasParams,
     NoParams,
     ParameterError,
+    PluginKind,
     PluginNameError,
     PluginRegistry,
     UnknownNameError,
@@ -85,36 +86,23 @@ class MethodSpec(HasParams):
 class Registry(PluginRegistry):
     """Named refocusing methods."""
 
-    kind = "method"
-    builtin_package = BUILTIN_PACKAGE
-    entry_point_group = ENTRY_POINT_GROUP
-    path_variable = PATH_VARIABLE
-    unknown_error = UnknownMethodError
+    plugins = PluginKind("method", BUILTIN_PACKAGE, ENTRY_POINT_GROUP, PATH_VARIABLE, UnknownMethodError)
 
-    def register(
-        self,
-        name: str,
-        *,
-        params: type = NoParams,
-        needs: Needs | str = Needs.NONE,
-        summary: str | None = None,
-    ) -> Callable:
+    def register(self, name: str, *, params: type = NoParams, needs: Needs | str = Needs.NONE,
+                 summary: str | None = None) -> Callable:
         """Decorator registering a function or a prepare/render class under `name`
         (a name as :data:`lfbench.core.plugins.NAME_PATTERN` says)."""
         self.check_registration(name, params)
         needs = Needs(needs)
 
-        def deco(impl):
-            two_phase = inspect.isclass(impl)
-            if two_phase and not (hasattr(impl, "prepare") and hasattr(impl, "render")):
+        def check(impl):
+            if inspect.isclass(impl) and not (hasattr(impl, "prepare") and hasattr(impl, "render")):
                 raise TypeError(f"class method {name!r} must define prepare() and render()")
-            if not two_phase and not callable(impl):
+            if not inspect.isclass(impl) and not callable(impl):
                 raise TypeError(f"method {name!r} must be a function or a class, got {impl!r}")
-            doc = plugin_summary(summary, impl)
-            self._add(name, lambda source: MethodSpec(name, impl, params, needs, doc, source, two_phase))
-            return impl
 
-        return deco
+        return self.decorator(name, check, lambda impl, source: MethodSpec(
+            name, impl, params, needs, plugin_summary(summary, impl), source, inspect.isclass(impl)))
 
     def _import_builtin(self) -> None:
         """The checkout's ``methods/`` under its one name, ``lfbench_methods``, also when not installed."""

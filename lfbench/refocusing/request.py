@@ -63,15 +63,8 @@ class Result:
     render_seconds: float
 
 
-def make_request(
-    lf: LightField,
-    spec: MethodSpec,
-    *,
-    focus: float,
-    aperture: float,
-    centre: tuple[float, float] | None = None,
-    disparity: np.ndarray | None = None,
-) -> Request:
+def make_request(lf: LightField, spec: MethodSpec, *, focus: float, aperture: float,
+                 centre: tuple[float, float] | None = None, disparity: np.ndarray | None = None) -> Request:
     """Validate arguments and resolve the disparity the method needs."""
     if not isinstance(lf, LightField):
         raise TypeError(f"lf must be a LightField, got {type(lf).__name__}")
@@ -230,16 +223,8 @@ def _check_output(spec: MethodSpec, lf: LightField, image) -> np.ndarray:
     return image
 
 
-def refocus_timed(
-    lf: LightField,
-    method: str,
-    *,
-    focus: float,
-    aperture: float,
-    centre: tuple[float, float] | None = None,
-    disparity: np.ndarray | None = None,
-    **params,
-) -> Result:
+def refocus_timed(lf: LightField, method: str, *, focus: float, aperture: float,
+                  centre: tuple[float, float] | None = None, disparity: np.ndarray | None = None, **params) -> Result:
     """Like :func:`refocus` but returns the image with the method's wall time."""
     spec = METHODS.get(method)
     p = spec.make_params(**params)
@@ -247,16 +232,8 @@ def refocus_timed(
     return run_method(spec, lf, request, p)
 
 
-def refocus(
-    lf: LightField,
-    method: str,
-    *,
-    focus: float,
-    aperture: float,
-    centre: tuple[float, float] | None = None,
-    disparity: np.ndarray | None = None,
-    **params,
-) -> np.ndarray:
+def refocus(lf: LightField, method: str, *, focus: float, aperture: float,
+            centre: tuple[float, float] | None = None, disparity: np.ndarray | None = None, **params) -> np.ndarray:
     """Refocus `lf` with the registered `method`; returns float32 (H, W, 3).
 
     Parameters
@@ -272,6 +249,4 @@ def refocus(
     **params
         The method's parameters (see ``lfbench methods``).
     """
-    return refocus_timed(
-        lf, method, focus=focus, aperture=aperture, centre=centre, disparity=disparity, **params
-    ).image
+    return refocus_timed(lf, method, focus=focus, aperture=aperture, centre=centre, disparity=disparity, **params).image

@@ -47,31 +47,32 @@ from .lfrefocus import lf_refocus
 from .paper import lf_refocus_paper
 from .params import SpatioAngularMSParams, SpatioAngularPaperParams, SpatioAngularParams
 
-__all__ = [
-    "SpatioAngularMSParams", "SpatioAngularPaperParams", "SpatioAngularParams", "lf_refocus", "lf_refocus_paper",
-    "spatio_angular", "spatio_angular_ms", "spatio_angular_paper", "spatio_angular_paper_ms",
-]
+__all__ = ["VARIANTS", "SpatioAngularMSParams", "SpatioAngularPaperParams", "SpatioAngularParams", "lf_refocus",
+           "lf_refocus_paper"]
+
+#: The registered variants: name -> (parameters, Algorithm 1 (lfbench's or as printed), multi-scale, summary).
+VARIANTS = {
+    "spatio_angular": (SpatioAngularParams, lf_refocus, False,
+                       "Alain & Smolic 2021 spatio-angular filter, single scale (Eq. 9-12, Alg. 1)"),
+    "spatio_angular_ms": (SpatioAngularMSParams, lf_refocus, True,
+                          "spatio-angular filter, multi-scale (pyramid sigma = 1/2)"),
+    "spatio_angular_paper": (SpatioAngularPaperParams, lf_refocus_paper, False,
+                             "the spatio-angular filter exactly as printed (Eq. 9-12, Alg. 1; Eq. 12 '+1' read "
+                             "'+alpha_F')"),
+    "spatio_angular_paper_ms": (SpatioAngularPaperParams, lf_refocus_paper, True,
+                                "the printed filter, multi-scale (level floor(log2 |d - d_F|), sigma = 1/2)"),
+}
 
 
-@register_method("spatio_angular", params=SpatioAngularParams, needs="centre",
-                 summary="Alain & Smolic 2021 spatio-angular filter, single scale (Eq. 9-12, Alg. 1)")
-def spatio_angular(lf, request, params):
-    return lf_refocus(lf, request, params)
+def _variant(name: str, refocus, multiscale: bool):
+    """The method function of one variant: Algorithm 1 at one or several scales."""
+
+    def method(lf, request, params):
+        return refocus(lf, request, params, multiscale=multiscale)
+
+    method.__name__ = method.__qualname__ = name
+    return method
 
 
-@register_method("spatio_angular_ms", params=SpatioAngularMSParams, needs="centre",
-                 summary="spatio-angular filter, multi-scale (pyramid sigma = 1/2)")
-def spatio_angular_ms(lf, request, params):
-    return lf_refocus(lf, request, params, multiscale=True)
-
-
-@register_method("spatio_angular_paper", params=SpatioAngularPaperParams, needs="centre",
-                 summary="the spatio-angular filter exactly as printed (Eq. 9-12, Alg. 1; Eq. 12 '+1' read '+alpha_F')")
-def spatio_angular_paper(lf, request, params):
-    return lf_refocus_paper(lf, request, params)
-
-
-@register_method("spatio_angular_paper_ms", params=SpatioAngularPaperParams, needs="centre",
-                 summary="the printed filter, multi-scale (level floor(log2 |d - d_F|), sigma = 1/2)")
-def spatio_angular_paper_ms(lf, request, params):
-    return lf_refocus_paper(lf, request, params, multiscale=True)
+for _name, (_params, _refocus, _multiscale, _summary) in VARIANTS.items():
+    register_method(_name, params=_params, needs="centre", summary=_summary)(_variant(_name, _refocus, _multiscale))

@@ -44,8 +44,13 @@ def _write_png(path: Path, view: np.ndarray, bits: int) -> None:
         f.write(buf.tobytes())
 
 
-def export(lf, out, *, format: str = "hci", bits: int = 8, force: bool = False) -> list[Path]:
-    """Write ``lf`` into the folder ``out`` in ``format`` (see module docstring); the files written."""
+def export(lf, out, *, format: str = "hci", bits: int = 8, force: bool = False, linear: bool = False) -> list[Path]:
+    """Write ``lf`` into the folder ``out`` in ``format`` (see module docstring); the files written.
+
+    ``lf`` is a :class:`LightField` or a folder lfbench can load (read with ``linear``, as
+    :func:`lfbench.load` does, after the options are checked).
+    """
+    from lfbench.core.model import LightField
     from lfbench.core.outdir import claim_output_dir
 
     if format not in FORMATS:
@@ -54,6 +59,10 @@ def export(lf, out, *, format: str = "hci", bits: int = 8, force: bool = False) 
         raise ValueError(f"bits must be 8 or 16, got {bits!r}")
     if format == "hci" and bits != 8:
         raise ValueError("the HCI layout holds 8-bit views; use --format png for 16 bits")
+    if not isinstance(lf, LightField):
+        from lfbench.core.lightfield import load
+
+        lf = load(lf, linear=linear)
     if format == "hci" and lf.geometry is None:
         raise ValueError("an HCI export needs the light field's geometry (baseline, focal length, focus distance) "
                          "for parameters.cfg; this one has none: use --format png")
