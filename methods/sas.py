@@ -18,13 +18,36 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfbench import Aperture, register_method
+from lfbench.core.validate import choice
+from lfbench.ops import drjit_sum
 from lfbench.ops.params import ShiftSumParams
 from lfbench.ops.shift import sample_shifted
 
 
+BACKENDS = ("numpy", "drjit")
+
+
 @dataclass(frozen=True)
 class SASParams(ShiftSumParams):
-    """Parameters of shift-and-sum: those of every shift-and-sum method (:class:`lfbench.ops.params.ShiftSumParams`)."""
+    """Parameters of shift-and-sum: those of every shift-and-sum method (:class:`lfbench.ops.params.ShiftSumParams`),
+    and where it runs.
+
+    Attributes
+    ----------
+    backend : {"numpy", "drjit"}
+        ``numpy`` (default): one shifted view at a time (OpenCV for fractional bilinear shifts).
+        ``drjit``: the same sum in one Dr.Jit kernel over every view (:mod:`lfbench.ops.drjit_sum`;
+        its LLVM backend on the CPU, CUDA on a GPU), for bilinear or nearest shifts with the edge or
+        zero border; the images agree to float32 rounding.
+    """
+
+    backend: str = "numpy"
+
+    def __post_init__(self):
+        super().__post_init__()
+        choice("backend", self.backend, BACKENDS)
+        if self.backend == "drjit":
+            drjit_sum.check_options(self.interpolation, self.border)
 
 
 @register_method("sas", params=SASParams, needs="none", summary="shift-and-sum over the views inside the aperture (Eq. 9 + mean)")
@@ -32,6 +55,12 @@ def sas(lf, request, params):
     shape = Aperture.of(params)
     o = request.offsets
     inside = shape.contains(o[..., 0], o[..., 1], request.aperture)  # views whose position is in A(rho_A)
+    if params.backend == "drjit":
+        S, T = lf.grid_shape
+        flat = np.flatnonzero(inside.reshape(-1))
+        shifts = -o.reshape(-1, 2)[flat] * request.focus  # Eq. 9's (dy, dx) of each view
+        return drjit_sum.shift_mean(lf.views.reshape(S * T, *lf.views.shape[2:]), flat, shifts,
+                                    interpolation=params.interpolation, border=params.border)
     acc = np.zeros((*lf.image_shape, 3), np.float64)
     for i, j in np.argwhere(inside):
         # Eq. 9: I^{d_F}_{ij}(k, l) = I_{ij}(k - (i - i_r) d_F, l - (j - j_r) d_F)

@@ -131,3 +131,29 @@ def test_peak_memory_and_scaling_report(tmp_path):
     paths = write_scaling(pd.DataFrame(rows), tmp_path)
     text = (tmp_path / "scaling.md").read_text()
     assert "| m | 1.00 | 1.00 | 1.00 |" in text and [p.name for p in paths] == ["scaling.csv", "scaling.md", "scaling.png"]
+
+
+def test_a_drjit_row_times_the_method_on_its_drjit_backend():
+    from lfbench.evaluate.bench import BenchOptions, bench_entry
+
+    label, spec, params = bench_entry("sas+drjit")
+    assert (label, spec.name, params.backend) == ("sas+drjit", "sas", "drjit")
+    assert bench_entry("sas")[2].backend == "numpy"
+    with pytest.raises(ValueError, match="'fdl_tuned' has no Dr.Jit backend"):
+        bench_entry("fdl_tuned+drjit")
+    df = run_bench([parse_size("3x3x48@2")], ["sas", "sas+drjit"], options=BenchOptions(repeats=1, progress=False,
+                                                                                         memory=False))
+    assert list(df["method"]) == ["sas", "sas+drjit"] and (df["status"] == "ok").all()
+
+
+def test_bench_options_are_checked_when_made():
+    from lfbench.evaluate.bench import BenchOptions
+
+    with pytest.raises(ValueError, match="--repeats must be an integer in"):
+        BenchOptions(repeats=0)
+    with pytest.raises(ValueError, match="--focus must be a finite number"):
+        BenchOptions(focus=float("nan"))
+    with pytest.raises(ValueError, match=r"\[-64, 64\]"):
+        BenchOptions(focus=100.0)
+    with pytest.raises(TypeError, match="not both"):
+        run_bench([parse_size("3x3x48@2")], ["sas"], options=BenchOptions(), repeats=1)

@@ -25,7 +25,8 @@ def register(sub) -> None:
                    help="also time --methods (default: " + ", ".join(_scaling_methods()) + ") against pixels, views and "
                         "disparity range: scaling.csv/.md/.png with fitted exponents")
     p.add_argument("--no-memory", action="store_true", help="skip the untimed tracemalloc run per method (peak_mib)")
-    p.add_argument("--methods", nargs="+", metavar="NAME", help="only these methods (default: every registered one)")
+    p.add_argument("--methods", nargs="+", metavar="NAME", help="only these methods (default: every registered one); NAME+drjit times a method's "
+                        "Dr.Jit backend (backend=\"drjit\") as its own row")
     p.add_argument("--repeats", type=int, default=3, metavar="N", help="timed repeats after one warm-up (default 3)")
     p.add_argument("--out", default="reports/bench", metavar="DIR", help="output folder (default reports/bench)")
     p.add_argument("--focus", type=float, default=None, metavar="D",
@@ -40,7 +41,7 @@ def register(sub) -> None:
 def _bench(args) -> int:
     from lfbench.core.outdir import claim_output_dir
     from lfbench.evaluate.bench import (DEFAULT_FOCUS, PAPER_CASES, QUICK_CASES, SCALING_METHODS, BenchOptions,
-                                        parse_size, run_bench, run_scaling)
+                                        bench_entry, parse_size, run_bench, run_scaling)
     from lfbench.refocusing.registry import METHODS
     from lfbench.report.bench import fdl_target_line, write_bench
 
@@ -50,7 +51,7 @@ def _bench(args) -> int:
         raise UsageError("--quick and --sizes exclude each other (--quick is the paper's shapes at 512 px)")
     cases = [parse_size(s) for s in args.sizes] if args.sizes else list(QUICK_CASES if args.quick else PAPER_CASES)
     for m in args.methods or []:
-        METHODS.get(m)
+        bench_entry(m)  # unknown, or no Dr.Jit backend: one line before any work
     out = claim_output_dir(args.out, force=args.force)
     df = run_bench(cases, args.methods, options=options)
     for p in write_bench(df, cases, out):

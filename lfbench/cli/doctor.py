@@ -21,6 +21,10 @@ def cmd_doctor(args) -> int:
     print(f"variant  {inf.variant}")
     print(f"llvm     {inf.llvm_path or 'none (found: ' + str(find_llvm()) + ')'}")
     print(f"threads  {inf.threads}")
+    from lfbench.ops.drjit_sum import variants
+
+    for name, state in variants().items():  # the backends of backend="drjit" (lfbench.ops.drjit_sum)
+        print(f"drjit-{name:<5}{state}")
     print(f"python   {sys.version.split()[0]}")
     from lfbench.render.grid import cache_root
 

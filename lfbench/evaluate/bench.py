@@ -179,6 +179,20 @@ class BenchOptions:
                              f"got {f!r}")
 
 
+BACKEND_SUFFIX = "+drjit"  # a bench row of a method with backend="drjit" (its own row beside the numpy one)
+
+
+def bench_entry(name: str) -> tuple[str, object, object]:
+    """(row label, method spec, parameters) of a bench method name: ``sas``, or ``sas+drjit`` for its Dr.Jit backend."""
+    base = name[: -len(BACKEND_SUFFIX)] if name.endswith(BACKEND_SUFFIX) else name
+    spec = METHODS.get(base)
+    if base == name:
+        return name, spec, spec.make_params()
+    if "backend" not in {f for f, *_ in spec.parameter_table()}:
+        raise ValueError(f"--methods {name}: method {base!r} has no Dr.Jit backend (no 'backend' parameter)")
+    return name, spec, spec.make_params(backend="drjit")
+
+
 def run_bench(cases=PAPER_CASES, methods: list[str] | None = None, options: BenchOptions | None = None, **values):
     """Time every method on every case (:class:`BenchOptions`: ``options`` or its keyword ``values``);
     returns a DataFrame (one row per case and method)."""
@@ -192,31 +206,29 @@ def run_bench(cases=PAPER_CASES, methods: list[str] | None = None, options: Benc
 
     from lfbench.refocusing.request import make_request, run_method
 
-    names = methods or METHODS.names()
-    specs = [METHODS.get(m) for m in names]
-    if not specs:
+    entries = [bench_entry(m) for m in (methods or METHODS.names())]
+    if not entries:
         raise ValueError("no method is registered (see `lfbench methods`)")
     rec = _machine.record()
     rows = []
-    bar = tqdm(total=len(cases) * len(specs) * (repeats + 1), desc="lfbench bench", unit="run", disable=not progress)
+    bar = tqdm(total=len(cases) * len(entries) * (repeats + 1), desc="lfbench bench", unit="run", disable=not progress)
     for case in cases:
         lf = two_plane_lightfield(case.views, case.size, case.alpha_s)
         jobs = []
-        for spec in specs:
-            params = spec.make_params()
+        for label, spec, params in entries:
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     req = make_request(lf, spec, focus=focus, aperture=case.aperture)
                     warm = run_method(spec, lf, req, params)  # warm-up
-                jobs.append((spec, req, params, [], 1 if warm.seconds > slow_seconds else repeats))
+                jobs.append((label, spec, req, params, [], 1 if warm.seconds > slow_seconds else repeats))
             except Exception as e:
-                rows.append({"case": case.name, "shape": case.shape, "method": spec.name, "status": "failed",
+                rows.append({"case": case.name, "shape": case.shape, "method": label, "status": "failed",
                              "error": f"{type(e).__name__}: {e}", **rec})
             bar.update(1)
         bar.total -= sum(repeats - n for *_, n in jobs)
         for rep in range(repeats):
-            for spec, req, params, times, n in jobs:  # round-robin: side by side
+            for _, spec, req, params, times, n in jobs:  # round-robin: side by side
                 if rep >= n:
                     continue
                 with warnings.catch_warnings():
@@ -224,11 +236,11 @@ def run_bench(cases=PAPER_CASES, methods: list[str] | None = None, options: Benc
                     r = run_method(spec, lf, req, params)
                 times.append((r.seconds, r.prepare_seconds, r.render_seconds))
                 bar.update(1)
-        peaks = {spec.name: _peak_mib(spec, lf, req, params) for spec, req, params, *_ in jobs} if memory else {}
+        peaks = {label: _peak_mib(spec, lf, req, params) for label, spec, req, params, *_ in jobs} if memory else {}
         lf_mib = (lf.views.nbytes + (lf.disparity.nbytes if lf.disparity is not None else 0)) / 2**20
-        for spec, req, params, times, n in jobs:
+        for label, spec, req, params, times, n in jobs:
             t = np.array(times)
-            rows.append({"peak_mib": peaks.get(spec.name, float("nan")), "input_mib": lf_mib, "case": case.name, "shape": case.shape, "method": spec.name, "status": "ok", "error": "",
+            rows.append({"peak_mib": peaks.get(label, float("nan")), "input_mib": lf_mib, "case": case.name, "shape": case.shape, "method": label, "status": "ok", "error": "",
                          "seconds": float(np.median(t[:, 0])), "spread": float(t[:, 0].max() - t[:, 0].min()),
                          "prepare_seconds": float(np.median(t[:, 1])), "render_seconds": float(np.median(t[:, 2])),
                          "repeats": n, "two_phase": spec.two_phase, "aperture": case.aperture, "focus": focus,

@@ -11,24 +11,16 @@ imported or set at `import lfbench` time.
 
 from __future__ import annotations
 
-import glob
 import os
-import re
 import warnings
 from dataclasses import dataclass
 
-MIN_LLVM = 16
+from lfbench.core.llvm import MIN_LLVM, find_llvm, point_drjit_at_llvm
+
+__all__ = ["FALLBACK_VARIANT", "FAST_VARIANT", "MIN_LLVM", "MitsubaInfo", "find_llvm", "info", "mitsuba", "set_threads"]
+
 FAST_VARIANT = "llvm_ad_rgb"
 FALLBACK_VARIANT = "scalar_rgb"
-_LIB_DIRS = (
-    "/usr/lib/x86_64-linux-gnu",
-    "/usr/lib/aarch64-linux-gnu",
-    "/usr/lib",
-    "/usr/lib64",
-    "/usr/local/lib",
-    "/opt/homebrew/opt/llvm/lib",
-    "/usr/local/opt/llvm/lib",
-)
 
 
 @dataclass(frozen=True)
@@ -40,36 +32,6 @@ class MitsubaInfo:
     threads: int
 
 
-def find_llvm(min_version: int = MIN_LLVM, dirs: list[str] | None = None) -> str | None:
-    """Return the path of the newest libLLVM with major version >= `min_version`.
-
-    Searches `dirs`, else the folders in ``LFBENCH_LLVM_DIRS`` (os.pathsep
-    separated), else the usual system library folders.
-    """
-    if dirs is None:
-        env = os.environ.get("LFBENCH_LLVM_DIRS")
-        dirs = env.split(os.pathsep) if env is not None else [*_LIB_DIRS, "/usr/lib/llvm-*/lib"]
-    candidates: dict[int, str] = {}
-    patterns = []
-    for d in filter(None, dirs):
-        patterns += [f"{d}/libLLVM-*.so*", f"{d}/libLLVM.so.*", f"{d}/libLLVM*.dylib"]
-    for pattern in patterns:
-        for path in glob.glob(pattern):
-            m = re.search(r"libLLVM[-.]?(?:so\.)?(\d+)", os.path.basename(path))
-            if m is None:
-                m = re.search(r"llvm-(\d+)", path)
-            if m is None:
-                continue
-            major = int(m.group(1))
-            if major >= min_version and os.path.isfile(path):
-                # Prefer the shortest name (libLLVM-19.so over libLLVM-19.so.1).
-                if major not in candidates or len(path) < len(candidates[major]):
-                    candidates[major] = path
-    if not candidates:
-        return None
-    return candidates[max(candidates)]
-
-
 _INFO: MitsubaInfo | None = None
 
 
@@ -77,10 +39,8 @@ def mitsuba():
     """Import mitsuba with lfbench's variant set (once per process) and return it."""
     global _INFO
     if _INFO is None:
-        llvm = os.environ.get("DRJIT_LIBLLVM_PATH") or find_llvm()
+        llvm = point_drjit_at_llvm()
         forced = os.environ.get("LFBENCH_VARIANT")
-        if llvm and "DRJIT_LIBLLVM_PATH" not in os.environ:
-            os.environ["DRJIT_LIBLLVM_PATH"] = llvm
         import drjit as dr
         import mitsuba as mi
 

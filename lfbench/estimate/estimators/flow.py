@@ -149,12 +149,8 @@ def _refine(d0: np.ndarray, confidence: np.ndarray | None, guide: np.ndarray, p:
     return weighted_median(d0, GuidedFilter(guide, p.radius, p.eps), confidence, p.levels)
 
 
-@register_estimator(
-    "flow",
-    params=FlowParams,
-    needs_views=ViewsNeeded.CROSS,
-    summary="DIS optical flow from the centre along its row and column, median, guided refinement (paper ref. [5])",
-)
+@register_estimator("flow", params=FlowParams, needs_views=ViewsNeeded.CROSS,
+                    summary="DIS optical flow from the centre along its row and column, median, guided refinement (paper ref. [5])")
 def flow(lf, p: FlowParams) -> EstimateResult:
     grey = encoded_luma(lf.centre)
     centre8, dis = to_u8(grey), _dis(p)

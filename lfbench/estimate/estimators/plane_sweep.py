@@ -311,12 +311,8 @@ def _coarse_range(colours: list[list[np.ndarray]], offsets: np.ndarray, centre, 
     return float(lo) * f - margin, float(hi) * f + margin
 
 
-@register_estimator(
-    "plane_sweep",
-    params=PlaneSweepParams,
-    needs_views=ViewsNeeded.ALL,
-    summary="cost volume over all views (colour + gradient), guided aggregation, half-grid occlusion selection",
-)
+@register_estimator("plane_sweep", params=PlaneSweepParams, needs_views=ViewsNeeded.ALL,
+                    summary="cost volume over all views (colour + gradient), guided aggregation, half-grid occlusion selection")
 def plane_sweep(lf, p: PlaneSweepParams) -> EstimateResult:
     """The centre view's disparity by the five steps of the module docstring."""
     offsets, centre = lf.view_offsets(), lf.centre_index
