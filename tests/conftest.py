@@ -48,6 +48,20 @@ def plane_lf():
     return plane_lightfield()
 
 
+@pytest.fixture
+def reference(monkeypatch):
+    """``with reference:`` runs the block on the numpy references of the compiled kernels (``LFBENCH_JIT=0``)."""
+
+    class _Switch:
+        def __enter__(self):
+            monkeypatch.setenv("LFBENCH_JIT", "0")
+
+        def __exit__(self, *exc):
+            monkeypatch.delenv("LFBENCH_JIT", raising=False)
+
+    return _Switch()
+
+
 @pytest.fixture(autouse=True)
 def _mitsuba_needs_render_marker(request, monkeypatch):
     if request.node.get_closest_marker("render") is not None:

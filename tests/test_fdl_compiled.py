@@ -10,20 +10,6 @@ from lfbench.ops import jit
 pytestmark = pytest.mark.skipif(jit.numba is None, reason="numba is not installed")
 
 
-@pytest.fixture
-def reference(monkeypatch):
-    """Run the block under test on the numpy references."""
-
-    class _Switch:
-        def __enter__(self):
-            monkeypatch.setenv("LFBENCH_JIT", "0")
-
-        def __exit__(self, *exc):
-            monkeypatch.delenv("LFBENCH_JIT", raising=False)
-
-    return _Switch()
-
-
 def _small_real_layer_system(lambdas, *, n_layers: int, seed: int):
     """FDL's Eq. 2 system (real Gram) for 3x3 random views of 24^2 px padded by 4: (system, spectra, frame)."""
     from lfbench_methods import fdl

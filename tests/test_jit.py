@@ -18,20 +18,6 @@ from lfbench.ops.shift import sample_shifted
 pytestmark = pytest.mark.skipif(jit.numba is None, reason="numba is not installed")
 
 
-@pytest.fixture
-def reference(monkeypatch):
-    """Run the block under test on the numpy references."""
-
-    class _Switch:
-        def __enter__(self):
-            monkeypatch.setenv("LFBENCH_JIT", "0")
-
-        def __exit__(self, *exc):
-            monkeypatch.delenv("LFBENCH_JIT", raising=False)
-
-    return _Switch()
-
-
 def _scene_disparity(seed: int, shape=(61, 73)) -> np.ndarray:
     """A ramp background, a nearer square and speckle: occlusions, disocclusions and cracks when warped."""
     rng = np.random.default_rng(seed)

@@ -32,16 +32,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from lfbench.core.plugins import (
-    HasParams,
-    NoParams,
-    ParameterError,
-    PluginKind,
-    PluginNameError,
-    PluginRegistry,
-    UnknownNameError,
-    plugin_summary,
-)
+from lfbench.core.plugins import (HasParams, NoParams, ParameterError, PluginKind, PluginNameError, PluginRegistry,
+                                  UnknownNameError, plugin_summary)
 
 ENTRY_POINT_GROUP = "lfbench.estimators"
 PATH_VARIABLE = "LFBENCH_ESTIMATORS_PATH"

@@ -36,16 +36,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from lfbench.core.plugins import (
-    HasParams,
-    NoParams,
-    ParameterError,
-    PluginKind,
-    PluginNameError,
-    PluginRegistry,
-    UnknownNameError,
-    plugin_summary,
-)
+from lfbench.core.plugins import (HasParams, NoParams, ParameterError, PluginKind, PluginNameError, PluginRegistry,
+                                  UnknownNameError, plugin_summary)
 
 ENTRY_POINT_GROUP = "lfbench.methods"
 PATH_VARIABLE = "LFBENCH_METHODS_PATH"
