@@ -199,5 +199,10 @@ def test_hash_covers_files_the_xml_names(tmp_path):
     s = scene_from_file(tmp_path / "u.xml")
     assert s.files == ((tmp_path / "mine.png").resolve(),)
     h = s.content_hash()
+    import shutil
+
+    moved = tmp_path / "elsewhere" / "deeper"  # the same files in another folder: the same scene, the same key
+    shutil.copytree(tmp_path, moved, ignore=shutil.ignore_patterns("elsewhere"))
+    assert scene_from_file(moved / "u.xml").content_hash() == h
     iio.imwrite(tmp_path / "mine.png", img + 1)
     assert scene_from_file(tmp_path / "u.xml").content_hash() != h

@@ -274,8 +274,9 @@ class Scene:
             h.update(b"toml\0" + self.sidecar.read_bytes())
         for name in self.textures:
             h.update(f"tex\0{name}\0".encode() + hashlib.sha256(texture_png(name)).digest())
-        for f in self.files:
-            h.update(f"file\0{f}\0".encode() + (hashlib.sha256(f.read_bytes()).digest() if f.is_file() else b"missing"))
+        for f in self.files:  # named as the XML names it (relative to the scene's folder): no machine's absolute path
+            name = os.path.relpath(f, self.path.parent)
+            h.update(f"file\0{name}\0".encode() + (hashlib.sha256(f.read_bytes()).digest() if f.is_file() else b"missing"))
         return h.hexdigest()
 
     def write_textures(self, texdir: Path) -> Path:
