@@ -90,3 +90,12 @@ def test_warnings_are_counted_in_the_tables(tmp_path):
     tables.write_tables(pd.DataFrame(rows), tmp_path)
     md = (tmp_path / "tables.md").read_text()
     assert "## Warnings" in md and "| fdl | 1 of 2 | FocusOutsideRangeWarning: focus d_F=9 lies outside |" in md
+
+
+def test_time_columns_are_ordered_by_preset_rank_then_alpha_then_name():
+    """hci, stanford, then any other preset by alpha_s and name: the same order whatever the rows' order."""
+    rows = [{"preset": p, "scene": "s", "method": "sas", "alpha_s": a, "disparity": "none", "seconds": 0.1,
+             "status": "ok"} for p, a in [("wide", 4), ("focus_far", 2), ("stanford", 2), ("wide", 2), ("hci", 4)]]
+    for order in (rows, rows[::-1]):
+        cols = tables.time_table(pd.DataFrame(order))["columns"]
+        assert cols == [("hci", 4), ("stanford", 2), ("focus_far", 2), ("wide", 2), ("wide", 4)]

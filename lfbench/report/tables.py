@@ -149,7 +149,7 @@ def time_table(df) -> dict:
     """{'columns': [(preset, alpha)], 'rows': [(label, [seconds or None or 'x'])]} from one row per case."""
     cases = df.drop_duplicates("case_key") if "case_key" in df.columns else df.drop_duplicates(
         ["preset", "scene", "method", "alpha_s", "disparity"])
-    cols = sorted({(p, int(a)) for p, a in zip(cases["preset"], cases["alpha_s"])}, key=lambda c: (_preset_order(c[0]), c[1]))
+    cols = sorted({(p, int(a)) for p, a in zip(cases["preset"], cases["alpha_s"])}, key=lambda c: (_preset_order(c[0]), c[1], c[0]))
     pairs = row_order(set(zip(cases["method"], cases["disparity"])))
     rows = []
     for m, d in pairs:
