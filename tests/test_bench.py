@@ -157,3 +157,16 @@ def test_bench_options_are_checked_when_made():
         BenchOptions(focus=100.0)
     with pytest.raises(TypeError, match="not both"):
         run_bench([parse_size("3x3x48@2")], ["sas"], options=BenchOptions(), repeats=1)
+
+
+def test_every_row_carries_the_yardstick_of_its_case():
+    """The mean of the views, timed in the same run: each case's rows share it, and bench.md divides by it."""
+    from lfbench.evaluate.bench import BenchOptions
+
+    cases = [parse_size("3x3x48@2"), parse_size("5x5x32@2")]
+    df = run_bench(cases, ["sas"], options=BenchOptions(repeats=3, progress=False, memory=False))
+    assert (df["yardstick_seconds"] > 0).all() and (df["min_seconds"] <= df["seconds"]).all()
+    assert df.groupby("case")["yardstick_seconds"].nunique().eq(1).all()
+    md = render_markdown(df, cases)
+    r = df[df["case"] == "3x3x48@2"].iloc[0]
+    assert "Ratio to the yardstick" in md and f"{r['min_seconds'] / r['yardstick_seconds']:.1f}x" in md

@@ -214,6 +214,7 @@ def run_bench(cases=PAPER_CASES, methods: list[str] | None = None, options: Benc
     bar = tqdm(total=len(cases) * len(entries) * (repeats + 1), desc="lfbench bench", unit="run", disable=not progress)
     for case in cases:
         lf = two_plane_lightfield(case.views, case.size, case.alpha_s)
+        yardstick = yardstick_seconds(lf)
         jobs = []
         for label, spec, params in entries:
             try:
@@ -242,6 +243,7 @@ def run_bench(cases=PAPER_CASES, methods: list[str] | None = None, options: Benc
             t = np.array(times)
             rows.append({"peak_mib": peaks.get(label, float("nan")), "input_mib": lf_mib, "case": case.name, "shape": case.shape, "method": label, "status": "ok", "error": "",
                          "seconds": float(np.median(t[:, 0])), "spread": float(t[:, 0].max() - t[:, 0].min()),
+                         "min_seconds": float(t[:, 0].min()), "yardstick_seconds": yardstick,
                          "prepare_seconds": float(np.median(t[:, 1])), "render_seconds": float(np.median(t[:, 2])),
                          "repeats": n, "two_phase": spec.two_phase, "aperture": case.aperture, "focus": focus,
                          "alpha_s": case.alpha_s, "paper_column": f"{case.paper[0]} a={case.paper[1]}" if case.paper else "",
@@ -249,9 +251,25 @@ def run_bench(cases=PAPER_CASES, methods: list[str] | None = None, options: Benc
         del lf
     bar.close()
     df = pd.DataFrame(rows)
-    first = ["case", "shape", "method", "seconds", "spread", "prepare_seconds", "render_seconds", "peak_mib", "repeats",
-             "status", "error"]
+    first = ["case", "shape", "method", "seconds", "spread", "min_seconds", "yardstick_seconds", "prepare_seconds",
+             "render_seconds", "peak_mib", "repeats", "status", "error"]
     return df[[c for c in first if c in df.columns] + [c for c in df.columns if c not in first]]
+
+
+YARDSTICK_RUNS = 20
+
+
+def yardstick_seconds(lf) -> float:
+    """The yardstick every method's time is divided by: the mean of the views (one read of the light field),
+    the minimum of :data:`YARDSTICK_RUNS` runs in this process."""
+    import time
+
+    best = math.inf
+    for _ in range(YARDSTICK_RUNS):
+        t0 = time.perf_counter()
+        lf.views.mean(axis=(0, 1))
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def _peak_mib(spec, lf, req, params) -> float:

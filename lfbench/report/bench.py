@@ -64,6 +64,31 @@ def _slow(df) -> str:
     return f"{SLOW_SECONDS:g} s"
 
 
+def _sas_ratio(df, m: str, c) -> str | None:
+    a = df[(df["method"] == m) & (df["case"] == c.name) & (df["status"] == "ok")]
+    b = df[(df["method"] == "sas") & (df["case"] == c.name) & (df["status"] == "ok")]
+    if a.empty or b.empty:
+        return None
+    s = f"{a.iloc[0]['seconds'] / b.iloc[0]['seconds']:.2f}"
+    pa, pb = _published(m, c.paper), _published("sas", c.paper)
+    return s + (f" [{pa / pb:.2f}]" if pa is not None and pb else "")
+
+
+def _yardstick_ratio(df, m: str, c) -> str | None:
+    a = df[(df["method"] == m) & (df["case"] == c.name) & (df["status"] == "ok")]
+    if a.empty or not (a.iloc[0].get("yardstick_seconds", 0) > 0) or "min_seconds" not in a.columns:
+        return None
+    return f"{a.iloc[0]['min_seconds'] / a.iloc[0]['yardstick_seconds']:.1f}x"
+
+
+def _ratio_table(df, methods, cases, ratio) -> list[str]:
+    """A markdown table of ``ratio(df, method, case)`` (None: '-') per method and case."""
+    lines = ["| Method | " + " | ".join(c.name for c in cases) + " |", "|" + "|".join(["---"] + [":---:"] * len(cases)) + "|"]
+    for m in methods:
+        lines.append("| " + " | ".join([m] + [ratio(df, m, c) or "-" for c in cases]) + " |")
+    return lines
+
+
 def render_markdown(df, cases) -> str:
     ok_rows = df[df["status"] == "ok"] if "status" in df.columns else df
     rec = ok_rows.iloc[0] if len(ok_rows) else (df.iloc[0] if len(df) else {})
@@ -101,21 +126,13 @@ def render_markdown(df, cases) -> str:
         lines.append("| " + " | ".join(cells) + " |")
     if "sas" in methods:
         lines += ["", "Ratio to `sas` (same run; paper's ratio in brackets where it has the column):", "",
-                  "| Method | " + " | ".join(c.name for c in cases) + " |", "|" + "|".join(["---"] + [":---:"] * len(cases)) + "|"]
-        for m in methods:
-            cells = [m]
-            for c in cases:
-                a = df[(df["method"] == m) & (df["case"] == c.name) & (df["status"] == "ok")]
-                b = df[(df["method"] == "sas") & (df["case"] == c.name) & (df["status"] == "ok")]
-                if a.empty or b.empty:
-                    cells.append("-")
-                    continue
-                s = f"{a.iloc[0]['seconds'] / b.iloc[0]['seconds']:.2f}"
-                pa, pb = _published(m, c.paper), _published("sas", c.paper)
-                if pa is not None and pb:
-                    s += f" [{pa / pb:.2f}]"
-                cells.append(s)
-            lines.append("| " + " | ".join(cells) + " |")
+                  *_ratio_table(df, methods, cases, _sas_ratio)]
+    if "yardstick_seconds" in df.columns and df["yardstick_seconds"].notna().any():
+        sticks = ", ".join(f"{c.name} {1e3 * ok_rows[ok_rows['case'] == c.name]['yardstick_seconds'].iloc[0]:.2f} ms"
+                           for c in cases if len(ok_rows[ok_rows["case"] == c.name]))
+        lines += ["", "Ratio to the yardstick: the fastest of a method's runs over the fastest of 20 means of the views "
+                  f"(one read of the light field), both in this run: {sticks}.", "",
+                  *_ratio_table(df, methods, cases, _yardstick_ratio)]
     if "peak_mib" in df.columns and df["peak_mib"].notna().any():
         inputs = ", ".join(f"{c.name} {ok_rows[ok_rows['case'] == c.name]['input_mib'].iloc[0]:.0f}"
                            for c in cases if "input_mib" in ok_rows.columns and len(ok_rows[ok_rows["case"] == c.name]))
