@@ -25,7 +25,7 @@ def register(sub) -> None:
                    help="also time --methods (default: " + ", ".join(_scaling_methods()) + ") against pixels, views and "
                         "disparity range: scaling.csv/.md/.png with fitted exponents")
     p.add_argument("--no-memory", action="store_true", help="skip the untimed tracemalloc run per method (peak_mib)")
-    p.add_argument("--methods", nargs="+", metavar="NAME", help="only these methods (default: every registered one); NAME+drjit times a method's "
+    p.add_argument("--methods", nargs="+", metavar="NAME", help="only these methods (default: every registered one, and NAME+drjit for each with a Dr.Jit backend); NAME+drjit times a method's "
                         "Dr.Jit backend (backend=\"drjit\") as its own row")
     p.add_argument("--repeats", type=int, default=3, metavar="N", help="timed repeats after one warm-up (default 3)")
     p.add_argument("--out", default="reports/bench", metavar="DIR", help="output folder (default reports/bench)")

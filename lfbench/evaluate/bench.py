@@ -182,6 +182,12 @@ class BenchOptions:
 BACKEND_SUFFIX = "+drjit"  # a bench row of a method with backend="drjit" (its own row beside the numpy one)
 
 
+def default_methods() -> list[str]:
+    """Every registered method, and ``NAME+drjit`` beside each one that has a Dr.Jit backend."""
+    names = METHODS.names()
+    return names + [n + BACKEND_SUFFIX for n in names if "backend" in {f for f, *_ in METHODS.get(n).parameter_table()}]
+
+
 def bench_entry(name: str) -> tuple[str, object, object]:
     """(row label, method spec, parameters) of a bench method name: ``sas``, or ``sas+drjit`` for its Dr.Jit backend."""
     base = name[: -len(BACKEND_SUFFIX)] if name.endswith(BACKEND_SUFFIX) else name
@@ -206,7 +212,7 @@ def run_bench(cases=PAPER_CASES, methods: list[str] | None = None, options: Benc
 
     from lfbench.refocusing.request import make_request, run_method
 
-    entries = [bench_entry(m) for m in (methods or METHODS.names())]
+    entries = [bench_entry(m) for m in (methods or default_methods())]
     if not entries:
         raise ValueError("no method is registered (see `lfbench methods`)")
     rec = _machine.record()
