@@ -131,19 +131,7 @@ class PluginRegistry:
     decorator that checks its arguments with :meth:`check_registration` and returns :meth:`decorator`.
     """
 
-    plugins = None  # the subclass's PluginKind; its fields become the class attributes below
-    kind = "plugin"  # what one entry is, for messages ("estimator")
-    name_word = "name"  # what a name is called in messages ("id" for metrics)
-    builtin_package = ""
-    entry_point_group = ""
-    path_variable = ""
-    unknown_error: type[UnknownNameError] = UnknownNameError
-
-    def __init_subclass__(cls, **kwargs):
-        super().__init_subclass__(**kwargs)
-        if cls.plugins is not None:
-            for f in dataclasses.fields(cls.plugins):
-                setattr(cls, f.name, getattr(cls.plugins, f.name))
+    plugins = PluginKind("plugin", "", "", "", UnknownNameError)  # a subclass names its own
 
     def __init__(self):
         self._specs: dict[str, Any] = {}
@@ -157,11 +145,11 @@ class PluginRegistry:
         `params` that are not a dataclass (TypeError); one message each, for every registry."""
         if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
             raise PluginNameError(
-                f"{self.kind} {self.name_word} {name!r} is not valid: it must be a non-empty string of letters, "
+                f"{self.plugins.kind} {self.plugins.name_word} {name!r} is not valid: it must be a non-empty string of letters, "
                 "digits, '_', '-' and '.', starting with a letter, a digit or '_'"
             )
         if params is not None and not (dataclasses.is_dataclass(params) and isinstance(params, type)):
-            raise TypeError(f"params of {self.kind} {name!r} must be a dataclass, got {params!r}")
+            raise TypeError(f"params of {self.plugins.kind} {name!r} must be a dataclass, got {params!r}")
 
     def decorator(self, name: str, check: Callable[[Any], None], make_spec: Callable[..., Any]) -> Callable:
         """The decorator of a front-end's ``register``: it checks the object (``check(obj)`` raises
@@ -178,7 +166,7 @@ class PluginRegistry:
         """Register ``make_spec(source)`` under ``name``; a name registered twice is a ValueError."""
         if name in self._specs:
             raise ValueError(
-                f"{self.kind} {name!r} is registered twice: by {self._specs[name].source} and by {self._loading_source}"
+                f"{self.plugins.kind} {name!r} is registered twice: by {self._specs[name].source} and by {self._loading_source}"
             )
         self._specs[name] = make_spec(self._loading_source)
 
@@ -189,9 +177,9 @@ class PluginRegistry:
             return
         self._loaded = True
         self._import_builtin()
-        for ep in metadata.entry_points(group=self.entry_point_group):
+        for ep in metadata.entry_points(group=self.plugins.entry_point_group):
             self._guarded(f"entry point {ep.name} ({ep.value})", ep.load)
-        for folder in filter(None, os.environ.get(self.path_variable, "").split(os.pathsep)):
+        for folder in filter(None, os.environ.get(self.plugins.path_variable, "").split(os.pathsep)):
             self._import_folder(Path(folder))
 
     def _guarded(self, source: str, load: Callable[[], Any]) -> None:
@@ -209,24 +197,24 @@ class PluginRegistry:
             for name in set(self._specs) - before:
                 del self._specs[name]
             self.errors[source] = f"{type(e).__name__}: {e}"
-            warnings.warn(f"lfbench: {self.kind} plugin {source} failed to load: {type(e).__name__}: {e}", RuntimeWarning)
+            warnings.warn(f"lfbench: {self.plugins.kind} plugin {source} failed to load: {type(e).__name__}: {e}", RuntimeWarning)
         finally:
             self._loading_source = previous
 
     def _import_builtin(self) -> None:
-        pkg = importlib.import_module(self.builtin_package)
+        pkg = importlib.import_module(self.plugins.builtin_package)
         for mod in sorted(pkgutil.iter_modules(pkg.__path__), key=lambda m: m.name):
             if not mod.name.startswith("_"):
-                full = f"{self.builtin_package}.{mod.name}"
+                full = f"{self.plugins.builtin_package}.{mod.name}"
                 self._guarded(f"builtin:{mod.name}", lambda m=full: importlib.import_module(m))
 
     def _import_folder(self, folder: Path) -> None:
         if not folder.is_dir():
-            warnings.warn(f"lfbench: {self.path_variable} names {folder}, which is not a folder", RuntimeWarning)
+            warnings.warn(f"lfbench: {self.plugins.path_variable} names {folder}, which is not a folder", RuntimeWarning)
             return
         for path in sorted(folder.glob("*.py")):
             if not path.name.startswith("_"):
-                self._guarded(str(path), lambda p=path: _import_file(p, self.kind))
+                self._guarded(str(path), lambda p=path: _import_file(p, self.plugins.kind))
 
     # --------------------------------------------------------------- access
     def get(self, name: str):
@@ -235,8 +223,8 @@ class PluginRegistry:
         try:
             return self._specs[name]
         except (KeyError, TypeError):
-            raise self.unknown_error(
-                f"unknown {self.kind} {name!r}{did_you_mean(str(name), self._specs)}; "
+            raise self.plugins.unknown_error(
+                f"unknown {self.plugins.kind} {name!r}{did_you_mean(str(name), self._specs)}; "
                 f"known: {', '.join(sorted(self._specs))}"
             ) from None
 

@@ -102,7 +102,11 @@ def empty_aperture_problem(aperture: float, offsets: np.ndarray) -> str | None:
 
 
 def shift_problem(focus: float, offsets: np.ndarray, image_shape: tuple[int, int]) -> str | None:
-    """Why a refocus shift ``|o| |d_F|`` (Eq. 9) of the outermost view is too large: it leaves the image."""
+    """Why a refocus shift ``|o| |d_F|`` (Eq. 9) of the outermost view is too large: it leaves the image.
+
+    Checked before any work, so that an absurd focus (1e20) is one error, not an allocation of
+    terabytes or an integer overflow inside a method.
+    """
     reach = float(np.abs(np.asarray(offsets, dtype=np.float64)).max(initial=0.0))
     limit = float(max(image_shape))
     if reach * abs(focus) > limit:

@@ -185,7 +185,12 @@ BACKEND_SUFFIX = "+drjit"  # a bench row of a method with backend="drjit" (its o
 def default_methods() -> list[str]:
     """Every registered method, and ``NAME+drjit`` beside each one that has a Dr.Jit backend."""
     names = METHODS.names()
-    return names + [n + BACKEND_SUFFIX for n in names if "backend" in {f for f, *_ in METHODS.get(n).parameter_table()}]
+    return names + [n + BACKEND_SUFFIX for n in names if _has_backend(METHODS.get(n))]
+
+
+def _has_backend(spec) -> bool:
+    """Whether a method chooses where it runs (a ``backend`` parameter, as sas's)."""
+    return "backend" in {f for f, *_ in spec.parameter_table()}
 
 
 def bench_entry(name: str) -> tuple[str, object, object]:
@@ -194,7 +199,7 @@ def bench_entry(name: str) -> tuple[str, object, object]:
     spec = METHODS.get(base)
     if base == name:
         return name, spec, spec.make_params()
-    if "backend" not in {f for f, *_ in spec.parameter_table()}:
+    if not _has_backend(spec):
         raise ValueError(f"--methods {name}: method {base!r} has no Dr.Jit backend (no 'backend' parameter)")
     return name, spec, spec.make_params(backend="drjit")
 

@@ -28,7 +28,7 @@ from lfbench.core.atomic import atomic_file, write_json
 from lfbench.core.lightfield import LightField
 from lfbench.evaluate import machine
 from lfbench.evaluate import metrics
-from lfbench.evaluate.protocol import ESTIMATED, Case, SetupError, scene_key
+from lfbench.evaluate.protocol import ESTIMATED, Case, SetupError, Setting, scene_key
 from lfbench.evaluate.runfolder import RunFolder
 from lfbench.evaluate.scene_prep import (Prepared, fractional_study, load_lightfield, prepare_scene, save_png,
                                          save_spectrum)
@@ -101,10 +101,9 @@ def run_scene(run: RunState, gi: int, group_cases: list[Case]) -> None:
         bar.update(1)
 
 
-def _record(suite: Suite, case: Case, prep: Prepared, lf: LightField) -> dict:
-    """The case's identity and the protocol's numbers, before it runs."""
+def _record(suite: Suite, case: Case, prep: Prepared, lf: LightField, s: Setting) -> dict:
+    """The case's identity and the protocol's numbers (`s`: its setting on `lf`'s grid), before it runs."""
     g = suite.groups[case.group]
-    s = prep.setting.on_grid(case.alpha_s)
     return {
         "key": case.key, "suite": suite.name, "preset": g.preset, "scene": case.scene.name, "method": case.method,
         "alpha_s": case.alpha_s, "disparity": case.disparity, "params": case.params, "focus": s.focus,
@@ -122,7 +121,7 @@ def run_case(suite: Suite, case: Case, prep: Prepared, timing: Timing) -> dict:
     """Compute one case (image, timing, scores) and return its record (not yet saved)."""
     lf = prep.lf.subsample(case.alpha_s) if case.alpha_s > 1 else prep.lf
     setting = prep.setting.on_grid(case.alpha_s)
-    rec = _record(suite, case, prep, lf)
+    rec = _record(suite, case, prep, lf, setting)
     try:
         request_kwargs = _disparity_for(case, lf, suite, prep)
     except Skip as e:
@@ -185,9 +184,8 @@ def _disparity_for(case: Case, lf: LightField, suite: Suite, prep: Prepared) -> 
                                     params=suite.estimator_params, cache_dir=prep.cache_dir)
         except ValueError as e:  # an estimator that cannot serve this light field (too few views, ...)
             raise Skip(f"no estimated disparity: {e}") from None
-        if prep.folder is not None:
-            _save_estimate(prep.folder.estimate(suite.groups[case.group].preset, case.scene.name, case.alpha_s,
-                                                est.estimator), case, est, lf)
+        _save_estimate(prep.folder.estimate(suite.groups[case.group].preset, case.scene.name, case.alpha_s,
+                                            est.estimator), case, est, lf)
         info = {"estimator": est.estimator, "estimate_seconds": est.seconds,
                 **{f"est_{k}": v for k, v in est.accuracy.items() if k != "pixels"}}
         return {"disparity": est.disparity, "_estimate": info}

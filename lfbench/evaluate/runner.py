@@ -16,6 +16,7 @@ failed ones), runs the rest scene by scene, and writes ``results.csv`` and ``run
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from dataclasses import dataclass
@@ -117,7 +118,7 @@ def _run_cases(todo: list[Case], state: RunState, opts: RunOptions, *, total: in
 
     bar = tqdm(total=total, initial=total - len(todo), desc=f"lfbench run {state.suite.name}", unit="case",
                disable=not opts.progress, file=sys.stderr, dynamic_ncols=True)
-    state = RunState(state.suite, state.folder, state.repeats, state.cache_dir, state.progress, state.records, bar)
+    state = dataclasses.replace(state, bar=bar)
     try:
         by_scene: dict = {}
         for c in todo:

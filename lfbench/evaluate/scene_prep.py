@@ -45,9 +45,9 @@ class Prepared:
     d_range: tuple[float, float]
     crop: int
     references: dict  # name -> image or an error string (skipped)
+    folder: RunFolder  # the run folder: case images, estimated maps for the report's figure
     scene_key: str = ""
     cache_dir: str | Path | None = None  # the render cache, where estimates are cached too
-    folder: RunFolder | None = None  # the run folder (estimated maps for the report's figure)
     range_source: str = "gt"  # where d_min, d_max (so d_F and the crop) came from: "gt" or "estimated:<estimator>"
     regions: dict | None = None  # lfbench.core.regions of the centre's ground truth at (d_F, rho_A)
 
@@ -90,7 +90,7 @@ def load_lightfield(suite: Suite, gi: int, scene, *, cache_dir=None, progress=Tr
     if g.focus != "middle" and rho:
         d_min, d_max = lf.disparity_range()
         d_end = d_max if g.focus == "near" else d_min
-        if lf.reference(d_end, rules.grid_aperture(*lf.grid_shape)) is None:
+        if lf.reference(d_end, rho) is None:
             # A second call adds the thin-lens image at the extreme focus (views come from the cache).
             lf = render_lightfield(scene.source, preset=preset, **{**kwargs, "references": refs + [(d_end, rho)]})
     return lf
@@ -139,8 +139,8 @@ def prepare_scene(suite: Suite, gi: int, lf: LightField, *, folder: RunFolder, s
 
         masks = regions(lf.centre_disparity, focus=focus, aperture=rho)
         save_regions(folder.region_labels(skey), masks)
-    return Prepared(lf, setting, 0.5 * (d_min + d_max), (d_min, d_max), crop, refs, scene_key=skey,
-                    cache_dir=cache_dir, folder=folder, range_source=range_source, regions=masks)
+    return Prepared(lf, setting, 0.5 * (d_min + d_max), (d_min, d_max), crop, refs, folder, scene_key=skey,
+                    cache_dir=cache_dir, range_source=range_source, regions=masks)
 
 
 def _reference(name: str, lf: LightField, setting: Setting, folder: RunFolder, skey: str):

@@ -19,6 +19,7 @@ path computes them; the sums differ from it by float32 rounding (tests: <= 1e-4)
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 
@@ -48,8 +49,10 @@ def _module(variant: str):
     return m
 
 
+@functools.lru_cache(maxsize=1)
 def variants() -> dict[str, str]:
-    """``{variant: "ok" or why it does not work}`` for Dr.Jit's LLVM (CPU) and CUDA (GPU) backends."""
+    """``{variant: "ok" or why it does not work}`` for Dr.Jit's LLVM (CPU) and CUDA (GPU) backends
+    (probed once per process: a refocus does not start the backends again)."""
     out = {}
     for v in VARIANTS:
         try:
