@@ -103,8 +103,28 @@ def test_estimator_bench_report(tmp_path):
 def test_paper_sizes_by_default_and_quick_at_512():
     from lfbench.evaluate.bench import PAPER_CASES, QUICK_CASES
 
-    assert [(c.views, c.size) for c in PAPER_CASES] == [(5, 512), (3, 512), (9, 1024), (5, 1024), (3, 1024)]
-    assert [c.size for c in QUICK_CASES] == [512] * 5 and [c.views for c in QUICK_CASES] == [5, 3, 9, 5, 3]
+    assert [(c.views, c.size) for c in PAPER_CASES] == [(5, 512), (3, 512), (9, 1024), (5, 1024), (3, 1024), (5, 512)]
+    assert [c.size for c in QUICK_CASES] == [512] * 6 and [c.views for c in QUICK_CASES] == [5, 3, 9, 5, 3, 5]
+    assert [c.scene for c in PAPER_CASES] == ["two_plane"] * 5 + ["ramp"]
+
+
+def test_ramp_light_field_is_consistent_with_its_disparity():
+    """Each view of the ramp shows the centre's point k at k - o d(k): warping the views back by their
+    disparity gives the centre view again (away from the borders and the steepest interpolation)."""
+    import cv2
+
+    from lfbench.evaluate.bench import ramp_lightfield
+
+    lf = ramp_lightfield(3, 96, 2)
+    D = lf.disparity[1, 1]
+    assert D.min() == pytest.approx(-4) and D.max() == pytest.approx(4)
+    yy, xx = np.mgrid[0:96, 0:96].astype(np.float32)
+    centre = lf.views[1, 1]
+    for i, j in ((0, 0), (2, 1), (1, 2)):
+        # the centre's point k sits at k - o d(k) in view (i, j)
+        back = cv2.remap(lf.views[i, j], xx - (j - 1) * D, yy - (i - 1) * D, cv2.INTER_LINEAR)
+        err = np.abs(back - centre)[12:-12, 12:-12]
+        assert np.median(err) < 0.02 < np.median(np.abs(lf.views[i, j] - centre)[12:-12, 12:-12])
 
 
 def test_fit_exponent_recovers_a_power_law():

@@ -16,11 +16,11 @@ def register(sub) -> None:
     p = sub.add_parser("bench", help="time every registered method (prepare/render) on paper-like shapes",
                        description="Time every registered method on two-plane light fields built from arrays, "
                                    "at the paper's Table 3 shapes (default) or --sizes; writes bench.csv and "
-                                   "bench.md (with the paper's numbers and the FDL targets) into --out.")
+                                   "bench.md (with the paper's numbers and the speed targets) into --out.")
     p.add_argument("--sizes", nargs="+", metavar="SxTxN[@A]",
                    help="light-field shapes, e.g. 5x5x512 3x3x512@4 (default: the paper's five cases at its sizes, "
-                        "Stanford at 1024 px)")
-    p.add_argument("--quick", action="store_true", help="the paper's five shapes with Stanford at 512 px")
+                        "Stanford at 1024 px, and a 5x5x512 disparity ramp over [-4, 4] px/view)")
+    p.add_argument("--quick", action="store_true", help="the default cases with Stanford at 512 px")
     p.add_argument("--scaling", action="store_true",
                    help="also time --methods (default: " + ", ".join(_scaling_methods()) + ") against pixels, views and "
                         "disparity range: scaling.csv/.md/.png with fitted exponents")

@@ -41,6 +41,7 @@ class BenchCase:
     size: int
     alpha_s: int
     paper: tuple[str, int] | None  # (preset, alpha_s) column of the paper's Table 3
+    scene: str = "two_plane"  # "two_plane" (:func:`two_plane_lightfield`) or "ramp" (:func:`ramp_lightfield`)
 
     @property
     def shape(self) -> str:
@@ -58,9 +59,11 @@ PAPER_CASES = (
     BenchCase("stanford a=2", 9, 1024, 2, ("stanford", 2)),
     BenchCase("stanford a=4", 5, 1024, 4, ("stanford", 4)),
     BenchCase("stanford a=8", 3, 1024, 8, ("stanford", 8)),
+    # a disparity ramp over [-4, 4] px/view: every bin of the filter's loop occupied (the speed targets' case)
+    BenchCase("hci a=2 ramp", 5, 512, 2, None, "ramp"),
 )
 #: The same shapes with Stanford at 512 px (`lfbench bench --quick`).
-QUICK_CASES = tuple(BenchCase(c.name, c.views, 512, c.alpha_s, c.paper) for c in PAPER_CASES)
+QUICK_CASES = tuple(dataclasses.replace(c, size=512) for c in PAPER_CASES)
 
 #: The sweeps of `lfbench bench --scaling`: one axis at a time around 5x5 x 256^2, disparity +-2 px/view.
 SCALING_AXES = {
@@ -146,6 +149,28 @@ def two_plane_lightfield(views: int, size: int, alpha_s: int = 1, seed: int = 0)
                                                                     "disparity_scale": alpha_s})
 
 
+def ramp_lightfield(views: int, size: int, alpha_s: int = 1, seed: int = 0) -> LightField:
+    """A textured slanted plane: disparity linear along x over [-2 alpha_s, 2 alpha_s] px/view (every bin of
+    the layered methods' disparity loop occupied, in stripes), each view the texture warped by it."""
+    import cv2
+    from scipy.ndimage import gaussian_filter
+
+    rng = np.random.default_rng(seed)
+    c = centre_index(views, views)[0]
+    tex = gaussian_filter(rng.random((size, size, 3)), (1.0, 1.0, 0)).astype(np.float32)
+    D = np.broadcast_to(np.linspace(-2 * alpha_s, 2 * alpha_s, size, dtype=np.float32), (size, size))
+    yy, xx = np.mgrid[0:size, 0:size].astype(np.float32)
+    views_arr = np.empty((views, views, size, size, 3), np.float32)
+    for i in range(views):
+        for j in range(views):
+            # view (i, j) shows at k the point of disparity d(k) that the centre view shows at k + o d(k)
+            views_arr[i, j] = cv2.remap(tex, xx + (j - c) * D, yy + (i - c) * D, cv2.INTER_LINEAR,
+                                        borderMode=cv2.BORDER_REFLECT)
+    disp = np.ascontiguousarray(np.broadcast_to(D, (views, views, size, size)))
+    return LightField.from_arrays(views_arr, disparity=disp, meta={"bench": "ramp", "alpha_s": alpha_s,
+                                                                    "disparity_scale": alpha_s})
+
+
 SLOW_SECONDS = 20.0  # a method whose warm-up takes longer is timed once more, not `repeats` times
 DEFAULT_FOCUS = 0.41  # px per view step: a generic fractional refocus, so that every shift interpolates
 MAX_FOCUS = 64.0  # px per view step: a larger |d_F| moves the bench's grids out of their frames
@@ -224,7 +249,7 @@ def run_bench(cases=PAPER_CASES, methods: list[str] | None = None, options: Benc
     rows = []
     bar = tqdm(total=len(cases) * len(entries) * (repeats + 1), desc="lfbench bench", unit="run", disable=not progress)
     for case in cases:
-        lf = two_plane_lightfield(case.views, case.size, case.alpha_s)
+        lf = (ramp_lightfield if case.scene == "ramp" else two_plane_lightfield)(case.views, case.size, case.alpha_s)
         yardstick = yardstick_seconds(lf)
         jobs = []
         for label, spec, params in entries:

@@ -82,17 +82,25 @@ def bin_codes(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1
     return bin_labels(D, focus, aperture, bin_px=bin_px).astype(np.int16)
 
 
+def bin_order(D: np.ndarray, focus: float, aperture: float, out: np.ndarray, *, bin_px: float = 1.0) -> np.ndarray:
+    """The pixels of ``D`` in a stable order by bin code (codes of :func:`bin_codes`), written into ``out``
+    (int32, one per pixel); returns ``starts`` (int64): code c's pixels, ascending, at
+    ``out[starts[c + 1]:starts[c + 2]]`` (c = -1: the in-focus pixels).  Compiled when
+    :func:`lfbench.ops.jit.enabled` (a counting sort, equal to this numpy reference: tested)."""
+    if jit.enabled():
+        return jit.bin_order(D, focus, aperture, bin_px, out)
+    codes = bin_codes(D, focus, aperture, bin_px=bin_px).ravel()
+    out[:] = np.argsort(codes, kind="stable")  # radix sort on int16
+    counts = np.bincount(codes.astype(np.int64) + 1)
+    return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+
+
 def bin_pixel_index(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1.0) -> dict[int, np.ndarray]:
     """``{bin code: flat pixel indices, ascending}`` of the bins of ``D`` (codes of :func:`bin_codes`, in-focus
-    pixels left out): a bin then costs only its pixels.  Compiled when :func:`lfbench.ops.jit.enabled`
-    (a counting sort, equal to this numpy reference: tested)."""
-    if jit.enabled():
-        return jit.bin_pixel_index(D, focus, aperture, bin_px)
-    codes = bin_codes(D, focus, aperture, bin_px=bin_px).ravel()
-    order = np.argsort(codes, kind="stable").astype(np.int32)  # radix sort on int16
-    counts = np.bincount(codes.astype(np.int64) + 1)
-    ends = np.cumsum(counts)  # code c ends at ends[c + 1]
-    return {int(c) - 1: order[ends[c - 1]:ends[c]] for c in np.nonzero(counts)[0] if c > 0}
+    pixels left out): a bin then costs only its pixels (:func:`bin_order`)."""
+    order = np.empty(np.size(D), np.int32)
+    starts = bin_order(D, focus, aperture, order, bin_px=bin_px)
+    return {c: order[starts[c + 1]:starts[c + 2]] for c in range(len(starts) - 2) if starts[c + 2] > starts[c + 1]}
 
 
 def disparity_bins(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1.0) -> list[Bin]:

@@ -230,10 +230,10 @@ def bin_labels(D: np.ndarray, focus: float, aperture: float, bin_px: float) -> n
 
 
 @_jit
-def _codes_and_order(Dw, focus, t, w):
+def _codes_and_order(Dw, focus, t, w, order):
     """Per pixel the code of :func:`lfbench.ops.defocus.bin_labels` (-1 in focus), and the pixels in a
-    stable order by code (a counting sort): ``(order int32, starts int64[n_codes + 2])``, code c's pixels
-    at ``order[starts[c + 1]:starts[c + 2]]``."""
+    stable order by code (a counting sort) into ``order`` (int32, one per pixel); returns ``starts``
+    (int64[n_codes + 2]): code c's pixels at ``order[starts[c + 1]:starts[c + 2]]``."""
     n = Dw.size
     codes = np.empty(n, np.int32)  # < 8 max(H, W) + 2: the request's CoC bound (<= the image) and bin_px >= 0.25
     top = _label_pixels(Dw, focus, t, w, codes)
@@ -243,18 +243,24 @@ def _codes_and_order(Dw, focus, t, w):
     for c in range(1, top + 3):
         starts[c] += starts[c - 1]
     pos = starts[:-1].copy()
-    order = np.empty(n, np.int32)
     for i in range(n):
         c = codes[i] + 1
         order[pos[c]] = i
         pos[c] += 1
-    return order, starts
+    return starts
+
+
+def bin_order(D_view: np.ndarray, focus: float, aperture: float, bin_px: float, out: np.ndarray) -> np.ndarray:
+    """:func:`lfbench.ops.defocus.bin_order`, compiled: ``out`` (int32, one per pixel) = the pixels in a stable
+    order by bin code; returns ``starts`` (code c's pixels at ``out[starts[c + 1]:starts[c + 2]]``)."""
+    return _codes_and_order(np.ascontiguousarray(D_view, dtype=np.float64), float(focus),
+                            *bin_steps(aperture, bin_px), out)
 
 
 def bin_pixel_index(D_view: np.ndarray, focus: float, aperture: float, bin_px: float) -> dict[int, np.ndarray]:
     """``{bin code: flat pixel indices}`` of one view's disparity map (codes as :func:`lfbench.ops.defocus.bin_codes`)."""
-    order, starts = _codes_and_order(np.ascontiguousarray(D_view, dtype=np.float64), float(focus),
-                                     *bin_steps(aperture, bin_px))
+    order = np.empty(np.size(D_view), np.int32)
+    starts = bin_order(D_view, focus, aperture, bin_px, order)
     return {c: order[starts[c + 1]:starts[c + 2]] for c in range(len(starts) - 2) if starts[c + 2] > starts[c + 1]}
 
 

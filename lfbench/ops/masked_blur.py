@@ -15,9 +15,11 @@ and gets back the 4-channel crop ``(numerator RGB, denominator)``, which
 :class:`LayerSums` adds up per side and level and brings to full resolution.
 
 Performance: with the compiled kernels (:mod:`lfbench.ops.jit`, the
-default) every kernel of up to 64 taps (36 when separable) is applied by one
-pass over the view's pixels of the bin, read, premultiplied, moved and
-scattered through the taps at once.  Otherwise (larger kernels, or
+default) every kernel of up to 64 taps (36 when separable,
+:func:`scatters_directly`) is applied by one pass over the view's pixels of
+the bin, read, premultiplied, moved and scattered through the taps at once;
+the filter's level-0 bins with the views' own masks go further, all bins and
+views in one pass (:mod:`lfbench.ops.layer_pass`).  Otherwise (larger kernels, or
 ``LFBENCH_JIT=0``) a kernel that is a (scaled) whole cell has a separable form,
 so views with the same sub-pixel residuals are summed first and convolved
 once (an x pass per group, a y pass per row key); only the other kernels
@@ -307,6 +309,15 @@ class _Accumulator:
         return out
 
 
+def scatters_directly(k: np.ndarray, group: SeparableGroup | None) -> bool:
+    """Whether view kernel ``k`` goes straight through the compiled tap scatter (:mod:`lfbench.ops.jit`,
+    :mod:`lfbench.ops.layer_pass`): small kernels, separable or not; the others are grouped (separable) or
+    go through the FFT."""
+    if not jit.enabled():
+        return False
+    return int(np.count_nonzero(k)) <= (_JIT_SEPARABLE_MAX_TAPS if group is not None else _JIT_MAX_TAPS)
+
+
 class _ScatterSums:
     """Sparse form of one bin: the views' masked pixels scattered through their kernels' taps.
 
@@ -325,11 +336,8 @@ class _ScatterSums:
         self.acc: _Accumulator | None = None
 
     def scatters_directly(self, k: np.ndarray, group: SeparableGroup | None) -> bool:
-        """Whether view kernel ``k`` goes straight through the compiled tap scatter (:mod:`lfbench.ops.jit`):
-        small kernels, separable or not; the others are grouped (separable) or go through the FFT."""
-        if not jit.enabled():
-            return False
-        return int(np.count_nonzero(k)) <= (_JIT_SEPARABLE_MAX_TAPS if group is not None else _JIT_MAX_TAPS)
+        """:func:`scatters_directly`."""
+        return scatters_directly(k, group)
 
     def add(self, k: np.ndarray, group: SeparableGroup | None, yc, xc, vals) -> None:
         ch, cw = self.ch, self.cw
@@ -451,9 +459,14 @@ class LayerSums:
     def __init__(self):
         self._sums: dict[int, dict[int, tuple[np.ndarray, np.ndarray]]] = {-1: {}, 1: {}}
 
+    def arrays(self, side: int, level: int, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """The (numerator (h, w, 3), denominator (h, w)) float32 sums of ``side`` at a level of ``shape``, to add
+        into (zeros when new)."""
+        return self._sums[side].setdefault(level, (np.zeros((*shape, 3), np.float32), np.zeros(shape, np.float32)))
+
     def add(self, side: int, level: int, shape: tuple[int, int], box, res: np.ndarray) -> None:
         """Add a bin's crop ``res`` (from :func:`blur_sparse` / :func:`blur_dense`) at ``box`` of a level of ``shape``."""
-        num, den = self._sums[side].setdefault(level, (np.zeros((*shape, 3), np.float32), np.zeros(shape, np.float32)))
+        num, den = self.arrays(side, level, shape)
         num[box[0] : box[1], box[2] : box[3]] += res[..., :3]  # I^n += B_{ij} (Algorithm 1, line 20)
         den[box[0] : box[1], box[2] : box[3]] += res[..., 3]  # I^d += alpha_{ij} (line 21)
 

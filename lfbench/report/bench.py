@@ -21,6 +21,48 @@ FILTER_TARGETS = {"5x5x512": (0.3, 0.1), "3x3x512": (0.2, 0.06), "9x9x1024": (6.
                   "3x3x1024": (2.0, 0.25)}
 
 
+#: Speed targets as ratios measured in the same run (method, case, phase, "yardstick" or "sas", at most):
+#: the fastest run over the yardstick (the fastest mean of the views) or the median over sas's median;
+#: phase "render" is a two-phase method's refocus alone (its median over the yardstick).
+RATIO_TARGETS = (
+    ("sas", "hci a=2 ramp", "total", "yardstick", 4.0),
+    ("spatio_angular", "hci a=2 ramp", "total", "yardstick", 20.0),
+    ("spatio_angular_ms", "hci a=2 ramp", "total", "yardstick", 20.0),
+    ("sibr", "hci a=2 ramp", "total", "yardstick", 8.0),
+    ("fdl", "hci a=2 ramp", "total", "yardstick", 150.0),
+    ("fdl_tuned", "hci a=2 ramp", "total", "yardstick", 60.0),
+    ("synth_sas", "hci a=2", "total", "yardstick", 100.0),
+    ("fdl", "hci a=2", "render", "yardstick", 5.0),
+    ("spatio_angular_ms", "stanford a=2", "total", "sas", 3.0),
+    ("slfr", "hci a=4", "total", "sas", 200.0),
+)
+
+
+def ratio_target_lines(df) -> list[str]:
+    """PASS / FAIL of :data:`RATIO_TARGETS` for every target whose case and method were benchmarked,
+    with the ratio and, when missed, by how much."""
+    ok = df[df["status"] == "ok"]
+    lines = []
+    for method, case, phase, base, target in RATIO_TARGETS:
+        r = ok[(ok["method"] == method) & (ok["case"] == case)]
+        if r.empty:
+            continue
+        r = r.iloc[0]
+        if base == "sas":
+            s = ok[(ok["method"] == "sas") & (ok["case"] == case)]
+            if s.empty:
+                continue
+            got, what = float(r["seconds"]) / float(s.iloc[0]["seconds"]), "sas (medians)"
+        elif phase == "render":
+            got, what = float(r["render_seconds"]) / float(r["yardstick_seconds"]), "the yardstick (median render)"
+        else:
+            got, what = float(r["min_seconds"]) / float(r["yardstick_seconds"]), "the yardstick"
+        label = f"`{method}`{' render' if phase == 'render' else ''} on {case}"
+        verdict = "**PASS**" if got <= target else f"**FAIL**, {got / target:.2f}x over"
+        lines.append(f"- {label}: {got:.1f}x {what}, target <= {target:g}x: {verdict}")
+    return lines
+
+
 def _published(method: str, paper_col):
     if paper_col is None:
         return None
@@ -149,7 +191,9 @@ def render_markdown(df, cases) -> str:
     sizes = ", ".join(sorted({f"{c.size}x{c.size}" for c in cases}))
     lines += ["", f"Published Table 3: C++ on a CPU (FDL in Matlab on a GPU), Stanford at 1024x1024; ours is Python/numpy at {sizes}.",
               "", "Speed targets (a target applies at its own shape and size):", "",
-              *filter_target_lines(df), f"- {fdl_target_line(df)}", f"- {fdl_target_line(df, 'fdl_tuned')}", ""]
+              *filter_target_lines(df), f"- {fdl_target_line(df)}", f"- {fdl_target_line(df, 'fdl_tuned')}", "",
+              "Ratio targets (measured side by side in this run; the ramp case has every bin of the filter's "
+              "disparity loop occupied):", "", *ratio_target_lines(df), ""]
     return "\n".join(lines)
 
 

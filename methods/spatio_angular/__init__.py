@@ -23,7 +23,8 @@ Where each step is, in the order of Algorithm 1:
 * Eq. 11's alpha_d, each view's own pixels of a bin (``masks="warped"``) or
   the centre's moved to the copies (``"centre"``): :mod:`.masks`;
 * lines 11-22, DISPBLUR (Eq. 11): :mod:`.dispblur`, on the machinery of
-  :mod:`lfbench.ops.masked_blur`; the multi-scale levels: :mod:`.multiscale`;
+  :mod:`lfbench.ops.masked_blur` (compiled: every level-0 bin in every view in
+  one pass, :mod:`lfbench.ops.layer_pass`); the multi-scale levels: :mod:`.multiscale`;
   how both blur (aperture, reads, levels): :class:`.settings.BlurSettings`;
 * lines 8-10, Eq. 12 (``+ 1`` in the denominator read as a misprint of
   ``+ alpha_F``; alpha_f as the foreground's coverage):

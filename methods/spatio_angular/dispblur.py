@@ -23,7 +23,9 @@ import math
 
 import numpy as np
 
+from lfbench.ops import jit
 from lfbench.ops.defocus import Bin
+from lfbench.ops.layer_pass import ScatterPass
 from lfbench.ops.masked_blur import (
     CentreMask,
     CopyPlacement,
@@ -32,6 +34,7 @@ from lfbench.ops.masked_blur import (
     blur_dense,
     blur_sparse,
     crop_around,
+    scatters_directly,
 )
 from lfbench.ops.pyramid import Pyramid, downsample_mask
 
@@ -48,33 +51,64 @@ def dispblur(shifted: ShiftedViews, bins: list[Bin], settings: BlurSettings, vie
     ``bins`` from :func:`lfbench.ops.defocus.disparity_bins`; ``view_pixels``
     from :func:`.masks.view_pixel_index` (each view's own alpha_d,
     ``masks="warped"``) or None (the centre's mask moved to the copies).
-    Multi-scale bins with the views' own binary masks take the aligned path
-    (:func:`.multiscale.aligned_bin`), the others the box pyramid of the
-    shifted views.
+    With the views' own binary masks, the level-0 bins whose kernels are
+    small enough go through one compiled pass together
+    (:class:`lfbench.ops.layer_pass.ScatterPass`); multi-scale bins above
+    level 0 take the aligned path (:func:`.multiscale.aligned_bin`), the
+    others the box pyramid of the shifted views, bin by bin.
     """
     pyramid = Pyramid(shifted.views)
     aligned = view_pixels is not None and settings.mask_interpolation == "nearest"
+    one_pass = ScatterPass(shifted.views, view_pixels) if aligned and jit.enabled() else None
     sums = LayerSums()
     for b in bins:
         lvl = settings.level(b.delta)
         if lvl > 0 and aligned:
             got = aligned_bin(b, lvl, shifted, settings, view_pixels)
+        elif lvl == 0 and one_pass is not None and _joins_pass(b, shifted, settings, one_pass):
+            continue
         else:
             got = _bin_at_level(b, lvl, shifted, settings, view_pixels, pyramid)
         if got is not None:
             box, size, res = got
             sums.add(b.side, lvl, size, box, res)
+    if one_pass is not None and len(one_pass):
+        shape = shifted.views.shape[1:3]
+        one_pass.run(sums.arrays(-1, 0, shape), sums.arrays(1, 0, shape))  # lines 18-21, every bin at once
     return sums
+
+
+def _level_kernels(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettings):
+    """Line 16 for one bin at level ``lvl``: (delta at the level, level fractions, gather, draw, kernels).
+
+    ``h^d_{ij}`` (Eq. 10) is made for all the aperture's views (one normalisation) and this group's
+    rows taken; gather and draw are :func:`.kernels.copy_residuals`' whole-pixel placements.
+    """
+    delta = b.delta * 2.0**-lvl  # the bin's disparity at its level: (d - d_F) sigma^l
+    frac = shifted.frac * 2.0**-lvl  # px scale with the level
+    g, t, _, _ = copy_residuals(shifted.offsets, delta, frac, settings.read)
+    all_off, all_frac, rows = shifted.group_offsets()
+    _, _, all_resid, all_rfrac = copy_residuals(all_off, delta, all_frac * 2.0**-lvl, settings.read)
+    kernels = view_kernels(all_off, delta, settings.aperture, settings.shape, residuals=all_resid,
+                           supersample=settings.supersample, read_frac=all_rfrac).take(rows)
+    return delta, frac, g, t, kernels
+
+
+def _joins_pass(b: Bin, shifted: ShiftedViews, settings: BlurSettings, one_pass: ScatterPass) -> bool:
+    """List a level-0 bin's pairs in ``one_pass`` when every view's kernel scatters directly; else False."""
+    _, _, g, t, kernels = _level_kernels(b, 0, shifted, settings)
+    if not all(k is None or scatters_directly(k, gr) for k, gr in zip(kernels.kernels, kernels.groups)):
+        return False
+    one_pass.add_bin(b.side, b.code, kernels.kernels, g - t)  # each view's pixels move from gather to draw
+    return True
 
 
 def _bin_at_level(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettings, view_pixels, pyramid: Pyramid):
     """Lines 15-19 for one bin at level ``lvl`` of the box pyramid: ``(box, level size, crop)`` or None."""
-    delta = b.delta * 2.0**-lvl  # the bin's disparity at its level: (d - d_F) sigma^l
     V = pyramid.level(lvl)
     mask, box0 = downsample_mask(b.mask, b.bbox, lvl)  # alpha_d, line 17 (soft at coarse levels)
     size = V.shape[1:3]
-    frac = shifted.frac * 2.0**-lvl  # px scale with the level
-    g, t, resid, rfrac = copy_residuals(shifted.offsets, delta, frac, settings.read)
+    delta, frac, g, t, kernels = _level_kernels(b, lvl, shifted, settings)  # line 16
     place = CopyPlacement(g, t)
     pix = None
     if view_pixels is not None:
@@ -82,11 +116,6 @@ def _bin_at_level(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSetting
         if got is None:
             return None
         pix, box0 = got
-    # line 16: h^d_{ij} (Eq. 10), made for all the aperture's views (one normalisation), this group's rows
-    all_off, all_frac, rows = shifted.group_offsets()
-    _, _, all_resid, all_rfrac = copy_residuals(all_off, delta, all_frac * 2.0**-lvl, settings.read)
-    kernels = view_kernels(all_off, delta, settings.aperture, settings.shape, residuals=all_resid,
-                           supersample=settings.supersample, read_frac=all_rfrac).take(rows)
     # Crop: the mask's box grown by the largest copy offset |o Delta| and the kernel reach.
     reach = 0.0 if pix is not None else float(np.max(np.abs(shifted.offsets)) + 0.5) * abs(delta) + 1.0
     box = crop_around(box0, int(math.ceil(reach)) + kernels.half + 2, size)

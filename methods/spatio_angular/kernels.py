@@ -113,68 +113,104 @@ class _Raster:
     s: int  # sub-samples per pixel and axis
     delta: float  # the bin's d - d_F at its level
 
-    def cell(self, e: float):
-        """(a - o, inside the cell) along one axis for a cell drawn at residual ``e``."""
+    def cell(self, e: np.ndarray):
+        """(a - o, inside the cell) along one axis for cells drawn at residuals ``e`` (N,): two (N, n s) arrays."""
         # round(a) == o  <=>  floor(-(u - e)/Delta + 1/2) == 0: one view per sub-sample, ties alike.
-        r = -(self.u - e) / self.delta  # a - o along one axis, offset units
+        r = -(self.u[None, :] - np.asarray(e, np.float64)[:, None]) / self.delta  # a - o, offset units
         return r, np.floor(r + 0.5) == 0
 
     def pixels(self, samples: np.ndarray) -> np.ndarray:
-        """Sum sub-samples to pixels along axis 0 (1-D) or both axes (2-D), float64."""
+        """Sum sub-samples to pixels along axis 1 ((N, n s)) or axes 1 and 2 ((N, n s, n s)), float64."""
         n, s = self.n, self.s
-        if samples.ndim == 1:
-            return samples.reshape(n, s).sum(axis=1).astype(np.float64)
-        return samples.reshape(n, s, n, s).sum(axis=(1, 3)).astype(np.float64)
+        N = samples.shape[0]
+        if samples.ndim == 2:
+            return samples.reshape(N, n, s).sum(axis=2).astype(np.float64)
+        return samples.reshape(N, n, s, n, s).sum(axis=(2, 4)).astype(np.float64)
 
 
-def _fold(k: np.ndarray, f: float, axis: int) -> np.ndarray:
-    """A bilinear read at +f folded into the kernel: out(y + v) gets (1-|f|) k(v) V(y) + |f| k(v + sign f) V(y)."""
-    if f == 0:
-        return k
-    sh = int(np.sign(f))
-    kk = np.moveaxis(k, axis, 0)
-    out = (1 - abs(f)) * kk
+def _fold(k: np.ndarray, f: np.ndarray, axis: int) -> np.ndarray:
+    """Per view n (axis 0) a bilinear read at +f[n] folded into its kernel along ``axis``: out(y + v) gets
+    (1-|f|) k(v) V(y) + |f| k(v + sign f) V(y)."""
+    f = np.asarray(f, np.float64)
+    kk = np.moveaxis(k, axis, 1)
+    a = np.abs(f).reshape((-1,) + (1,) * (kk.ndim - 1))
     moved = np.zeros_like(kk)
-    if sh > 0:
-        moved[:-1] = kk[1:]
-    else:
-        moved[1:] = kk[:-1]
-    return np.moveaxis(out + abs(f) * moved, 0, axis)
+    pos, neg = f > 0, f < 0
+    moved[pos, :-1] = kk[pos, 1:]
+    moved[neg, 1:] = kk[neg, :-1]
+    out = np.where(a == 0, kk, (1 - a) * kk + a * moved)
+    return np.moveaxis(out, 1, axis)
 
 
-def _view_kernel(o, e, f, raster: _Raster, aperture: float, shape: Aperture):
-    """Eq. 10 for view ``o`` with its cell at residual ``e`` and read fraction ``f`` (unnormalised).
+def _view_kernels(offsets, res, rf, raster: _Raster, aperture: float, shape: Aperture) -> list:
+    """Eq. 10 for every view ``o`` with its cell at residual ``e`` and read fraction ``f`` (unnormalised),
+    all views of the bin at once (one array operation per step, not one per view).
 
-    Returns ``(kernel, group key, scale or None, ky, kx, mass)``, or None for
-    a view with no mass.  ``scale`` is set when the kernel is ``scale *
-    outer(ky, kx)`` (the whole cell at that residual, separable).
+    Returns per view ``(kernel, group key, scale or None, ky, kx, mass)``, or None for a view with no
+    mass.  ``scale`` is set when the kernel is ``scale * outer(ky, kx)`` (the whole cell at that
+    residual, separable).
     """
     # Eq. 10 (see the module docstring): h_o(u) = [|u_y|, |u_x| < |Delta|/2] [o - u/Delta in A] / |C|,
     # the division by |C| done by _normalised.
-    (oy, ox), (ey, ex), (fy, fx) = o, e, f
-    ry, cy = raster.cell(ey)
-    rx, cx = raster.cell(ex)
-    ky = _fold(raster.pixels(cy), fy, 0)
-    kx = _fold(raster.pixels(cx), fx, 0)
-    key = (round(ey, 9), round(ex, 9), round(fy, 9), round(fx, 9))
+    N = len(offsets)
+    ry, cy = raster.cell(res[:, 0])  # (N, n s): a - o along y, inside the cell
+    rx, cx = raster.cell(res[:, 1])
+    ky = _fold(raster.pixels(cy), rf[:, 0], 1)  # (N, n)
+    kx = _fold(raster.pixels(cx), rf[:, 1], 1)
+    full = ky[:, :, None] * kx[:, None, :]  # the whole cells, (N, n, n)
     # The shapes are convex: a cell whose four corners are inside lies inside.
-    if shape.contains(oy + _CORNERS[:, 0], ox + _CORNERS[:, 1], aperture).all():
-        return np.outer(ky, kx), key, 1.0, ky, kx, float(ky.sum() * kx.sum())
-    # [cell] x [o - u / Delta in A]: the cell clipped by the CoC
-    inside = cy[:, None] & cx[None, :] & shape.contains(oy + ry[:, None], ox + rx[None, :], aperture)
-    k = _fold(_fold(raster.pixels(inside), fy, 0), fx, 1)
-    k[k < 1e-9 * max(k.max(), 1e-300)] = 0.0  # filter round-off, not mass
-    m = k.sum()
-    if m == 0:
-        return None
-    full = np.outer(ky, kx)
+    whole = shape.contains(offsets[:, 0:1] + _CORNERS[:, 0], offsets[:, 1:2] + _CORNERS[:, 1], aperture).all(axis=1)
+    raw: list = [None] * N
+    for n in np.nonzero(whole)[0]:
+        raw[n] = (full[n], _key(res[n], rf[n]), 1.0, ky[n], kx[n], float(ky[n].sum() * kx[n].sum()))
+    clipped = np.nonzero(~whole)[0]
+    chunk = max(1, _CLIP_SAMPLES // (ry.shape[1] ** 2))  # views per pass: bounds the boolean raster's memory
+    for a in range(0, len(clipped), chunk):
+        sel = clipped[a:a + chunk]
+        k = _clipped_cells(offsets[sel], (ry[sel], cy[sel], rx[sel], cx[sel]), rf[sel], raster, (aperture, shape))
+        for n, kn, m, scale in zip(sel, k, *_masses_and_scales(k, full[sel])):
+            if m > 0:
+                raw[n] = (kn, _key(res[n], rf[n]), scale, ky[n], kx[n], m)
+    return raw
+
+
+_CLIP_SAMPLES = 1 << 24  # boolean sub-samples of clipped cells rasterised at once (16 MiB)
+
+
+def _key(e, f) -> tuple:
+    """The group key of a cell drawn at residual ``e`` with read fraction ``f`` (views of equal key share
+    their separable kernel)."""
+    return (round(float(e[0]), 9), round(float(e[1]), 9), round(float(f[0]), 9), round(float(f[1]), 9))
+
+
+def _clipped_cells(offsets, cells, rf, raster: _Raster, aperture) -> np.ndarray:
+    """(M, n, n): the cells of M views crossing the aperture's boundary, clipped by the CoC, reads folded in.
+
+    ``cells = (ry, cy, rx, cx)``: :meth:`_Raster.cell` along y and x; ``aperture = (rho_A, shape)``.
+    """
+    ry, cy, rx, cx = cells
+    aperture, shape = aperture
+    # [cell] x [o - u / Delta in A]
+    inside = cy[:, :, None] & cx[:, None, :] & shape.contains(offsets[:, 0, None, None] + ry[:, :, None],
+                                                               offsets[:, 1, None, None] + rx[:, None, :], aperture)
+    k = _fold(_fold(raster.pixels(inside), rf[:, 0], 1), rf[:, 1], 2)
+    peak = np.maximum(k.max(axis=(1, 2), keepdims=True), 1e-300)
+    k[k < 1e-9 * peak] = 0.0  # filter round-off, not mass
+    return k
+
+
+def _masses_and_scales(k: np.ndarray, full: np.ndarray):
+    """Per clipped cell (M, n, n) its mass and, when it is still proportional to the whole cell ``full``
+    (cells under a pixel), the factor (then it joins the whole cells' group), else None."""
+    M = len(k)
     nz = full > 0
-    scale = None
-    if np.array_equal(k > 0, nz):  # clipped but proportional (cells under a pixel): join the group
-        c = k[nz] / full[nz]
-        if np.allclose(c, c[0], rtol=1e-12, atol=0):
-            scale = float(c[0])
-    return k, key, scale, ky, kx, m
+    masses = k.sum(axis=(1, 2))
+    same = np.equal(k > 0, nz).all(axis=(1, 2))
+    ratio = np.divide(k, full, out=np.zeros_like(k), where=nz)
+    first = ratio.reshape(M, -1)[np.arange(M), nz.reshape(M, -1).argmax(axis=1)][:, None, None]
+    flat = ((np.abs(ratio - first) <= 1e-12 * np.abs(first)) | ~nz).all(axis=(1, 2))
+    scales = [float(c) if ok else None for c, ok in zip(first[:, 0, 0], same & flat & nz.any(axis=(1, 2)))]
+    return [float(m) for m in masses], scales
 
 
 def view_kernels(
@@ -216,7 +252,7 @@ def view_kernels(
     n = 2 * h + 1
     s = kernel_subsamples(ad, supersample, n)
     raster = _Raster((np.arange(n * s) + 0.5) / s - 0.5 - h, n, s, delta)
-    raw = [_view_kernel(o, e, f, raster, aperture, shape) for o, e, f in zip(offsets, res, rf)]
+    raw = _view_kernels(offsets, res, rf, raster, aperture, shape)
     return _normalised(raw, aperture)
 
 

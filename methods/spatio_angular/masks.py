@@ -25,28 +25,61 @@ missing (as in sibr).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lfbench.ops import jit
-from lfbench.ops.defocus import bin_pixel_index
+from lfbench.ops.defocus import bin_order
 from lfbench.ops.forward_warp import warp_disparity
 from lfbench.ops.pyramid import level_shape
 
 
-def view_pixel_index(D, offsets, shifts, focus, aperture, *, bin_px: float = 1.0) -> list[dict[int, np.ndarray]]:
-    """For each view: ``{bin code: flat pixel indices}`` of its warped disparity (:func:`warp_disparity`).
+@dataclass(frozen=True)
+class ViewBins:
+    """Each view's own alpha_d: its pixels sorted by bin code, as one array for all the views.
+
+    View n's pixels of bin c (flat, ascending) are ``orders[n, a:b]`` with ``(a, b) = span(n, c)``, and
+    ``self[n]`` is ``{c: those pixels}`` (only the bins it has).
+    """
+
+    orders: np.ndarray  # (N, H * W) int32
+    starts: list  # per view: int64 array, bin c's pixels at orders[n, starts[c + 1]:starts[c + 2]]
+    by_code: list  # per view: {bin code: its pixels} (views into orders)
+
+    def __len__(self) -> int:
+        return len(self.by_code)
+
+    def __getitem__(self, n: int) -> dict:
+        return self.by_code[n]
+
+    def span(self, n: int, code: int) -> tuple[int, int]:
+        """(a, b): view n's pixels of bin ``code`` are ``orders[n, a:b]`` (a == b: none)."""
+        st = self.starts[n]
+        if code + 2 >= len(st):
+            return 0, 0
+        return int(st[code + 1]), int(st[code + 2])
+
+
+def view_pixel_index(D, offsets, shifts, focus, aperture, *, bin_px: float = 1.0) -> ViewBins:
+    """For each view its pixels by bin code, from its warped disparity (:func:`warp_disparity`).
 
     These are the views' own alpha_d (``masks="warped"``), in the frame of
     the view shifted by the whole pixels ``shifts``: sorted once per view, so
     a bin costs only its pixels.
     """
     D = np.ascontiguousarray(D, dtype=np.float64)
+    offsets, shifts = np.asarray(offsets, np.float64), np.asarray(shifts, np.float64)
+    orders = np.empty((len(offsets), D.size), np.int32)
 
-    def one(oq):
-        return bin_pixel_index(warp_disparity(D, oq[0], oq[1]), focus, aperture, bin_px=bin_px)
+    def one(n):
+        return bin_order(warp_disparity(D, offsets[n], shifts[n]), focus, aperture, orders[n], bin_px=bin_px)
 
     # views are independent: on lfbench.ops.jit's threads when compiled (the same lists in the same order)
-    return jit.map_threads(one, list(zip(np.asarray(offsets, np.float64), np.asarray(shifts, np.float64))))
+    starts = jit.map_threads(one, list(range(len(offsets))))
+    by_code = [{c: orders[n, st[c + 1]:st[c + 2]] for c in range(len(st) - 2) if st[c + 2] > st[c + 1]}
+               for n, st in enumerate(starts)]
+    return ViewBins(orders, starts, by_code)
 
 
 def level_pixels(idx: np.ndarray, shape: tuple[int, int], lvl: int):

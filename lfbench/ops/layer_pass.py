@@ -1,0 +1,225 @@
+"""Eq. 11 of every bin at one pyramid level in one compiled pass: all (bin, view) pairs, threads over rows.
+
+The layered filters blur each disparity bin in each view:
+``I^n += (I^{d_F}_o x alpha_o) * h^d_o`` and ``I^d += alpha_o * h^d_o``
+(Alain & Smolic 2021, Eq. 11; Algorithm 1, lines 18-21).  Done bin by bin
+and view by view (:func:`lfbench.ops.masked_blur.blur_sparse`) that is one
+compiled call per pair - 16 bins x 21 views = 336 calls per refocus of a
+5x5 grid on a disparity ramp - each dispatched to the thread pool, into a
+crop that is then added into the level's sums.
+
+Here a level's pairs are listed first (:meth:`ScatterPass.add_bin`: which
+view, which of its pixels - its own alpha_d, binary, as the sorted pixel
+lists of :func:`lfbench.ops.defocus.bin_order` - how far they move, the
+kernel's taps and the side), and :meth:`ScatterPass.run` makes one call per
+thread: each thread walks every pair for its band of output rows (a binary
+search finds the pixels whose taps reach the band) and adds straight into
+the two sides' full-resolution sums.  No Python loop over bins or views,
+no crops, no gathered arrays.
+
+Each output element gets the same additions in the same order as bin after
+bin with :func:`blur_sparse` (the pairs in bin order, views in order,
+pixels ascending, taps in row-major order), except that a bin's terms are
+not summed apart before they join the level's sums: equal to float32
+rounding (tested), and bit-identical whatever the thread count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lfbench.ops import jit
+
+#: Columns of a pair in the job table.
+_VIEW, _SIDE, _FIRST, _END, _DY, _DX, _K0, _KN = range(8)
+
+#: Runs of at least this many consecutive pixels of a pair in a row are convolved along the row (each
+#: output summed in registers, then one addition per kernel row); shorter ones are scattered tap by tap.
+RUN_MIN = 4
+
+
+@jit.compiled
+def _first_at_least(order, a, b, value):
+    """The first i in [a, b) with ``order[i] >= value`` (``order`` ascending there), else b."""
+    while a < b:
+        m = (a + b) // 2
+        if order[m] < value:
+            a = m + 1
+        else:
+            b = m
+    return a
+
+
+@jit.compiled
+def _scatter_pixel(sums, src, at, kern, band):
+    """One pixel ``at = (n, p, y0, x0, W)`` (view n's flat pixel p, drawn at (y0, x0)) through the non-zero
+    taps of the dense kernel ``kern`` (nk x nk, flat) into the rows ``band``."""
+    num, den = sums
+    views = src
+    n, p, y0, x0, W = at
+    r0, r1 = band
+    nk = int(np.sqrt(kern.size) + 0.5)
+    h = nk // 2
+    v0, v1, v2 = views[n, 3 * p], views[n, 3 * p + 1], views[n, 3 * p + 2]
+    for u in range(nk):
+        yy = y0 + u - h
+        if yy < r0 or yy >= r1:
+            continue
+        for v in range(nk):
+            w = kern[u * nk + v]
+            xx = x0 + v - h
+            if w != 0 and 0 <= xx < W:
+                q = yy * W + xx
+                num[3 * q] += w * v0
+                num[3 * q + 1] += w * v1
+                num[3 * q + 2] += w * v2
+                den[q] += w
+
+
+@jit.compiled
+def _axpy(dst, w, src):
+    """``dst += w src`` (equal lengths)."""
+    for i in range(dst.size):
+        dst[i] += w * src[i]
+
+
+@jit.compiled
+def _add(dst, w):
+    """``dst += w``."""
+    for i in range(dst.size):
+        dst[i] += w
+
+
+@jit.compiled
+def _convolve_run(sums, src, at, kern, band):
+    """A run of pixels of one row, ``at = (n, p, y0, x0, L, W)``: view n's flat pixels p .. p + L - 1,
+    drawn at (y0, x0 .. x0 + L - 1), through the non-zero taps of the dense kernel ``kern`` tap by tap:
+    each tap one contiguous multiply-add over the run (no dependence between its elements)."""
+    num, den = sums
+    views = src
+    n, p, y0, x0, L, W = at
+    r0, r1 = band
+    nk = int(np.sqrt(kern.size) + 0.5)
+    h = nk // 2
+    row = views[n]
+    for u in range(nk):
+        yy = y0 + u - h
+        if yy < r0 or yy >= r1:
+            continue
+        for v in range(nk):
+            w = kern[u * nk + v]
+            if w == 0:
+                continue
+            # out(y0 + u - h, x0 + x + v - h) += w M(x) for the x whose target lies in the image
+            xa = max(0, h - v - x0)
+            xb = min(L, W - (x0 + v - h))
+            if xa >= xb:
+                continue
+            q = yy * W + x0 + v - h
+            _axpy(num[3 * (q + xa):3 * (q + xb)], w, row[3 * (p + xa):3 * (p + xb)])
+            _add(den[q + xa:q + xb], w)
+
+
+@jit.compiled
+def _pass(sums, src, W, jobs, kern, band):
+    """Every pair of ``jobs`` for the output rows ``band = (r0, r1)``.
+
+    ``sums = (num_bg, den_bg, num_fg, den_fg)``: (3 H W,) and (H W,) float32 (flat), added to;
+    ``src = (views (N, 3 H W) float32, orders (N, H W) int32)``; ``kern``: the pairs' dense kernels,
+    flat float32.  A pixel that its move takes outside the image is not read; taps outside it are dropped.
+    """
+    num_b, den_b, num_f, den_f = sums
+    views, orders = src
+    r0, r1 = band
+    H = den_b.shape[0] // W
+    for j in range(jobs.shape[0]):
+        n, side = jobs[j, _VIEW], jobs[j, _SIDE]
+        dy, dx = jobs[j, _DY], jobs[j, _DX]
+        k = kern[jobs[j, _K0]:jobs[j, _K0] + jobs[j, _KN] * jobs[j, _KN]]
+        h = jobs[j, _KN] // 2
+        # the pixels whose rows y + dy + (u - h) can fall in [r0, r1)
+        lo = max(r0 - dy - h, 0)
+        hi = min(r1 - dy + h, H)
+        if lo >= hi:
+            continue
+        row = orders[n]
+        i = _first_at_least(row, jobs[j, _FIRST], jobs[j, _END], lo * W)
+        end = _first_at_least(row, i, jobs[j, _END], hi * W)
+        out = (num_f, den_f) if side > 0 else (num_b, den_b)
+        while i < end:
+            p = row[i]
+            y = p // W
+            e = i + 1  # the run of consecutive pixels in row y
+            while e < end and row[e] == row[e - 1] + 1 and row[e] - y * W < W:
+                e += 1
+            y0 = y + dy
+            xs = p - y * W
+            i_next = e
+            if 0 <= y0 < H:
+                # moved outside the image: not read
+                xa = max(xs, -dx)
+                xb = min(xs + (e - i) - 1, W - 1 - dx)
+                if xb - xa + 1 >= RUN_MIN:
+                    _convolve_run(out, views, (n, y * W + xa, y0, xa + dx, xb - xa + 1, W), k, (r0, r1))
+                else:
+                    for x in range(xa, xb + 1):
+                        _scatter_pixel(out, views, (n, y * W + x, y0, x + dx, W), k, (r0, r1))
+            i = i_next
+
+
+class ScatterPass:
+    """The (bin, view) pairs of one level whose kernels scatter straight through their taps, run in one pass.
+
+    ``views`` (N, H, W, 3) float32: the level's (shifted) views; ``bins``: each view's own pixels by bin
+    code, an object with ``orders`` ((N, H W) int32, each row sorted by code, ascending within a code) and
+    ``span(n, code) -> (a, b)`` (view n's pixels of the bin are ``orders[n, a:b]``; the filter's
+    ``ViewBins``).  Their alpha_d are binary (weight 1).
+    """
+
+    def __init__(self, views: np.ndarray, bins):
+        if not jit.enabled():
+            raise RuntimeError("ScatterPass needs the compiled kernels (numba, LFBENCH_JIT not 0)")
+        self.views, self.bins = views, bins
+        self._jobs: list = []
+        self._kernels: list = []  # dense, flat float32
+        self._nk = 0
+        self.work = 0  # pixel-taps listed
+
+    def __len__(self) -> int:
+        return len(self._jobs)
+
+    def add_bin(self, side: int, code: int, kernels: list, moves: np.ndarray) -> None:
+        """Bin ``code`` on ``side`` (-1 background, +1 foreground) in every view n with a kernel: its pixels
+        moved by ``moves[n]`` = (dy, dx) whole pixels and spread through the non-zero taps of ``kernels[n]``
+        (centred, odd side; None: no mass): ``out(x + move + u) += h(u) (I(x), 1)``."""
+        for n, k in enumerate(kernels):
+            if k is None:
+                continue
+            a, b = self.bins.span(n, code)
+            if a == b:
+                continue
+            nnz = int(np.count_nonzero(k > 0))
+            if nnz == 0:
+                continue
+            kk = np.where(k > 0, k, 0).astype(np.float32).ravel()
+            self._kernels.append(kk)
+            self._jobs.append((n, 1 if side > 0 else -1, a, b, int(moves[n, 0]), int(moves[n, 1]), self._nk, k.shape[0]))
+            self._nk += kk.size
+            self.work += (b - a) * nnz
+
+    def run(self, sums_bg: tuple[np.ndarray, np.ndarray], sums_fg: tuple[np.ndarray, np.ndarray]) -> None:
+        """Add every listed pair into the sides' full-resolution ``(numerator (H, W, 3), denominator (H, W))``."""
+        if not self._jobs:
+            return
+        N, H, W, _ = self.views.shape
+        jobs = np.array(self._jobs, np.int64)
+        kern = np.concatenate(self._kernels)
+        sums = (sums_bg[0].reshape(-1), sums_bg[1].reshape(-1), sums_fg[0].reshape(-1), sums_fg[1].reshape(-1))
+        src = (self.views.reshape(N, H * W * 3), self.bins.orders)
+        parts = min(jit.threads(), max(1, H // 16))
+        if parts == 1 or self.work < jit.PARALLEL_MIN_WORK:
+            _pass(sums, src, W, jobs, kern, (0, H))
+            return
+        bounds = np.linspace(0, H, parts + 1).round().astype(np.int64)
+        jit.map_threads(lambda p: _pass(sums, src, W, jobs, kern, (int(bounds[p]), int(bounds[p + 1]))),
+                        list(range(parts)))

@@ -1,0 +1,122 @@
+"""One compiled pass for a level's (bin, view) pairs (lfbench/ops/layer_pass.py) against a plain np.add.at scatter."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lfbench.ops import jit, layer_pass
+from lfbench.ops.defocus import bin_order
+from lfbench_methods.spatio_angular.masks import ViewBins
+
+pytestmark = pytest.mark.skipif(not jit.enabled(), reason="the pass is compiled (numba) only")
+
+H, W, N = 61, 73, 4
+FOCUS, APERTURE = 0.0, 1.0
+
+
+def _view_bins(rng) -> tuple[ViewBins, list[np.ndarray]]:
+    """Each view's pixels by bin: a disparity ramp along x (runs of consecutive pixels) with 10 % of the
+    pixels set at random (isolated pixels and short runs), binned as the filter bins them."""
+    orders = np.empty((N, H * W), np.int32)
+    starts, codes = [], []
+    for n in range(N):
+        D = np.broadcast_to(np.linspace(-3, 3, W), (H, W)).copy() + 0.3 * n
+        salt = rng.random((H, W)) < 0.1
+        D[salt] = rng.uniform(-3, 3, int(salt.sum()))
+        starts.append(bin_order(D, FOCUS, APERTURE, orders[n]))
+    for n, st in enumerate(starts):
+        codes.append({c: orders[n, st[c + 1]:st[c + 2]] for c in range(len(st) - 2) if st[c + 2] > st[c + 1]})
+    return ViewBins(orders, starts, codes), codes
+
+
+def _kernel(rng):
+    """A centred kernel of odd side 1..7 with some zero taps, or None (a view without mass)."""
+    if rng.random() < 0.1:
+        return None
+    n = int(rng.choice([1, 3, 5, 7]))
+    k = rng.random((n, n)) * (rng.random((n, n)) > 0.3)
+    k[n // 2, n // 2] = 0.5
+    return k
+
+
+def _reference(views, pairs):
+    """sum over pairs: out(x + move + u) += k(u) (I(x), 1), a pixel moved outside the image not read."""
+    out = {s: np.zeros((H * W, 4)) for s in (-1, 1)}
+    for side, pix, kernels, moves in pairs:
+        for n, k in enumerate(kernels):
+            idx = pix[n]
+            if k is None or len(idx) == 0:
+                continue
+            y, x = idx // W + moves[n, 0], idx % W + moves[n, 1]
+            ok = (y >= 0) & (y < H) & (x >= 0) & (x < W)
+            vals = np.concatenate([views[n].reshape(-1, 3)[idx[ok]], np.ones((int(ok.sum()), 1))], axis=1)
+            h = k.shape[0] // 2
+            for ty, tx in np.argwhere(k > 0):
+                yy, xx = y[ok] + ty - h, x[ok] + tx - h
+                inb = (yy >= 0) & (yy < H) & (xx >= 0) & (xx < W)
+                np.add.at(out[side], yy[inb] * W + xx[inb], k[ty, tx] * vals[inb])
+    return out
+
+
+def _pairs(rng, codes):
+    all_codes = sorted({c for d in codes for c in d})
+    pairs = []
+    for c in all_codes:
+        kernels = [_kernel(rng) for _ in range(N)]
+        moves = rng.integers(-9, 10, (N, 2))  # some pixels leave the image
+        pairs.append((1 if c % 2 else -1, c, [d.get(c, np.zeros(0, np.int32)) for d in codes], kernels, moves))
+    return pairs
+
+
+def _run(views, bins, pairs):
+    one = layer_pass.ScatterPass(views, bins)
+    for side, code, _, kernels, moves in pairs:
+        one.add_bin(side, code, kernels, moves)
+    bg = (np.zeros((H, W, 3), np.float32), np.zeros((H, W), np.float32))
+    fg = (np.zeros((H, W, 3), np.float32), np.zeros((H, W), np.float32))
+    one.run(bg, fg)
+    return bg, fg
+
+
+def test_pass_equals_a_plain_scatter():
+    rng = np.random.default_rng(3)
+    views = rng.random((N, H, W, 3)).astype(np.float32)
+    bins, codes = _view_bins(rng)
+    pairs = _pairs(rng, codes)
+    bg, fg = _run(views, bins, pairs)
+    ref = _reference(views, [(s, p, k, m) for s, _, p, k, m in pairs])
+    for (num, den), side in ((bg, -1), (fg, 1)):
+        r = ref[side].reshape(H, W, 4)
+        assert r[..., 3].max() > 1  # several pairs overlap
+        assert np.abs(num - r[..., :3]).max() <= 1e-5 * r[..., :3].max()
+        assert np.abs(den - r[..., 3]).max() <= 1e-5 * r[..., 3].max()
+
+
+def test_pass_is_bit_identical_whatever_the_threads(monkeypatch):
+    rng = np.random.default_rng(5)
+    views = rng.random((N, H, W, 3)).astype(np.float32)
+    bins, codes = _view_bins(rng)
+    pairs = _pairs(rng, codes)
+    monkeypatch.setattr(jit, "PARALLEL_MIN_WORK", 0)
+    outs = []
+    for n in (1, 2, 3):
+        monkeypatch.setattr(jit, "threads", lambda n=n: n)
+        outs.append(_run(views, bins, pairs))
+    for o in outs[1:]:
+        for a, b in zip(o, outs[0]):
+            assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert outs[0][0][1].any() and outs[0][1][1].any()
+
+
+def test_bin_order_compiled_equals_numpy_reference(reference):
+    rng = np.random.default_rng(6)
+    D = rng.uniform(-4, 4, (37, 29))
+    D[:, :10] = 0.05  # in focus: code -1 first
+    got = np.empty(D.size, np.int32)
+    st = bin_order(D, 0.0, 2.0, got, bin_px=0.5)
+    with reference:
+        ref = np.empty(D.size, np.int32)
+        st_ref = bin_order(D, 0.0, 2.0, ref, bin_px=0.5)
+    assert np.array_equal(got, ref) and np.array_equal(st, st_ref)
+    assert st[1] == int((np.abs(D) <= 0.25).sum()) >= 370  # the in-focus pixels (Eq. 8: |D - d_F| <= 1/4) first
