@@ -1,4 +1,5 @@
-"""Shift-and-sum in one Dr.Jit kernel (lfbench.ops.drjit_sum, sas backend="drjit") against the numpy path.
+"""Shift-and-sum in one Dr.Jit kernel (lfbench.ops.drjit_sum, sas backend="drjit") and the filter's one pass
+(lfbench.ops.drjit_layers, spatio_angular backend="drjit") against the numpy path.
 
 On this machine the kernels run on Dr.Jit's LLVM backend (the CPU; .ci/bootstrap installs the
 libLLVM it needs); the CUDA test runs only where a GPU is present.
@@ -120,4 +121,46 @@ def test_sas_on_cuda_equals_numpy(monkeypatch):
         warnings.simplefilter("ignore")
         want = lfbench.refocus(lf, "sas", focus=0.41, aperture=2.0)
         got = lfbench.refocus(lf, "sas", focus=0.41, aperture=2.0, backend="drjit")
+    assert np.abs(got - want).max() <= 1e-4
+
+
+# ---------------------------------------------------------------- the filter's one pass on Dr.Jit
+def _filter_fields():
+    from lfbench.evaluate.bench import ramp_lightfield, two_plane_lightfield
+
+    return {"two planes": two_plane_lightfield(5, 96, 2), "ramp": ramp_lightfield(5, 96, 2)}
+
+
+@pytest.mark.parametrize("method", ["spatio_angular", "spatio_angular_ms"])
+@pytest.mark.parametrize("field", ["two planes", "ramp"])
+def test_filter_on_drjit_equals_numpy(method, field):
+    """DISPBLUR's one pass on Dr.Jit's LLVM backend (lfbench.ops.drjit_layers) against the numba pass."""
+    lf = _filter_fields()[field]
+    extra = {"max_cell_px": 1.5} if method == "spatio_angular_ms" else {}  # levels above 0 too (numpy there)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        want = lfbench.refocus(lf, method, focus=0.41, aperture=2.0, **extra)
+        got = lfbench.refocus(lf, method, focus=0.41, aperture=2.0, backend="drjit", **extra)
+    assert np.abs(got - want).max() <= 1e-4
+    assert np.abs(got - lfbench.refocus(lf, "sas", focus=0.41, aperture=2.0)).max() > 0.01  # a filtered image
+
+
+def test_filter_on_drjit_needs_the_own_binary_masks():
+    lf = plane_lightfield(S=3, T=3, H=24, W=24, d=0.5)
+    with pytest.raises(ValueError, match="backend='drjit' .* masks='warped' and mask_interpolation='nearest'"):
+        lfbench.refocus(lf, "spatio_angular", focus=0.0, aperture=1.0, backend="drjit", masks="centre")
+    with pytest.raises(ValueError, match="backend"):
+        lfbench.refocus(lf, "spatio_angular", focus=0.0, aperture=1.0, backend="opencl")
+
+
+def test_filter_on_cuda_equals_numpy(monkeypatch):
+    state = drjit_sum.variants()["cuda"]
+    if state != "ok":
+        pytest.skip(f"no CUDA GPU for Dr.Jit's CUDA backend ({state})")
+    monkeypatch.setenv(drjit_sum.ENV, "cuda")
+    lf = _filter_fields()["ramp"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        want = lfbench.refocus(lf, "spatio_angular", focus=0.41, aperture=2.0)
+        got = lfbench.refocus(lf, "spatio_angular", focus=0.41, aperture=2.0, backend="drjit")
     assert np.abs(got - want).max() <= 1e-4

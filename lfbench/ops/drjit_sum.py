@@ -33,7 +33,7 @@ VARIANTS = ("llvm", "cuda")
 ENV = "LFBENCH_DRJIT"
 
 
-def _module(variant: str):
+def array_module(variant: str):
     """The Dr.Jit array module of `variant` (``drjit.llvm`` or ``drjit.cuda``), usable here, or an ImportError."""
     point_drjit_at_llvm()
     import drjit as dr
@@ -56,7 +56,7 @@ def variants() -> dict[str, str]:
     out = {}
     for v in VARIANTS:
         try:
-            _module(v)
+            array_module(v)
             out[v] = "ok"
         except Exception as e:  # ImportError, RuntimeError from a backend that fails to start
             out[v] = f"{type(e).__name__}: {e}"
@@ -111,7 +111,7 @@ def shift_mean(views: np.ndarray, index: np.ndarray, shifts: np.ndarray, *, inte
         raise ValueError(f"index and shifts must name 1 or more of the {V} views, got {len(index)} and {len(shifts)}")
     ty = [_taps(dy, interpolation) for dy in shifts[:, 0]]
     tx = [_taps(dx, interpolation) for dx in shifts[:, 1]]
-    m = _module(backend())
+    m = array_module(backend())
     table = (m.UInt32(index.astype(np.uint32)),
              m.Int32(np.array([t[0] for t in ty], np.int32)), m.Float(np.array([t[1] for t in ty], np.float32)),
              m.Float(np.array([t[2] for t in ty], np.float32)),

@@ -30,6 +30,8 @@ import numpy as np
 
 from lfbench.ops import jit
 
+BACKENDS = ("numba", "drjit")  # where ScatterPass.run adds the pairs up
+
 #: Columns of a pair in the job table.
 _VIEW, _SIDE, _FIRST, _END, _DY, _DX, _K0, _KN = range(8)
 
@@ -176,10 +178,12 @@ class ScatterPass:
     ``ViewBins``).  Their alpha_d are binary (weight 1).
     """
 
-    def __init__(self, views: np.ndarray, bins):
-        if not jit.enabled():
+    def __init__(self, views: np.ndarray, bins, backend: str = "numba"):
+        if backend not in BACKENDS:
+            raise ValueError(f"ScatterPass backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+        if backend == "numba" and not jit.enabled():
             raise RuntimeError("ScatterPass needs the compiled kernels (numba, LFBENCH_JIT not 0)")
-        self.views, self.bins = views, bins
+        self.views, self.bins, self.backend = views, bins, backend
         self._jobs: list = []
         self._kernels: list = []  # dense, flat float32
         self._nk = 0
@@ -214,6 +218,12 @@ class ScatterPass:
         N, H, W, _ = self.views.shape
         jobs = np.array(self._jobs, np.int64)
         kern = np.concatenate(self._kernels)
+        if self.backend == "drjit":  # the same pairs on Dr.Jit (lfbench.ops.drjit_layers)
+            from lfbench.ops.drjit_layers import scatter_pairs
+
+            for acc, add in zip((*sums_bg, *sums_fg), scatter_pairs(self.views, self.bins.orders, jobs, kern)):
+                acc += add
+            return
         sums = (sums_bg[0].reshape(-1), sums_bg[1].reshape(-1), sums_fg[0].reshape(-1), sums_fg[1].reshape(-1))
         src = (self.views.reshape(N, H * W * 3), self.bins.orders)
         parts = min(jit.threads(), max(1, H // 16))

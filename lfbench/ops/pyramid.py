@@ -39,11 +39,22 @@ def downsample(a: np.ndarray, levels: int = 1) -> np.ndarray:
 
 
 def downsample_mask(mask: np.ndarray, box: tuple[int, int, int, int], level: int):
-    """A binary ``(H, W)`` mask and its bounding box at ``level``: box averages (soft), the box's ends rounded outwards."""
-    soft = downsample(mask.astype(np.float32)[..., None], level)[..., 0]
+    """A binary ``(H, W)`` mask and its bounding box at ``level``: box averages (soft), the box's ends rounded outwards.
+
+    Only the box, grown to whole level pixels, is averaged (outside it the mask is 0 at every level):
+    a level pixel is the mean of its own 2^l x 2^l block, so the crop gives the same values as the whole
+    image wherever the grown box needs no edge padding (else the whole image is averaged).
+    """
     r0, r1, c0, c1 = box
     s = 2**level
-    return soft, (r0 // s, -(-r1 // s), c0 // s, -(-c1 // s))
+    lbox = (r0 // s, -(-r1 // s), c0 // s, -(-c1 // s))
+    H, W = mask.shape
+    R0, R1, C0, C1 = lbox
+    if level > 0 and R1 * s <= H and C1 * s <= W:
+        soft = np.zeros(level_shape((H, W), level), np.float32)
+        soft[R0:R1, C0:C1] = downsample(mask[R0 * s:R1 * s, C0 * s:C1 * s].astype(np.float32)[..., None], level)[..., 0]
+        return soft, lbox
+    return downsample(mask.astype(np.float32)[..., None], level)[..., 0], lbox
 
 
 def _up_table(m: int, n: int, s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

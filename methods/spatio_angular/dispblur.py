@@ -59,7 +59,9 @@ def dispblur(shifted: ShiftedViews, bins: list[Bin], settings: BlurSettings, vie
     """
     pyramid = Pyramid(shifted.views)
     aligned = view_pixels is not None and settings.mask_interpolation == "nearest"
-    one_pass = ScatterPass(shifted.views, view_pixels) if aligned and jit.enabled() else None
+    one_pass = None
+    if aligned and (settings.backend == "drjit" or jit.enabled()):
+        one_pass = ScatterPass(shifted.views, view_pixels, "drjit" if settings.backend == "drjit" else "numba")
     sums = LayerSums()
     for b in bins:
         lvl = settings.level(b.delta)

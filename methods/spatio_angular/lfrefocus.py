@@ -34,7 +34,7 @@ def lf_refocus(lf, request, params, *, multiscale: bool = False) -> np.ndarray:
         settings = BlurSettings(
             rho_A, shape, params.supersample, params.mask_interpolation, params.interpolation,
             max_cell_px=params.max_cell_px if multiscale else None,
-            max_level=max_level_for((H, W)) if multiscale else 0,
+            max_level=max_level_for((H, W)) if multiscale else 0, backend=params.backend,
         )
         # Eq. 11 sums over the views, so groups of views (each with its rows of the kernels made for
         # all) give the same image with a bounded memory: all at once up to VIEW_GROUP_BYTES.

@@ -11,6 +11,7 @@ from lfbench.ops.shift import BORDERS
 
 READS = ("bilinear", "nearest")  # the reads the kernels implement (.kernels.copy_residuals)
 MASKS = ("warped", "centre")
+BACKENDS = ("numpy", "drjit")  # where DISPBLUR's level-0 one pass runs (numpy = the compiled numba pass)
 
 
 @dataclass(frozen=True)
@@ -37,17 +38,31 @@ class SpatioAngularParams(LayeredParams):
         measured difference in :mod:`.masks`).  With ``"warped"`` the masks
         are the views' own, binary; ``mask_interpolation="bilinear"`` then
         only selects the dense code path.
+    backend : {"numpy", "drjit"}
+        Where DISPBLUR's level-0 bins are summed (Eq. 11, every bin and view
+        in one pass): ``numpy`` (default) the compiled numba pass
+        (:mod:`lfbench.ops.layer_pass`), ``drjit`` the same pass in Dr.Jit
+        (:mod:`lfbench.ops.drjit_layers`: its LLVM backend on the CPU, CUDA on
+        a GPU; needs ``masks="warped"`` and ``mask_interpolation="nearest"``).
+        The binning, kernels, masks and Eq. 12 stay numpy; the images agree to
+        float32 rounding.
     """
 
     interpolation: str = "bilinear"
     border: str = "edge"
     masks: str = "warped"
+    backend: str = "numpy"
 
     def __post_init__(self):
         super().__post_init__()
         choice("interpolation", self.interpolation, READS)
         choice("border", self.border, BORDERS)
         choice("masks", self.masks, MASKS)
+        choice("backend", self.backend, BACKENDS)
+        if self.backend == "drjit" and (self.masks != "warped" or self.mask_interpolation != "nearest"):
+            raise ValueError("backend='drjit' runs DISPBLUR's one pass over the views' own binary masks: it needs "
+                             f"masks='warped' and mask_interpolation='nearest', got masks={self.masks!r}, "
+                             f"mask_interpolation={self.mask_interpolation!r}")
 
 
 @dataclass(frozen=True)

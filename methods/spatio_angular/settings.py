@@ -20,6 +20,7 @@ class BlurSettings:
     read: str  # "bilinear" or "nearest": how a view's content is read at its copy's sub-pixel position
     max_cell_px: float | None = None  # multi-scale: largest cell at any level; None = single scale
     max_level: int = 0
+    backend: str = "numpy"  # "drjit": the level-0 one pass on Dr.Jit (lfbench.ops.drjit_layers)
 
     def level(self, delta: float) -> int:
         """Pyramid level of a bin of d - d_F = ``delta``: the bound is on each view's cell, |Delta| px wide."""
