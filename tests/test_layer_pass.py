@@ -120,3 +120,43 @@ def test_bin_order_compiled_equals_numpy_reference(reference):
         st_ref = bin_order(D, 0.0, 2.0, ref, bin_px=0.5)
     assert np.array_equal(got, ref) and np.array_equal(st, st_ref)
     assert st[1] == int((np.abs(D) <= 0.25).sum()) >= 370  # the in-focus pixels (Eq. 8: |D - d_F| <= 1/4) first
+
+
+def test_value_pass_equals_a_plain_scatter(monkeypatch):
+    """Given values (the multi-scale filter's aligned level pixels): rows of runs and single pixels, some
+    outside the level image, moved, through kernels of several sizes; on one thread and on the row split."""
+    rng = np.random.default_rng(7)
+    h, w = 40, 52
+    jobs = []
+    for side in (-1, 1, -1):
+        y, x = np.nonzero(rng.random((h + 6, w + 6)) < 0.6)  # rows of runs, y sorted and x ascending
+        y, x = y - 3, x - 3  # some outside the image
+        vals = rng.random((len(y), 4)).astype(np.float32)
+        k = _kernel(rng)
+        k = k if k is not None else np.ones((3, 3))
+        jobs.append((side, (y, x, vals), k, rng.integers(-5, 6, 2)))
+    ref = {s: np.zeros((h * w, 4)) for s in (-1, 1)}
+    for side, (y, x, vals), k, move in jobs:
+        yy0, xx0 = y + move[0], x + move[1]
+        ok = (yy0 >= 0) & (yy0 < h) & (xx0 >= 0) & (xx0 < w)  # moved outside: not read
+        hk = k.shape[0] // 2
+        for ty, tx in np.argwhere(k > 0):
+            yy, xx = yy0[ok] + ty - hk, xx0[ok] + tx - hk
+            inb = (yy >= 0) & (yy < h) & (xx >= 0) & (xx < w)
+            np.add.at(ref[side], yy[inb] * w + xx[inb], k[ty, tx] * vals[ok][inb])
+    monkeypatch.setattr(jit, "PARALLEL_MIN_WORK", 0)
+    outs = []
+    for n in (1, 2):
+        monkeypatch.setattr(jit, "threads", lambda n=n: n)
+        one = layer_pass.ValuePass((h, w))
+        for side, pixels, k, move in jobs:
+            one.add(side, pixels, k, move)
+        bg = (np.zeros((h, w, 3), np.float32), np.zeros((h, w), np.float32))
+        fg = (np.zeros((h, w, 3), np.float32), np.zeros((h, w), np.float32))
+        one.run(bg, fg)
+        outs.append((bg, fg))
+        for (num, den), side in ((bg, -1), (fg, 1)):
+            r = ref[side].reshape(h, w, 4)
+            assert np.abs(num - r[..., :3]).max() <= 1e-5 * r.max() and np.abs(den - r[..., 3]).max() <= 1e-5 * r.max()
+    for a, b in zip(outs[0], outs[1]):
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])

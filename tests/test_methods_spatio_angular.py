@@ -436,11 +436,14 @@ def test_filters_refuse_reads_they_do_not_implement(method, interpolation):
 
 @pytest.mark.parametrize("focus", [8.0, -8.0])
 def test_fft_and_dense_paths_agree_with_sparse(focus):
-    """Cells of 8 px (FFT path) on a 3x3 grid; the bilinear-mask (dense) path must give the same disk."""
+    """Cells of 8 px on a 3x3 grid: the sparse path (the one compiled pass, float32 sums) and the
+    bilinear-mask dense path (FFT, float64) must give the same disk.  To 1e-5: at the point's own pixel
+    Eq. 12 gives (1 - alpha_f) I + alpha_f F with alpha_f the foreground's coverage, a float32 sum of
+    ~700 kernel taps (0.9999979 against the FFT's 1.0), and I = 1 there."""
     lf = point_lightfield(S=3, H=64, d=0.0)
     a = refocus_quiet(lf, "spatio_angular", focus=focus, aperture=1.0)[..., 0]
     b = refocus_quiet(lf, "spatio_angular", focus=focus, aperture=1.0, mask_interpolation="bilinear")[..., 0]
-    assert np.abs(a - b).max() < 1e-6
+    assert np.abs(a - b).max() < 1e-5
     yy, xx = np.mgrid[:64, :64]
     r = np.hypot(yy - 32, xx - 32)
     assert abs(a.sum() - 1) < 0.01

@@ -17,6 +17,11 @@ search finds the pixels whose taps reach the band) and adds straight into
 the two sides' full-resolution sums.  No Python loop over bins or views,
 no crops, no gathered arrays.
 
+The multi-scale filter's bins above level 0 bring their own values (each
+view's pixels moved to their exact place and box-averaged to the level:
+premultiplied colour and alpha) and go through :class:`ValuePass`, one per
+level, the same way.
+
 Each output element gets the same additions in the same order as bin after
 bin with :func:`blur_sparse` (the pairs in bin order, views in order,
 pixels ascending, taps in row-major order), except that a bin's terms are
@@ -34,6 +39,12 @@ BACKENDS = ("numba", "drjit")  # where ScatterPass.run adds the pairs up
 
 #: Columns of a pair in the job table.
 _VIEW, _SIDE, _FIRST, _END, _DY, _DX, _K0, _KN = range(8)
+
+#: Kernels of at most this many non-zero taps go through the pass.  Its cost grows with the taps (a
+#: run's multiply-adds tap by tap); a separable convolution's with their square root, and measured
+#: (3x3x512 two planes, single scale) the pass is 3.6x faster at cells of 8 px (100 taps), 2.5x at 16 px
+#: and level at 24 px (700 taps).
+MAX_TAPS = 400
 
 #: Runs of at least this many consecutive pixels of a pair in a row are convolved along the row (each
 #: output summed in registers, then one addition per kernel row); shorter ones are scattered tap by tap.
@@ -167,6 +178,118 @@ def _pass(sums, src, W, jobs, kern, band):
                     for x in range(xa, xb + 1):
                         _scatter_pixel(out, views, (n, y * W + x, y0, x + dx, W), k, (r0, r1))
             i = i_next
+
+
+@jit.compiled
+def _values_run(sums, vals, at, kern, band):
+    """A run of given values ``vals[i .. i + L - 1]`` ((K, 4): premultiplied colour, alpha) drawn at (y0, x0 ..
+    x0 + L - 1), ``at = (i, y0, x0, L, W)``, through the non-zero taps of ``kern`` into the rows ``band``."""
+    num, den = sums
+    i, y0, x0, L, W = at
+    r0, r1 = band
+    nk = int(np.sqrt(kern.size) + 0.5)
+    h = nk // 2
+    for u in range(nk):
+        yy = y0 + u - h
+        if yy < r0 or yy >= r1:
+            continue
+        for v in range(nk):
+            w = kern[u * nk + v]
+            if w == 0:
+                continue
+            xa = max(0, h - v - x0)
+            xb = min(L, W - (x0 + v - h))
+            if xa >= xb:
+                continue
+            q = yy * W + x0 + v - h
+            for x in range(xa, xb):
+                num[3 * (q + x)] += w * vals[i + x, 0]
+                num[3 * (q + x) + 1] += w * vals[i + x, 1]
+                num[3 * (q + x) + 2] += w * vals[i + x, 2]
+                den[q + x] += w * vals[i + x, 3]
+
+
+@jit.compiled
+def _values_pass(sums, src, shape, jobs, kern, band):
+    """Every job of :class:`ValuePass` for the output rows ``band``: ``src = (ys, xs, vals)`` concatenated
+    (each job's pixels y sorted, x ascending within a row); ``jobs`` columns side, first, end, dy, dx, k0, nk."""
+    num_b, den_b, num_f, den_f = sums
+    ys, xs, vals = src
+    H, W = shape
+    r0, r1 = band
+    for j in range(jobs.shape[0]):
+        side, first, end = jobs[j, 0], jobs[j, 1], jobs[j, 2]
+        dy, dx, k0, nk = jobs[j, 3], jobs[j, 4], jobs[j, 5], jobs[j, 6]
+        k = kern[k0:k0 + nk * nk]
+        h = nk // 2
+        i = _first_at_least(ys, first, end, r0 - dy - h)
+        stop = _first_at_least(ys, i, end, r1 - dy + h)
+        out = (num_f, den_f) if side > 0 else (num_b, den_b)
+        while i < stop:
+            y = ys[i]
+            e = i + 1  # the run of consecutive pixels in row y
+            while e < stop and ys[e] == y and xs[e] == xs[e - 1] + 1:
+                e += 1
+            y0 = y + dy
+            if 0 <= y0 < H:
+                xa = max(xs[i], -dx)  # moved outside the image: not read
+                xb = min(xs[e - 1], W - 1 - dx)
+                if xa <= xb:
+                    _values_run(out, vals, (i + xa - xs[i], y0, xa + dx, xb - xa + 1, W), k, (r0, r1))
+            i = e
+
+
+class ValuePass:
+    """Pixels with given values (the multi-scale filter's aligned level pixels) through their kernels' taps, every
+    (bin, view) pair of one level in one pass: as :class:`ScatterPass`, but each pair brings its own pixels
+    ``(y, x, vals (K, 4))`` (level coordinates, y sorted and x ascending within a row, possibly outside the
+    image; vals = premultiplied colour and alpha) instead of reading a view's."""
+
+    def __init__(self, shape: tuple[int, int]):
+        if not jit.enabled():
+            raise RuntimeError("ValuePass needs the compiled kernels (numba, LFBENCH_JIT not 0)")
+        self.shape = (int(shape[0]), int(shape[1]))
+        self._jobs: list = []
+        self._pixels: list = []
+        self._kernels: list = []
+        self._nk = self._np = 0
+        self.work = 0
+
+    def __len__(self) -> int:
+        return len(self._jobs)
+
+    def add(self, side: int, pixels, kernel: np.ndarray, move) -> None:
+        """One pair: ``pixels = (y, x, vals)`` drawn at ``(y, x) + move`` and spread through ``kernel``'s non-zero
+        taps: ``out(p + move + u) += h(u) vals(p)``."""
+        y, x, vals = pixels
+        nnz = int(np.count_nonzero(kernel > 0))
+        if len(y) == 0 or nnz == 0:
+            return
+        self._pixels.append((np.asarray(y, np.int64), np.asarray(x, np.int64), np.asarray(vals, np.float32)))
+        kk = np.where(kernel > 0, kernel, 0).astype(np.float32).ravel()
+        self._kernels.append(kk)
+        self._jobs.append((1 if side > 0 else -1, self._np, self._np + len(y), int(move[0]), int(move[1]), self._nk,
+                           kernel.shape[0]))
+        self._np += len(y)
+        self._nk += kk.size
+        self.work += len(y) * nnz
+
+    def run(self, sums_bg: tuple[np.ndarray, np.ndarray], sums_fg: tuple[np.ndarray, np.ndarray]) -> None:
+        """Add every pair into the sides' sums at this level (``(numerator (h, w, 3), denominator (h, w))``)."""
+        if not self._jobs:
+            return
+        H, W = self.shape
+        jobs = np.array(self._jobs, np.int64)
+        kern = np.concatenate(self._kernels)
+        src = tuple(np.ascontiguousarray(np.concatenate([p[i] for p in self._pixels])) for i in range(3))
+        sums = (sums_bg[0].reshape(-1), sums_bg[1].reshape(-1), sums_fg[0].reshape(-1), sums_fg[1].reshape(-1))
+        parts = min(jit.threads(), max(1, H // 16))
+        if parts == 1 or self.work < jit.PARALLEL_MIN_WORK:
+            _values_pass(sums, src, self.shape, jobs, kern, (0, H))
+            return
+        bounds = np.linspace(0, H, parts + 1).round().astype(np.int64)
+        jit.map_threads(lambda p: _values_pass(sums, src, self.shape, jobs, kern,
+                                               (int(bounds[p]), int(bounds[p + 1]))), list(range(parts)))
 
 
 class ScatterPass:

@@ -25,7 +25,7 @@ import numpy as np
 
 from lfbench.ops import jit
 from lfbench.ops.defocus import Bin
-from lfbench.ops.layer_pass import ScatterPass
+from lfbench.ops.layer_pass import MAX_TAPS, ScatterPass, ValuePass
 from lfbench.ops.masked_blur import (
     CentreMask,
     CopyPlacement,
@@ -34,13 +34,12 @@ from lfbench.ops.masked_blur import (
     blur_dense,
     blur_sparse,
     crop_around,
-    scatters_directly,
 )
-from lfbench.ops.pyramid import Pyramid, downsample_mask
+from lfbench.ops.pyramid import Pyramid, downsample_mask, level_shape
 
 from .kernels import copy_residuals, view_kernels
 from .masks import own_masks_at_level
-from .multiscale import aligned_bin
+from .multiscale import aligned_bin, aligned_into
 from .settings import BlurSettings
 from .shift import ShiftedViews
 
@@ -52,7 +51,7 @@ def dispblur(shifted: ShiftedViews, bins: list[Bin], settings: BlurSettings, vie
     from :func:`.masks.view_pixel_index` (each view's own alpha_d,
     ``masks="warped"``) or None (the centre's mask moved to the copies).
     With the views' own binary masks, the level-0 bins whose kernels are
-    small enough go through one compiled pass together
+    at most :data:`lfbench.ops.layer_pass.MAX_TAPS` taps go through one compiled pass together
     (:class:`lfbench.ops.layer_pass.ScatterPass`); multi-scale bins above
     level 0 take the aligned path (:func:`.multiscale.aligned_bin`), the
     others the box pyramid of the shifted views, bin by bin.
@@ -63,8 +62,14 @@ def dispblur(shifted: ShiftedViews, bins: list[Bin], settings: BlurSettings, vie
     if aligned and (settings.backend == "drjit" or jit.enabled()):
         one_pass = ScatterPass(shifted.views, view_pixels, "drjit" if settings.backend == "drjit" else "numba")
     sums = LayerSums()
+    level_passes: dict = {}  # level > 0 -> ValuePass of its aligned bins (compiled)
     for b in bins:
         lvl = settings.level(b.delta)
+        if lvl > 0 and aligned and jit.enabled():
+            if lvl not in level_passes:
+                level_passes[lvl] = ValuePass(level_shape(shifted.views.shape[1:3], lvl))
+            aligned_into(level_passes[lvl], b, lvl, shifted, settings, view_pixels)
+            continue
         if lvl > 0 and aligned:
             got = aligned_bin(b, lvl, shifted, settings, view_pixels)
         elif lvl == 0 and one_pass is not None and _joins_pass(b, shifted, settings, one_pass):
@@ -77,6 +82,8 @@ def dispblur(shifted: ShiftedViews, bins: list[Bin], settings: BlurSettings, vie
     if one_pass is not None and len(one_pass):
         shape = shifted.views.shape[1:3]
         one_pass.run(sums.arrays(-1, 0, shape), sums.arrays(1, 0, shape))  # lines 18-21, every bin at once
+    for lvl, level_pass in level_passes.items():
+        level_pass.run(sums.arrays(-1, lvl, level_pass.shape), sums.arrays(1, lvl, level_pass.shape))
     return sums
 
 
@@ -97,9 +104,10 @@ def _level_kernels(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettin
 
 
 def _joins_pass(b: Bin, shifted: ShiftedViews, settings: BlurSettings, one_pass: ScatterPass) -> bool:
-    """List a level-0 bin's pairs in ``one_pass`` when every view's kernel scatters directly; else False."""
+    """List a level-0 bin's pairs in ``one_pass`` when every view's kernel has at most
+    :data:`lfbench.ops.layer_pass.MAX_TAPS` taps; else False (the bin is blurred on its own)."""
     _, _, g, t, kernels = _level_kernels(b, 0, shifted, settings)
-    if not all(k is None or scatters_directly(k, gr) for k, gr in zip(kernels.kernels, kernels.groups)):
+    if not all(k is None or np.count_nonzero(k) <= MAX_TAPS for k in kernels.kernels):
         return False
     one_pass.add_bin(b.side, b.code, kernels.kernels, g - t)  # each view's pixels move from gather to draw
     return True

@@ -36,6 +36,14 @@ the bins as in single scale.  With ``masks="centre"`` or
 ``mask_interpolation="bilinear"`` the box pyramid of the shifted views is
 used (:mod:`.dispblur`).
 
+Compiled, every bin of a level goes through one pass with the level's
+other bins (:class:`lfbench.ops.layer_pass.ValuePass`, :func:`aligned_into`);
+:func:`aligned_bin` is the same bin blurred on its own (the reference path).
+Measured (3x3x512 two planes, cells of 8, 16 and 24 px): multi-scale takes
+1.0x, 0.4x and 0.2x the single-scale time - with single scale's one pass
+the coarse levels pay from cells of about 16 px; below, the per-view work
+both share (warped masks, shift, composite) is most of the time.
+
 Kernel compensation: the level path blurs by itself (bilinear split, box,
 linear upsampling: :func:`pyramid_variance`, 0.27 level px^2 at level 1), so
 the level kernels use the CoC shrunk to keep the total variance,
@@ -124,6 +132,44 @@ def _row_of(p, r, base, W):
 
 
 @jit.compiled
+def _splat_run(L, view, run, grid, w):
+    """A run of ``m`` consecutive view pixels ``p .. p + m - 1`` moved to (y1, x1 .. x1 + m - 1), ``run = (p, m,
+    y1, x1)``, split bilinearly (``w[dy, dx]``, the 1/4^l box included) and added into their level pixels of
+    ``L`` (``grid = (ly0, lx0, lvl)``): along the run a level pixel's terms are summed in registers and
+    added once (full-resolution column t gets ``w[dy, 0] v(t - x1) + w[dy, 1] v(t - x1 - 1)``)."""
+    p, m, y1, x1 = run
+    ly0, lx0, lvl = grid
+    for dy in range(2):
+        if w[dy, 0] == 0 and w[dy, 1] == 0:
+            continue
+        qy = ((y1 + dy) >> lvl) - ly0
+        cur = x1 >> lvl
+        a0 = a1 = a2 = a3 = np.float32(0.0)
+        for t in range(x1, x1 + m + 1):
+            q = t >> lvl
+            if q != cur:
+                L[qy, cur - lx0, 0] += a0
+                L[qy, cur - lx0, 1] += a1
+                L[qy, cur - lx0, 2] += a2
+                L[qy, cur - lx0, 3] += a3
+                a0 = a1 = a2 = a3 = np.float32(0.0)
+                cur = q
+            s = t - x1  # the pixel that lands here unmoved (weight w[dy, 0]) and its left neighbour (w[dy, 1])
+            for dx in range(2):
+                src = s - dx
+                wk = w[dy, dx]
+                if 0 <= src < m and wk != 0:
+                    a0 += wk * view[p + src, 0]
+                    a1 += wk * view[p + src, 1]
+                    a2 += wk * view[p + src, 2]
+                    a3 += wk
+        L[qy, cur - lx0, 0] += a0
+        L[qy, cur - lx0, 1] += a1
+        L[qy, cur - lx0, 2] += a2
+        L[qy, cur - lx0, 3] += a3
+
+
+@jit.compiled
 def _aligned_level_sums(view, idx, W, ay, ax, lvl, eps):
     """:func:`aligned_level_pixels` pixel by pixel: each pixel's four bilinear taps (the shift (ay, ax)) added
     straight into its level pixels (weight 1 / 4^l), so the cost is the bin's pixels, not their bounding box;
@@ -154,22 +200,15 @@ def _aligned_level_sums(view, idx, W, ay, ax, lvl, eps):
         for dx in range(2):
             w[dy, dx] = wy[dy] * wx[dx] * box
     r, base = 0, 0
-    for i in range(n):
+    i = 0
+    while i < n:
         p = idx[i]
         r, base = _row_of(p, r, base, W)
-        y1, x1 = r + iy, p - base + ix
-        v0, v1, v2 = view[p, 0], view[p, 1], view[p, 2]
-        for dy in range(2):
-            qy = ((y1 + dy) >> lvl) - ly0
-            for dx in range(2):
-                wk = w[dy, dx]
-                if wk == 0:
-                    continue
-                qx = ((x1 + dx) >> lvl) - lx0
-                L[qy, qx, 0] += wk * v0
-                L[qy, qx, 1] += wk * v1
-                L[qy, qx, 2] += wk * v2
-                L[qy, qx, 3] += wk
+        e = i + 1  # the run of consecutive pixels in row r: its level pixels summed in registers
+        while e < n and idx[e] == idx[e - 1] + 1 and idx[e] - base < W:
+            e += 1
+        _splat_run(L, view, (p, e - i, r + iy, p - base + ix), (ly0, lx0, lvl), w)
+        i = e
     k = 0
     for qy in range(gh):
         for qx in range(gw):
@@ -216,6 +255,34 @@ def compensated_aperture(aperture: float, delta: float, lvl: int) -> float:
     return math.sqrt(r2) / abs(float(delta))
 
 
+def _aligned_pixels(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettings, view_pixels):
+    """Each view's aligned level pixels of bin ``b`` and its level kernels: ``(got, kernels, t)`` with ``got``
+    ``{view: (y, x, vals)}`` (:func:`aligned_level_pixels`) and ``t = round(o Delta 2^-l)`` the whole level
+    pixels each view's cell is drawn away by (the rest is in its kernel)."""
+    views, offsets = shifted.views, shifted.offsets
+    delta = b.delta * 2.0**-lvl  # (d - d_F) sigma^l
+    a_full = offsets * b.delta + shifted.frac  # where p's copy is: p - a
+    t_ = np.round(offsets * delta)
+    all_off, _, rows = shifted.group_offsets()  # kernels for all the aperture's views, this group's rows
+    all_od = all_off * delta
+    kernels = view_kernels(all_off, delta, compensated_aperture(settings.aperture, delta, lvl), settings.shape,
+                           residuals=np.round(all_od) - all_od, supersample=settings.supersample).take(rows)
+    todo = [n for n in range(len(view_pixels))
+            if kernels.kernels[n] is not None and len(view_pixels[n].get(b.code, ())) > 0]
+    # views are independent: on lfbench.ops.jit's threads when compiled (the same arrays whatever the count)
+    got = dict(zip(todo, jit.map_threads(
+        lambda n: aligned_level_pixels(view_pixels[n][b.code], views[n], lvl, a_full[n]), todo)))
+    return got, kernels, t_.astype(np.int64)
+
+
+def aligned_into(one_pass, b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettings, view_pixels) -> None:
+    """:func:`aligned_bin`'s pairs listed in ``one_pass`` (a :class:`lfbench.ops.layer_pass.ValuePass` of
+    level ``lvl``), to be summed with the level's other bins in one compiled pass."""
+    got, kernels, t_ = _aligned_pixels(b, lvl, shifted, settings, view_pixels)
+    for n, pixels in got.items():
+        one_pass.add(b.side, pixels, kernels.kernels[n], -t_[n])  # drawn around p - t, the rest in the kernel
+
+
 def aligned_bin(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettings, view_pixels):
     """One multi-scale bin (level ``lvl`` > 0) with the exact sub-pixel geometry of level 0.
 
@@ -227,22 +294,9 @@ def aligned_bin(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettings,
     with weight 1): only the blur is coarse, not the placement.  Returns
     ``(box, level size, crop)`` or None.
     """
-    views, offsets = shifted.views, shifted.offsets
-    h_, w_ = size = level_shape(views.shape[1:3], lvl)
-    delta = b.delta * 2.0**-lvl  # (d - d_F) sigma^l
-    a_full = offsets * b.delta + shifted.frac  # where p's copy is: p - a
-    od = offsets * delta
-    t_ = np.round(od)
-    all_off, _, rows = shifted.group_offsets()  # kernels for all the aperture's views, this group's rows
-    all_od = all_off * delta
-    kernels = view_kernels(all_off, delta, compensated_aperture(settings.aperture, delta, lvl), settings.shape,
-                           residuals=np.round(all_od) - all_od, supersample=settings.supersample).take(rows)
+    h_, w_ = size = level_shape(shifted.views.shape[1:3], lvl)
+    got, kernels, t_ = _aligned_pixels(b, lvl, shifted, settings, view_pixels)
     empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4), np.float32))
-    todo = [n for n, vp in enumerate(view_pixels)
-            if kernels.kernels[n] is not None and len(vp.get(b.code, ())) > 0]
-    # views are independent: on lfbench.ops.jit's threads when compiled (the same arrays whatever the count)
-    got = dict(zip(todo, jit.map_threads(
-        lambda n: aligned_level_pixels(view_pixels[n][b.code], views[n], lvl, a_full[n]), todo)))
     pix, pvals, ext = [], [], []
     for n in range(len(view_pixels)):
         if n not in got:
@@ -263,5 +317,5 @@ def aligned_bin(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettings,
     box = crop_around(box0, kernels.half + 2, size)
     if box[0] >= box[1] or box[2] >= box[3]:
         return None
-    place = CopyPlacement(np.zeros_like(t_, dtype=np.int64), t_.astype(np.int64))
+    place = CopyPlacement(np.zeros_like(t_, dtype=np.int64), t_)
     return box, size, blur_sparse(None, ViewPixels(pix, pvals), kernels, place, box)
