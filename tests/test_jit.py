@@ -320,3 +320,17 @@ def test_compiled_bin_labels_and_bins_equal_reference(aperture, bin_px, focus, r
     for g, r in zip(got, ref):
         assert (g.side, g.index, g.delta, g.bbox) == (r.side, r.index, r.delta, r.bbox)
         assert np.array_equal(g.mask, r.mask)
+
+
+@pytest.mark.parametrize("shape", [(5, 64, 64, 3), (1, 63, 77, 3), (2, 3, 5, 7, 1), (9, 9, 4)])
+def test_downsample_compiled_equals_numpy_reference(shape, reference):
+    """The pyramid's 2x2 box means (odd sizes edge-padded), 1-3 levels: compiled against numpy to float32 rounding."""
+    from lfbench.ops.pyramid import downsample
+
+    a = np.random.default_rng(len(shape)).random(shape).astype(np.float32)
+    for levels in (1, 2, 3):
+        got = downsample(a, levels)
+        with reference:
+            ref = downsample(a, levels)
+        assert got.shape == ref.shape and got.dtype == np.float32
+        assert np.abs(got - ref).max() <= 2e-7

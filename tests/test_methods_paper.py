@@ -152,7 +152,9 @@ def test_constant_field_refocuses_to_itself(method, foreground_alpha):
     lf = lfbench.LightField.from_arrays(np.broadcast_to(colour, (S, S, H, H, 3)).copy(), disparity=disp)
     for focus in (0.0, 1.3, -2.2):
         out = refocus_quiet(lf, method, focus=focus, aperture=2.0, foreground_alpha=foreground_alpha)
-        assert np.abs(out / colour - 1).max() < 1e-5
+        # float32 sums: at |d - d_F| = 7.2 a pixel gathers up to 25 views x 225 window taps (relative
+        # rounding ~ sqrt(5600) x 6e-8 = 4.5e-6; measured worst 1.8e-5)
+        assert np.abs(out / colour - 1).max() < 3e-5
 
 
 def test_printed_denominator_darkens_the_background():

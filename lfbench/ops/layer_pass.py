@@ -155,7 +155,7 @@ def _pass(sums, src, W, jobs, kern, band):
         hi = min(r1 - dy + h, H)
         if lo >= hi:
             continue
-        row = orders[n]
+        row = orders[n if orders.shape[0] > 1 else 0]  # one row: every view takes the same pixels
         i = _first_at_least(row, jobs[j, _FIRST], jobs[j, _END], lo * W)
         end = _first_at_least(row, i, jobs[j, _END], hi * W)
         out = (num_f, den_f) if side > 0 else (num_b, den_b)
@@ -296,7 +296,8 @@ class ScatterPass:
     """The (bin, view) pairs of one level whose kernels scatter straight through their taps, run in one pass.
 
     ``views`` (N, H, W, 3) float32: the level's (shifted) views; ``bins``: each view's own pixels by bin
-    code, an object with ``orders`` ((N, H W) int32, each row sorted by code, ascending within a code) and
+    code, an object with ``orders`` ((N, H W) int32, or (1, H W): the same pixels for every view; each row
+    sorted by code, ascending within a code) and
     ``span(n, code) -> (a, b)`` (view n's pixels of the bin are ``orders[n, a:b]``; the filter's
     ``ViewBins``).  Their alpha_d are binary (weight 1).
     """

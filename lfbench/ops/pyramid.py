@@ -26,8 +26,35 @@ def level_shape(shape: tuple[int, int], level: int) -> tuple[int, int]:
     return h, w
 
 
+@jit.compiled
+def _box_halve(a, out):
+    """``out`` (M, ceil(H/2), ceil(W/2), C) = the 2x2 box means of ``a`` (M, H, W, C), an odd last row or
+    column repeated (edge padding), float32: ``((a00 + a01) + (a10 + a11)) / 4``."""
+    M, H, W, C = a.shape
+    for m in range(M):
+        for y in range(out.shape[1]):
+            y0, y1 = 2 * y, min(2 * y + 1, H - 1)
+            for x in range(out.shape[2]):
+                x0, x1 = 2 * x, min(2 * x + 1, W - 1)
+                for c in range(C):
+                    out[m, y, x, c] = ((a[m, y0, x0, c] + a[m, y0, x1, c]) + (a[m, y1, x0, c] + a[m, y1, x1, c])) \
+                        * np.float32(0.25)
+
+
 def downsample(a: np.ndarray, levels: int = 1) -> np.ndarray:
-    """Halve the last-but-one two axes ``levels`` times by 2x2 box averages (edge-padded to even)."""
+    """Halve the last-but-one two axes ``levels`` times by 2x2 box averages (edge-padded to even).
+
+    Compiled for float32 (:mod:`lfbench.ops.jit`: one pass, no padded copy; equal to the numpy reference
+    to float32 rounding, tested), else numpy.
+    """
+    if jit.enabled() and a.dtype == np.float32 and a.ndim >= 3 and levels > 0:
+        *lead, H, W, C = a.shape
+        flat = np.ascontiguousarray(a).reshape(-1, H, W, C)
+        for _ in range(levels):
+            out = np.empty((flat.shape[0], -(-flat.shape[1] // 2), -(-flat.shape[2] // 2), C), np.float32)
+            _box_halve(flat, out)
+            flat = out
+        return flat.reshape(*lead, *flat.shape[1:])
     for _ in range(levels):
         *lead, H, W, C = a.shape
         if H % 2 or W % 2:

@@ -45,7 +45,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfbench.core.rules import in_focus_threshold
+from lfbench.ops import jit
 from lfbench.ops.composite import all_in_focus_image, composite
+from lfbench.ops.layer_pass import MAX_TAPS, ScatterPass, ValuePass
 from lfbench.ops.masked_blur import CentreMask, CopyPlacement, LayerSums, blur_sparse, crop_around
 from lfbench.ops.pyramid import Pyramid, downsample_mask, max_level_for
 from lfbench.ops.shift import sample_shifted
@@ -175,6 +177,58 @@ def _blur_bin(b: LoopBin, lvl: int, pyramid: Pyramid, offsets: np.ndarray, apert
     return box, size, blur_sparse(V, CentreMask(mask, box0), kernels, CopyPlacement.zero(len(offsets)), box)
 
 
+class _CentreBins:
+    """Eq. 11's one mask per bin, the centre view's pixels, for every view: the bins of a
+    :class:`lfbench.ops.layer_pass.ScatterPass` (bin i's pixels ``orders[0, a:b]``, ascending)."""
+
+    def __init__(self, bins: list[LoopBin], shape: tuple[int, int]):
+        codes = np.full(shape[0] * shape[1], -1, np.int64)
+        for i, b in enumerate(bins):
+            codes[b.mask.ravel()] = i
+        self.orders = np.argsort(codes, kind="stable").astype(np.int32)[None, :]
+        self.starts = np.concatenate([[0], np.cumsum(np.bincount(codes + 1, minlength=len(bins) + 1))])
+
+    def span(self, n: int, code: int) -> tuple[int, int]:
+        return int(self.starts[code + 1]), int(self.starts[code + 2])
+
+
+def _into_pass(one_pass: ScatterPass, i: int, b: LoopBin, offsets: np.ndarray, aperture: float) -> bool:
+    """List a level-0 bin in ``one_pass`` (lines 15-19 for every view at once) when its kernels are at most
+    :data:`lfbench.ops.layer_pass.MAX_TAPS` taps; else False."""
+    kernels = paper_kernels(offsets, b.delta, aperture)  # line 16: h^d_{ij} (Eq. 10)
+    if any(k is not None and np.count_nonzero(k) > MAX_TAPS for k in kernels.kernels):
+        return False
+    one_pass.add_bin(b.side, i, kernels.kernels, np.zeros((len(offsets), 2), np.int64))  # the mask unmoved
+    return True
+
+
+#: A level's bins go through one :class:`lfbench.ops.layer_pass.ValuePass` while the values it holds (every
+#: view's masked pixels, 16 bytes each) stay under this; beyond, bin by bin.
+VALUE_PASS_BYTES = 256 * 2**20
+
+
+def _values_into(level_pass: ValuePass, b: LoopBin, lvl: int, pyramid: Pyramid, offsets: np.ndarray,
+                 aperture: float) -> bool:
+    """List a bin at level ``lvl`` > 0 in ``level_pass``: each view's pixels of the level mask alpha_d
+    (the bin's box average) with ``(I^{d_F}_{ij} x alpha_d, alpha_d)``, unmoved; False when its kernels
+    are over :data:`lfbench.ops.layer_pass.MAX_TAPS` taps or its values over :data:`VALUE_PASS_BYTES`."""
+    kernels = paper_kernels(offsets, b.delta * 2.0**-lvl, aperture)  # line 16 at the level
+    if any(k is not None and np.count_nonzero(k) > MAX_TAPS for k in kernels.kernels):
+        return False
+    mask, (r0, r1, c0, c1) = downsample_mask(b.mask, b.bbox, lvl)  # line 17: alpha_d at the level
+    y, x = np.nonzero(mask[r0:r1, c0:c1] > 0)
+    if 16 * len(y) * len(offsets) > VALUE_PASS_BYTES:
+        return False
+    y, x = y + r0, x + c0
+    m = mask[y, x].astype(np.float32)
+    V = pyramid.level(lvl)
+    for n, k in enumerate(kernels.kernels):
+        if k is not None:
+            vals = np.concatenate([V[n][y, x] * m[:, None], m[:, None]], axis=1)  # line 18: I x alpha_d, alpha_d
+            level_pass.add(b.side, (y, x, vals), k, (0, 0))
+    return True
+
+
 def lf_refocus_paper(lf, request, params, *, multiscale: bool = False) -> np.ndarray:
     """Algorithm 1 (LFRefocus) as printed; ``multiscale`` blurs each bin at :func:`paper_level`."""
     rho_A, d_F = request.aperture, request.focus
@@ -187,12 +241,26 @@ def lf_refocus_paper(lf, request, params, *, multiscale: bool = False) -> np.nda
         views, offsets = _shifted_views(lf, request)  # line 5: L^{d_F}
         pyramid = Pyramid(views)  # Sec. 3: one pyramid per shifted view, sigma = 1/2
         top = max_level_for((H, W)) if multiscale else 0  # levels stop while the image is >= 8 px
-        for b in bins:  # lines 6-7: DISPBLUR of the background, then the foreground
+        # compiled: the level-0 bins of every view in one pass (lfbench.ops.layer_pass)
+        one_pass = ScatterPass(views, _CentreBins(bins, (H, W))) if jit.enabled() else None
+        level_passes: dict = {}  # level > 0 -> its bins' ValuePass
+        for i, b in enumerate(bins):  # lines 6-7: DISPBLUR of the background, then the foreground
             lvl = min(paper_level(b.delta), top)
+            if lvl == 0 and one_pass is not None and _into_pass(one_pass, i, b, offsets, rho_A):
+                continue
+            if lvl > 0 and one_pass is not None:
+                if lvl not in level_passes:
+                    level_passes[lvl] = ValuePass(pyramid.level(lvl).shape[1:3])
+                if _values_into(level_passes[lvl], b, lvl, pyramid, offsets, rho_A):
+                    continue
             got = _blur_bin(b, lvl, pyramid, offsets, rho_A)
             if got is not None:
                 box, size, res = got
                 sums.add(b.side, lvl, size, box, res)  # lines 20-21: I^n += B, I^d += alpha (levels upsampled linearly)
+        if one_pass is not None and len(one_pass):
+            one_pass.run(sums.arrays(-1, 0, (H, W)), sums.arrays(1, 0, (H, W)))
+        for lvl, level_pass in level_passes.items():
+            level_pass.run(sums.arrays(-1, lvl, level_pass.shape), sums.arrays(1, lvl, level_pass.shape))
     bg = sums.collapse(-1, (H, W))  # I_b^n, I_b^d
     fg = sums.collapse(1, (H, W))  # I_f^n, I_f^d
     # lines 8-10: alpha_F = |D - d_F| <= 1/(2 rho_A), alpha_f = I_f^d > 0 (or coverage), Eq. 12
