@@ -97,7 +97,10 @@ grid, ``lfbench.evaluate.bench.two_plane_lightfield`` at 128 px, 96 px for
 vs 38.0 / 34.7 dB; 5x5 from 17x17 (d = +-4) 45.8 / 42.2 vs 43.4 / 37.3 dB.
 The calibration (100-500 iterations of a batch of 4096 frequencies) is the
 cost of the default: its build takes several times the tuned one; the render
-costs the same at both.
+costs the same at both.  On a grid symmetric about its centre each fit of the
+calibration runs compiled (:mod:`.calibration_kernel`, blocks of frequencies
+with one Cholesky factorisation per frequency of the block, the same float32
+arithmetic as the numpy reference that ``LFBENCH_JIT=0`` runs).
 
 Parameters: :class:`FDLParams` (``fdl``), :class:`FDLTunedParams` (``fdl_tuned``).
 """

@@ -15,8 +15,10 @@ import numpy as np
 import scipy.fft as sfft
 
 from lfbench.core.imaging import srgb_encode
+from lfbench.ops import jit
 from lfbench.ops.linalg import solve_spd
 
+from .calibration_kernel import fit_grid_real
 from .memory import check_memory
 from .params import FDLParams
 from .spectra import Frame, checked_inputs, separable, view_spectra
@@ -78,6 +80,7 @@ class _CalibrationData:
     real_gram: bool  # the grid is symmetric about its centre: A^H A is real
     reg: np.ndarray  # (K, K) float32: the layer regulariser of Eq. 5
     chunk: int  # frequencies per block of a batch (memory bound)
+    workers: int = 1  # threads of the compiled fit (calibration_kernel.fit_grid_real)
 
 
 def calibrate_layers(views, view_coords, params: FDLParams, settings: CalibrationSettings = TOOLBOX_CALIBRATION) -> Calibration:
@@ -104,7 +107,10 @@ def calibrate_layers(views, view_coords, params: FDLParams, settings: Calibratio
     1e-3 of it (or after 500 iterations) and returns the mean of 10 more
     iterates, in px per view step of the light field.  The gradient is
     exact at the solved Z (dJ/dD_k = 4 pi sum_w sum_v p_v Im(r_v conj(A_vk Z_k)),
-    p_v = wy u_v + wx t_v: Z is optimal, so its change drops out).
+    p_v = wy u_v + wx t_v: Z is optimal, so its change drops out).  On a grid
+    symmetric about its centre each fit runs compiled
+    (:func:`.calibration_kernel.fit_grid_real`), the numpy :func:`_fit_grid` its
+    reference (``LFBENCH_JIT=0``; the layers found agree within 1e-4 px/view, tested).
 
     The calibration never reads a disparity map.  Memory: the luma views and
     their spectra, a third of the build's spectra for RGB, are freed before
@@ -177,6 +183,7 @@ def _calibration_data(views: np.ndarray, pos: np.ndarray, params: FDLParams, set
         real_gram=real_gram,
         reg=_calibration_regulariser(K, settings.lam, N),
         chunk=max(1, params.max_block_bytes // per_frequency),
+        workers=params.workers,
     )
 
 
@@ -255,7 +262,9 @@ def _calibration_fit(data: _CalibrationData, D: np.ndarray, ids: np.ndarray, gra
         sel = ids[a : a + data.chunk]
         V = data.spectra[data.index[sel]]  # (F, N)
         fy, fx = data.fy[sel], data.fx[sel]
-        if data.grid is not None:
+        if data.grid is not None and data.real_gram and jit.enabled():
+            r2, g = _fit_grid_compiled(V, (fy, fx), data, D, gradient)
+        elif data.grid is not None:
             r2, g = _fit_grid(V, fy, fx, data.grid, D, data.reg, data.real_gram, gradient)
         else:
             r2, g = _fit_general(V, fy, fx, data.pos, D, data.reg, gradient)
@@ -263,6 +272,20 @@ def _calibration_fit(data: _CalibrationData, D: np.ndarray, ids: np.ndarray, gra
         if gradient:
             grad += g
     return res, grad if gradient else None
+
+
+def _fit_grid_compiled(V, freqs, data: _CalibrationData, D, gradient: bool):
+    """:func:`_fit_grid` for a symmetric grid by the compiled :func:`.calibration_kernel.fit_grid_real`
+    (the same float32 arithmetic per frequency, summed in another order); frequencies whose Gram does not
+    factorise in float32 are solved by :func:`_fit_grid` (its LU fallback), as the reference would."""
+    fy, fx = freqs
+    res, grad, failed = fit_grid_real(V, freqs, data.grid, D, data.reg, gradient, data.workers)
+    if failed.size:
+        r2, g = _fit_grid(V[failed], fy[failed], fx[failed], data.grid, D, data.reg, True, gradient)
+        res += r2
+        if gradient:
+            grad = grad + g
+    return res, grad
 
 
 def _cis(phase: np.ndarray) -> np.ndarray:
