@@ -24,6 +24,8 @@ import math
 
 import numpy as np
 
+from lfbench.ops import jit
+
 NEAR_FOCUS_MARGIN = 0.2  # bokeh_rendering.m: RPatch - RPatch(pr, pr) > -0.2 * Rmax
 
 
@@ -42,22 +44,55 @@ def bokeh(centre: np.ndarray, D: np.ndarray, focus: float, aperture: float) -> n
     Ip = np.pad(centre, ((half, half), (half, half), (0, 0)), mode="edge")
     near = np.abs(R) < aperture  # |R_p| < K
     floor_ = R - np.float32(NEAR_FOCUS_MARGIN * r_max)  # R_q must exceed this at a near-focus p
-    num = np.zeros((H, W, 3), np.float32)
-    den = np.zeros((H, W), np.float32)
-    for dy in range(-half, half + 1):
-        for dx in range(-half, half + 1):
-            dist = math.hypot(dy, dx)
-            if dist - 0.5 >= r_max:  # no CoC reaches that far: weight 0 everywhere
-                continue
+    taps = [(dy, dx, np.float32(math.hypot(dy, dx) - 0.5)) for dy in range(-half, half + 1)
+            for dx in range(-half, half + 1) if math.hypot(dy, dx) - 0.5 < r_max]  # farther: no CoC reaches
+    if jit.enabled():
+        out = np.empty((H, W, 3), np.float32)
+        t = (np.array([a for a, _, _ in taps], np.int64), np.array([b for _, b, _ in taps], np.int64),
+             np.array([c for _, _, c in taps], np.float32))
+        jit.map_threads(lambda r: _gather_rows((Rp, Ip, half), (near, floor_), t, out, r),
+                        [(a, min(a + 64, H)) for a in range(0, H, 64)])
+    else:
+        num = np.zeros((H, W, 3), np.float32)
+        den = np.zeros((H, W), np.float32)
+        for dy, dx, reach in taps:
             Rq = Rp[half + dy : half + dy + H, half + dx : half + dx + W]
-            w = np.clip(np.abs(Rq) - np.float32(dist - 0.5), 0, 1)
+            w = np.clip(np.abs(Rq) - reach, 0, 1)
             w = np.where(near & (Rq <= floor_), np.float32(0), w)
             num += w[..., None] * Ip[half + dy : half + dy + H, half + dx : half + dx + W]
             den += w
-    out = num / np.maximum(den, np.float32(1e-30))[..., None]
+        out = num / np.maximum(den, np.float32(1e-30))[..., None]
     if H > 2 * half and W > 2 * half:  # the border band copies the nearest inner pixel
         out[:, :half] = out[:, half : half + 1]
         out[:, W - half :] = out[:, W - half - 1 : W - half]
         out[:half] = out[half]
         out[H - half :] = out[H - half - 1]
     return out
+
+
+@jit.compiled
+def _gather_rows(padded, tests, taps, out, rows):
+    """Rows ``r0 .. r1`` of :func:`bokeh`'s gather, compiled: the numpy loop's sums pixel by pixel, in its order
+    (the same float32 result).  ``padded = (R, I, half)`` edge-padded by ``half``, ``tests = (near, floor_)``,
+    ``taps = (dy, dx, |q - p| - 1/2)``."""
+    Rp, Ip, half = padded
+    near, floor_ = tests
+    tdy, tdx, reach = taps
+    zero, one = np.float32(0), np.float32(1)
+    for y in range(rows[0], rows[1]):
+        for x in range(out.shape[1]):
+            n0 = n1 = n2 = den = zero
+            for i in range(len(tdy)):
+                qy, qx = half + y + tdy[i], half + x + tdx[i]
+                rq = Rp[qy, qx]
+                w = min(max(abs(rq) - reach[i], zero), one)  # w(p, q) of the module docstring
+                if near[y, x] and rq <= floor_[y, x]:
+                    w = zero
+                n0 += w * Ip[qy, qx, 0]
+                n1 += w * Ip[qy, qx, 1]
+                n2 += w * Ip[qy, qx, 2]
+                den += w
+            d = max(den, np.float32(1e-30))
+            out[y, x, 0] = n0 / d
+            out[y, x, 1] = n1 / d
+            out[y, x, 2] = n2 / d

@@ -42,7 +42,9 @@ import numpy as np
 from scipy.ndimage import maximum_filter, median_filter, uniform_filter
 from scipy.special import expit
 
-from .resample import warp
+from lfbench.ops import jit
+
+from .resample import mirror2, warp
 
 RGB_TO_GRAY = (0.298936021293775, 0.587043074451121, 0.114020904255103)  # Matlab rgb2gray
 COST_WINDOW = 7  # local_dispt_estm.m: fspecial('average', [7, 7])
@@ -57,9 +59,17 @@ def local_estimate(gray: np.ndarray, offsets: np.ndarray, layers: np.ndarray) ->
     """Step 1-2: ``(disparity, reliability)`` (H, W) from gray views (N, H, W) at ``offsets`` (N, 2)."""
     N, H, W = gray.shape
     cost = np.empty((len(layers), H, W), np.float64)
+    margin = int(np.ceil(np.abs(offsets).max() * np.abs(layers).max())) + 2
+    padded = np.moveaxis(mirror2(np.moveaxis(gray, 0, -1), margin), -1, 0).copy() if jit.enabled() else None
     for n, s in enumerate(layers):
-        shifted = np.stack([warp(g, -o[0] * s, -o[1] * s) for g, o in zip(gray, offsets)])  # Eq. 9 at s
-        dev = np.sqrt(np.var(shifted.astype(np.float64), axis=0, ddof=1))
+        if padded is not None:  # compiled: the same warps and variance, pixel by pixel
+            dev = np.empty((H, W), np.float64)
+            taps = _bilinear_taps(-offsets * s, margin)
+            jit.map_threads(lambda r: _deviation_rows(padded, taps, dev, r),
+                            [(a, min(a + 64, H)) for a in range(0, H, 64)])
+        else:
+            shifted = np.stack([warp(g, -o[0] * s, -o[1] * s) for g, o in zip(gray, offsets)])  # Eq. 9 at s
+            dev = np.sqrt(np.var(shifted.astype(np.float64), axis=0, ddof=1))
         cost[n] = uniform_filter(dev, COST_WINDOW, mode="nearest")
     index = np.argmin(cost, axis=0)  # the first layer of least deviation
     disparity = _scale_adjust(index, layers)
@@ -122,3 +132,51 @@ def estimate_disparity(views: np.ndarray, offsets: np.ndarray, layers: np.ndarra
     gray = np.tensordot(views, np.asarray(RGB_TO_GRAY, np.float32), axes=([3], [0])).astype(np.float32)
     disparity, reliability = local_estimate(gray, offsets, layers)
     return rgdp(disparity, reliability)
+
+
+def _bilinear_taps(shifts: np.ndarray, margin: int) -> tuple:
+    """:func:`warp`'s taps of each view's shift ``(dy, dx)`` read from the views mirrored by ``margin``: the corner
+    ``(margin + floor(dy), margin + floor(dx))`` and the weights ``float32(wy wx)`` of its four neighbours."""
+    corner = np.empty((len(shifts), 2), np.int64)
+    weights = np.zeros((len(shifts), 4), np.float32)
+    for k, (dy, dx) in enumerate(np.asarray(shifts, np.float64)):
+        by, bx = math.floor(dy), math.floor(dx)
+        fy, fx = dy - by, dx - bx
+        corner[k] = margin + by, margin + bx
+        weights[k] = [(1 - fy) * (1 - fx), (1 - fy) * fx, fy * (1 - fx), fy * fx]
+    return corner, weights
+
+
+@jit.compiled
+def _deviation_rows(padded, taps, dev, rows):
+    """Rows ``r0 .. r1`` of ``std(warp(g_k, dy_k, dx_k))`` over the views (unbiased), compiled: ``padded`` the gray
+    views (N, H, W) mirrored, ``taps`` from :func:`_bilinear_taps`; :func:`shifted_slice`'s sums and ``np.var``'s
+    in their order (the same result)."""
+    corner, weights = taps
+    N, W = padded.shape[0], dev.shape[1]
+    v = np.empty((N, W), np.float32)
+    for y in range(rows[0], rows[1]):
+        for k in range(N):
+            row, first = v[k], True
+            for t in range(4):
+                w = weights[k, t]
+                if w == 0:
+                    continue
+                src = padded[k, corner[k, 0] + y + t // 2, corner[k, 1] + t % 2 : corner[k, 1] + t % 2 + W]
+                if first:
+                    for x in range(W):
+                        row[x] = src[x] if w == 1 else src[x] * w
+                    first = False
+                else:
+                    for x in range(W):
+                        row[x] += src[x] * w
+        for x in range(W):
+            mean = 0.0
+            for k in range(N):
+                mean += np.float64(v[k, x])
+            mean /= N
+            ss = 0.0
+            for k in range(N):
+                d = np.float64(v[k, x]) - mean
+                ss += d * d
+            dev[y, x] = np.sqrt(ss / (N - 1))

@@ -127,3 +127,60 @@ def shifted_slice(p: np.ndarray, margin: int, shape: tuple[int, int], dy: float,
             else:
                 out += term * np.float32(w)
     return out
+
+
+# ------------------------------------------------------------------ the same operators as 1-D matrices
+def mirror_index(i: np.ndarray, n: int) -> np.ndarray:
+    """Index ``i`` of a line of ``n`` samples folded back by the symmetric border (``np.pad(..., 'symmetric')``):
+    ``-1 -> 0``, ``n -> n - 1``, period ``2 n``."""
+    i = np.mod(np.asarray(i, np.int64), 2 * n)
+    return np.where(i >= n, 2 * n - 1 - i, i)
+
+
+def _line_matrix(n_out: int, n_in: int, cols: np.ndarray, weights: np.ndarray):
+    """The sparse (n_out, n_in) matrix of ``out[k] = sum_t weights[k, t] in[M(cols[k, t])]`` (folded taps summed)."""
+    from scipy.sparse import csr_matrix
+
+    rows = np.repeat(np.arange(n_out), cols.shape[1])
+    return csr_matrix((weights.ravel(), (rows, mirror_index(cols, n_in).ravel())), shape=(n_out, n_in))
+
+
+def warp_matrix(n: int, d: float):
+    """:func:`warp` along one axis of ``n`` samples: ``out[k] = (1 - f) in[M(k + b)] + f in[M(k + b + 1)]``,
+    ``b = floor(d)``, ``f = d - b``."""
+    b = math.floor(float(d))
+    f = float(d) - b
+    k = np.arange(n)[:, None]
+    return _line_matrix(n, n, k + b + np.array([[0, 1]]), np.broadcast_to(np.array([1.0 - f, f]), (n, 2)))
+
+
+def upsample_matrix(n: int):
+    """:func:`upsample2` along one axis: row ``2k`` the taps ``k-2 .. k+1`` (``_UP_EVEN``), row ``2k+1`` the taps
+    ``k-1 .. k+2`` (``_UP_ODD``)."""
+    k = np.arange(n)[:, None]
+    cols = np.stack([k - 2 + np.arange(4), k - 1 + np.arange(4)], axis=1).reshape(2 * n, 4)
+    weights = np.broadcast_to(np.stack([_UP_EVEN, _UP_ODD]), (n, 2, 4)).reshape(2 * n, 4)
+    return _line_matrix(2 * n, n, cols, weights)
+
+
+def downsample_matrix(n: int):
+    """:func:`downsample2` along one axis (``n`` even): row ``k`` the taps ``2k-3 .. 2k+4`` (``_DOWN``)."""
+    k = np.arange(n // 2)[:, None]
+    return _line_matrix(n // 2, n, 2 * k - 3 + np.arange(8), np.broadcast_to(_DOWN, (n // 2, 8)))
+
+
+def band_of(matrix) -> tuple[np.ndarray, np.ndarray]:
+    """``(start, weights)`` of a sparse 1-D operator: row k reads ``in[start[k] + t]`` with ``weights[k, t]`` (float32,
+    zero-padded to the widest row), the form :func:`lfbench_methods.slfr.kernels.apply_band` applies."""
+    m = matrix.tocsr()
+    m.sum_duplicates()
+    m.eliminate_zeros()
+    n_out = m.shape[0]
+    row = np.repeat(np.arange(n_out), np.diff(m.indptr))  # csr after sum_duplicates: columns sorted in a row
+    start = np.zeros(n_out, np.int64)
+    nonempty = np.diff(m.indptr) > 0
+    start[nonempty] = m.indices[m.indptr[:-1][nonempty]]
+    width = int((m.indices - start[row]).max()) + 1 if m.nnz else 1
+    weights = np.zeros((n_out, width), np.float32)
+    weights[row, m.indices - start[row]] = m.data
+    return start, weights

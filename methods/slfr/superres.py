@@ -35,7 +35,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import expit
 
-from .resample import downsample2, mirror2, shifted_slice, upsample2, warp
+from lfbench.ops import jit
+
+from . import kernels
+from .resample import (band_of, downsample2, downsample_matrix, mirror2, shifted_slice, upsample2, upsample_matrix, warp,
+                       warp_matrix)
 
 SPF = 2  # Lightfield_SR.m: spf = 2 (sampling factor)
 STEP = 0.1  # Lightfield_SR.m: beta = 0.1
@@ -81,7 +85,10 @@ def super_resolve(views, offsets, focus, D, bokeh_image, settings) -> np.ndarray
     ``D`` the centre's (H, W) disparity; ``settings`` has ``iterations``, ``decay``, ``threshold``, ``bokeh_weight``.
 
     Six arguments for the six inputs of ``L2SD.m``'s problem; its knobs come grouped in ``settings``.
+    Compiled (:func:`super_resolve_banded`) where :func:`lfbench.ops.jit.enabled`; this numpy form is the reference.
     """
+    if jit.enabled():
+        return super_resolve_banded(views, offsets, focus, (D, bokeh_image), settings)
     shifts = [SPF * np.asarray(o, np.float64) * float(focus) for o in offsets]  # Eq. 9 at 2x: 2 o d_F
     # start: shift-and-sum of the bicubic 2x views (Lightfield_SR.m)
     X = np.mean([warp(upsample2(y), -s[0], -s[1]) for y, s in zip(views, shifts)], axis=0).astype(np.float32)
@@ -98,4 +105,103 @@ def super_resolve(views, offsets, focus, D, bokeh_image, settings) -> np.ndarray
             + np.float32(settings.bokeh_weight) * W_b[..., None] * (X - B)
             + np.float32(BTV_WEIGHT) * btv_gradient(X)
         )
+    return X
+
+
+# ------------------------------------------------------------------ the same steps with separable operators
+def view_operators(offsets, focus: float, size: tuple[int, int]) -> dict:
+    """The 1-D operators of every view offset, as :func:`lfbench_methods.slfr.resample.band_of` bands.
+
+    For a view at ``o``, ``s = 2 o d_F``; along y (``n = H``)::
+
+        ("down", o_y) = downsample_matrix(2n) @ warp_matrix(2n, s_y)       downsample2(warp(X, s)) along y
+        ("up", o_y)   = warp_matrix(2n, -s_y) @ upsample_matrix(n)         warp(upsample2(r), -s) along y
+
+    and likewise along x (keys ``"down_x"``, ``"up_x"``); ``("up", 0)`` at ``s = 0`` is plain :func:`upsample2`.
+    """
+    ops = {}
+    for axis, n in ((0, size[0]), (1, size[1])):
+        tag = "" if axis == 0 else "_x"
+        for o in sorted({float(v) for v in np.asarray(offsets)[:, axis]} | {0.0}):
+            s = SPF * o * float(focus)
+            ops["down" + tag, o] = band_of(downsample_matrix(2 * n) @ warp_matrix(2 * n, s))
+            ops["up" + tag, o] = band_of(warp_matrix(2 * n, -s) @ upsample_matrix(n))
+    return ops
+
+
+def separable(a: np.ndarray, ops: dict, keys: tuple) -> np.ndarray:
+    """``a`` (H, W, C) through the y operator ``ops[keys[0]]`` and the x operator ``ops[keys[1]]``."""
+    H, W, C = a.shape
+    t = kernels.apply_band(np.ascontiguousarray(a, np.float32).reshape(H, W * C), ops[keys[0]])
+    t = kernels.apply_band(kernels.transpose_pixels(t, C), ops[keys[1]])
+    return kernels.transpose_pixels(t, C).reshape(-1, t.shape[0], C)
+
+
+def _by_row_offset(offsets) -> dict:
+    """``{o_y: [(k, o_x), ...]}``: the views grouped by their row offset, in their order."""
+    groups: dict = {}
+    for k, o in enumerate(np.asarray(offsets, np.float64)):
+        groups.setdefault(float(o[0]), []).append((k, float(o[1])))
+    return groups
+
+
+def back_project(residuals: list, offsets, ops: dict, shape: tuple) -> np.ndarray:
+    """``sum_k warp(upsample2(r_k), -s_k)`` (flat ``(2H, 2W C)``) from the x-major residuals ``r_k (W, H C)``.
+
+    Grouped by row offset: ``sum_{o_y} U_y(o_y) [sum_{o_x} U_x(o_x) r_k]`` (the x sums transposed back between).
+    """
+    H, W, C = shape
+    out = np.zeros((2 * H, 2 * W * C), np.float32)
+    for oy, members in _by_row_offset(offsets).items():
+        q = np.zeros((2 * W, H * C), np.float32)
+        for k, ox in members:
+            kernels.apply_band(residuals[k], ops["up_x", ox], out=q)
+        kernels.apply_band(kernels.transpose_pixels(q, C), ops["up", oy], out=out)
+    return out
+
+
+def forward_residuals(X: np.ndarray, offsets, ops: dict, data: tuple) -> list:
+    """``W_k (downsample2(warp(X, s_k)) - y_k)`` of every view, x-major ``(W, H C)``; ``data = (y_k, W_k)`` x-major."""
+    ys, ws = data
+    H2, W2, C = X.shape
+    flat = X.reshape(H2, W2 * C)
+    out = [None] * len(ys)
+    for oy, members in _by_row_offset(offsets).items():
+        t = kernels.transpose_pixels(kernels.apply_band(flat, ops["down", oy]), C)  # (2W, H C)
+        for k, ox in members:
+            out[k] = kernels.weighted_residual(kernels.apply_band(t, ops["down_x", ox]), ys[k], ws[k])
+    return out
+
+
+def btv_shifts() -> tuple:
+    """``(m, l, alpha^(|l|+|m|))`` of :func:`btv_gradient`'s shifts, in its order."""
+    sh = [(m, l) for m in range(BTV_REACH + 1) for l in range(-BTV_REACH, BTV_REACH + 1)
+          if not (l + m < 0 or (l == 0 and m == 0))]
+    return (np.array([m for m, _ in sh], np.int64), np.array([l for _, l in sh], np.int64),
+            np.array([BTV_DECAY ** (abs(l) + abs(m)) for m, l in sh], np.float32))
+
+
+def super_resolve_banded(views, offsets, focus, maps, settings) -> np.ndarray:
+    """:func:`super_resolve` with the warps and resizes as separable banded operators (:func:`view_operators`),
+    ``maps = (D, bokeh_image)``: the same steps; float32 rounding apart, the same result."""
+    D, bokeh_image = maps
+    views = np.asarray(views, np.float32)
+    N, H, W, C = views.shape
+    ops = view_operators(offsets, focus, (H, W))
+    ys = [kernels.transpose_pixels(v.reshape(H, W * C), C) for v in views]  # x-major (W, H C)
+    X = back_project(ys, offsets, ops, (H, W, C)).reshape(2 * H, 2 * W, C) / np.float32(N)  # shift-and-sum at 2x
+    B = separable(bokeh_image, ops, (("up", 0.0), ("up_x", 0.0)))
+    D_hr = separable(np.asarray(D, np.float32)[..., None], ops, (("up", 0.0), ("up_x", 0.0)))[..., 0]
+    W_f, W_b = focus_weights(D_hr, focus, settings.decay, settings.threshold)
+    ws = []
+    for o in np.asarray(offsets, np.float64):  # W moved and shrunk like each view, x-major, over the channels
+        w = separable(W_f[..., None], ops, (("down", float(o[0])), ("down_x", float(o[1]))))[..., 0]
+        ws.append(np.ascontiguousarray(np.repeat(w.T[:, :, None], C, axis=2)).reshape(W, H * C))
+    rep = lambda a: np.ascontiguousarray(np.repeat(a[..., None], C, axis=2)).reshape(2 * H, 2 * W * C)
+    fixed = (rep((1 - W_b).astype(np.float32)), rep(np.float32(settings.bokeh_weight) * W_b),
+             B.reshape(2 * H, 2 * W * C))
+    coef = btv_shifts() + (_SIGN_DEAD_ZONE, np.float32(STEP), np.float32(BTV_WEIGHT))
+    for _ in range(settings.iterations):
+        grad = back_project(forward_residuals(X, offsets, ops, (ys, ws)), offsets, ops, (H, W, C))
+        X = kernels.btv_step(X, (grad,) + fixed, coef)
     return X
