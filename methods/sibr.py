@@ -29,8 +29,10 @@ import numpy as np
 
 from lfbench import Aperture, register_method
 from lfbench.core.validate import number
+from lfbench.ops import jit
 from lfbench.ops.composite import all_in_focus_image, composite
-from lfbench.ops.defocus import coc_radius, disparity_bins
+from lfbench.ops.layer_pass import MAX_TAPS, ScatterPass, SharedBins, ValuePass
+from lfbench.ops.defocus import bin_codes, coc_radius, disparity_bins
 from lfbench.ops.masked_blur import (
     CentreMask,
     CopyPlacement,
@@ -91,6 +93,11 @@ def coc_kernel(delta: float, aperture: float, shape: Aperture, supersample: int)
     return k / m
 
 
+#: A level's bins go through one :class:`lfbench.ops.layer_pass.ValuePass` while their values (16 bytes per
+#: masked pixel) stay under this; beyond, bin by bin.
+VALUE_PASS_BYTES = 256 * 2**20
+
+
 @register_method("sibr", params=SIBRParams, needs="centre",
                  summary="single-image depth-based bokeh (multi-scale filter on the centre view)")
 def sibr(lf, request, params):
@@ -102,14 +109,21 @@ def sibr(lf, request, params):
     pyramid = Pyramid(centre[None])
     max_level = max_level_for((H, W))
     sums = LayerSums()
+    # compiled: every bin of a level in one pass (lfbench.ops.layer_pass), the binary level-0 masks read
+    # straight from the centre view, the soft masks of coarser levels as values
+    fused = jit.enabled() and params.mask_interpolation == "nearest"
+    codes = bin_codes(D, d_F, rho_A, bin_px=params.bin_px) if fused else None  # each pixel's bin (SharedBins)
+    passes: dict = {}
     for b in disparity_bins(D, d_F, rho_A, bin_px=params.bin_px):
         # The level follows rho_C (pixels), never |Delta| (grid units): the same physical
         # refocus on a subsampled light field (d_F alpha, rho_A / alpha) picks the same level.
         lvl = min(level_for(coc_radius(b.delta, rho_A), params.max_radius_px), max_level)
+        kernels = LayerKernels([coc_kernel(b.delta * 2.0**-lvl, rho_A, shape, params.supersample)], [None])
+        if fused and np.count_nonzero(kernels.kernels[0]) <= MAX_TAPS and _joins(passes, b, lvl, pyramid, kernels, codes):
+            continue
         V = pyramid.level(lvl)
         mask, box0 = downsample_mask(b.mask, b.bbox, lvl)
         size = V.shape[1:3]
-        kernels = LayerKernels([coc_kernel(b.delta * 2.0**-lvl, rho_A, shape, params.supersample)], [None])
         box = crop_around(box0, kernels.half + 2, size)
         # Eq. 11 with the one view: (I x alpha_d) * h and alpha_d * h
         if params.mask_interpolation == "nearest":
@@ -117,5 +131,22 @@ def sibr(lf, request, params):
         else:
             res = blur_dense(V, CentreMask(mask, box0, moves=np.zeros((1, 2))), kernels, CopyPlacement.zero(1), box)
         sums.add(b.side, lvl, size, box, res)
+    for lvl, one in passes.items():
+        level = pyramid.level(lvl).shape[1:3]
+        one.run(sums.arrays(-1, lvl, level), sums.arrays(1, lvl, level))
     return composite(centre, D, d_F, rho_A, sums.collapse(-1, (H, W)), sums.collapse(1, (H, W)),
                      denominator=params.denominator, foreground_alpha=params.foreground_alpha)
+
+
+def _joins(passes: dict, b, lvl: int, pyramid: Pyramid, kernels: LayerKernels, codes: np.ndarray) -> bool:
+    """List bin ``b`` in its level's pass (made on first use): at level 0 the centre's pixels of the bin
+    (:class:`SharedBins` of the centre's bin codes), above it the bin's box-averaged mask as values."""
+    if lvl == 0:
+        if 0 not in passes:
+            passes[0] = ScatterPass(pyramid.level(0), SharedBins(codes))
+        passes[0].add_bin(b.side, b.code, kernels.kernels, np.zeros((1, 2), np.int64))
+        return True
+    if lvl not in passes:
+        passes[lvl] = ValuePass(pyramid.level(lvl).shape[1:3])
+    return passes[lvl].add_masked(b.side, pyramid.level(lvl), downsample_mask(b.mask, b.bbox, lvl), kernels.kernels,
+                                  VALUE_PASS_BYTES)

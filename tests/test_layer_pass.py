@@ -160,3 +160,43 @@ def test_value_pass_equals_a_plain_scatter(monkeypatch):
             assert np.abs(num - r[..., :3]).max() <= 1e-5 * r.max() and np.abs(den - r[..., 3]).max() <= 1e-5 * r.max()
     for a, b in zip(outs[0], outs[1]):
         assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+
+
+def test_shared_bins_list_each_bins_pixels_for_every_view():
+    rng = np.random.default_rng(11)
+    codes = rng.integers(-3, 6, (23, 31))  # below -1: in no bin, as -1
+    shared = layer_pass.SharedBins(codes)
+    flat = codes.ravel()
+    for c in range(-1, 6):
+        a, b = shared.span(0, c)
+        assert np.array_equal(shared.orders[0, a:b], np.flatnonzero(np.maximum(flat, -1) == c))
+        assert shared.span(3, c) == (a, b)  # every view alike
+    assert shared.span(0, 9) == (0, 0)  # a bin past the last has no pixels
+
+
+def test_add_masked_equals_the_views_values_listed_by_hand():
+    """One soft mask for every view: (I_n x alpha, alpha) at its pixels, unmoved; the budget refuses."""
+    rng = np.random.default_rng(12)
+    h, w = 30, 26
+    views = rng.random((3, h, w, 3)).astype(np.float32)
+    alpha = np.where(rng.random((h, w)) < 0.4, rng.random((h, w)), 0).astype(np.float32)
+    box = (2, 27, 3, 24)
+    alpha[:box[0]] = alpha[box[1]:] = 0
+    alpha[:, :box[2]] = alpha[:, box[3]:] = 0
+    kernels = [np.ones((3, 3)) / 9, None, np.pad(np.ones((1, 1)), 1)]
+    by_mask = layer_pass.ValuePass((h, w))
+    assert not by_mask.add_masked(1, views, (alpha, box), kernels, budget=100)
+    assert len(by_mask) == 0
+    assert by_mask.add_masked(1, views, (alpha, box), kernels)
+    by_hand = layer_pass.ValuePass((h, w))
+    y, x = np.nonzero(alpha > 0)
+    for n in (0, 2):
+        vals = np.concatenate([views[n][y, x] * alpha[y, x, None], alpha[y, x, None]], axis=1)
+        by_hand.add(1, (y, x, vals), kernels[n], (0, 0))
+    outs = []
+    for one in (by_mask, by_hand):
+        bg = (np.zeros((h, w, 3), np.float32), np.zeros((h, w), np.float32))
+        fg = (np.zeros((h, w, 3), np.float32), np.zeros((h, w), np.float32))
+        one.run(bg, fg)
+        outs.append(fg)
+    assert np.array_equal(outs[0][0], outs[1][0]) and np.array_equal(outs[0][1], outs[1][1]) and outs[0][1].any()

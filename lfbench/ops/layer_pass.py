@@ -239,6 +239,26 @@ def _values_pass(sums, src, shape, jobs, kern, band):
             i = e
 
 
+class SharedBins:
+    """The same pixels of each bin for every view - Eq. 11's one mask per bin, the centre view's, as the
+    printed filter and sibr use it - as :class:`ScatterPass`'s bins: bin c's pixels ``orders[0, a:b]``.
+
+    ``codes``: one bin code per pixel (any int array; -1 or below: in no bin), e.g.
+    :func:`lfbench.ops.defocus.bin_codes`.
+    """
+
+    def __init__(self, codes: np.ndarray):
+        codes = np.maximum(np.asarray(codes, np.int64).ravel(), -1)
+        self.orders = np.argsort(codes, kind="stable").astype(np.int32)[None, :]
+        self.starts = np.concatenate([[0], np.cumsum(np.bincount(codes + 1))]).astype(np.int64)
+
+    def span(self, n: int, code: int) -> tuple[int, int]:
+        """(a, b): the bin's pixels are ``orders[0, a:b]`` (every view alike)."""
+        if code + 2 >= len(self.starts):
+            return 0, 0
+        return int(self.starts[code + 1]), int(self.starts[code + 2])
+
+
 class ValuePass:
     """Pixels with given values (the multi-scale filter's aligned level pixels) through their kernels' taps, every
     (bin, view) pair of one level in one pass: as :class:`ScatterPass`, but each pair brings its own pixels
@@ -273,6 +293,22 @@ class ValuePass:
         self._np += len(y)
         self._nk += kk.size
         self.work += len(y) * nnz
+
+    def add_masked(self, side: int, views: np.ndarray, mask, kernels: list, budget: float = float("inf")) -> bool:
+        """Eq. 11 with one (soft) mask for every view: ``mask = (alpha_d (h, w), box)`` at this level, each view n of
+        ``views`` (N, h, w, 3) with a kernel (``kernels[n]``, None: no mass) brings ``(I_n x alpha_d, alpha_d)``
+        at the mask's pixels, unmoved.  Lists nothing and returns False when the values would exceed
+        ``budget`` bytes (16 per pixel and view)."""
+        alpha, (r0, r1, c0, c1) = mask
+        y, x = np.nonzero(alpha[r0:r1, c0:c1] > 0)
+        if 16 * len(y) * sum(k is not None for k in kernels) > budget:
+            return False
+        y, x = y + r0, x + c0
+        m = alpha[y, x].astype(np.float32)[:, None]
+        for n, k in enumerate(kernels):
+            if k is not None:
+                self.add(side, (y, x, np.concatenate([views[n][y, x] * m, m], axis=1)), k, (0, 0))
+        return True
 
     def run(self, sums_bg: tuple[np.ndarray, np.ndarray], sums_fg: tuple[np.ndarray, np.ndarray]) -> None:
         """Add every pair into the sides' sums at this level (``(numerator (h, w, 3), denominator (h, w))``)."""

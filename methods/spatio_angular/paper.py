@@ -47,7 +47,7 @@ import numpy as np
 from lfbench.core.rules import in_focus_threshold
 from lfbench.ops import jit
 from lfbench.ops.composite import all_in_focus_image, composite
-from lfbench.ops.layer_pass import MAX_TAPS, ScatterPass, ValuePass
+from lfbench.ops.layer_pass import MAX_TAPS, ScatterPass, SharedBins, ValuePass
 from lfbench.ops.masked_blur import CentreMask, CopyPlacement, LayerSums, blur_sparse, crop_around
 from lfbench.ops.pyramid import Pyramid, downsample_mask, max_level_for
 from lfbench.ops.shift import sample_shifted
@@ -177,19 +177,13 @@ def _blur_bin(b: LoopBin, lvl: int, pyramid: Pyramid, offsets: np.ndarray, apert
     return box, size, blur_sparse(V, CentreMask(mask, box0), kernels, CopyPlacement.zero(len(offsets)), box)
 
 
-class _CentreBins:
-    """Eq. 11's one mask per bin, the centre view's pixels, for every view: the bins of a
-    :class:`lfbench.ops.layer_pass.ScatterPass` (bin i's pixels ``orders[0, a:b]``, ascending)."""
-
-    def __init__(self, bins: list[LoopBin], shape: tuple[int, int]):
-        codes = np.full(shape[0] * shape[1], -1, np.int64)
-        for i, b in enumerate(bins):
-            codes[b.mask.ravel()] = i
-        self.orders = np.argsort(codes, kind="stable").astype(np.int32)[None, :]
-        self.starts = np.concatenate([[0], np.cumsum(np.bincount(codes + 1, minlength=len(bins) + 1))])
-
-    def span(self, n: int, code: int) -> tuple[int, int]:
-        return int(self.starts[code + 1]), int(self.starts[code + 2])
+def _loop_codes(bins: list[LoopBin], shape: tuple[int, int]) -> np.ndarray:
+    """Per pixel the index of its loop bin in ``bins`` (-1: in focus): Eq. 11's one mask per bin, for
+    :class:`lfbench.ops.layer_pass.SharedBins`."""
+    codes = np.full(shape, -1, np.int64)
+    for i, b in enumerate(bins):
+        codes[b.mask] = i
+    return codes
 
 
 def _into_pass(one_pass: ScatterPass, i: int, b: LoopBin, offsets: np.ndarray, aperture: float) -> bool:
@@ -209,24 +203,14 @@ VALUE_PASS_BYTES = 256 * 2**20
 
 def _values_into(level_pass: ValuePass, b: LoopBin, lvl: int, pyramid: Pyramid, offsets: np.ndarray,
                  aperture: float) -> bool:
-    """List a bin at level ``lvl`` > 0 in ``level_pass``: each view's pixels of the level mask alpha_d
-    (the bin's box average) with ``(I^{d_F}_{ij} x alpha_d, alpha_d)``, unmoved; False when its kernels
-    are over :data:`lfbench.ops.layer_pass.MAX_TAPS` taps or its values over :data:`VALUE_PASS_BYTES`."""
+    """List a bin at level ``lvl`` > 0 in ``level_pass`` (lines 16-19: every view's pixels of the level mask
+    alpha_d, the bin's box average, unmoved); False when its kernels are over
+    :data:`lfbench.ops.layer_pass.MAX_TAPS` taps or its values over :data:`VALUE_PASS_BYTES`."""
     kernels = paper_kernels(offsets, b.delta * 2.0**-lvl, aperture)  # line 16 at the level
     if any(k is not None and np.count_nonzero(k) > MAX_TAPS for k in kernels.kernels):
         return False
-    mask, (r0, r1, c0, c1) = downsample_mask(b.mask, b.bbox, lvl)  # line 17: alpha_d at the level
-    y, x = np.nonzero(mask[r0:r1, c0:c1] > 0)
-    if 16 * len(y) * len(offsets) > VALUE_PASS_BYTES:
-        return False
-    y, x = y + r0, x + c0
-    m = mask[y, x].astype(np.float32)
-    V = pyramid.level(lvl)
-    for n, k in enumerate(kernels.kernels):
-        if k is not None:
-            vals = np.concatenate([V[n][y, x] * m[:, None], m[:, None]], axis=1)  # line 18: I x alpha_d, alpha_d
-            level_pass.add(b.side, (y, x, vals), k, (0, 0))
-    return True
+    mask = downsample_mask(b.mask, b.bbox, lvl)  # line 17: alpha_d at the level
+    return level_pass.add_masked(b.side, pyramid.level(lvl), mask, kernels.kernels, VALUE_PASS_BYTES)
 
 
 def lf_refocus_paper(lf, request, params, *, multiscale: bool = False) -> np.ndarray:
@@ -242,7 +226,7 @@ def lf_refocus_paper(lf, request, params, *, multiscale: bool = False) -> np.nda
         pyramid = Pyramid(views)  # Sec. 3: one pyramid per shifted view, sigma = 1/2
         top = max_level_for((H, W)) if multiscale else 0  # levels stop while the image is >= 8 px
         # compiled: the level-0 bins of every view in one pass (lfbench.ops.layer_pass)
-        one_pass = ScatterPass(views, _CentreBins(bins, (H, W))) if jit.enabled() else None
+        one_pass = ScatterPass(views, SharedBins(_loop_codes(bins, (H, W)))) if jit.enabled() else None
         level_passes: dict = {}  # level > 0 -> its bins' ValuePass
         for i, b in enumerate(bins):  # lines 6-7: DISPBLUR of the background, then the foreground
             lvl = min(paper_level(b.delta), top)
