@@ -190,3 +190,21 @@ def test_every_row_carries_the_yardstick_of_its_case():
     md = render_markdown(df, cases)
     r = df[df["case"] == "3x3x48@2"].iloc[0]
     assert "Ratio to the yardstick" in md and f"{r['min_seconds'] / r['yardstick_seconds']:.1f}x" in md
+
+
+def test_ratio_targets_pass_fail_and_say_how_far_over():
+    from lfbench.report.bench import ratio_target_lines
+
+    rows = [{"method": "spatio_angular", "case": "hci a=2 ramp", "status": "ok", "seconds": 0.12, "min_seconds": 0.11,
+             "yardstick_seconds": 0.005, "render_seconds": 0.0},
+            {"method": "sas", "case": "stanford a=2", "status": "ok", "seconds": 0.1, "min_seconds": 0.1,
+             "yardstick_seconds": 0.05, "render_seconds": 0.0},
+            {"method": "spatio_angular_ms", "case": "stanford a=2", "status": "ok", "seconds": 0.25, "min_seconds": 0.2,
+             "yardstick_seconds": 0.05, "render_seconds": 0.0},
+            {"method": "fdl", "case": "hci a=2", "status": "ok", "seconds": 3.0, "min_seconds": 3.0,
+             "yardstick_seconds": 0.005, "render_seconds": 0.02}]
+    lines = ratio_target_lines(pd.DataFrame(rows))
+    assert "- `spatio_angular` on hci a=2 ramp: 22.0x the yardstick, target <= 20x: **FAIL**, 1.10x over" in lines
+    assert "- `spatio_angular_ms` on stanford a=2: 2.5x sas (medians), target <= 3x: **PASS**" in lines
+    assert "- `fdl` render on hci a=2: 4.0x the yardstick (median render), target <= 5x: **PASS**" in lines
+    assert not any("sibr" in line for line in lines)  # no row, no verdict
