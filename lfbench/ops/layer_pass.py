@@ -356,20 +356,26 @@ class ScatterPass:
         """Bin ``code`` on ``side`` (-1 background, +1 foreground) in every view n with a kernel: its pixels
         moved by ``moves[n]`` = (dy, dx) whole pixels and spread through the non-zero taps of ``kernels[n]``
         (centred, odd side; None: no mass): ``out(x + move + u) += h(u) (I(x), 1)``."""
-        for n, k in enumerate(kernels):
-            if k is None:
-                continue
+        sgn = 1 if side > 0 else -1
+        use = [n for n, k in enumerate(kernels) if k is not None]
+        if not use:
+            return
+        size = kernels[use[0]].shape[0]
+        if any(kernels[n].shape[0] != size for n in use):  # one stack per kernel size
+            for n in use:
+                self.add_bin(side, code, [kernels[m] if m == n else None for m in range(len(kernels))], moves)
+            return
+        stack = np.stack([kernels[n] for n in use])
+        flat = np.where(stack > 0, stack, 0).astype(np.float32).reshape(len(use), -1)
+        nnz = np.count_nonzero(flat, axis=1)
+        for row, n in enumerate(use):
             a, b = self.bins.span(n, code)
-            if a == b:
+            if a == b or nnz[row] == 0:
                 continue
-            nnz = int(np.count_nonzero(k > 0))
-            if nnz == 0:
-                continue
-            kk = np.where(k > 0, k, 0).astype(np.float32).ravel()
-            self._kernels.append(kk)
-            self._jobs.append((n, 1 if side > 0 else -1, a, b, int(moves[n, 0]), int(moves[n, 1]), self._nk, k.shape[0]))
-            self._nk += kk.size
-            self.work += (b - a) * nnz
+            self._kernels.append(flat[row])
+            self._jobs.append((n, sgn, a, b, int(moves[n, 0]), int(moves[n, 1]), self._nk, size))
+            self._nk += flat.shape[1]
+            self.work += (b - a) * int(nnz[row])
 
     def run(self, sums_bg: tuple[np.ndarray, np.ndarray], sums_fg: tuple[np.ndarray, np.ndarray]) -> None:
         """Add every listed pair into the sides' full-resolution ``(numerator (H, W, 3), denominator (H, W))``."""

@@ -129,17 +129,19 @@ class _Raster:
 
 
 def _fold(k: np.ndarray, f: np.ndarray, axis: int) -> np.ndarray:
-    """Per view n (axis 0) a bilinear read at +f[n] folded into its kernel along ``axis``: out(y + v) gets
-    (1-|f|) k(v) V(y) + |f| k(v + sign f) V(y)."""
+    """Per view n (axis 0) a bilinear read at +f[n] folded into its kernel along ``axis`` (1 or 2): out(y + v)
+    gets (1-|f|) k(v) V(y) + |f| k(v + sign f) V(y)."""
     f = np.asarray(f, np.float64)
-    kk = np.moveaxis(k, axis, 1)
-    a = np.abs(f).reshape((-1,) + (1,) * (kk.ndim - 1))
-    moved = np.zeros_like(kk)
+    a = np.abs(f).reshape((-1,) + (1,) * (k.ndim - 1))
+    moved = np.zeros_like(k)
     pos, neg = f > 0, f < 0
-    moved[pos, :-1] = kk[pos, 1:]
-    moved[neg, 1:] = kk[neg, :-1]
-    out = np.where(a == 0, kk, (1 - a) * kk + a * moved)
-    return np.moveaxis(out, 1, axis)
+    if axis == 1:
+        moved[pos, :-1] = k[pos, 1:]
+        moved[neg, 1:] = k[neg, :-1]
+    else:
+        moved[pos, :, :-1] = k[pos, :, 1:]
+        moved[neg, :, 1:] = k[neg, :, :-1]
+    return np.where(a == 0, k, (1 - a) * k + a * moved)
 
 
 def _view_kernels(offsets, res, rf, raster: _Raster, aperture: float, shape: Aperture) -> list:
@@ -161,8 +163,10 @@ def _view_kernels(offsets, res, rf, raster: _Raster, aperture: float, shape: Ape
     # The shapes are convex: a cell whose four corners are inside lies inside.
     whole = shape.contains(offsets[:, 0:1] + _CORNERS[:, 0], offsets[:, 1:2] + _CORNERS[:, 1], aperture).all(axis=1)
     raw: list = [None] * N
+    keys = _keys(res, rf)
+    mass = ky.sum(axis=1) * kx.sum(axis=1)
     for n in np.nonzero(whole)[0]:
-        raw[n] = (full[n], _key(res[n], rf[n]), 1.0, ky[n], kx[n], float(ky[n].sum() * kx[n].sum()))
+        raw[n] = (full[n], keys[n], 1.0, ky[n], kx[n], float(mass[n]))
     clipped = np.nonzero(~whole)[0]
     chunk = max(1, _CLIP_SAMPLES // (ry.shape[1] ** 2))  # views per pass: bounds the boolean raster's memory
     for a in range(0, len(clipped), chunk):
@@ -170,17 +174,17 @@ def _view_kernels(offsets, res, rf, raster: _Raster, aperture: float, shape: Ape
         k = _clipped_cells(offsets[sel], (ry[sel], cy[sel], rx[sel], cx[sel]), rf[sel], raster, (aperture, shape))
         for n, kn, m, scale in zip(sel, k, *_masses_and_scales(k, full[sel])):
             if m > 0:
-                raw[n] = (kn, _key(res[n], rf[n]), scale, ky[n], kx[n], m)
+                raw[n] = (kn, keys[n], scale, ky[n], kx[n], m)
     return raw
 
 
 _CLIP_SAMPLES = 1 << 24  # boolean sub-samples of clipped cells rasterised at once (16 MiB)
 
 
-def _key(e, f) -> tuple:
-    """The group key of a cell drawn at residual ``e`` with read fraction ``f`` (views of equal key share
-    their separable kernel)."""
-    return (round(float(e[0]), 9), round(float(e[1]), 9), round(float(f[0]), 9), round(float(f[1]), 9))
+def _keys(e: np.ndarray, f: np.ndarray) -> list:
+    """Per view the group key of a cell drawn at residual ``e`` with read fraction ``f`` ((N, 2) each): views
+    of equal key share their separable kernel."""
+    return [tuple(r) for r in np.concatenate([e, f], axis=1).round(9).tolist()]
 
 
 def _clipped_cells(offsets, cells, rf, raster: _Raster, aperture) -> np.ndarray:
