@@ -21,8 +21,15 @@ exact synthesis the result is ``sas`` on the full grid.  A position takes
 part when it lies inside A(rho_A) (boundary included), with equal weight;
 rho_A and d_F are in view steps and px per view step of the given light field.
 
-Memory: the sum is accumulated view by view; the dense grid is never stored
-(only the input views' own disparity maps, one ``(H, W)`` float32 each).
+Memory: the sum is accumulated view by view, a few views made at once on
+threads; the dense grid is never stored (only the input views' own
+disparity maps, one ``(H, W)`` float32 each).
+
+Speed: the synthesis of each view is one compiled pass over its rows
+(:mod:`lfbench.ops.splat`, after the compiled z-buffered warp of its
+disparity), the views on :func:`lfbench.ops.jit.map_threads`; the result
+is the same to the last bit as on the numpy references (``LFBENCH_JIT=0``,
+one thread; tested), the sum taken in lattice order in both.
 
 Parameters
 ----------
@@ -48,6 +55,7 @@ import numpy as np
 
 from lfbench import Aperture, register_method
 from lfbench.core.validate import integer, number
+from lfbench.ops import jit
 from lfbench.ops.forward_warp import warp_disparity
 from lfbench.ops.params import ShiftSumParams
 from lfbench.ops.shift import sample_shifted
@@ -105,25 +113,25 @@ def _lattice(grid_shape: tuple[int, int], density: int) -> tuple[np.ndarray, np.
 
 
 class _Synthesiser:
-    """Views at lattice positions from the input views; caches each input view's own disparity."""
+    """Views at lattice positions from the input views, with the input views' own disparity maps made up front."""
 
-    def __init__(self, lf, centre_disparity: np.ndarray, centre: np.ndarray, tolerance: float):
+    def __init__(self, lf, centre_disparity: np.ndarray, centre: np.ndarray, tolerance: float, positions):
         self.lf = lf
         self.disparity = centre_disparity  # the map at the refocus position `centre` (grid index units)
         self.centre = centre
         self.tolerance = float(tolerance)
-        self._own: dict[tuple[int, int], np.ndarray] = {}
+        # D_q of every input view q that a synthesised position reads, on threads (the compiled warp releases the GIL)
+        needed = sorted({q for p in positions for q, _ in surrounding_views(p, lf.grid_shape)})
+        self._own = dict(zip(needed, jit.map_threads(self._own_disparity, needed)))
 
     def _own_disparity(self, q: tuple[int, int]) -> np.ndarray:
-        if q not in self._own:
-            self._own[q] = warp_disparity(self.disparity, np.asarray(q) - self.centre, (0, 0)).astype(np.float32)
-        return self._own[q]
+        return warp_disparity(self.disparity, np.asarray(q) - self.centre, (0, 0)).astype(np.float32)
 
     def view(self, position: np.ndarray) -> np.ndarray:
         """The synthesised view at ``position`` (grid index units, no input view)."""
         target = warp_disparity(self.disparity, position - self.centre, (0, 0))  # d_p, z-buffered
         sources = [
-            SourceView(self.lf.views[q], self._own_disparity(q), tuple(position - np.asarray(q)), w)
+            SourceView(self.lf.views[q], self._own[q], tuple(position - np.asarray(q)), w)
             for q, w in surrounding_views(position, self.lf.grid_shape)
         ]
         return synthesise_view(target, sources, tolerance=self.tolerance)
@@ -138,13 +146,28 @@ def synth_sas(lf, request, params):
     centre = np.asarray(request.centre, np.float64) - origin  # the refocus position in grid index units
     offsets = positions - centre  # (p_i - i_r, p_j - j_r)
     shape = Aperture.of(params)
-    inside = shape.contains(offsets[:, 0], offsets[:, 1], request.aperture)  # positions in A(rho_A)
-    synth = _Synthesiser(lf, np.asarray(request.disparity), centre, params.visibility_tolerance)
-    acc = np.zeros((*lf.image_shape, 3), np.float64)
-    for n in np.flatnonzero(inside):
+    inside = np.flatnonzero(shape.contains(offsets[:, 0], offsets[:, 1], request.aperture))  # positions in A(rho_A)
+    synth = _Synthesiser(lf, np.asarray(request.disparity), centre, params.visibility_tolerance,
+                         [positions[n] for n in inside if not is_input[n]])
+
+    def shifted(n: int) -> np.ndarray:
         p, o = positions[n], offsets[n]
         view = lf.views[int(round(p[0])), int(round(p[1]))] if is_input[n] else synth.view(p)
         # Eq. 9: V_p(k - (p_i - i_r) d_F, l - (p_j - j_r) d_F)
-        acc += sample_shifted(view, -o[0] * request.focus, -o[1] * request.focus,
+        return sample_shifted(view, -o[0] * request.focus, -o[1] * request.focus,
                               interpolation=params.interpolation, border=params.border)
-    return (acc / int(inside.sum())).astype(np.float32)  # the sum, normalised: the mean
+
+    acc = np.zeros((*lf.image_shape, 3), np.float64)
+    n_threads = jit.threads()
+    bands = np.linspace(0, acc.shape[0], n_threads + 1).round().astype(int)
+    batch = 4 * n_threads  # views made at once, on threads; the dense grid is never stored
+    for b in range(0, len(inside), batch):
+        views = jit.map_threads(shifted, list(inside[b:b + batch]))
+
+        def add(t: int, views=views) -> None:  # rows of acc += each view in lattice order: the sum as on one thread
+            rows = slice(bands[t], bands[t + 1])
+            for view in views:
+                acc[rows] += view[rows]
+
+        jit.map_threads(add, list(range(n_threads)))
+    return (acc / len(inside)).astype(np.float32)  # the sum, normalised: the mean

@@ -10,7 +10,8 @@ import pytest
 
 import lfbench
 from lfbench.core.imaging import psnr
-from lfbench.evaluate.bench import two_plane_lightfield
+from lfbench.evaluate.bench import ramp_lightfield, two_plane_lightfield
+from lfbench.ops import jit
 from lfbench.ops.view_synthesis import SourceView, bilinear_sample, surrounding_views, synthesise_view
 
 CROP = slice(8, -8)  # synthesised views clamp at the frame where the real ones see past it
@@ -156,3 +157,25 @@ def test_refuses_what_it_cannot_work_on():
         lfbench.refocus(bad_meta, "synth_sas", focus=0.0, aperture=1.0)
     with pytest.raises(ValueError, match="disparity"):
         lfbench.refocus(lfbench.LightField(lf.views), "synth_sas", focus=0.0, aperture=1.0)
+
+
+@pytest.mark.skipif(not jit.enabled(), reason="the compiled kernels need numba (and LFBENCH_JIT != 0)")
+@pytest.mark.parametrize("scene, kwargs", [
+    ("two_plane", {"focus": 0.6, "aperture": 2.0}),  # integer synthesis shifts, an occlusion edge
+    ("ramp", {"focus": 0.41, "aperture": 2.0}),  # fractional shifts everywhere
+    ("two_plane", {"focus": -0.3, "aperture": 1.0, "centre": (1.5, 2.0)}),  # off-grid: the own maps warped too
+    ("ramp", {"focus": 1.1, "aperture": 2.0, "density": 3, "visibility_tolerance": 0.05}),  # holes of every source
+])
+def test_compiled_equals_the_numpy_reference(scene, kwargs, reference, monkeypatch):
+    """The compiled synthesis on threads gives what the numpy references on one thread give, to the last bit."""
+    full = two_plane_lightfield(9, 48, 1)
+    lf = full.subsample(2) if scene == "two_plane" else ramp_lightfield(5, 48, 1)
+    if "centre" in kwargs:  # sparse (1.5, 2) is full (3, 4): its map, in px per sparse view step
+        kwargs = {**kwargs, "disparity": 2 * full.disparity[3, 4]}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", lfbench.FocusOutsideRangeWarning)
+        with reference:
+            ref = lfbench.refocus(lf, "synth_sas", **kwargs)
+        monkeypatch.setattr(jit, "threads", lambda: 3)  # more threads than views in a batch
+        got = lfbench.refocus(lf, "synth_sas", **kwargs)
+    assert np.array_equal(got, ref)

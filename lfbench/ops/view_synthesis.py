@@ -23,6 +23,11 @@ position ``p`` at ``x - (p - q) d``.  Synthesis of the view at ``p``:
 4. the sources that see it are blended with bilinear weights by distance;
    a pixel no source sees (a hole of every source) takes the source whose
    disparity at ``y`` is closest to ``d_p(x)``.
+
+Steps 2-4 run as one compiled pass over the target's rows
+(:mod:`lfbench.ops.splat`) when :func:`lfbench.ops.jit.enabled`; the numpy
+form here (:func:`synthesise_view_reference`) is the reference, equal to it
+to the last bit (tested).
 """
 
 from __future__ import annotations
@@ -31,6 +36,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from lfbench.ops import jit, splat
 
 
 @dataclass(frozen=True)
@@ -141,8 +148,20 @@ def synthesise_view(target_disparity: np.ndarray, sources: list[SourceView], *, 
 
     ``tolerance`` (px per view step, > 0) is how far a source's own disparity
     may differ from the target's for the source to see the target's surface.
-    Returns float32 ``(H, W, C)``.
+    Returns float32 ``(H, W, C)``.  Compiled (:func:`lfbench.ops.splat.blend_views`, RGB)
+    when :func:`lfbench.ops.jit.enabled` and C = 3, else :func:`synthesise_view_reference`; the two are equal.
     """
+    if not sources:
+        raise ValueError("synthesise_view needs at least one source view")
+    if not jit.enabled() or any(np.ndim(s.image) != 3 or np.shape(s.image)[2] != 3 for s in sources):
+        return synthesise_view_reference(target_disparity, sources, tolerance=tolerance)
+    return splat.blend_views(target_disparity, [s.image for s in sources], [s.disparity for s in sources],
+                             ([s.offset for s in sources], [s.weight for s in sources], tolerance))
+
+
+def synthesise_view_reference(target_disparity: np.ndarray, sources: list[SourceView], *,
+                              tolerance: float) -> np.ndarray:
+    """:func:`synthesise_view` in numpy: steps 2-4 above, a few full-frame passes per source (the reference)."""
     if not sources:
         raise ValueError("synthesise_view needs at least one source view")
     d = np.asarray(target_disparity, dtype=np.float32)
