@@ -7,9 +7,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from lfbench_methods.slfr import kernels, superres
+from lfbench_methods.slfr import filters, kernels, superres
 from lfbench_methods.slfr.bokeh import bokeh
-from lfbench_methods.slfr.disparity import local_estimate
+from lfbench_methods.slfr.disparity import estimate_disparity, local_estimate, rgdp
 from lfbench_methods.slfr.resample import downsample2, upsample2, warp
 
 OFFSETS = np.array([(a, b) for a in (-1, 0, 1) for b in (-1, 0, 1)], np.float64)
@@ -82,3 +82,41 @@ def test_compiled_local_estimate_is_the_reference_exactly(reference):
     with reference:
         want = local_estimate(gray, OFFSETS, layers)
     assert all(np.array_equal(a, b) for a, b in zip(got, want))
+
+
+@pytest.mark.parametrize("shape", [(40, 37), (6, 9), (1, 12)])
+@pytest.mark.parametrize("size", [7, 4, 3, 13])
+def test_compiled_window_filters_are_scipys_exactly(reference, shape, size):
+    """Box mean, median (few levels: the histogram; many: the selection) and 3x3 maximum, nearest border."""
+    rng = np.random.default_rng(5)
+    a = rng.random(shape) * 300
+    levels = np.round(a / 40) * 0.37  # a handful of values, with ties, as the disparity layers
+    cases = [(filters.box_mean, (a, size)), (filters.median, (a, size)), (filters.median, (levels, size)),
+             (filters.dilate3, (levels,))]
+    for fn, args in cases:
+        got = fn(*args)
+        with reference:
+            want = fn(*args)
+        assert got.dtype == want.dtype and np.array_equal(got, want), fn.__name__
+
+
+def test_compiled_argmin_and_variance_are_numpys_exactly(reference):
+    rng = np.random.default_rng(6)
+    cost = np.round(rng.random((20, 17, 23)) * 4, 1)  # rounded: ties, so "the first of the least" is exercised
+    got = filters.argmin_and_variance(cost)
+    with reference:
+        want = filters.argmin_and_variance(cost)
+    assert all(np.array_equal(g, w) for g, w in zip(got, want))
+
+
+def test_compiled_rgdp_and_disparity_are_the_reference_exactly(reference):
+    rng = np.random.default_rng(7)
+    D = np.round(rng.normal(size=(45, 52)) * 3) * 0.25
+    W = rng.random((45, 52))
+    W[:9, :12] = 0  # no reliability in a window: the weighted mean keeps z there
+    views = np.repeat(smooth(rng, (9, 45, 52))[..., None], 3, axis=3)
+    layers = np.linspace(-2.0, 1.5, 12)
+    got = rgdp(D, W), estimate_disparity(views, OFFSETS, layers)
+    with reference:
+        want = rgdp(D, W), estimate_disparity(views, OFFSETS, layers)
+    assert all(np.array_equal(g, w) for g, w in zip(got, want))

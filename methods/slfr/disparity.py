@@ -30,6 +30,7 @@ gray 3x3 views (``rgb2gray`` weights) in 8-bit units (values x 255):
 
 ``Demo_run.m`` (line 37) applies ``ScaleAdjust`` a second time to the local estimate,
 which changes nothing once its range is [d_min, d_max]; it is left out.
+The window filters, the argmin and the variance are :mod:`.filters`' (scipy's and numpy's numbers, compiled).
 All in floating point (the code shifts the 8-bit gray views with ``ImWarp`` on
 ``uint8``, which rounds every shifted view to whole gray levels).
 """
@@ -39,11 +40,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.ndimage import maximum_filter, median_filter, uniform_filter
 from scipy.special import expit
 
 from lfbench.ops import jit
 
+from .filters import argmin_and_variance, box_mean, dilate3, median
 from .resample import mirror2, warp
 
 RGB_TO_GRAY = (0.298936021293775, 0.587043074451121, 0.114020904255103)  # Matlab rgb2gray
@@ -70,10 +71,12 @@ def local_estimate(gray: np.ndarray, offsets: np.ndarray, layers: np.ndarray) ->
         else:
             shifted = np.stack([warp(g, -o[0] * s, -o[1] * s) for g, o in zip(gray, offsets)])  # Eq. 9 at s
             dev = np.sqrt(np.var(shifted.astype(np.float64), axis=0, ddof=1))
-        cost[n] = uniform_filter(dev, COST_WINDOW, mode="nearest")
-    index = np.argmin(cost, axis=0)  # the first layer of least deviation
+        cost[n] = box_mean(dev, COST_WINDOW)
+    if len(layers) > 1:  # the first layer of least deviation; W of eq. 5, the variance over the layers
+        index, w = argmin_and_variance(cost)
+    else:
+        index, w = np.zeros((H, W), np.int64), np.zeros((H, W))
     disparity = _scale_adjust(index, layers)
-    w = np.var(cost, axis=0, ddof=1) if len(layers) > 1 else np.zeros((H, W))
     lw = np.log((w + RELIABILITY_EPS) / (w.min() + RELIABILITY_EPS))
     top = lw.max()
     eta = lw / top if top > 0 else np.zeros_like(lw)
@@ -100,10 +103,26 @@ def _replicate_border(a: np.ndarray, r: int) -> np.ndarray:
 
 def _weighted_mean(z: np.ndarray, w: np.ndarray, size: int) -> np.ndarray:
     """``sum(w z) / sum(w)`` over the ``size`` window of every inner pixel, border band replicated."""
-    num = uniform_filter(w * z, size, mode="nearest")
-    den = uniform_filter(w, size, mode="nearest")
+    num = box_mean(w * z, size)
+    den = box_mean(w, size)
     out = np.where(den > 0, num / np.where(den > 0, den, 1.0), z)
     return _replicate_border(out, size // 2)
+
+
+def _flow(z: np.ndarray, w: np.ndarray, gain: np.ndarray, size: int) -> np.ndarray:
+    """``RGDP_STEPS`` times ``z <- z - 2 beta gain (z - Zf)``, ``Zf`` the ``w``-weighted mean of ``z`` over the
+    ``size`` window (:func:`_weighted_mean`)."""
+    step = RGDP_STEP_SIZE * 2
+    if not jit.enabled():
+        for _ in range(RGDP_STEPS):
+            z = z - step * gain * (z - _weighted_mean(z, w, size))
+        return z
+    den = box_mean(w, size)  # the same every step
+    for _ in range(RGDP_STEPS):
+        out = np.empty_like(z)
+        _flow_step(z, (box_mean(w * z, size), den, gain), (step, size // 2), out)
+        z = out
+    return z
 
 
 def rgdp(disparity: np.ndarray, reliability: np.ndarray) -> np.ndarray:
@@ -112,19 +131,32 @@ def rgdp(disparity: np.ndarray, reliability: np.ndarray) -> np.ndarray:
     size = 2 * math.ceil(0.005 * max(H, W)) + 1
     if min(H, W) < size:
         return disparity.astype(np.float64)
-    z = _replicate_border(median_filter(disparity, size, mode="nearest"), size // 2)
-    w = reliability
-    for _ in range(RGDP_STEPS):  # downflow (its Algorithm 1)
-        z = z - RGDP_STEP_SIZE * 2 * (1 - w) * (z - _weighted_mean(z, w, size))
+    z = _replicate_border(median(np.asarray(disparity, np.float64), size), size // 2)
+    w = np.asarray(reliability, np.float64)
+    z = _flow(z, w, 1 - w, size)  # downflow (its Algorithm 1)
     w0 = w
     for _ in range(RGDP_STEPS):  # dilation: 3x3 maximum of the inner pixels, the border kept
-        grown = maximum_filter(w, 3, mode="nearest")
+        grown = dilate3(w)
         w = w.copy()
         w[1:-1, 1:-1] = grown[1:-1, 1:-1]
-    doubt = 1 - w
-    for _ in range(RGDP_STEPS):  # backflow (its Algorithm 2)
-        z = z - RGDP_STEP_SIZE * 2 * (w - w0) * (z - _weighted_mean(z, doubt, size))
-    return z
+    return _flow(z, 1 - w, w - w0, size)  # backflow (its Algorithm 2), weighted by the doubt 1 - W
+
+
+@jit.compiled
+def _flow_step(z, fields, coef, out):
+    """One step of :func:`_flow`, compiled: ``fields = (box(w z), box(w), gain)``, ``coef = (2 beta, r)``;
+    ``Zf = box(w z) / box(w)`` (``z`` where ``box(w) = 0``) at the pixel clamped into the inner part ``r .. H - 1
+    - r`` (:func:`_replicate_border`), then ``z - (2 beta gain) (z - Zf)`` in numpy's order."""
+    num, den, gain = fields
+    step, r = coef
+    H, W = z.shape
+    for y in range(H):
+        cy = min(max(y, r), H - 1 - r)
+        for x in range(W):
+            cx = min(max(x, r), W - 1 - r)
+            d = den[cy, cx]
+            zf = num[cy, cx] / d if d > 0 else z[cy, cx]
+            out[y, x] = z[y, x] - step * gain[y, x] * (z[y, x] - zf)
 
 
 def estimate_disparity(views: np.ndarray, offsets: np.ndarray, layers: np.ndarray) -> np.ndarray:
@@ -155,6 +187,7 @@ def _deviation_rows(padded, taps, dev, rows):
     corner, weights = taps
     N, W = padded.shape[0], dev.shape[1]
     v = np.empty((N, W), np.float32)
+    mean, ss = np.empty(W), np.empty(W)
     for y in range(rows[0], rows[1]):
         for k in range(N):
             row, first = v[k], True
@@ -170,13 +203,16 @@ def _deviation_rows(padded, taps, dev, rows):
                 else:
                     for x in range(W):
                         row[x] += src[x] * w
+        mean[:] = 0.0  # view by view over the whole row (vectorised), each pixel's sums in np.var's order
+        for k in range(N):
+            for x in range(W):
+                mean[x] += np.float64(v[k, x])
+        ss[:] = 0.0
         for x in range(W):
-            mean = 0.0
-            for k in range(N):
-                mean += np.float64(v[k, x])
-            mean /= N
-            ss = 0.0
-            for k in range(N):
-                d = np.float64(v[k, x]) - mean
-                ss += d * d
-            dev[y, x] = np.sqrt(ss / (N - 1))
+            mean[x] /= N
+        for k in range(N):
+            for x in range(W):
+                d = np.float64(v[k, x]) - mean[x]
+                ss[x] += d * d
+        for x in range(W):
+            dev[y, x] = np.sqrt(ss[x] / (N - 1))
