@@ -10,8 +10,9 @@ of real images, so the other half is the conjugate mirror)
 (:func:`layer_system`); blocks of rows are solved on ``workers`` threads
 (:func:`solve_layers`): batched numpy for a complex Gram, and for the real Gram of
 views symmetric about their mean (every rectangular grid lfbench renders) the
-compiled per-frequency Cholesky :func:`_real_rows_kernel` beside its batched
-numpy reference :func:`solve_rows_real` (``LFBENCH_JIT=0``).
+compiled per-frequency Cholesky beside its batched numpy reference
+:func:`solve_rows_real` (``LFBENCH_JIT=0``): :func:`_paired_rows_kernel`, A^H V
+over pairs of opposite views (:func:`view_pairs`), else :func:`_real_rows_kernel`.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from .params import FDLParams
 from .spectra import Frame, separable
 from .threads import on_workers
 
-__all__ = ["regulariser", "LayerSystem", "layer_system", "solve_rows_real", "solve_rows_real_compiled",
+__all__ = ["regulariser", "LayerSystem", "layer_system", "view_pairs", "solve_rows_real", "solve_rows_real_compiled",
            "solve_rows_complex", "solve_layers"]
 
 
@@ -97,6 +98,7 @@ class LayerSystem:
     gram: str  # one of memory.GRAMS
     lambdas: tuple
     n_views: int
+    pairs: tuple | None = None  # for "real": the views paired about the origin (view_pairs), or None
 
     @property
     def n_rows(self) -> int:
@@ -128,7 +130,8 @@ def layer_system(d: np.ndarray, pos: np.ndarray, grid: tuple[int, int], frame: F
         if np.abs(Gy.imag).max() <= 1e-9 * N and np.abs(Gx.imag).max() <= 1e-9 * N:
             gram = "real"
             Gy, Gx = Gy.real, Gx.real
-    return LayerSystem(d, fy, fx, EyH, ExH, Gy, Gx, gram, lambdas, N)
+    pairs = view_pairs(pos) if gram == "real" else None
+    return LayerSystem(d, fy, fx, EyH, ExH, Gy, Gx, gram, lambdas, N, pairs)
 
 
 def solve_rows_real(system: LayerSystem, spec: np.ndarray, out: np.ndarray, a: int, b: int) -> None:
@@ -255,8 +258,150 @@ def _real_rows_kernel(gram, phases, spec, out, a, b, failed):
                         out[m, j, k, c] = complex(x[2 * C + c, k], x[3 * C + c, k])
 
 
+def view_pairs(pos: np.ndarray) -> tuple | None:
+    """The views paired about the origin for :func:`_paired_rows_kernel`, or None where they do not pair.
+
+    ``(half, opp, flip, centre)`` (int64): opp[v] is the view at -pos[v], flip[v] the view at
+    (-u_v, t_v), half the views v < opp[v] (one of each pair) and centre the view at the origin
+    (or -1).  None unless opp and flip are involutions of the views (within 1e-9 of the
+    positions' scale) with at most one view on the origin.
+    """
+    tol = 1e-9 * max(1.0, float(np.abs(pos).max()))
+    maps = []
+    for target in (-pos, pos * np.array([-1.0, 1.0])):
+        dist = np.abs(target[:, None, :] - pos[None, :, :]).max(axis=2)
+        idx = dist.argmin(axis=1)
+        if dist[np.arange(pos.shape[0]), idx].max() > tol or not np.array_equal(idx[idx], np.arange(pos.shape[0])):
+            return None
+        maps.append(idx.astype(np.int64))
+    opp, flip = maps
+    fixed = np.flatnonzero(opp == np.arange(opp.size))
+    if fixed.size > 1:
+        return None
+    half = np.flatnonzero(np.arange(opp.size) < opp).astype(np.int64)
+    return half, opp, flip, int(fixed[0]) if fixed.size else -1
+
+
+@jit.compiled(fastmath={"reassoc", "contract", "nsz"})
+def _cholesky(gy, gx, gamma, L, dinv) -> bool:
+    """L L^T = gy * gx + diag(gamma) (float64, lower triangle of L, dinv = 1 / diag L); False at a pivot
+    not positive and finite."""
+    K = gy.shape[0]
+    for k in range(K):
+        for l in range(k + 1):
+            s = gy[k, l] * gx[k, l]
+            if k == l:
+                s += gamma[k]
+            for q in range(l):
+                s -= L[k, q] * L[l, q]
+            if k == l:
+                if not (s > 0.0) or not np.isfinite(s):
+                    return False
+                L[k, k] = np.sqrt(s)
+                dinv[k] = 1.0 / L[k, k]
+            else:
+                L[k, l] = s * dinv[l]
+    return True
+
+
+@jit.compiled(fastmath={"reassoc", "contract", "nsz"})
+def _substitute(L, dinv, x, n):
+    """In place, for the columns r < n of x (K, R): L y = x[:, r], then L^T z = y; each step updates the
+    n right-hand sides at once (contiguous in a row of x)."""
+    K = L.shape[0]
+    for k in range(K):
+        for q in range(k):
+            f = L[k, q]
+            for r in range(n):
+                x[k, r] -= f * x[q, r]
+        for r in range(n):
+            x[k, r] *= dinv[k]
+    for k in range(K - 1, -1, -1):
+        for q in range(k + 1, K):
+            f = L[q, k]
+            for r in range(n):
+                x[k, r] -= f * x[q, r]
+        for r in range(n):
+            x[k, r] *= dinv[k]
+
+
+@jit.compiled(fastmath={"reassoc", "contract", "nsz"})
+def _paired_rows_kernel(gram, phases, pairs, spec, out, a, b, failed):
+    """:func:`_real_rows_kernel` with A^H V summed over pairs of opposite views (``pairs`` of :func:`view_pairs`).
+
+    conj(A)[v', k] = conj(conj(A)[v, k]) for v' = opp[v] (Eq. 2's phase is odd in the position), so with
+    P = conj(A)[v, k] = pr + i pi and x, y the spectra of v and v',
+
+        P x + conj(P) y = pr (x + y) + i pi (x - y)                                   (half the products)
+
+    and the view on the origin adds its spectrum (P = 1).  The mirror row -wy sees view v's phase at
+    row wy for view flip[v] ((-u, t)), so one phase table serves both rows.  Row 0 and the Nyquist row
+    are their own mirrors and are solved once.  The Cholesky factor and the float64 solves are those
+    of :func:`_real_rows_kernel` (:func:`_cholesky`, :func:`_substitute`).
+    """
+    Gy, Gx, gamma = gram
+    EyH, ExH = phases
+    half, opp, flip, centre = pairs
+    Hp, Wr, _, C = spec.shape
+    K = Gy.shape[1]
+    P = half.size
+    L = np.empty((K, K))
+    dinv = np.empty(K)
+    x = np.empty((K, 4 * C))
+    pr = np.empty(P, np.float32)
+    pi = np.empty(P, np.float32)
+    sums = np.empty((2, 4, C, P), np.float32)  # per row: Re, Im of x + y, Re, Im of x - y
+    for i in range(a, b):
+        m = (Hp - i) % Hp
+        rows = 1 if m == i else 2
+        for j in range(Wr):
+            if not _cholesky(Gy[i], Gx[j], gamma[i - a, j], L, dinv):
+                failed[i - a, j] = True
+                continue
+            for slot in range(rows):
+                ys = i if slot == 0 else m
+                for h in range(P):
+                    v = half[h]
+                    w = opp[v]
+                    if slot == 1:
+                        v, w = flip[v], flip[w]
+                    for c in range(C):
+                        zv = spec[ys, j, v, c]
+                        zw = spec[ys, j, w, c]
+                        sums[slot, 0, c, h] = zv.real + zw.real
+                        sums[slot, 1, c, h] = zv.imag + zw.imag
+                        sums[slot, 2, c, h] = zv.real - zw.real
+                        sums[slot, 3, c, h] = zv.imag - zw.imag
+            for k in range(K):
+                for h in range(P):  # conj(A) = EyH * ExH at row i for view half[h]
+                    e1 = EyH[i, k, half[h]]
+                    e2 = ExH[j, k, half[h]]
+                    pr[h] = e1.real * e2.real - e1.imag * e2.imag
+                    pi[h] = e1.real * e2.imag + e1.imag * e2.real
+                for slot in range(rows):
+                    ys = i if slot == 0 else m
+                    for c in range(C):
+                        re = np.float32(0.0)
+                        im = np.float32(0.0)
+                        for h in range(P):
+                            re += pr[h] * sums[slot, 0, c, h] - pi[h] * sums[slot, 3, c, h]
+                            im += pr[h] * sums[slot, 1, c, h] + pi[h] * sums[slot, 2, c, h]
+                        if centre >= 0:
+                            re += spec[ys, j, centre, c].real
+                            im += spec[ys, j, centre, c].imag
+                        x[k, 2 * slot * C + c] = re
+                        x[k, (2 * slot + 1) * C + c] = im
+            _substitute(L, dinv, x, 2 * rows * C)
+            for slot in range(rows):
+                ys = i if slot == 0 else m
+                for k in range(K):
+                    for c in range(C):
+                        out[ys, j, k, c] = complex(x[k, 2 * slot * C + c], x[k, (2 * slot + 1) * C + c])
+
+
 def solve_rows_real_compiled(system: LayerSystem, spec: np.ndarray, out: np.ndarray, a: int, b: int) -> None:
-    """:func:`solve_rows_real` by :func:`_real_rows_kernel` (lfbench.ops.jit; the numpy function is its reference).
+    """:func:`solve_rows_real` by :func:`_paired_rows_kernel` where the views pair about the origin, else by
+    :func:`_real_rows_kernel` (lfbench.ops.jit; the numpy function is their reference).
 
     Frequencies whose Gram does not factorise (not positive definite in
     float64, which Gamma > 0 rules out in exact arithmetic) are solved again by
@@ -264,7 +409,10 @@ def solve_rows_real_compiled(system: LayerSystem, spec: np.ndarray, out: np.ndar
     """
     failed = np.zeros((b - a, spec.shape[1]), np.bool_)
     gram = (system.Gy, system.Gx, system.gamma(a, b))
-    _real_rows_kernel(gram, (system.EyH, system.ExH), spec, out, a, b, failed)
+    if system.pairs is not None:
+        _paired_rows_kernel(gram, (system.EyH, system.ExH), system.pairs, spec, out, a, b, failed)
+    else:
+        _real_rows_kernel(gram, (system.EyH, system.ExH), spec, out, a, b, failed)
     for r in np.flatnonzero(failed.any(axis=1)):
         solve_rows_real(system, spec, out, a + int(r), a + int(r) + 1)
 
@@ -309,12 +457,13 @@ def solve_layers(system: LayerSystem, spec: np.ndarray, params: FDLParams) -> np
     releases the GIL in the batched products and LAPACK calls, so `workers`
     threads share the blocks.  A real Gram (views symmetric about their mean,
     every rectangular grid lfbench renders) is solved by the compiled
-    :func:`_real_rows_kernel` (lfbench.ops.jit; per frequency, Cholesky;
+    :func:`_paired_rows_kernel` (lfbench.ops.jit; per frequency, Cholesky;
     ``LFBENCH_JIT=0`` runs the batched numpy reference :func:`solve_rows_real`),
     the image within 1e-4 of the reference (tested; near-singular Grams are held
     to a float64 solve instead, as both float32 paths then differ).  What bounds
-    it: A^H V, 2 K N C complex products per frequency (2 x 20 x 25 x 3 at 5x5
-    views, 20 layers, RGB).
+    it: the Cholesky factor (K^3 / 6) and the substitutions for 4C right-hand
+    sides (4 C K^2) per pair of frequencies (+-wy), then A^H V over pairs of
+    opposite views (2 K N C real products per row).
     """
     Hp, Wr, N, C = spec.shape
     K = system.d.size

@@ -13,8 +13,10 @@ import numpy as np
 import scipy.fft as sfft
 
 from lfbench.core.imaging import srgb_encode
+from lfbench.ops import jit
 
 from .params import MAX_LAYERS, FDLParams
+from .threads import on_workers
 
 __all__ = ["Frame", "checked_inputs", "view_mean", "view_spectra", "fft_bytes_per_view", "fft_chunk", "separable"]
 
@@ -133,6 +135,9 @@ def view_spectra(views: np.ndarray, frame: Frame, mean: np.ndarray, params: FDLP
         taper = (_taper(H, f.top, f.bottom)[:, None] * _taper(W, f.left, f.right)[None, :]).astype(np.float32)
     spec = np.empty((f.Hp, f.Wr, N, C), dtype=np.complex64)
     chunk = fft_chunk(N, f, C, params)
+    if jit.enabled():
+        _view_spectra_compiled(views, (f, taper, mean), spec, chunk, params)
+        return spec
     for v0 in range(0, N, chunk):
         part = views[v0 : v0 + chunk]
         if params.color_space == "srgb":
@@ -145,6 +150,77 @@ def view_spectra(views: np.ndarray, frame: Frame, mean: np.ndarray, params: FDLP
         spec[:, :, v0 : v0 + chunk] = sfft.rfft2(padded, axes=(1, 2), workers=params.workers).transpose(1, 2, 0, 3)
         del padded  # before the next chunk is padded
     return spec
+
+
+def _view_spectra_compiled(views: np.ndarray, border: tuple, spec: np.ndarray, chunk: int, params: FDLParams) -> None:
+    """:func:`view_spectra`'s loop by :func:`_pad_window_kernel` and :func:`_to_frequency_major_kernel`.
+
+    ``border = (frame, taper, mean)``.  The same padded, windowed float32 values as the
+    reference (the symmetric padding as index maps made by np.pad itself), but laid out
+    (n, C, Hp, Wp) so that each rfft2 is of a contiguous image, and the transforms copied
+    to the frequency-major (Hp, Wr, N, C) layout of the solve by a compiled pass per band of
+    rows (numpy's transposing copy of the strided result is slower than the transforms).
+    """
+    f, taper, mean = border
+    N, H, W, _ = views.shape
+    rows = np.pad(np.arange(H), (f.top, f.bottom), mode="symmetric")  # source row of each padded row
+    cols = np.pad(np.arange(W), (f.left, f.right), mode="symmetric")
+    window = np.ones((f.Hp, f.Wp), np.float32) if taper is None else taper
+    for v0 in range(0, N, chunk):
+        _chunk_spectra(views, (v0, min(N, v0 + chunk)), (rows, cols, window, mean.astype(np.float32)), spec, params)
+
+
+def _chunk_spectra(views: np.ndarray, chunk: tuple, border: tuple, spec: np.ndarray, params: FDLParams) -> None:
+    """Views ``chunk = (v0, v1)`` (sRGB-encoded for ``color_space="srgb"``) padded and windowed
+    (``border = (rows, cols, window, mean)``), transformed and copied into ``spec[:, :, v0:v1]``; the
+    encoded copy is released before the transform, as the reference's."""
+    v0, v1 = chunk
+    part = views[v0:v1]
+    if params.color_space == "srgb":
+        part = srgb_encode(part)
+    Hp, Wp = border[2].shape
+    padded = np.empty((v1 - v0, part.shape[3], Hp, Wp), np.float32)
+    bands = np.linspace(0, Hp, max(1, params.workers) + 1).round().astype(int)
+    _pad_window(part, border, padded, bands, params.workers)
+    del part
+    t = sfft.rfft2(padded, axes=(2, 3), workers=params.workers)  # (n, C, Hp, Wr)
+    del padded
+    on_workers(params.workers, lambda p: _to_frequency_major_kernel(t, spec, v0, bands[p], bands[p + 1]),
+               range(bands.size - 1))
+
+
+def _pad_window(part: np.ndarray, border: tuple, padded: np.ndarray, bands: np.ndarray, workers: int) -> None:
+    """:func:`_pad_window_kernel` on `workers` threads, one band of padded rows each."""
+    on_workers(workers, lambda p: _pad_window_kernel(part, border, padded, bands[p], bands[p + 1]),
+               range(bands.size - 1))
+
+
+@jit.compiled
+def _pad_window_kernel(views, border, out, r0, r1):
+    """``out[v, c, y, x] = (views[v, rows[y], cols[x], c] - mean[c]) * window[y, x]`` for rows r0..r1, float32:
+    the reference's symmetric np.pad, ``padded -= mean`` and ``padded *= taper`` in one pass
+    (``border = (rows, cols, window, mean)``)."""
+    rows, cols, window, mean = border
+    n, _, _, C = views.shape
+    Wp = out.shape[3]
+    for v in range(n):
+        for c in range(C):
+            m = mean[c]
+            for y in range(r0, r1):
+                sy = rows[y]
+                for x in range(Wp):  # the padded image written in order
+                    out[v, c, y, x] = (views[v, sy, cols[x], c] - m) * window[y, x]
+
+
+@jit.compiled
+def _to_frequency_major_kernel(t, spec, v0, r0, r1):
+    """``spec[y, x, v0 + v, c] = t[v, c, y, x]`` for rows r0..r1: (n, C, Hp, Wr) to (Hp, Wr, N, C)."""
+    n, C, _, Wr = t.shape
+    for y in range(r0, r1):  # a row's (Wr, N, C) block of `spec` stays in cache while the n C rows are read
+        for v in range(n):
+            for c in range(C):
+                for x in range(Wr):
+                    spec[y, x, v0 + v, c] = t[v, c, y, x]
 
 
 def fft_bytes_per_view(frame: Frame, C: int, p: FDLParams) -> int:
