@@ -64,20 +64,25 @@ def _first_at_least(order, a, b, value):
 
 
 @jit.compiled
+def _kernel_rows(kern, y0, band):
+    """``(nk, h, first, end)``: the side and half of the dense kernel ``kern`` (nk x nk, flat) and the range of
+    its rows u whose output rows ``y0 + u - h`` lie in ``band = (r0, r1)``."""
+    nk = int(np.sqrt(kern.size) + 0.5)
+    h = nk // 2
+    return nk, h, max(0, band[0] - y0 + h), min(nk, band[1] - y0 + h)
+
+
+@jit.compiled
 def _scatter_pixel(sums, src, at, kern, band):
     """One pixel ``at = (n, p, y0, x0, W)`` (view n's flat pixel p, drawn at (y0, x0)) through the non-zero
     taps of the dense kernel ``kern`` (nk x nk, flat) into the rows ``band``."""
     num, den = sums
     views = src
     n, p, y0, x0, W = at
-    r0, r1 = band
-    nk = int(np.sqrt(kern.size) + 0.5)
-    h = nk // 2
     v0, v1, v2 = views[n, 3 * p], views[n, 3 * p + 1], views[n, 3 * p + 2]
-    for u in range(nk):
+    nk, h, ua, ub = _kernel_rows(kern, y0, band)
+    for u in range(ua, ub):
         yy = y0 + u - h
-        if yy < r0 or yy >= r1:
-            continue
         for v in range(nk):
             w = kern[u * nk + v]
             xx = x0 + v - h
@@ -103,22 +108,26 @@ def _add(dst, w):
         dst[i] += w
 
 
+_NO_VALUES = np.zeros((0, 4), np.float32)
+_NO_ROW = np.zeros(0, np.float32)
+
+
 @jit.compiled
-def _convolve_run(sums, src, at, kern, band):
-    """A run of pixels of one row, ``at = (n, p, y0, x0, L, W)``: view n's flat pixels p .. p + L - 1,
-    drawn at (y0, x0 .. x0 + L - 1), through the non-zero taps of the dense kernel ``kern`` tap by tap:
-    each tap one contiguous multiply-add over the run (no dependence between its elements)."""
+def _run_taps(sums, src, at, kern, band):
+    """A run of pixels of one row through the non-zero taps of the dense kernel ``kern``, tap by tap: each
+    tap one contiguous multiply-add over the run (no dependence between its elements).
+
+    ``at = (p, y0, x0, L, W)``: the run's L pixels are drawn at (y0, x0 .. x0 + L - 1); ``src = (row,
+    vals)``: with ``vals`` empty, pixel x is a view's ``row[3 (p + x) ..]`` (flat RGB) with alpha 1, else
+    ``vals[p + x]`` (premultiplied colour, alpha).
+    """
     num, den = sums
-    views = src
-    n, p, y0, x0, L, W = at
-    r0, r1 = band
-    nk = int(np.sqrt(kern.size) + 0.5)
-    h = nk // 2
-    row = views[n]
-    for u in range(nk):
+    row, vals = src
+    given = vals.shape[0] > 0
+    p, y0, x0, L, W = at
+    nk, h, ua, ub = _kernel_rows(kern, y0, band)
+    for u in range(ua, ub):
         yy = y0 + u - h
-        if yy < r0 or yy >= r1:
-            continue
         for v in range(nk):
             w = kern[u * nk + v]
             if w == 0:
@@ -129,8 +138,15 @@ def _convolve_run(sums, src, at, kern, band):
             if xa >= xb:
                 continue
             q = yy * W + x0 + v - h
-            _axpy(num[3 * (q + xa):3 * (q + xb)], w, row[3 * (p + xa):3 * (p + xb)])
-            _add(den[q + xa:q + xb], w)
+            if not given:
+                _axpy(num[3 * (q + xa):3 * (q + xb)], w, row[3 * (p + xa):3 * (p + xb)])
+                _add(den[q + xa:q + xb], w)
+                continue
+            for x in range(xa, xb):
+                num[3 * (q + x)] += w * vals[p + x, 0]
+                num[3 * (q + x) + 1] += w * vals[p + x, 1]
+                num[3 * (q + x) + 2] += w * vals[p + x, 2]
+                den[q + x] += w * vals[p + x, 3]
 
 
 @jit.compiled
@@ -173,40 +189,11 @@ def _pass(sums, src, W, jobs, kern, band):
                 xa = max(xs, -dx)
                 xb = min(xs + (e - i) - 1, W - 1 - dx)
                 if xb - xa + 1 >= RUN_MIN:
-                    _convolve_run(out, views, (n, y * W + xa, y0, xa + dx, xb - xa + 1, W), k, (r0, r1))
+                    _run_taps(out, (views[n], _NO_VALUES), (y * W + xa, y0, xa + dx, xb - xa + 1, W), k, (r0, r1))
                 else:
                     for x in range(xa, xb + 1):
                         _scatter_pixel(out, views, (n, y * W + x, y0, x + dx, W), k, (r0, r1))
             i = i_next
-
-
-@jit.compiled
-def _values_run(sums, vals, at, kern, band):
-    """A run of given values ``vals[i .. i + L - 1]`` ((K, 4): premultiplied colour, alpha) drawn at (y0, x0 ..
-    x0 + L - 1), ``at = (i, y0, x0, L, W)``, through the non-zero taps of ``kern`` into the rows ``band``."""
-    num, den = sums
-    i, y0, x0, L, W = at
-    r0, r1 = band
-    nk = int(np.sqrt(kern.size) + 0.5)
-    h = nk // 2
-    for u in range(nk):
-        yy = y0 + u - h
-        if yy < r0 or yy >= r1:
-            continue
-        for v in range(nk):
-            w = kern[u * nk + v]
-            if w == 0:
-                continue
-            xa = max(0, h - v - x0)
-            xb = min(L, W - (x0 + v - h))
-            if xa >= xb:
-                continue
-            q = yy * W + x0 + v - h
-            for x in range(xa, xb):
-                num[3 * (q + x)] += w * vals[i + x, 0]
-                num[3 * (q + x) + 1] += w * vals[i + x, 1]
-                num[3 * (q + x) + 2] += w * vals[i + x, 2]
-                den[q + x] += w * vals[i + x, 3]
 
 
 @jit.compiled
@@ -235,7 +222,7 @@ def _values_pass(sums, src, shape, jobs, kern, band):
                 xa = max(xs[i], -dx)  # moved outside the image: not read
                 xb = min(xs[e - 1], W - 1 - dx)
                 if xa <= xb:
-                    _values_run(out, vals, (i + xa - xs[i], y0, xa + dx, xb - xa + 1, W), k, (r0, r1))
+                    _run_taps(out, (_NO_ROW, vals), (i + xa - xs[i], y0, xa + dx, xb - xa + 1, W), k, (r0, r1))
             i = e
 
 

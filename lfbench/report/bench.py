@@ -137,7 +137,9 @@ def render_markdown(df, cases) -> str:
     lines = ["# lfbench bench: time per refocus", "",
              f"Machine: {rec.get('machine', '?')}, threads {rec.get('threads', '?')}, commit {rec.get('commit', '?')}, "
              f"kernels {rec.get('kernels', '?')}, allocator {rec.get('allocator', '?')}. "
-             f"Two-plane light field from arrays, refocused at d_F = {rec.get('focus', '?')} px/view with rho_A = half the grid; "
+             "Light fields from arrays: two textured planes at -alpha_s and +alpha_s px/view, and for the `ramp` case a "
+             "textured slanted plane with disparity linear over [-2 alpha_s, 2 alpha_s] px/view; "
+             f"refocused at d_F = {rec.get('focus', '?')} px/view with rho_A = half the grid; "
              "median (spread = max - min) of the repeats after one warm-up (a method whose warm-up took over "
              f"{_slow(df)} is timed by one run: spread 0), "
              "methods run round-robin so that ratios are side by side. Seconds; two-phase methods show build + render.", ""]

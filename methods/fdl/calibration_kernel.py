@@ -99,19 +99,22 @@ def _phases(E, axes, D, a, nb):
     """Ey = exp(2 pi i wy u_i D_k), Ex = exp(2 pi i wx t_j D_k): the phase in float64 rounded to float32
     (the reference's ``_cis``), its cosine and sine by :func:`_sincos` rounded to float32."""
     u, t, fy, fx = axes
-    K = D.size
-    for i in range(u.size):
-        for k in range(K):
+    _axis_phases(E, 0, (u, fy), D, (a, nb))
+    _axis_phases(E, 2, (t, fx), D, (a, nb))
+
+
+@jit.compiled(fastmath={"reassoc", "contract", "nsz", "arcp"})
+def _axis_phases(E, at, axis, D, block):
+    """One axis of :func:`_phases`: ``E[at]`` (cosine) and ``E[at + 1]`` (sine) of 2 pi w_f p_i D_k for the
+    view positions ``p`` and the block's frequencies ``w[a .. a + nb - 1]`` (``axis = (p, w)``)."""
+    pos, w = axis
+    a, nb = block
+    for i in range(pos.size):
+        for k in range(D.size):
             for f in range(nb):
-                c, s = _sincos(np.float64(np.float32(((2 * np.pi) * fy[a + f]) * u[i] * D[k])))
-                E[0, i, k, f] = c
-                E[1, i, k, f] = s
-    for j in range(t.size):
-        for k in range(K):
-            for f in range(nb):
-                c, s = _sincos(np.float64(np.float32(((2 * np.pi) * fx[a + f]) * t[j] * D[k])))
-                E[2, j, k, f] = c
-                E[3, j, k, f] = s
+                c, s = _sincos(np.float64(np.float32(((2 * np.pi) * w[a + f]) * pos[i] * D[k])))
+                E[at, i, k, f] = c
+                E[at + 1, i, k, f] = s
 
 
 @jit.compiled

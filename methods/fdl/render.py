@@ -197,7 +197,9 @@ def _disk_jinc_sum_kernel(weights, spectra, out, r0, r1):
             for y in (ym, mirror):
                 if y < 0:
                     continue
-                if C2 == 6:  # RGB: the six sums in registers, as _disk_sum_kernel
+                # RGB: the six sums in registers, as _disk_sum_kernel (written out in both: one helper taking
+                # the table's strided column measured 2x slower)
+                if C2 == 6:
                     a0 = a1 = a2 = a3 = a4 = a5 = np.float32(0.0)
                     for k in range(K):
                         a = w[k]
