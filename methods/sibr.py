@@ -31,7 +31,7 @@ from lfbench import Aperture, register_method
 from lfbench.core.validate import number
 from lfbench.ops import jit
 from lfbench.ops.composite import all_in_focus_image, composite
-from lfbench.ops.layer_pass import MAX_TAPS, ScatterPass, SharedBins, ValuePass
+from lfbench.ops.layer_pass import MAX_TAPS, PixelBins, ScatterPass, ValuePass
 from lfbench.ops.defocus import bin_codes, coc_radius, disparity_bins
 from lfbench.ops.masked_blur import (
     CentreMask,
@@ -112,7 +112,7 @@ def sibr(lf, request, params):
     # compiled: every bin of a level in one pass (lfbench.ops.layer_pass), the binary level-0 masks read
     # straight from the centre view, the soft masks of coarser levels as values
     fused = jit.enabled() and params.mask_interpolation == "nearest"
-    codes = bin_codes(D, d_F, rho_A, bin_px=params.bin_px) if fused else None  # each pixel's bin (SharedBins)
+    codes = bin_codes(D, d_F, rho_A, bin_px=params.bin_px) if fused else None  # each pixel's bin (PixelBins.shared)
     passes: dict = {}
     for b in disparity_bins(D, d_F, rho_A, bin_px=params.bin_px):
         # The level follows rho_C (pixels), never |Delta| (grid units): the same physical
@@ -140,10 +140,10 @@ def sibr(lf, request, params):
 
 def _joins(passes: dict, b, lvl: int, pyramid: Pyramid, kernels: LayerKernels, codes: np.ndarray) -> bool:
     """List bin ``b`` in its level's pass (made on first use): at level 0 the centre's pixels of the bin
-    (:class:`SharedBins` of the centre's bin codes), above it the bin's box-averaged mask as values."""
+    (:meth:`PixelBins.shared` of the centre's bin codes), above it the bin's box-averaged mask as values."""
     if lvl == 0:
         if 0 not in passes:
-            passes[0] = ScatterPass(pyramid.level(0), SharedBins(codes))
+            passes[0] = ScatterPass(pyramid.level(0), PixelBins.shared(codes))
         passes[0].add_bin(b.side, b.code, kernels.kernels, np.zeros((1, 2), np.int64))
         return True
     if lvl not in passes:

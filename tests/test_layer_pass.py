@@ -7,7 +7,6 @@ import pytest
 
 from lfbench.ops import jit, layer_pass
 from lfbench.ops.defocus import bin_order
-from lfbench_methods.spatio_angular.masks import ViewBins
 
 pytestmark = pytest.mark.skipif(not jit.enabled(), reason="the pass is compiled (numba) only")
 
@@ -15,7 +14,7 @@ H, W, N = 61, 73, 4
 FOCUS, APERTURE = 0.0, 1.0
 
 
-def _view_bins(rng) -> tuple[ViewBins, list[np.ndarray]]:
+def _view_bins(rng) -> tuple[layer_pass.PixelBins, list[np.ndarray]]:
     """Each view's pixels by bin: a disparity ramp along x (runs of consecutive pixels) with 10 % of the
     pixels set at random (isolated pixels and short runs), binned as the filter bins them."""
     orders = np.empty((N, H * W), np.int32)
@@ -27,7 +26,7 @@ def _view_bins(rng) -> tuple[ViewBins, list[np.ndarray]]:
         starts.append(bin_order(D, FOCUS, APERTURE, orders[n]))
     for n, st in enumerate(starts):
         codes.append({c: orders[n, st[c + 1]:st[c + 2]] for c in range(len(st) - 2) if st[c + 2] > st[c + 1]})
-    return ViewBins(orders, starts, codes), codes
+    return layer_pass.PixelBins(orders, starts), codes
 
 
 def _kernel(rng):
@@ -165,7 +164,7 @@ def test_value_pass_equals_a_plain_scatter(monkeypatch):
 def test_shared_bins_list_each_bins_pixels_for_every_view():
     rng = np.random.default_rng(11)
     codes = rng.integers(-3, 6, (23, 31))  # below -1: in no bin, as -1
-    shared = layer_pass.SharedBins(codes)
+    shared = layer_pass.PixelBins.shared(codes)
     flat = codes.ravel()
     for c in range(-1, 6):
         a, b = shared.span(0, c)
@@ -200,3 +199,25 @@ def test_add_masked_equals_the_views_values_listed_by_hand():
         one.run(bg, fg)
         outs.append(fg)
     assert np.array_equal(outs[0][0], outs[1][0]) and np.array_equal(outs[0][1], outs[1][1]) and outs[0][1].any()
+
+
+def test_shared_pixels_on_drjit_equal_the_numba_pass():
+    """One row of pixels for every view (PixelBins.shared): the Dr.Jit pass reads it for each view as numba does."""
+    from lfbench.ops import drjit_sum
+
+    if drjit_sum.variants()["llvm"] != "ok":
+        pytest.skip("Dr.Jit's LLVM backend does not work here")
+    rng = np.random.default_rng(13)
+    views = rng.random((3, H, W, 3)).astype(np.float32)
+    shared = layer_pass.PixelBins.shared(rng.integers(-1, 3, (H, W)))
+    pairs = [([_kernel(rng) for _ in range(3)], rng.integers(-4, 5, (3, 2))) for _ in range(3)]
+    outs = []
+    for backend in ("numba", "drjit"):
+        one = layer_pass.ScatterPass(views, shared, backend)
+        for code, (kernels, moves) in enumerate(pairs):
+            one.add_bin(1, code, kernels, moves)
+        fg = (np.zeros((H, W, 3), np.float32), np.zeros((H, W), np.float32))
+        one.run((np.zeros((H, W, 3), np.float32), np.zeros((H, W), np.float32)), fg)
+        outs.append(fg)
+    assert np.abs(outs[0][0] - outs[1][0]).max() <= 1e-5 and np.abs(outs[0][1] - outs[1][1]).max() <= 1e-5
+    assert outs[0][1].any()

@@ -89,10 +89,16 @@ def bin_order(D: np.ndarray, focus: float, aperture: float, out: np.ndarray, *, 
     :func:`lfbench.ops.jit.enabled` (a counting sort, equal to this numpy reference: tested)."""
     if jit.enabled():
         return jit.bin_order(D, focus, aperture, bin_px, out)
-    codes = bin_codes(D, focus, aperture, bin_px=bin_px).ravel()
-    out[:] = np.argsort(codes, kind="stable")  # radix sort on int16
-    counts = np.bincount(codes.astype(np.int64) + 1)
-    return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    return order_by_code(bin_codes(D, focus, aperture, bin_px=bin_px), out)
+
+
+def order_by_code(codes: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """The pixels in a stable order by ``codes`` (one int per pixel; -1 or below: in no bin, counted as -1),
+    written into ``out`` (int32, one per pixel); returns ``starts`` (int64): code c's pixels, ascending, at
+    ``out[starts[c + 1]:starts[c + 2]]`` - :func:`bin_order`'s layout."""
+    codes = np.maximum(np.asarray(codes).ravel(), -1)
+    out[:] = np.argsort(codes, kind="stable")  # radix sort on int16 codes
+    return np.concatenate([[0], np.cumsum(np.bincount(codes.astype(np.int64) + 1))]).astype(np.int64)
 
 
 def bin_pixel_index(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1.0) -> dict[int, np.ndarray]:

@@ -30,7 +30,8 @@ def scatter_pairs(views: np.ndarray, orders: np.ndarray, jobs: np.ndarray, kern:
     first, end = jobs[:, 2], jobs[:, 3]
     counts = (end - first).astype(np.int64)
     lane_job = np.repeat(np.arange(len(jobs), dtype=np.uint32), counts)
-    lane_pix = np.concatenate([orders[j[0], j[2]:j[3]] for j in jobs]).astype(np.int32)
+    rows = orders if orders.shape[0] > 1 else np.broadcast_to(orders, (N, orders.shape[1]))  # one row: shared by all
+    lane_pix = np.concatenate([rows[j[0], j[2]:j[3]] for j in jobs]).astype(np.int32)
     # each pair's non-zero taps (offsets from the kernel's centre and weights), so a lane loops over those only
     ty, tx, tw, t0 = [], [], [], [0]
     for j in jobs:

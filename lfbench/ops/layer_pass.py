@@ -34,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from lfbench.ops import jit
+from lfbench.ops.defocus import order_by_code
 
 BACKENDS = ("numba", "drjit")  # where ScatterPass.run adds the pairs up
 
@@ -46,8 +47,8 @@ _VIEW, _SIDE, _FIRST, _END, _DY, _DX, _K0, _KN = range(8)
 #: and level at 24 px (700 taps).
 MAX_TAPS = 400
 
-#: Runs of at least this many consecutive pixels of a pair in a row are convolved along the row (each
-#: output summed in registers, then one addition per kernel row); shorter ones are scattered tap by tap.
+#: Runs of at least this many consecutive pixels of a pair in a row go through the kernel tap by tap, each
+#: tap one contiguous multiply-add over the run (:func:`_run_taps`); shorter ones pixel by pixel.
 RUN_MIN = 4
 
 
@@ -183,7 +184,6 @@ def _pass(sums, src, W, jobs, kern, band):
                 e += 1
             y0 = y + dy
             xs = p - y * W
-            i_next = e
             if 0 <= y0 < H:
                 # moved outside the image: not read
                 xa = max(xs, -dx)
@@ -193,7 +193,7 @@ def _pass(sums, src, W, jobs, kern, band):
                 else:
                     for x in range(xa, xb + 1):
                         _scatter_pixel(out, views, (n, y * W + x, y0, x + dx, W), k, (r0, r1))
-            i = i_next
+            i = e
 
 
 @jit.compiled
@@ -226,24 +226,40 @@ def _values_pass(sums, src, shape, jobs, kern, band):
             i = e
 
 
-class SharedBins:
-    """The same pixels of each bin for every view - Eq. 11's one mask per bin, the centre view's, as the
-    printed filter and sibr use it - as :class:`ScatterPass`'s bins: bin c's pixels ``orders[0, a:b]``.
+class PixelBins:
+    """Pixels by bin, as :class:`ScatterPass` reads them: view n's pixels of bin c (flat, ascending) are
+    ``orders[n, a:b]`` with ``(a, b) = span(n, code)``.
 
-    ``codes``: one bin code per pixel (any int array; -1 or below: in no bin), e.g.
-    :func:`lfbench.ops.defocus.bin_codes`.
+    ``orders`` (N, H W) int32 holds each view's pixels sorted by bin code (:func:`lfbench.ops.defocus.bin_order`;
+    the filter's own masks per view) or (1, H W), the same pixels for every view (Eq. 11's one mask per bin,
+    the centre view's, as the printed filter and sibr use it: :meth:`shared`); ``starts`` one array per row,
+    bin c's pixels at ``orders[n, starts[n][c + 1]:starts[n][c + 2]]``.
     """
 
-    def __init__(self, codes: np.ndarray):
-        codes = np.maximum(np.asarray(codes, np.int64).ravel(), -1)
-        self.orders = np.argsort(codes, kind="stable").astype(np.int32)[None, :]
-        self.starts = np.concatenate([[0], np.cumsum(np.bincount(codes + 1))]).astype(np.int64)
+    def __init__(self, orders: np.ndarray, starts: list):
+        self.orders, self.starts = orders, starts
+
+    @classmethod
+    def shared(cls, codes: np.ndarray) -> "PixelBins":
+        """One row for every view from one bin code per pixel (-1 or below: in no bin), e.g.
+        :func:`lfbench.ops.defocus.bin_codes`."""
+        order = np.empty(np.size(codes), np.int32)
+        return cls(order[None, :], [order_by_code(codes, order)])
+
+    def __len__(self) -> int:
+        return self.orders.shape[0]
 
     def span(self, n: int, code: int) -> tuple[int, int]:
-        """(a, b): the bin's pixels are ``orders[0, a:b]`` (every view alike)."""
-        if code + 2 >= len(self.starts):
+        """(a, b): view n's pixels of bin ``code`` are ``orders[n, a:b]`` (a == b: none)."""
+        st = self.starts[n if len(self.starts) > 1 else 0]
+        if code + 2 >= len(st):
             return 0, 0
-        return int(self.starts[code + 1]), int(self.starts[code + 2])
+        return int(st[code + 1]), int(st[code + 2])
+
+    def pixels(self, n: int, code: int) -> np.ndarray:
+        """View n's pixels of bin ``code``, flat and ascending (empty: none)."""
+        a, b = self.span(n, code)
+        return self.orders[n if self.orders.shape[0] > 1 else 0, a:b]
 
 
 class ValuePass:
@@ -318,11 +334,8 @@ class ValuePass:
 class ScatterPass:
     """The (bin, view) pairs of one level whose kernels scatter straight through their taps, run in one pass.
 
-    ``views`` (N, H, W, 3) float32: the level's (shifted) views; ``bins``: each view's own pixels by bin
-    code, an object with ``orders`` ((N, H W) int32, or (1, H W): the same pixels for every view; each row
-    sorted by code, ascending within a code) and
-    ``span(n, code) -> (a, b)`` (view n's pixels of the bin are ``orders[n, a:b]``; the filter's
-    ``ViewBins``).  Their alpha_d are binary (weight 1).
+    ``views`` (N, H, W, 3) float32: the level's (shifted) views; ``bins``: their pixels by bin
+    (:class:`PixelBins`), whose alpha_d are binary (weight 1).
     """
 
     def __init__(self, views: np.ndarray, bins, backend: str = "numba"):

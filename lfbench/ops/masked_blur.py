@@ -335,13 +335,9 @@ class _ScatterSums:
         self.grouped: dict = {}
         self.acc: _Accumulator | None = None
 
-    def scatters_directly(self, k: np.ndarray, group: SeparableGroup | None) -> bool:
-        """:func:`scatters_directly`."""
-        return scatters_directly(k, group)
-
     def add(self, k: np.ndarray, group: SeparableGroup | None, yc, xc, vals) -> None:
         ch, cw = self.ch, self.cw
-        if self.scatters_directly(k, group):
+        if scatters_directly(k, group):
             jit.scatter_taps(self.flat, ch, cw, yc, xc, vals, k)  # * h^d_{ij}: out(x + u) += h(u) M(x)
             return
         if group is not None:
@@ -409,7 +405,7 @@ def blur_sparse(views, masks, kernels: LayerKernels, place: CopyPlacement, box) 
     for n, k in enumerate(kernels.kernels):
         if k is None:
             continue
-        if fused and out.scatters_directly(k, kernels.groups[n]):
+        if fused and scatters_directly(k, kernels.groups[n]):
             pixels = masks.pixels[n]
             if len(pixels[0]):  # gathered, moved and scattered in one compiled pass
                 g, t = place.gather[n], place.draw[n]

@@ -94,13 +94,11 @@ def _level_kernels(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettin
     rows taken; gather and draw are :func:`.kernels.copy_residuals`' whole-pixel placements.
     """
     delta = b.delta * 2.0**-lvl  # the bin's disparity at its level: (d - d_F) sigma^l
-    frac = shifted.frac * 2.0**-lvl  # px scale with the level
-    g, t, _, _ = copy_residuals(shifted.offsets, delta, frac, settings.read)
     all_off, all_frac, rows = shifted.group_offsets()
-    _, _, all_resid, all_rfrac = copy_residuals(all_off, delta, all_frac * 2.0**-lvl, settings.read)
-    kernels = view_kernels(all_off, delta, settings.aperture, settings.shape, residuals=all_resid,
-                           supersample=settings.supersample, read_frac=all_rfrac).take(rows)
-    return delta, frac, g, t, kernels
+    g, t, resid, rfrac = copy_residuals(all_off, delta, all_frac * 2.0**-lvl, settings.read)  # px scale with the level
+    kernels = view_kernels(all_off, delta, settings.aperture, settings.shape, residuals=resid,
+                           supersample=settings.supersample, read_frac=rfrac).take(rows)
+    return delta, shifted.frac * 2.0**-lvl, g[rows], t[rows], kernels
 
 
 def _joins_pass(b: Bin, shifted: ShiftedViews, settings: BlurSettings, one_pass: ScatterPass) -> bool:

@@ -25,43 +25,16 @@ missing (as in sibr).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from lfbench.ops import jit
 from lfbench.ops.defocus import bin_order
 from lfbench.ops.forward_warp import warp_disparity
+from lfbench.ops.layer_pass import PixelBins
 from lfbench.ops.pyramid import level_shape
 
 
-@dataclass(frozen=True)
-class ViewBins:
-    """Each view's own alpha_d: its pixels sorted by bin code, as one array for all the views.
-
-    View n's pixels of bin c (flat, ascending) are ``orders[n, a:b]`` with ``(a, b) = span(n, c)``, and
-    ``self[n]`` is ``{c: those pixels}`` (only the bins it has).
-    """
-
-    orders: np.ndarray  # (N, H * W) int32
-    starts: list  # per view: int64 array, bin c's pixels at orders[n, starts[c + 1]:starts[c + 2]]
-    by_code: list  # per view: {bin code: its pixels} (views into orders)
-
-    def __len__(self) -> int:
-        return len(self.by_code)
-
-    def __getitem__(self, n: int) -> dict:
-        return self.by_code[n]
-
-    def span(self, n: int, code: int) -> tuple[int, int]:
-        """(a, b): view n's pixels of bin ``code`` are ``orders[n, a:b]`` (a == b: none)."""
-        st = self.starts[n]
-        if code + 2 >= len(st):
-            return 0, 0
-        return int(st[code + 1]), int(st[code + 2])
-
-
-def view_pixel_index(D, offsets, shifts, focus, aperture, *, bin_px: float = 1.0) -> ViewBins:
+def view_pixel_index(D, offsets, shifts, focus, aperture, *, bin_px: float = 1.0) -> PixelBins:
     """For each view its pixels by bin code, from its warped disparity (:func:`warp_disparity`).
 
     These are the views' own alpha_d (``masks="warped"``), in the frame of
@@ -76,10 +49,7 @@ def view_pixel_index(D, offsets, shifts, focus, aperture, *, bin_px: float = 1.0
         return bin_order(warp_disparity(D, offsets[n], shifts[n]), focus, aperture, orders[n], bin_px=bin_px)
 
     # views are independent: on lfbench.ops.jit's threads when compiled (the same lists in the same order)
-    starts = jit.map_threads(one, list(range(len(offsets))))
-    by_code = [{c: orders[n, st[c + 1]:st[c + 2]] for c in range(len(st) - 2) if st[c + 2] > st[c + 1]}
-               for n, st in enumerate(starts)]
-    return ViewBins(orders, starts, by_code)
+    return PixelBins(orders, jit.map_threads(one, list(range(len(offsets)))))
 
 
 def level_pixels(idx: np.ndarray, shape: tuple[int, int], lvl: int):
@@ -104,8 +74,7 @@ def own_masks_at_level(view_pixels, code: int, shape: tuple[int, int], lvl: int,
     Delta| of the centre's) and clipped to ``level_size``.  Returns ``(pixels,
     box)``, or None when no view has a pixel in the bin.
     """
-    empty = np.zeros(0, np.int32)
-    pix = [level_pixels(vp.get(code, empty), shape, lvl) for vp in view_pixels]
+    pix = [level_pixels(view_pixels.pixels(n, code), shape, lvl) for n in range(len(view_pixels))]
     # y is sorted (row-major pixel order), x is not
     ext = [(p_[0][0] + dy, p_[0][-1] + dy, p_[1].min() + dx, p_[1].max() + dx)
            for p_, dy, dx in zip(pix, moves[:, 0], moves[:, 1]) if len(p_[0])]

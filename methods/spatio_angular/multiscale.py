@@ -268,10 +268,10 @@ def _aligned_pixels(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSetti
     kernels = view_kernels(all_off, delta, compensated_aperture(settings.aperture, delta, lvl), settings.shape,
                            residuals=np.round(all_od) - all_od, supersample=settings.supersample).take(rows)
     todo = [n for n in range(len(view_pixels))
-            if kernels.kernels[n] is not None and len(view_pixels[n].get(b.code, ())) > 0]
+            if kernels.kernels[n] is not None and view_pixels.pixels(n, b.code).size > 0]
     # views are independent: on lfbench.ops.jit's threads when compiled (the same arrays whatever the count)
     got = dict(zip(todo, jit.map_threads(
-        lambda n: aligned_level_pixels(view_pixels[n][b.code], views[n], lvl, a_full[n]), todo)))
+        lambda n: aligned_level_pixels(view_pixels.pixels(n, b.code), views[n], lvl, a_full[n]), todo)))
     return got, kernels, t_.astype(np.int64)
 
 

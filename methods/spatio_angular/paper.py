@@ -47,7 +47,7 @@ import numpy as np
 from lfbench.core.rules import in_focus_threshold
 from lfbench.ops import jit
 from lfbench.ops.composite import all_in_focus_image, composite
-from lfbench.ops.layer_pass import MAX_TAPS, ScatterPass, SharedBins, ValuePass
+from lfbench.ops.layer_pass import MAX_TAPS, PixelBins, ScatterPass, ValuePass
 from lfbench.ops.masked_blur import CentreMask, CopyPlacement, LayerSums, blur_sparse, crop_around
 from lfbench.ops.pyramid import Pyramid, downsample_mask, max_level_for
 from lfbench.ops.shift import sample_shifted
@@ -179,7 +179,7 @@ def _blur_bin(b: LoopBin, lvl: int, pyramid: Pyramid, offsets: np.ndarray, apert
 
 def _loop_codes(bins: list[LoopBin], shape: tuple[int, int]) -> np.ndarray:
     """Per pixel the index of its loop bin in ``bins`` (-1: in focus): Eq. 11's one mask per bin, for
-    :class:`lfbench.ops.layer_pass.SharedBins`."""
+    :meth:`lfbench.ops.layer_pass.PixelBins.shared`."""
     codes = np.full(shape, -1, np.int64)
     for i, b in enumerate(bins):
         codes[b.mask] = i
@@ -226,7 +226,7 @@ def lf_refocus_paper(lf, request, params, *, multiscale: bool = False) -> np.nda
         pyramid = Pyramid(views)  # Sec. 3: one pyramid per shifted view, sigma = 1/2
         top = max_level_for((H, W)) if multiscale else 0  # levels stop while the image is >= 8 px
         # compiled: the level-0 bins of every view in one pass (lfbench.ops.layer_pass)
-        one_pass = ScatterPass(views, SharedBins(_loop_codes(bins, (H, W)))) if jit.enabled() else None
+        one_pass = ScatterPass(views, PixelBins.shared(_loop_codes(bins, (H, W)))) if jit.enabled() else None
         level_passes: dict = {}  # level > 0 -> its bins' ValuePass
         for i, b in enumerate(bins):  # lines 6-7: DISPBLUR of the background, then the foreground
             lvl = min(paper_level(b.delta), top)
