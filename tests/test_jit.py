@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from lfbench.ops import jit
-from lfbench.ops.defocus import bin_codes, bin_pixel_index
+from lfbench.ops.defocus import bin_codes, code_boxes
 from lfbench.ops.forward_warp import warp_disparity_reference
 from lfbench.ops.masked_blur import CopyPlacement, ViewPixels
 from lfbench.ops.shift import sample_shifted
@@ -55,24 +55,39 @@ def test_compiled_warp_fills_holes_along_both_axes():
 
 
 @pytest.mark.parametrize("aperture,bin_px,focus", [(2.0, 1.0, 0.0), (1.0, 1.0, 0.41), (4.0, 0.5, -0.3), (0.5, 2.0, 1.0)])
-def test_compiled_bin_index_equals_reference(aperture, bin_px, focus, reference):
-    rng = np.random.default_rng(7)
-    D = rng.uniform(-4, 4, (33, 47))
-    # values exactly on bin edges: t + n w on both sides (the half-open rule decides them)
+def test_compiled_view_codes_equal_the_warped_maps_labels(aperture, bin_px, focus):
+    """A view's codes carried through the compiled warp = the reference's warped map labelled afresh, values
+    on the bins' edges included (the half-open rule decides them)."""
+    D = _scene_disparity(2)
     t, w = 1 / (2 * aperture), bin_px / aperture
     edges = focus + np.array([t, t + w, t + 3 * w, -t, -(t + 2 * w)])
     D.flat[: len(edges)] = edges
-    got = bin_pixel_index(D, focus, aperture, bin_px=bin_px)
+    centre = bin_codes(D, focus, aperture, bin_px=bin_px)
+    assert len(np.unique(centre)) >= 4
+    for offset, shift in (((0, 0), (0, 0)), ((2, -1), (1, 0)), ((-1, 3), (0, -2)), ((5, 4), (0, 0))):
+        got = np.full(D.shape, -9, np.int16)
+        jit.warp_codes(D, centre, offset, shift, got)
+        ref = bin_codes(warp_disparity_reference(D, offset, shift), focus, aperture, bin_px=bin_px)
+        assert np.array_equal(got, ref), (offset, shift)
+
+
+def test_compiled_code_boxes_equal_reference(reference):
+    rng = np.random.default_rng(7)
+    codes = rng.integers(-3, 6, (33, 47)).astype(np.int16)  # below -1: in no bin
+    codes[:, 30:] = 2  # long runs
+    codes[codes == 4] = 3  # a code with no pixels
+    got = code_boxes(codes, 7)  # codes 6 and 7: none either
     with reference:
-        ref = bin_pixel_index(D, focus, aperture, bin_px=bin_px)
-    assert got.keys() == ref.keys()
-    for c in ref:
-        assert np.array_equal(got[c], ref[c])
-    # and the codes are bin_codes' (every pixel once, in-focus pixels left out)
-    codes = bin_codes(D, focus, aperture, bin_px=bin_px).ravel()
-    for c, idx in got.items():
-        assert (codes[idx] == c).all()
-    assert sum(len(v) for v in got.values()) == int((codes >= 0).sum())
+        ref = code_boxes(codes, 7)
+    assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+    for c in range(-1, 8):
+        y, x = np.nonzero(codes == c)
+        r0, r1, c0, c1 = got[0][c + 1]
+        assert got[1][c + 1] == len(y)
+        if len(y):
+            assert (r0, r1, c0, c1) == (y.min(), y.max() + 1, x.min(), x.max() + 1)
+        else:
+            assert r0 >= r1
 
 
 def test_scatter_taps_equals_add_at():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lfbench.ops import jit, layer_pass
-from lfbench.ops.defocus import bin_order
+from lfbench.ops.defocus import bin_codes
 
 pytestmark = pytest.mark.skipif(not jit.enabled(), reason="the pass is compiled (numba) only")
 
@@ -14,19 +14,19 @@ H, W, N = 61, 73, 4
 FOCUS, APERTURE = 0.0, 1.0
 
 
-def _view_bins(rng) -> tuple[layer_pass.PixelBins, list[np.ndarray]]:
+def _view_bins(rng) -> tuple[layer_pass.PixelBins, list[dict]]:
     """Each view's pixels by bin: a disparity ramp along x (runs of consecutive pixels) with 10 % of the
-    pixels set at random (isolated pixels and short runs), binned as the filter bins them."""
-    orders = np.empty((N, H * W), np.int32)
-    starts, codes = [], []
+    pixels set at random (isolated pixels and short runs), binned as the filter bins them; and per view
+    ``{code: its pixels, ascending}`` for the reference."""
+    maps, codes = [], []
     for n in range(N):
         D = np.broadcast_to(np.linspace(-3, 3, W), (H, W)).copy() + 0.3 * n
         salt = rng.random((H, W)) < 0.1
         D[salt] = rng.uniform(-3, 3, int(salt.sum()))
-        starts.append(bin_order(D, FOCUS, APERTURE, orders[n]))
-    for n, st in enumerate(starts):
-        codes.append({c: orders[n, st[c + 1]:st[c + 2]] for c in range(len(st) - 2) if st[c + 2] > st[c + 1]})
-    return layer_pass.PixelBins(orders, starts), codes
+        c = bin_codes(D, FOCUS, APERTURE)
+        maps.append(c)
+        codes.append({int(k): np.flatnonzero(c.ravel() == k) for k in np.unique(c) if k >= 0})
+    return layer_pass.PixelBins.from_codes(np.stack(maps)), codes
 
 
 def _kernel(rng):
@@ -108,19 +108,6 @@ def test_pass_is_bit_identical_whatever_the_threads(monkeypatch):
     assert outs[0][0][1].any() and outs[0][1][1].any()
 
 
-def test_bin_order_compiled_equals_numpy_reference(reference):
-    rng = np.random.default_rng(6)
-    D = rng.uniform(-4, 4, (37, 29))
-    D[:, :10] = 0.05  # in focus: code -1 first
-    got = np.empty(D.size, np.int32)
-    st = bin_order(D, 0.0, 2.0, got, bin_px=0.5)
-    with reference:
-        ref = np.empty(D.size, np.int32)
-        st_ref = bin_order(D, 0.0, 2.0, ref, bin_px=0.5)
-    assert np.array_equal(got, ref) and np.array_equal(st, st_ref)
-    assert st[1] == int((np.abs(D) <= 0.25).sum()) >= 370  # the in-focus pixels (Eq. 8: |D - d_F| <= 1/4) first
-
-
 def test_value_pass_equals_a_plain_scatter(monkeypatch):
     """Given values (the multi-scale filter's aligned level pixels): rows of runs and single pixels, some
     outside the level image, moved, through kernels of several sizes; on one thread and on the row split."""
@@ -167,10 +154,25 @@ def test_shared_bins_list_each_bins_pixels_for_every_view():
     shared = layer_pass.PixelBins.shared(codes)
     flat = codes.ravel()
     for c in range(-1, 6):
-        a, b = shared.span(0, c)
-        assert np.array_equal(shared.orders[0, a:b], np.flatnonzero(np.maximum(flat, -1) == c))
-        assert shared.span(3, c) == (a, b)  # every view alike
-    assert shared.span(0, 9) == (0, 0)  # a bin past the last has no pixels
+        want = np.flatnonzero(np.maximum(flat, -1) == c)
+        assert np.array_equal(shared.pixels(0, c), want) and shared.count(0, c) == len(want)
+        assert np.array_equal(shared.pixels(3, c), want) and shared.box(3, c) == shared.box(0, c)  # every view alike
+    assert shared.box(0, 9) is None and shared.pixels(0, 9).size == 0  # a bin past the last has no pixels
+
+
+def test_pixel_bins_boxes_hold_their_pixels_and_empty_bins_have_none():
+    rng = np.random.default_rng(14)
+    maps = np.full((3, 20, 25), -1, np.int16)
+    maps[0, 3:7, 10:12] = 2
+    maps[1, 15, 0] = 2
+    maps[1, 0:2, 20:25] = 0
+    maps[2][rng.random((20, 25)) < 0.2] = 1
+    bins = layer_pass.PixelBins.from_codes(maps)
+    assert bins.box(0, 2) == (3, 7, 10, 12) and bins.count(0, 2) == 8
+    assert bins.box(1, 2) == (15, 16, 0, 1) and bins.box(1, 0) == (0, 2, 20, 25)
+    assert bins.box(0, 0) is None and bins.box(2, 2) is None and bins.count(2, 0) == 0
+    y, x = np.nonzero(maps[2] == 1)
+    assert np.array_equal(bins.pixels(2, 1), y * 25 + x)
 
 
 def test_add_masked_equals_the_views_values_listed_by_hand():
@@ -221,3 +223,40 @@ def test_shared_pixels_on_drjit_equal_the_numba_pass():
         outs.append(fg)
     assert np.abs(outs[0][0] - outs[1][0]).max() <= 1e-5 and np.abs(outs[0][1] - outs[1][1]).max() <= 1e-5
     assert outs[0][1].any()
+
+
+@pytest.mark.parametrize("border", ["edge", "zero", "reflect"])
+def test_pass_reading_views_in_place_equals_the_pass_on_shifted_copies(border):
+    """The views read at their whole-pixel shifts from the light field's array (borders brought in as
+    sample_shifted brings them) give the same sums, bit for bit, as the pass over shifted copies."""
+    from lfbench.ops.shift import sample_shifted
+
+    rng = np.random.default_rng(15)
+    grid = rng.random((N + 2, H, W, 3)).astype(np.float32)  # more images than views: each view picks one
+    index = np.array([3, 0, 5, 2])
+    shifts = np.array([[0, 0], [4, -7], [-H + 5, 2], [9, W - 3]])  # some reads far across the border
+    copies = np.stack([sample_shifted(grid[index[n]], -shifts[n, 0], -shifts[n, 1], interpolation="nearest",
+                                      border=border) for n in range(N)])
+    bins, codes = _view_bins(rng)
+    pairs = _pairs(rng, codes)
+    outs = []
+    for one in (layer_pass.ScatterPass(copies, bins),
+                layer_pass.ScatterPass.reading((grid, index, -shifts, border), bins)):
+        for side, code, _, kernels, moves in pairs:
+            one.add_bin(side, code, kernels, moves)
+        bg = (np.zeros((H, W, 3), np.float32), np.zeros((H, W), np.float32))
+        fg = (np.zeros((H, W, 3), np.float32), np.zeros((H, W), np.float32))
+        one.run(bg, fg)
+        outs.append((bg, fg))
+    for a, b in zip(*outs):
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert outs[0][0][1].any() and outs[0][1][1].any()
+
+
+def test_pass_refuses_a_reflected_read_beyond_one_image():
+    views = np.zeros((1, H, W, 3), np.float32)
+    bins = layer_pass.PixelBins.shared(np.zeros((H, W), np.int16))
+    with pytest.raises(ValueError, match="one image size"):
+        layer_pass.ScatterPass.reading((views, [0], [[H + 1, 0]], "reflect"), bins)
+    with pytest.raises(ValueError, match="border must be one of"):
+        layer_pass.ScatterPass.reading((views, [0], [[0, 0]], "wrap"), bins)

@@ -245,6 +245,26 @@ def test_warped_disparity_on_rendered_fence(tmp_path):
     assert warped < unwarped - 1.0
 
 
+@pytest.mark.skipif(not __import__("lfbench.ops.jit", fromlist=["enabled"]).enabled(), reason="the compiled pass only")
+def test_single_scale_refocus_reads_the_views_in_place(monkeypatch):
+    """Eq. 9's whole-pixel shift is a read offset of the one-pass DISPBLUR: no shifted copy of the views is
+    made (they are as large as the light field), and the image is the one the copies give."""
+    from lfbench_methods.spatio_angular import shift as shift_mod
+
+    lf = two_planes(S=5, H=48, d_near=2.0, d_far=-1.5)
+    copied = refocus_quiet(lf, "spatio_angular_ms", focus=0.4, aperture=2.0, max_cell_px=1.0)  # coarse levels copy
+    one = refocus_quiet(lf, "spatio_angular", focus=0.4, aperture=2.0)
+
+    def refuse(self):
+        raise AssertionError("a shifted copy of the views was made")
+
+    monkeypatch.setattr(shift_mod.ShiftedViews, "views", property(refuse))
+    assert np.array_equal(refocus_quiet(lf, "spatio_angular", focus=0.4, aperture=2.0), one)
+    with pytest.raises(Exception, match="shifted copy"):
+        refocus_quiet(lf, "spatio_angular_ms", focus=0.4, aperture=2.0, max_cell_px=1.0)
+    assert np.isfinite(copied).all()
+
+
 # ------------------------------------------------------------------ dense grid
 @pytest.mark.parametrize("focus", [-0.6, 0.8], ids=["background-in-focus", "square-in-focus"])
 def test_dense_two_planes_match_sas(focus):

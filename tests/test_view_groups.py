@@ -17,7 +17,15 @@ def test_groups_of_views_change_nothing(monkeypatch, method, views_per_group, fo
     if method == "spatio_angular_ms":
         args["max_cell_px"] = 2.0  # coarse levels (the default bound keeps |Delta| <= 3.4 at level 0)
     whole = lfbench.refocus(lf, method, **args)
-    monkeypatch.setattr(lfrefocus, "VIEW_GROUP_BYTES", views_per_group * 64 * 64 * lfrefocus.BYTES_PER_VIEW_PIXEL)
+    # the multi-scale path's coarse levels need the shifted copies: its views cost more bytes each
+    per_pixel = (lfrefocus.BYTES_PER_COPIED_VIEW_PIXEL if method == "spatio_angular_ms"
+                 else lfrefocus.BYTES_PER_VIEW_PIXEL)
+    monkeypatch.setattr(lfrefocus, "VIEW_GROUP_BYTES", views_per_group * 64 * 64 * per_pixel)
+    calls = []
+    shift = lfrefocus.shift_to_focus
+    monkeypatch.setattr(lfrefocus, "shift_to_focus", lambda *a, **k: calls.append(1) or shift(*a, **k))
     grouped = lfbench.refocus(lf, method, **args)
+    n_views = 49 - 4  # the 7x7 grid's corner views lie outside the disk of radius 3 (cells and all)
+    assert len(calls) == -(-n_views // views_per_group)  # groups of the size asked for
     # the same terms, summed in another order: float32 rounding of up to 37 views' terms <= 1
     assert np.abs(grouped - whole).max() <= 37 * np.finfo(np.float32).eps

@@ -76,37 +76,35 @@ def bin_codes(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1
     """Per-pixel bin of :func:`disparity_bins` as one int16 code: ``2 n + (side > 0)``, -1 in focus.
 
     For labelling a disparity map other than the centre's (a view's own,
-    forward-warped map) with the centre's bins; int16 keeps a radix sort of
-    the codes cheap.
+    forward-warped map) with the centre's bins; int16 keeps a view's code map
+    at two bytes a pixel.
     """
     return bin_labels(D, focus, aperture, bin_px=bin_px).astype(np.int16)
 
 
-def bin_order(D: np.ndarray, focus: float, aperture: float, out: np.ndarray, *, bin_px: float = 1.0) -> np.ndarray:
-    """The pixels of ``D`` in a stable order by bin code (codes of :func:`bin_codes`), written into ``out``
-    (int32, one per pixel); returns ``starts`` (int64): code c's pixels, ascending, at
-    ``out[starts[c + 1]:starts[c + 2]]`` (c = -1: the in-focus pixels).  Compiled when
-    :func:`lfbench.ops.jit.enabled` (a counting sort, equal to this numpy reference: tested)."""
+def code_boxes(codes: np.ndarray, top: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per bin code c of the map ``codes`` (H x W; -1 in focus, below -1 in no bin), for c = -1 .. ``top``
+    (default: the largest code) at row c + 1: the box ``(r0, r1, c0, c1)`` that holds its pixels and their
+    count (int64 each); a code without pixels has ``r0 >= r1`` and count 0.  Compiled when
+    :func:`lfbench.ops.jit.enabled` (a run of equal codes at a time; equal to this numpy reference: tested)."""
+    codes = np.asarray(codes)
+    top = int(codes.max(initial=-1)) if top is None else int(top)
+    boxes = np.empty((top + 2, 4), np.int64)
+    counts = np.empty(top + 2, np.int64)
     if jit.enabled():
-        return jit.bin_order(D, focus, aperture, bin_px, out)
-    return order_by_code(bin_codes(D, focus, aperture, bin_px=bin_px), out)
-
-
-def order_by_code(codes: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """The pixels in a stable order by ``codes`` (one int per pixel; -1 or below: in no bin, counted as -1),
-    written into ``out`` (int32, one per pixel); returns ``starts`` (int64): code c's pixels, ascending, at
-    ``out[starts[c + 1]:starts[c + 2]]`` - :func:`bin_order`'s layout."""
-    codes = np.maximum(np.asarray(codes).ravel(), -1)
-    out[:] = np.argsort(codes, kind="stable")  # radix sort on int16 codes
-    return np.concatenate([[0], np.cumsum(np.bincount(codes.astype(np.int64) + 1))]).astype(np.int64)
-
-
-def bin_pixel_index(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1.0) -> dict[int, np.ndarray]:
-    """``{bin code: flat pixel indices, ascending}`` of the bins of ``D`` (codes of :func:`bin_codes`, in-focus
-    pixels left out): a bin then costs only its pixels (:func:`bin_order`)."""
-    order = np.empty(np.size(D), np.int32)
-    starts = bin_order(D, focus, aperture, order, bin_px=bin_px)
-    return {c: order[starts[c + 1]:starts[c + 2]] for c in range(len(starts) - 2) if starts[c + 2] > starts[c + 1]}
+        jit.code_boxes(codes, top, boxes, counts)
+        return boxes, counts
+    H, W = codes.shape
+    boxes[:] = (H, 0, W, 0)
+    flat = codes.ravel().astype(np.int64)
+    keep = (flat >= -1) & (flat <= top)
+    k, y, x = flat[keep] + 1, (np.flatnonzero(keep) // W), (np.flatnonzero(keep) % W)
+    counts[:] = np.bincount(k, minlength=top + 2)
+    np.minimum.at(boxes[:, 0], k, y)
+    np.maximum.at(boxes[:, 1], k, y + 1)
+    np.minimum.at(boxes[:, 2], k, x)
+    np.maximum.at(boxes[:, 3], k, x + 1)
+    return boxes, counts
 
 
 def disparity_bins(D: np.ndarray, focus: float, aperture: float, *, bin_px: float = 1.0) -> list[Bin]:
@@ -125,16 +123,14 @@ def disparity_bins(D: np.ndarray, focus: float, aperture: float, *, bin_px: floa
     valid = flat >= 0
     counts = np.bincount(flat[valid])
     sums = np.bincount(flat[valid], weights=delta.ravel()[valid])
+    boxes, _ = code_boxes(codes, len(counts) - 1)  # each code's box: its mask is compared inside it only
     bins = []
     for side in (-1, 1):
         for code in np.nonzero(counts)[0]:
             if code % 2 != (side > 0):
                 continue
-            mask = codes == code
-            rows = np.nonzero(mask.any(axis=1))[0]
-            cols = np.nonzero(mask.any(axis=0))[0]
-            bins.append(
-                Bin(side, int(code // 2), float(sums[code] / counts[code]), mask,
-                    (int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1))
-            )
+            r0, r1, c0, c1 = (int(v) for v in boxes[code + 1])
+            mask = np.zeros(codes.shape, bool)
+            mask[r0:r1, c0:c1] = codes[r0:r1, c0:c1] == code
+            bins.append(Bin(side, int(code // 2), float(sums[code] / counts[code]), mask, (r0, r1, c0, c1)))
     return bins

@@ -19,24 +19,23 @@ import numpy as np
 from lfbench.ops import drjit_sum
 
 
-def scatter_pairs(views: np.ndarray, orders: np.ndarray, jobs: np.ndarray, kern: np.ndarray):
-    """The two sides' sums of every pair of ``jobs`` (:mod:`lfbench.ops.layer_pass`' job table, int64
-    columns view, side, first, end, dy, dx, k0, nk), their dense kernels ``kern`` (flat float32).
+def scatter_pairs(views: np.ndarray, pixels: list, jobs: np.ndarray, kern: np.ndarray):
+    """The two sides' sums of every pair of ``jobs`` (int64 columns view, side, dy, dx, k0, nk: the pair's
+    view, side, move and where its dense kernel starts in ``kern``, flat float32, and its side), each with its
+    pixels ``pixels[j]`` (flat indices into the view).
 
-    ``views`` (N, H, W, 3) float32, ``orders`` (N, H W) int32.  Returns ``(num_bg, den_bg, num_fg,
-    den_fg)``: (H, W, 3) and (H, W) float32 arrays to add to the level's sums.
+    ``views`` (N, H, W, 3) float32.  Returns ``(num_bg, den_bg, num_fg, den_fg)``: (H, W, 3) and (H, W)
+    float32 arrays to add to the level's sums.
     """
     N, H, W, _ = views.shape
-    first, end = jobs[:, 2], jobs[:, 3]
-    counts = (end - first).astype(np.int64)
+    counts = np.array([len(p) for p in pixels], np.int64)
     lane_job = np.repeat(np.arange(len(jobs), dtype=np.uint32), counts)
-    rows = orders if orders.shape[0] > 1 else np.broadcast_to(orders, (N, orders.shape[1]))  # one row: shared by all
-    lane_pix = np.concatenate([rows[j[0], j[2]:j[3]] for j in jobs]).astype(np.int32)
+    lane_pix = np.concatenate(pixels).astype(np.int32) if len(pixels) else np.zeros(0, np.int32)
     # each pair's non-zero taps (offsets from the kernel's centre and weights), so a lane loops over those only
     ty, tx, tw, t0 = [], [], [], [0]
     for j in jobs:
-        nk = int(j[7])
-        k = kern[j[6]:j[6] + nk * nk].reshape(nk, nk)
+        nk = int(j[5])
+        k = kern[j[4]:j[4] + nk * nk].reshape(nk, nk)
         u, v = np.nonzero(k)
         ty.append(u - nk // 2)
         tx.append(v - nk // 2)
@@ -44,7 +43,7 @@ def scatter_pairs(views: np.ndarray, orders: np.ndarray, jobs: np.ndarray, kern:
         t0.append(t0[-1] + len(u))
     m = drjit_sum.array_module(drjit_sum.backend())
     table = (m.Int32(jobs[:, 0].astype(np.int32)), m.Int32(jobs[:, 1].astype(np.int32)),
-             m.Int32(jobs[:, 4].astype(np.int32)), m.Int32(jobs[:, 5].astype(np.int32)),
+             m.Int32(jobs[:, 2].astype(np.int32)), m.Int32(jobs[:, 3].astype(np.int32)),
              m.Int32(np.array(t0[:-1], np.int32)), m.Int32(np.array(t0[1:], np.int32)))
     taps = (m.Int32(np.concatenate(ty).astype(np.int32)), m.Int32(np.concatenate(tx).astype(np.int32)),
             m.Float(np.concatenate(tw).astype(np.float32)))

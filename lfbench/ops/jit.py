@@ -2,8 +2,8 @@
 
 Each kernel here is one loop over the pixels where numpy needs several
 full passes or slow ``ufunc.at`` calls: a view's forward-warped disparity
-and its bin index (z-buffered scatter, two hole fills, the bin codes, a
-counting sort), the scatter of a bin's pixels through the taps of a
+and its bin codes (z-buffered scatter, two hole fills; the codes carried
+from the centre's) with the box of each code, the scatter of a bin's pixels through the taps of a
 clipped kernel, Eq. 12's composite (about 20 full-resolution float64
 temporaries in numpy), the multi-scale path's level sums brought back to
 full resolution (:func:`upsample_add`) and the centre's bin labels
@@ -65,6 +65,17 @@ def map_threads(fn, items: list) -> list:
     return list(_pool(n).map(fn, items))
 
 
+def start_threads(fn, items: list):
+    """:func:`map_threads` started, not waited for: returns a function that waits and gives the list, so that
+    the calling thread can do other (Python) work meanwhile; without threads the list is made at once."""
+    n = threads() if enabled() else 1
+    if n == 1 or len(items) < 2:
+        done = [fn(x) for x in items]
+        return lambda: done
+    futures = [_pool(n).submit(fn, x) for x in items]
+    return lambda: [f.result() for f in futures]
+
+
 _POOLS: dict = {}
 
 
@@ -94,104 +105,157 @@ _jit = compiled
 
 
 # ------------------------------------------------------------------ forward warp of a disparity map
+# Holes (-inf) take the smaller of their nearest valid values on the line (along x, else along y), read
+# from the unfilled buffer, -inf where neither exists (lfbench.ops.forward_warp._fill_line).  Each value
+# carries a code (``cb``: a view's bin codes, or scratch when only the values are wanted): the code goes
+# where the value goes.
 @_jit
-def _fill_holes(buf, along_x):
-    """In place: holes (-inf) take the smaller of their nearest valid values left and right on the line
-    (along x when ``along_x``, else along y), read from the unfilled buffer; -inf where neither exists."""
-    if along_x:
-        _fill_rows(buf)
-    else:
-        _fill_columns(buf)
-
-
-@_jit
-def _fill_rows(buf):
-    """:func:`_fill_holes` along x, line by line."""
+def _fill_rows(buf, cb):
+    """The hole fill along x, a run of holes at a time: its two ends are its nearest valid values."""
     H, W = buf.shape
-    left = np.empty(W)
     for y in range(H):
-        last = np.inf
-        for x in range(W):
-            v = buf[y, x]
-            if np.isfinite(v):
-                last = v
-            left[x] = last
-        nxt = np.inf
-        for x in range(W - 1, -1, -1):
-            v = buf[y, x]  # read before it is filled (only positions right of x are filled yet)
-            if np.isfinite(v):
-                nxt = v
+        x = 0
+        while x < W:
+            if np.isfinite(buf[y, x]):
+                x += 1
                 continue
-            f = min(left[x], nxt)
-            buf[y, x] = f if np.isfinite(f) else -np.inf
+            a = x
+            while x < W and not np.isfinite(buf[y, x]):
+                x += 1
+            left = buf[y, a - 1] if a > 0 else np.inf
+            right = buf[y, x] if x < W else np.inf
+            if left <= right:  # equal values have equal codes: either side
+                f, c = left, (cb[y, a - 1] if a > 0 else -1)
+            else:
+                f, c = right, cb[y, x]
+            if not np.isfinite(f):
+                f = -np.inf
+            for k in range(a, x):
+                buf[y, k] = f
+                cb[y, k] = c
 
 
 @_jit
-def _fill_columns(buf):
-    """:func:`_fill_holes` along y, all columns at once in row order (a column at a time would stride
-    across rows): the nearest valid value above each pixel first, then upwards from the bottom with the
-    nearest valid value below."""
+def _fill_columns(buf, cb):
+    """The hole fill along y, a vertical run of holes at a time, found in row order (a column at a time would
+    stride across rows): a run's fill is worked out at its top pixel and kept for the pixels below it."""
     H, W = buf.shape
-    above = np.empty((H, W))
-    last = np.full(W, np.inf)
+    end = np.full(W, -1)  # the last row of the run of holes under way in each column
+    val = np.empty(W)
+    code = np.empty(W, np.int32)
     for y in range(H):
         for x in range(W):
-            v = buf[y, x]
-            if np.isfinite(v):
-                last[x] = v
-            above[y, x] = last[x]
-    nxt = np.full(W, np.inf)
-    for y in range(H - 1, -1, -1):
-        for x in range(W):
-            v = buf[y, x]  # row y is read before it is filled; the rows below were read before theirs
-            if np.isfinite(v):
-                nxt[x] = v
+            if y <= end[x]:
+                buf[y, x] = val[x]
+                cb[y, x] = code[x]
                 continue
-            f = min(above[y, x], nxt[x])
-            buf[y, x] = f if np.isfinite(f) else -np.inf
+            if np.isfinite(buf[y, x]):
+                continue
+            b = y  # a new run: (y - 1, x) is valid or y is the first row
+            while b < H and not np.isfinite(buf[b, x]):
+                b += 1
+            up = buf[y - 1, x] if y > 0 else np.inf
+            down = buf[b, x] if b < H else np.inf
+            if up <= down:
+                f, c = up, (cb[y - 1, x] if y > 0 else -1)
+            else:
+                f, c = down, cb[b, x]
+            end[x] = b - 1
+            val[x] = f if np.isfinite(f) else -np.inf
+            code[x] = c
+            buf[y, x] = val[x]
+            cb[y, x] = c
 
 
 @_jit
-def _warp_disparity(D, oy, ox, sy, sx):
+def _count_holes(buf):
+    n = 0
+    for v in buf.flat:
+        if not np.isfinite(v):
+            n += 1
+    return n
+
+
+@_jit
+def _warp(D, C, oy, ox, sy, sx, out):
+    """The forward warp of ``D`` (:func:`lfbench.ops.forward_warp.warp_disparity_reference`), returned, with
+    each value's code from ``C`` (the codes of ``D``, same shape) carried into ``out``: every warped value
+    is one of D's own (the scatter moves them, the hole fill copies them, the last resort takes D's)."""
     H, W = D.shape
     buf = np.full((H, W), -np.inf)
     oy32, ox32, sy32, sx32 = np.float32(oy), np.float32(ox), np.float32(sy), np.float32(sx)
     for y in range(H):
+        fy = np.float32(y) + sy32
         for x in range(W):
             d = D[y, x]
             d32 = np.float32(d)
-            # the reference's float32 arithmetic, rounded half to even
-            ty = int(np.rint((np.float32(y) + sy32) - oy32 * d32))
+            ty = int(np.rint(fy - oy32 * d32))  # the reference's float32 arithmetic, rounded half to even
             tx = int(np.rint((np.float32(x) + sx32) - ox32 * d32))
             if 0 <= ty < H and 0 <= tx < W and d > buf[ty, tx]:
                 buf[ty, tx] = d  # z-buffer: the nearest (largest d) wins
-    along_x = abs(ox) >= abs(oy)
-    holes = False
-    for y in range(H):
-        for x in range(W):
-            if not np.isfinite(buf[y, x]):
-                holes = True
-    if not holes:
-        return buf
-    _fill_holes(buf, along_x)
-    left = False
-    for y in range(H):
-        for x in range(W):
-            if not np.isfinite(buf[y, x]):
-                left = True
-    if left:
-        _fill_holes(buf, not along_x)
-        for y in range(H):
-            for x in range(W):
-                if not np.isfinite(buf[y, x]):
-                    buf[y, x] = D[y, x]
+                out[ty, tx] = C[y, x]
+    if _count_holes(buf):
+        along_x = abs(ox) >= abs(oy)
+        if along_x:
+            _fill_rows(buf, out)
+        else:
+            _fill_columns(buf, out)
+        if _count_holes(buf):
+            if along_x:
+                _fill_columns(buf, out)
+            else:
+                _fill_rows(buf, out)
+            for y in range(H):
+                for x in range(W):
+                    if not np.isfinite(buf[y, x]):
+                        buf[y, x] = D[y, x]
+                        out[y, x] = C[y, x]
     return buf
 
 
 def warp_disparity(D: np.ndarray, offset, shift) -> np.ndarray:
     """:func:`lfbench.ops.forward_warp.warp_disparity`, compiled (equal to it, tested)."""
     D = np.ascontiguousarray(D, dtype=np.float64)
-    return _warp_disparity(D, float(offset[0]), float(offset[1]), float(shift[0]), float(shift[1]))
+    scratch = np.zeros(D.shape, np.int16)
+    return _warp(D, scratch, float(offset[0]), float(offset[1]), float(shift[0]), float(shift[1]), scratch)
+
+
+def warp_codes(D: np.ndarray, codes: np.ndarray, offset, shift, out: np.ndarray) -> None:
+    """``out`` (H x W, ``codes``' dtype) = the bin codes of :func:`warp_disparity` ``(D, offset, shift)``, from
+    the centre's codes ``codes`` (the bin codes of ``D``; equal to labelling the warped map, tested)."""
+    D = np.ascontiguousarray(D, dtype=np.float64)
+    _warp(D, np.ascontiguousarray(codes), float(offset[0]), float(offset[1]), float(shift[0]), float(shift[1]), out)
+
+
+@_jit
+def _code_boxes(codes, top, boxes, counts):
+    """Per code c (-1 .. ``top``, at c + 1) the box ``(r0, r1, c0, c1)`` holding its pixels and their count,
+    a run of equal codes along a row at a time; a code without pixels keeps ``r0 >= r1``."""
+    H, W = codes.shape
+    for c in range(top + 2):
+        boxes[c, 0], boxes[c, 1], boxes[c, 2], boxes[c, 3] = H, 0, W, 0
+        counts[c] = 0
+    for y in range(H):
+        x = 0
+        while x < W:
+            c = codes[y, x]
+            e = x + 1
+            while e < W and codes[y, e] == c:
+                e += 1
+            if c >= -1:
+                k = c + 1
+                boxes[k, 0] = min(boxes[k, 0], y)
+                boxes[k, 1] = max(boxes[k, 1], y + 1)
+                boxes[k, 2] = min(boxes[k, 2], x)
+                boxes[k, 3] = max(boxes[k, 3], e)
+                counts[k] += e - x
+            x = e
+
+
+def code_boxes(codes: np.ndarray, top: int, boxes: np.ndarray, counts: np.ndarray) -> None:
+    """:func:`lfbench.ops.layer_pass.code_boxes`, compiled, into ``boxes`` (top + 2, 4) and ``counts`` (top + 2,)
+    (int64; equal to it, tested)."""
+    _code_boxes(np.ascontiguousarray(codes), int(top), boxes, counts)
 
 
 # ------------------------------------------------------------------ bin codes and their pixel lists
@@ -227,41 +291,6 @@ def bin_labels(D: np.ndarray, focus: float, aperture: float, bin_px: float) -> n
     codes = np.empty(D.shape, np.int64)
     _label_pixels(D, float(focus), *bin_steps(aperture, bin_px), codes.reshape(-1))
     return codes
-
-
-@_jit
-def _codes_and_order(Dw, focus, t, w, order):
-    """Per pixel the code of :func:`lfbench.ops.defocus.bin_labels` (-1 in focus), and the pixels in a
-    stable order by code (a counting sort) into ``order`` (int32, one per pixel); returns ``starts``
-    (int64[n_codes + 2]): code c's pixels at ``order[starts[c + 1]:starts[c + 2]]``."""
-    n = Dw.size
-    codes = np.empty(n, np.int32)  # < 8 max(H, W) + 2: the request's CoC bound (<= the image) and bin_px >= 0.25
-    top = _label_pixels(Dw, focus, t, w, codes)
-    starts = np.zeros(top + 3, np.int64)
-    for i in range(n):
-        starts[codes[i] + 2] += 1
-    for c in range(1, top + 3):
-        starts[c] += starts[c - 1]
-    pos = starts[:-1].copy()
-    for i in range(n):
-        c = codes[i] + 1
-        order[pos[c]] = i
-        pos[c] += 1
-    return starts
-
-
-def bin_order(D_view: np.ndarray, focus: float, aperture: float, bin_px: float, out: np.ndarray) -> np.ndarray:
-    """:func:`lfbench.ops.defocus.bin_order`, compiled: ``out`` (int32, one per pixel) = the pixels in a stable
-    order by bin code; returns ``starts`` (code c's pixels at ``out[starts[c + 1]:starts[c + 2]]``)."""
-    return _codes_and_order(np.ascontiguousarray(D_view, dtype=np.float64), float(focus),
-                            *bin_steps(aperture, bin_px), out)
-
-
-def bin_pixel_index(D_view: np.ndarray, focus: float, aperture: float, bin_px: float) -> dict[int, np.ndarray]:
-    """``{bin code: flat pixel indices}`` of one view's disparity map (codes as :func:`lfbench.ops.defocus.bin_codes`)."""
-    order = np.empty(np.size(D_view), np.int32)
-    starts = bin_order(D_view, focus, aperture, bin_px, order)
-    return {c: order[starts[c + 1]:starts[c + 2]] for c in range(len(starts) - 2) if starts[c + 2] > starts[c + 1]}
 
 
 # ------------------------------------------------------------------ a bin's pixels through a kernel's taps

@@ -9,13 +9,14 @@ compiled call per pair - 16 bins x 21 views = 336 calls per refocus of a
 crop that is then added into the level's sums.
 
 Here a level's pairs are listed first (:meth:`ScatterPass.add_bin`: which
-view, which of its pixels - its own alpha_d, binary, as the sorted pixel
-lists of :func:`lfbench.ops.defocus.bin_order` - how far they move, the
-kernel's taps and the side), and :meth:`ScatterPass.run` makes one call per
-thread: each thread walks every pair for its band of output rows (a binary
-search finds the pixels whose taps reach the band) and adds straight into
-the two sides' full-resolution sums.  No Python loop over bins or views,
-no crops, no gathered arrays.
+view, which of its pixels - its own alpha_d, binary: the pixels of the bin's
+code in the view's map of bin codes (:class:`PixelBins`), inside the box
+that holds them - how far they move, the kernel's taps and the side), and
+:meth:`ScatterPass.run` makes one call per thread: each thread walks every
+pair for its band of output rows (the box's rows whose taps reach the band),
+finds the pair's runs of pixels along each row and adds straight into the
+two sides' full-resolution sums.  No Python loop over bins or views, no
+crops, no gathered arrays, no sorted pixel lists.
 
 The multi-scale filter's bins above level 0 bring their own values (each
 view's pixels moved to their exact place and box-averaged to the level:
@@ -34,12 +35,17 @@ from __future__ import annotations
 import numpy as np
 
 from lfbench.ops import jit
-from lfbench.ops.defocus import order_by_code
+from lfbench.ops.defocus import code_boxes
 
 BACKENDS = ("numba", "drjit")  # where ScatterPass.run adds the pairs up
 
-#: Columns of a pair in the job table.
-_VIEW, _SIDE, _FIRST, _END, _DY, _DX, _K0, _KN = range(8)
+#: Columns of a pair in the job table: the view (its row of the code maps), the side, the bin code, the move,
+#: where its dense kernel starts and its side, the box of its pixels (rows r0..r1, columns c0..c1 of the
+#: view's code map), and where its colours are read: the source image and the whole-pixel offset into it.
+_VIEW, _SIDE, _CODE, _DY, _DX, _K0, _KN, _R0, _R1, _C0, _C1, _SRC, _RY, _RX = range(14)
+
+#: How a read outside the source image is answered (lfbench.ops.shift's borders, within one image size).
+_BORDERS = {"edge": 0, "zero": 1, "reflect": 2}
 
 #: Kernels of at most this many non-zero taps go through the pass.  Its cost grows with the taps (a
 #: run's multiply-adds tap by tap); a separable convolution's with their square root, and measured
@@ -74,13 +80,12 @@ def _kernel_rows(kern, y0, band):
 
 
 @jit.compiled
-def _scatter_pixel(sums, src, at, kern, band):
-    """One pixel ``at = (n, p, y0, x0, W)`` (view n's flat pixel p, drawn at (y0, x0)) through the non-zero
-    taps of the dense kernel ``kern`` (nk x nk, flat) into the rows ``band``."""
+def _scatter_pixel(sums, row, at, kern, band):
+    """One pixel ``at = (p, y0, x0, W)`` (pixel p of the flat RGB image ``row``, drawn at (y0, x0)) through the
+    non-zero taps of the dense kernel ``kern`` (nk x nk, flat) into the rows ``band``."""
     num, den = sums
-    views = src
-    n, p, y0, x0, W = at
-    v0, v1, v2 = views[n, 3 * p], views[n, 3 * p + 1], views[n, 3 * p + 2]
+    p, y0, x0, W = at
+    v0, v1, v2 = row[3 * p], row[3 * p + 1], row[3 * p + 2]
     nk, h, ua, ub = _kernel_rows(kern, y0, band)
     for u in range(ua, ub):
         yy = y0 + u - h
@@ -93,6 +98,27 @@ def _scatter_pixel(sums, src, at, kern, band):
                 num[3 * q + 1] += w * v1
                 num[3 * q + 2] += w * v2
                 den[q] += w
+
+
+@jit.compiled
+def _read_outside(dst, image, shape, at, border):
+    """``dst[:3 L]`` = the L pixels of row y, columns x .. x + L - 1 (``at = (y, x, L)``) of the flat RGB
+    ``image`` (``shape = (H, W)``), some outside it: ``border`` 0 the nearest edge pixel, 1 zero, 2 the mirror
+    (edge pixel repeated, within one image size), as :func:`lfbench.ops.shift.sample_shifted` brings them in."""
+    H, W = shape
+    y, x0, L = at
+    for i in range(L):
+        yy, xx = y, x0 + i
+        if border == 1 and not (0 <= yy < H and 0 <= xx < W):
+            dst[3 * i] = dst[3 * i + 1] = dst[3 * i + 2] = 0.0
+            continue
+        if border == 2:
+            yy = -yy - 1 if yy < 0 else (2 * H - yy - 1 if yy >= H else yy)
+            xx = -xx - 1 if xx < 0 else (2 * W - xx - 1 if xx >= W else xx)
+        yy = min(max(yy, 0), H - 1)
+        xx = min(max(xx, 0), W - 1)
+        q = 3 * (yy * W + xx)
+        dst[3 * i], dst[3 * i + 1], dst[3 * i + 2] = image[q], image[q + 1], image[q + 2]
 
 
 @jit.compiled
@@ -155,45 +181,64 @@ def _pass(sums, src, W, jobs, kern, band):
     """Every pair of ``jobs`` for the output rows ``band = (r0, r1)``.
 
     ``sums = (num_bg, den_bg, num_fg, den_fg)``: (3 H W,) and (H W,) float32 (flat), added to;
-    ``src = (views (N, 3 H W) float32, orders (N, H W) int32)``; ``kern``: the pairs' dense kernels,
-    flat float32.  A pixel that its move takes outside the image is not read; taps outside it are dropped.
+    ``src = (images (V, 3 H W) float32, codes (N or 1, H W), border)``: the images the colours are read
+    from, the views' maps of bin codes (one map: every view's) and the border code (:data:`_BORDERS`);
+    ``kern``: the pairs' dense kernels, flat float32.  A pair's pixels are those of its code inside its box,
+    taken row by row in runs, their colours read at the pair's offset into its image; a pixel that its move
+    takes outside the image is not read; taps outside it are dropped.
     """
     num_b, den_b, num_f, den_f = sums
-    views, orders = src
-    r0, r1 = band
+    images, codes, border = src
     H = den_b.shape[0] // W
+    outside = np.empty(3 * W, np.float32)  # a run's colours read across the image border
     for j in range(jobs.shape[0]):
-        n, side = jobs[j, _VIEW], jobs[j, _SIDE]
+        n, side, code = jobs[j, _VIEW], jobs[j, _SIDE], jobs[j, _CODE]
         dy, dx = jobs[j, _DY], jobs[j, _DX]
+        image, ry, rx = images[jobs[j, _SRC]], jobs[j, _RY], jobs[j, _RX]
         k = kern[jobs[j, _K0]:jobs[j, _K0] + jobs[j, _KN] * jobs[j, _KN]]
         h = jobs[j, _KN] // 2
-        # the pixels whose rows y + dy + (u - h) can fall in [r0, r1)
-        lo = max(r0 - dy - h, 0)
-        hi = min(r1 - dy + h, H)
-        if lo >= hi:
-            continue
-        row = orders[n if orders.shape[0] > 1 else 0]  # one row: every view takes the same pixels
-        i = _first_at_least(row, jobs[j, _FIRST], jobs[j, _END], lo * W)
-        end = _first_at_least(row, i, jobs[j, _END], hi * W)
+        # the box's rows y whose output rows y + dy + (u - h) can fall in the band
+        lo = max(band[0] - dy - h, jobs[j, _R0], 0)
+        hi = min(band[1] - dy + h, jobs[j, _R1], H)
+        c0, c1 = jobs[j, _C0], jobs[j, _C1]
+        cmap = codes[n if codes.shape[0] > 1 else 0]  # one map: every view takes the same pixels
         out = (num_f, den_f) if side > 0 else (num_b, den_b)
-        while i < end:
-            p = row[i]
-            y = p // W
-            e = i + 1  # the run of consecutive pixels in row y
-            while e < end and row[e] == row[e - 1] + 1 and row[e] - y * W < W:
-                e += 1
+        for y in range(lo, hi):
             y0 = y + dy
-            xs = p - y * W
-            if 0 <= y0 < H:
-                # moved outside the image: not read
+            if y0 < 0 or y0 >= H:  # moved outside the image: not read
+                continue
+            base = y * W
+            x = c0
+            while x < c1:
+                if cmap[base + x] != code:
+                    x += 1
+                    continue
+                xs = x  # the run of the code's pixels xs .. x - 1
+                while x < c1 and cmap[base + x] == code:
+                    x += 1
                 xa = max(xs, -dx)
-                xb = min(xs + (e - i) - 1, W - 1 - dx)
-                if xb - xa + 1 >= RUN_MIN:
-                    _run_taps(out, (views[n], _NO_VALUES), (y * W + xa, y0, xa + dx, xb - xa + 1, W), k, (r0, r1))
+                L = min(x - 1, W - 1 - dx) - xa + 1
+                if L <= 0:
+                    continue
+                at = (y0, xa + dx, L, W)
+                sy, sx = y + ry, xa + rx
+                if 0 <= sy < H and sx >= 0 and sx + L <= W:  # read in place
+                    _run(out, image, (sy * W + sx, *at), k, band)
                 else:
-                    for x in range(xa, xb + 1):
-                        _scatter_pixel(out, views, (n, y * W + x, y0, x + dx, W), k, (r0, r1))
-            i = e
+                    _read_outside(outside, image, (H, W), (sy, sx, L), border)
+                    _run(out, outside, (0, *at), k, band)
+
+
+@jit.compiled
+def _run(out, row, at, k, band):
+    """The L pixels ``p ..`` of the flat RGB ``row``, drawn at (y0, x0 ..) (``at = (p, y0, x0, L, W)``): a run
+    of at least :data:`RUN_MIN` tap by tap (:func:`_run_taps`), a shorter one pixel by pixel."""
+    p, y0, x0, L, W = at
+    if L >= RUN_MIN:
+        _run_taps(out, (row, _NO_VALUES), at, k, band)
+    else:
+        for i in range(L):
+            _scatter_pixel(out, row, (p + i, y0, x0 + i, W), k, band)
 
 
 @jit.compiled
@@ -227,39 +272,60 @@ def _values_pass(sums, src, shape, jobs, kern, band):
 
 
 class PixelBins:
-    """Pixels by bin, as :class:`ScatterPass` reads them: view n's pixels of bin c (flat, ascending) are
-    ``orders[n, a:b]`` with ``(a, b) = span(n, code)``.
+    """Pixels by bin, as :class:`ScatterPass` reads them: per view a map of bin codes and per code the box
+    that holds its pixels.
 
-    ``orders`` (N, H W) int32 holds each view's pixels sorted by bin code (:func:`lfbench.ops.defocus.bin_order`;
-    the filter's own masks per view) or (1, H W), the same pixels for every view (Eq. 11's one mask per bin,
-    the centre view's, as the printed filter and sibr use it: :meth:`shared`); ``starts`` one array per row,
-    bin c's pixels at ``orders[n, starts[n][c + 1]:starts[n][c + 2]]``.
+    ``codes`` (N, H, W) int16: each view's own bin code per pixel (:func:`lfbench.ops.defocus.bin_codes` of
+    its forward-warped disparity; the filter's own masks per view), or (1, H, W), the same pixels for every
+    view (Eq. 11's one mask per bin, the centre view's, as the printed filter and sibr use it:
+    :meth:`shared`).  ``boxes`` (N or 1, C, 4) and ``counts`` (N or 1, C) int64: code c's box ``(r0, r1, c0,
+    c1)`` and its number of pixels at column c + 1 (:func:`lfbench.ops.defocus.code_boxes`), C the same for
+    every row.
     """
 
-    def __init__(self, orders: np.ndarray, starts: list):
-        self.orders, self.starts = orders, starts
+    def __init__(self, codes: np.ndarray, boxes: np.ndarray, counts: np.ndarray):
+        self.codes, self.boxes, self.counts = codes, boxes, counts
+
+    @classmethod
+    def from_codes(cls, codes: np.ndarray) -> "PixelBins":
+        """From maps of bin codes, (N, H, W) or one (H, W) for every view (-1 or below: in no bin, as -1)."""
+        codes = np.asarray(codes)
+        codes = np.ascontiguousarray(np.maximum(codes if codes.ndim == 3 else codes[None], -1), np.int16)
+        top = int(codes.max(initial=-1))
+        got = [code_boxes(c, top) for c in codes]
+        return cls(codes, np.stack([g[0] for g in got]), np.stack([g[1] for g in got]))
 
     @classmethod
     def shared(cls, codes: np.ndarray) -> "PixelBins":
-        """One row for every view from one bin code per pixel (-1 or below: in no bin), e.g.
+        """One map for every view from one bin code per pixel (-1 or below: in no bin), e.g.
         :func:`lfbench.ops.defocus.bin_codes`."""
-        order = np.empty(np.size(codes), np.int32)
-        return cls(order[None, :], [order_by_code(codes, order)])
+        return cls.from_codes(np.asarray(codes)[None])
 
     def __len__(self) -> int:
-        return self.orders.shape[0]
+        return self.codes.shape[0]
 
-    def span(self, n: int, code: int) -> tuple[int, int]:
-        """(a, b): view n's pixels of bin ``code`` are ``orders[n, a:b]`` (a == b: none)."""
-        st = self.starts[n if len(self.starts) > 1 else 0]
-        if code + 2 >= len(st):
-            return 0, 0
-        return int(st[code + 1]), int(st[code + 2])
+    def _row(self, n: int) -> int:
+        return n if self.codes.shape[0] > 1 else 0
+
+    def box(self, n: int, code: int) -> tuple[int, int, int, int] | None:
+        """``(r0, r1, c0, c1)``: the box of view n's pixels of bin ``code``, None when it has none."""
+        if not -1 <= code < self.counts.shape[1] - 1 or self.counts[self._row(n), code + 1] == 0:
+            return None
+        return tuple(int(v) for v in self.boxes[self._row(n), code + 1])
+
+    def count(self, n: int, code: int) -> int:
+        """How many pixels view n has in bin ``code``."""
+        return 0 if self.box(n, code) is None else int(self.counts[self._row(n), code + 1])
 
     def pixels(self, n: int, code: int) -> np.ndarray:
         """View n's pixels of bin ``code``, flat and ascending (empty: none)."""
-        a, b = self.span(n, code)
-        return self.orders[n if self.orders.shape[0] > 1 else 0, a:b]
+        box = self.box(n, code)
+        if box is None:
+            return np.zeros(0, np.int64)
+        r0, r1, c0, c1 = box
+        W = self.codes.shape[2]
+        y, x = np.nonzero(self.codes[self._row(n), r0:r1, c0:c1] == code)
+        return (y + r0) * W + (x + c0)
 
 
 class ValuePass:
@@ -344,10 +410,29 @@ class ScatterPass:
         if backend == "numba" and not jit.enabled():
             raise RuntimeError("ScatterPass needs the compiled kernels (numba, LFBENCH_JIT not 0)")
         self.views, self.bins, self.backend = views, bins, backend
+        # where view n's colours are read: image index[n] of `views` at k + moves[n], `border` outside
+        self._index, self._moves, self._border = np.arange(len(views)), np.zeros((len(views), 2), np.int64), "edge"
         self._jobs: list = []
         self._kernels: list = []  # dense, flat float32
         self._nk = 0
         self.work = 0  # pixel-taps listed
+
+    @classmethod
+    def reading(cls, read, bins) -> "ScatterPass":
+        """A (numba) pass whose view n is read in place from ``images[index[n]]`` at ``k + moves[n]`` (whole
+        pixels; ``border`` beyond the image, as :func:`lfbench.ops.shift.sample_shifted` brings it in):
+        ``read = (images (V, H, W, 3) float32, index (N,), moves (N, 2), border)``, e.g. the light field's
+        own views at each view's shift towards the focus, instead of shifted copies."""
+        images, index, moves, border = read
+        if border not in _BORDERS:
+            raise ValueError(f"ScatterPass border must be one of {', '.join(_BORDERS)}, got {border!r}")
+        H, W = images.shape[1:3]
+        moves = np.asarray(moves, np.int64).reshape(-1, 2)
+        if border == "reflect" and len(moves) and (np.abs(moves[:, 0]).max() > H or np.abs(moves[:, 1]).max() > W):
+            raise ValueError("ScatterPass: a reflected read reaches at most one image size outside the image")
+        one = cls(images, bins)
+        one._index, one._moves, one._border = np.asarray(index, np.int64), moves, border
+        return one
 
     def __len__(self) -> int:
         return len(self._jobs)
@@ -369,29 +454,32 @@ class ScatterPass:
         flat = np.where(stack > 0, stack, 0).astype(np.float32).reshape(len(use), -1)
         nnz = np.count_nonzero(flat, axis=1)
         for row, n in enumerate(use):
-            a, b = self.bins.span(n, code)
-            if a == b or nnz[row] == 0:
+            box = self.bins.box(n, code)
+            if box is None or nnz[row] == 0:
                 continue
             self._kernels.append(flat[row])
-            self._jobs.append((n, sgn, a, b, int(moves[n, 0]), int(moves[n, 1]), self._nk, size))
+            self._jobs.append((n, sgn, code, int(moves[n, 0]), int(moves[n, 1]), self._nk, size, *box,
+                               int(self._index[n]), int(self._moves[n, 0]), int(self._moves[n, 1])))
             self._nk += flat.shape[1]
-            self.work += (b - a) * int(nnz[row])
+            self.work += self.bins.count(n, code) * int(nnz[row])
 
     def run(self, sums_bg: tuple[np.ndarray, np.ndarray], sums_fg: tuple[np.ndarray, np.ndarray]) -> None:
         """Add every listed pair into the sides' full-resolution ``(numerator (H, W, 3), denominator (H, W))``."""
         if not self._jobs:
             return
-        N, H, W, _ = self.views.shape
+        V, H, W, _ = self.views.shape
         jobs = np.array(self._jobs, np.int64)
         kern = np.concatenate(self._kernels)
         if self.backend == "drjit":  # the same pairs on Dr.Jit (lfbench.ops.drjit_layers)
             from lfbench.ops.drjit_layers import scatter_pairs
 
-            for acc, add in zip((*sums_bg, *sums_fg), scatter_pairs(self.views, self.bins.orders, jobs, kern)):
+            pixels = [self.bins.pixels(int(j[_VIEW]), int(j[_CODE])) for j in jobs]
+            table = jobs[:, [_VIEW, _SIDE, _DY, _DX, _K0, _KN]]
+            for acc, add in zip((*sums_bg, *sums_fg), scatter_pairs(self.views, pixels, table, kern)):
                 acc += add
             return
         sums = (sums_bg[0].reshape(-1), sums_bg[1].reshape(-1), sums_fg[0].reshape(-1), sums_fg[1].reshape(-1))
-        src = (self.views.reshape(N, H * W * 3), self.bins.orders)
+        src = (self.views.reshape(V, H * W * 3), self.bins.codes.reshape(len(self.bins), H * W), _BORDERS[self._border])
         parts = min(jit.threads(), max(1, H // 16))
         if parts == 1 or self.work < jit.PARALLEL_MIN_WORK:
             _pass(sums, src, W, jobs, kern, (0, H))

@@ -132,14 +132,16 @@ def upsample_add(out: np.ndarray, a: np.ndarray, level: int) -> None:
 
 
 class Pyramid:
-    """Lazily built box pyramid of ``(N, H, W, C)`` images (factor sigma = 1/2, the paper's)."""
+    """Lazily built box pyramid of ``(N, H, W, C)`` images (factor sigma = 1/2, the paper's); ``images`` may be
+    a function that makes them, called on the first use of any level."""
 
-    def __init__(self, images: np.ndarray):
-        self.levels = {0: images}
+    def __init__(self, images):
+        self.levels = {} if callable(images) else {0: images}
+        self._make = images if callable(images) else None
 
     def level(self, l: int) -> np.ndarray:
         if l not in self.levels:
-            self.levels[l] = downsample(self.level(l - 1), 1)
+            self.levels[l] = self._make() if l == 0 else downsample(self.level(l - 1), 1)
         return self.levels[l]
 
 

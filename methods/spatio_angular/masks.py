@@ -7,8 +7,8 @@ centre's D forward-warped into it (z-buffer, nearer wins; holes - what the
 centre cannot see - filled from the farther neighbour, i.e. the paper's
 view synthesis by disparity warping, :func:`lfbench.ops.forward_warp.warp_disparity`),
 so the method still needs the centre's disparity alone.  The warp costs one
-z-buffered scatter, a hole fill and a sort per view (compiled:
-:mod:`lfbench.ops.jit`).
+z-buffered scatter, a hole fill and a pass for the codes' boxes per view
+(compiled: :mod:`lfbench.ops.jit`).
 
 ``masks="centre"`` is the paper-literal reading: the centre view's bin mask
 moved to each view's copy of it (``alpha_d(y + o (d - d_F))``,
@@ -28,28 +28,49 @@ from __future__ import annotations
 import numpy as np
 
 from lfbench.ops import jit
-from lfbench.ops.defocus import bin_order
+from lfbench.ops.defocus import bin_codes, code_boxes
 from lfbench.ops.forward_warp import warp_disparity
 from lfbench.ops.layer_pass import PixelBins
 from lfbench.ops.pyramid import level_shape
 
 
 def view_pixel_index(D, offsets, shifts, focus, aperture, *, bin_px: float = 1.0) -> PixelBins:
-    """For each view its pixels by bin code, from its warped disparity (:func:`warp_disparity`).
+    """Each view's map of bin codes, from its warped disparity (:func:`warp_disparity`), and the box of each code.
 
     These are the views' own alpha_d (``masks="warped"``), in the frame of
-    the view shifted by the whole pixels ``shifts``: sorted once per view, so
-    a bin costs only its pixels.
+    the view shifted by the whole pixels ``shifts``; a bin then costs only
+    its box (:class:`lfbench.ops.layer_pass.PixelBins`).
     """
+    return start_view_pixel_index(D, offsets, shifts, focus, aperture, bin_px=bin_px)()
+
+
+def start_view_pixel_index(D, offsets, shifts, focus, aperture, *, bin_px: float = 1.0):
+    """:func:`view_pixel_index` started on :func:`lfbench.ops.jit.start_threads`: returns the function that
+    waits for it, so that the caller can make the kernels meanwhile."""
     D = np.ascontiguousarray(D, dtype=np.float64)
     offsets, shifts = np.asarray(offsets, np.float64), np.asarray(shifts, np.float64)
-    orders = np.empty((len(offsets), D.size), np.int32)
+    N = len(offsets)
+    centre = bin_codes(D, focus, aperture, bin_px=bin_px)  # int16; a warped value keeps its code
+    top = int(centre.max(initial=-1))
+    codes = np.empty((N,) + D.shape, np.int16)
+    boxes = np.empty((N, top + 2, 4), np.int64)
+    counts = np.empty((N, top + 2), np.int64)
 
     def one(n):
-        return bin_order(warp_disparity(D, offsets[n], shifts[n]), focus, aperture, orders[n], bin_px=bin_px)
+        if jit.enabled():  # one compiled call: the codes carried through the warp from the centre's
+            jit.warp_codes(D, centre, offsets[n], shifts[n], codes[n])
+        else:
+            codes[n] = bin_codes(warp_disparity(D, offsets[n], shifts[n]), focus, aperture, bin_px=bin_px)
+        boxes[n], counts[n] = code_boxes(codes[n], top)
 
-    # views are independent: on lfbench.ops.jit's threads when compiled (the same lists in the same order)
-    return PixelBins(orders, jit.map_threads(one, list(range(len(offsets)))))
+    # views are independent: on lfbench.ops.jit's threads when compiled
+    wait = jit.start_threads(one, list(range(N)))
+
+    def done() -> PixelBins:
+        wait()
+        return PixelBins(codes, boxes, counts)
+
+    return done
 
 
 def level_pixels(idx: np.ndarray, shape: tuple[int, int], lvl: int):

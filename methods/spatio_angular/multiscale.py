@@ -268,7 +268,7 @@ def _aligned_pixels(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSetti
     kernels = view_kernels(all_off, delta, compensated_aperture(settings.aperture, delta, lvl), settings.shape,
                            residuals=np.round(all_od) - all_od, supersample=settings.supersample).take(rows)
     todo = [n for n in range(len(view_pixels))
-            if kernels.kernels[n] is not None and view_pixels.pixels(n, b.code).size > 0]
+            if kernels.kernels[n] is not None and view_pixels.count(n, b.code) > 0]
     # views are independent: on lfbench.ops.jit's threads when compiled (the same arrays whatever the count)
     got = dict(zip(todo, jit.map_threads(
         lambda n: aligned_level_pixels(view_pixels.pixels(n, b.code), views[n], lvl, a_full[n]), todo)))
@@ -294,7 +294,7 @@ def aligned_bin(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettings,
     with weight 1): only the blur is coarse, not the placement.  Returns
     ``(box, level size, crop)`` or None.
     """
-    h_, w_ = size = level_shape(shifted.views.shape[1:3], lvl)
+    h_, w_ = size = level_shape(shifted.image_shape, lvl)
     got, kernels, t_ = _aligned_pixels(b, lvl, shifted, settings, view_pixels)
     empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4), np.float32))
     pix, pvals, ext = [], [], []
