@@ -5,9 +5,12 @@
   context's cache for the region scores (:func:`ssim_map`);
 * ``max_error``: the largest absolute difference of any pixel and channel (where a method breaks
   shows here long before it moves the mean); not regression-checked (one pixel decides it);
-* ``flip``: NVIDIA's FLIP (Andersson et al. 2020, ``flip-evaluator``, BSD), mean of its error map in
-  [0, 1] on the LDR path: the prepared images are display-referred sRGB, which is what FLIP's LDR
-  mode models (67 pixels per degree, its default).  Lower is better.
+* ``flip``: FLIP (Andersson et al. 2020), mean of its error map in [0, 1] on the LDR path: the
+  prepared images are display-referred sRGB, which is what LDR-FLIP models (67 pixels per degree, its
+  default).  Lower is better.  Computed by lfbench's own LDR-FLIP
+  (:func:`lfbench.evaluate.metric_plugins.flip_ldr.flip_ldr`), which gives NVIDIA's ``flip-evaluator``
+  (BSD) numbers, maps and means alike, several times faster; that package stays the outside reference
+  of ``tests/test_flip_ldr.py``.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from lfbench.evaluate import metrics
+from lfbench.evaluate.metric_plugins.flip_ldr import flip_ldr
 from lfbench.evaluate.metric_registry import register_metric
 
 SSIM_WIN = 7  # scikit-image's default window; its mean leaves out (SSIM_WIN - 1) // 2 px at every border
@@ -52,10 +56,7 @@ def max_error(image, reference, context):
 
 
 @register_metric("flip", higher_is_better=False, tolerance=0.002, display="FLIP",
-                 summary="NVIDIA FLIP mean error (LDR, 67 ppd; 0 = identical), lower is better")
+                 summary="FLIP mean error (LDR, 67 ppd, as NVIDIA's flip-evaluator; 0 = identical), lower is better")
 def flip(image, reference, context):
-    import flip_evaluator
-
-    _, mean, _ = flip_evaluator.evaluate(np.ascontiguousarray(reference, np.float32),
-                                         np.ascontiguousarray(image, np.float32), "LDR", applyMagma=False)
-    return float(mean)
+    _, mean = flip_ldr(reference, image)
+    return mean
