@@ -382,7 +382,7 @@ def test_working_memory_estimate_bounds_the_build(gram, monkeypatch):
     The compiled solve of a real Gram (lfbench.ops.jit, the default) keeps no
     per-block temporaries of the solve, so there the estimate is a bound only.
 
-    Measured est / peak (4x4 x 48^2, 8 layers, 1 MiB blocks): 1.084 real, 1.085
+    Measured est / peak (4x4 x 48^2, 8 layers, 1 MiB blocks): 1.087 real, 1.085
     complex, 1.089 general with one worker (the slack is mostly the 256 KiB
     casting allowance); 1.03-1.37 with two workers, whose blocks need not peak
     together (how much they overlap depends on thread timing, so on the load
@@ -415,10 +415,10 @@ def test_fft_stage_within_estimate(color_space, pad):
 
 def test_17x17_1024_fits_8_gib():
     """The Stanford-size case, input included: 17x17 views of 1024^2 (3.39 GiB float32)
-    with 20 layers, the default 256 MiB blocks and 2 workers: 4.35 GiB of working
-    memory and layers, 7.74 GiB in all (a run of that case, not repeated here:
-    traced peak 4456.5 MiB against the 4457.1 MiB estimate, process peak RSS
-    7.8 GiB).  Smaller blocks lower it (the blocks and the FFT chunk are the
+    with 20 layers, the default 256 MiB blocks and 2 workers: 4.37 GiB of working
+    memory and layers, 7.76 GiB in all (estimate 4477.7 MiB; a run of that case
+    with the previous, row-at-a-time compiled solve, not repeated here: traced
+    peak 4456.5 MiB against its 4457.1 MiB estimate, process peak RSS 7.8 GiB).  Smaller blocks lower it (the blocks and the FFT chunk are the
     only parts that max_block_bytes controls)."""
     views = 17 * 17 * 1024 * 1024 * 3 * 4
     est = fdl.working_memory_bytes(17, 17, 1024, 1024, 20, 3)

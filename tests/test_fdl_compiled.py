@@ -191,3 +191,21 @@ def test_fdl_compiled_view_spectra_equal_reference(pad, window, color_space, blo
         ref = spectra.view_spectra(views, frame, mean, params)
     assert got.shape == ref.shape == (frame.Hp, frame.Wr, 5, 3)
     assert np.abs(got - ref).max() <= 1e-6 * np.abs(ref).max()
+
+
+def test_fdl_real_gram_factors_are_the_complex_ones_real_part():
+    """On positions symmetric about the origin, layer_system sums only the cosines of the Gram factors: the same
+    float64 values, bit for bit, as the real part of the complex sums; positions that are not symmetric keep
+    the complex factors ("complex" Gram)."""
+    from lfbench_methods.fdl import solve, spectra
+
+    frame = spectra.Frame.padded(20, 22, 3)
+    d = np.linspace(-1.5, 2.0, 6)
+    pos = np.array([[i - 1.0, j - 1.5] for i in range(3) for j in range(4)])
+    system = solve.layer_system(d, pos, (3, 4), frame, (1.0, 0.1))
+    assert system.gram == "real" and system.Gy.dtype == np.float64
+    assert np.array_equal(system.Gy, solve._gram_axis(system.fy, np.array([-1.0, 0.0, 1.0]), d).real)
+    assert np.array_equal(system.Gx, solve._gram_axis(system.fx, np.array([-1.5, -0.5, 0.5, 1.5]), d).real)
+    assert solve.symmetric_about_zero(np.array([1.0, -1.0, 0.0])) and not solve.symmetric_about_zero(np.array([-1.0, 1.1]))
+    shifted = solve.layer_system(d, pos + [0.25, 0.0], (3, 4), frame, (1.0, 0.1))
+    assert shifted.gram == "complex" and np.iscomplexobj(shifted.Gy)

@@ -85,3 +85,30 @@ def test_compiled_calibration_finds_the_references_layers(make, reference):
         ref = fdl.calibrate_layers(lf.views, lf.view_coords, fdl.FDLParams())
     assert np.abs(got.disparities - ref.disparities).max() <= 0.05, (got.disparities, ref.disparities)
     assert np.ptp(ref.disparities) > 2.0  # the layers moved (the comparison is not of two starts)
+
+
+def test_gram_rows_halve_only_exactly_symmetric_positions(reference):
+    """gram_rows: positions with pos[n - 1 - i] == -pos[i] bit for bit give the first half of the rows (weight 2,
+    the centre 1); positions 1e-12 off that get every row with weight 1.  The fit agrees with the reference
+    on both (residual and gradient within float32 rounding, as test_compiled_fit_equals_reference)."""
+    from lfbench_methods.fdl import calibration, calibration_kernel as ck
+
+    rows, w = ck.gram_rows(np.array([-1.0, -0.5, 0.0, 0.5, 1.0]))
+    assert rows.tolist() == [0, 1, 2] and w.tolist() == [2.0, 2.0, 1.0]
+    rows, w = ck.gram_rows(np.array([-1.5, -0.5, 0.5, 1.5]))
+    assert rows.tolist() == [0, 1] and w.tolist() == [2.0, 2.0]
+    rows, w = ck.gram_rows(np.array([-1.0, 0.0, 1.0 + 1e-12]))
+    assert rows.tolist() == [0, 1, 2] and w.tolist() == [1.0, 1.0, 1.0]
+    data = _data(ramp_lightfield(5, 48, 2))
+    ids = np.random.default_rng(3).choice(data.index.size, 300, replace=False)
+    D = np.linspace(-4.0, 5.0, 20)
+    u, t = data.grid
+    for grid in ((u, t), (u * (1 + 1e-12 * np.arange(u.size)), t)):  # symmetric, then not exactly
+        from dataclasses import replace
+
+        d = replace(data, grid=grid)
+        got = calibration._calibration_fit(d, D, ids, True)
+        with reference:
+            ref = calibration._calibration_fit(d, D, ids, True)
+        assert abs(got[0] - ref[0]) <= 1e-5 * ref[0]
+        assert np.linalg.norm(got[1] - ref[1]) <= 1e-5 * np.linalg.norm(ref[1])

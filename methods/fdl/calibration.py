@@ -257,14 +257,15 @@ def _descend(data: _CalibrationData, K: int, settings: CalibrationSettings) -> t
 
 def _calibration_fit(data: _CalibrationData, D: np.ndarray, ids: np.ndarray, gradient: bool) -> tuple[float, np.ndarray | None]:
     """Sum over the frequencies `ids` of |A Z - V|^2 at the solved Z of Eq. 5, and its gradient in D (or None)."""
+    if data.grid is not None and data.real_gram and jit.enabled():
+        # the compiled fit reads the spectra in place and holds no arrays of the batch's size: no chunks
+        return _fit_grid_compiled(data.index[ids], (data.fy[ids], data.fx[ids]), data, D, gradient)
     res, grad = 0.0, np.zeros(D.size)
     for a in range(0, ids.size, data.chunk):
         sel = ids[a : a + data.chunk]
         V = data.spectra[data.index[sel]]  # (F, N)
         fy, fx = data.fy[sel], data.fx[sel]
-        if data.grid is not None and data.real_gram and jit.enabled():
-            r2, g = _fit_grid_compiled(V, (fy, fx), data, D, gradient)
-        elif data.grid is not None:
+        if data.grid is not None:
             r2, g = _fit_grid(V, fy, fx, data.grid, D, data.reg, data.real_gram, gradient)
         else:
             r2, g = _fit_general(V, fy, fx, data.pos, D, data.reg, gradient)
@@ -274,14 +275,15 @@ def _calibration_fit(data: _CalibrationData, D: np.ndarray, ids: np.ndarray, gra
     return res, grad if gradient else None
 
 
-def _fit_grid_compiled(V, freqs, data: _CalibrationData, D, gradient: bool):
+def _fit_grid_compiled(rows, freqs, data: _CalibrationData, D, gradient: bool):
     """:func:`_fit_grid` for a symmetric grid by the compiled :func:`.calibration_kernel.fit_grid_real`
-    (the same float32 arithmetic per frequency, summed in another order); frequencies whose Gram does not
-    factorise in float32 are solved by :func:`_fit_grid` (its LU fallback), as the reference would."""
+    on the spectra ``data.spectra[rows]``, read in place (the same float32 arithmetic per frequency, summed
+    in another order); frequencies whose Gram does not factorise in float32 are solved by :func:`_fit_grid`
+    (its LU fallback), as the reference would."""
     fy, fx = freqs
-    res, grad, failed = fit_grid_real(V, freqs, data.grid, D, data.reg, gradient, data.workers)
+    res, grad, failed = fit_grid_real(data.spectra, freqs, data.grid, D, data.reg, gradient, data.workers, rows=rows)
     if failed.size:
-        r2, g = _fit_grid(V[failed], fy[failed], fx[failed], data.grid, D, data.reg, True, gradient)
+        r2, g = _fit_grid(data.spectra[rows[failed]], fy[failed], fx[failed], data.grid, D, data.reg, True, gradient)
         res += r2
         if gradient:
             grad = grad + g

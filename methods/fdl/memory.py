@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from lfbench.core.memory import available_bytes
+from lfbench.ops import jit
 
 from .params import FDLParams
 from .spectra import Frame, fft_bytes_per_view, fft_chunk
@@ -75,8 +76,9 @@ def working_memory_bytes(S: int, T: int, H: int, W: int, n_layers: int, n_channe
 
     Included: the view spectra ``Hp Wr N C`` complex64, the layers ``Hp Wr K C``
     complex64 (the result), the phase tables of A^H ``(Hp + Wr) K N`` complex64,
-    the separable Gram factors ``(Hp + Wr) K K`` complex128 and their building
-    chunks, one solve block per worker (:func:`block_bytes_per_frequency`, plus
+    the separable Gram factors ``(Hp + Wr) K K`` complex128 (float64 for a real Gram) and
+    their building chunks (for a real Gram solved compiled, its copies of Gx and ExH,
+    ``Wr K (K + N)`` 8-byte values), one solve block per worker (:func:`block_bytes_per_frequency`, plus
     NumPy's casting buffers), and in the FFT stage the taper and one chunk of
     padded views, their spectra and (sRGB) the encoding's temporaries.  The
     stages do not overlap, so the peak is the largest of their sums.
@@ -86,8 +88,8 @@ def working_memory_bytes(S: int, T: int, H: int, W: int, n_layers: int, n_channe
     pocketfft (kilobytes).  `gram` None takes the largest of the three paths.
 
     tests/test_fdl.py holds it to tracemalloc's peak of the build.  17x17 views
-    of 1024^2 with 20 layers and the default parameters: 4.35 GiB, which with
-    the 3.39 GiB float32 input is 7.74 GiB, under 8 GiB.
+    of 1024^2 with 20 layers and the default parameters: 4.37 GiB, which with
+    the 3.39 GiB float32 input is 7.76 GiB, under 8 GiB.
     """
     p = params or FDLParams()
     N, K, C = S * T, n_layers, n_channels
@@ -110,8 +112,11 @@ def working_memory_bytes(S: int, T: int, H: int, W: int, n_layers: int, n_channe
         # + the block's rows of the phase table EyH[rows], a temporary of the A^H product
         per_worker = rows * Wr * block_bytes_per_frequency(N, K, C, g) + rows * K * N * 8 + cast
         blocks = min(p.workers, -(-n_rows // rows)) * per_worker
-        gt = 0 if g == "general" else gram_tables  # the separable Gram factors
-        solve = max(solve, table_chunk, gt + gram_chunk * (g != "general"), gt + layers + blocks)
+        # the separable Gram factors (float64 for a real Gram: their cosines only)
+        gt = {"general": 0, "real": gram_tables // 2}.get(g, gram_tables)
+        # the compiled real solve's copies of Gx and ExH with the column last (solve.lane_tables)
+        lanes = Wr * K * (K + N) * 8 if g == "real" and jit.enabled() else 0
+        solve = max(solve, table_chunk, gt + gram_chunk * (g != "general"), gt + lanes + layers + blocks)
     return int(spectra + max(fft, tables + solve))
 
 

@@ -86,7 +86,7 @@ class FDLParams:
         :func:`.memory.block_bytes_per_frequency`, :func:`.memory.working_memory_bytes`);
         also the bound of a block of the calibration's batches.  Toolbox:
         freqBlockSz = 4096 frequencies.  17x17 views of 1024^2 with 20 layers:
-        4.35 GiB besides the 3.39 GiB input (7.74 GiB, under 8 GiB; the light
+        4.37 GiB besides the 3.39 GiB input (7.76 GiB, under 8 GiB; the light
         field's disparity/depth arrays are the caller's and not counted).
         :func:`.layers.build_layers` refuses, before allocating, a build whose
         working memory exceeds the memory available.

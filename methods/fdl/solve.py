@@ -12,12 +12,14 @@ of real images, so the other half is the conjugate mirror)
 views symmetric about their mean (every rectangular grid lfbench renders) the
 compiled per-frequency Cholesky beside its batched numpy reference
 :func:`solve_rows_real` (``LFBENCH_JIT=0``): :func:`_paired_rows_kernel`, A^H V
-over pairs of opposite views (:func:`view_pairs`), else :func:`_real_rows_kernel`.
+over pairs of opposite views (:func:`view_pairs`) and :data:`SOLVE_LANES` columns of a row
+at a time, else :func:`_real_rows_kernel`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 import scipy.fft as sfft
@@ -29,8 +31,8 @@ from .params import FDLParams
 from .spectra import Frame, separable
 from .threads import on_workers
 
-__all__ = ["regulariser", "LayerSystem", "layer_system", "view_pairs", "solve_rows_real", "solve_rows_real_compiled",
-           "solve_rows_complex", "solve_layers"]
+__all__ = ["regulariser", "LayerSystem", "layer_system", "symmetric_about_zero", "view_pairs", "solve_rows_real",
+           "lane_tables", "solve_rows_real_compiled", "solve_rows_complex", "solve_layers"]
 
 
 def regulariser(fy, fx, d, lambdas, n_views) -> np.ndarray:
@@ -65,16 +67,27 @@ def _phase_table(f: np.ndarray, d: np.ndarray, p: np.ndarray) -> np.ndarray:
     return out
 
 
-def _gram_axis(f: np.ndarray, u: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """``G[f, k, l] = sum_i exp(2 pi i f u_i (d_l - d_k))``: (len f, K, K) complex128, one view row at a time."""
+def _gram_axis(f: np.ndarray, u: np.ndarray, d: np.ndarray, real: bool = False) -> np.ndarray:
+    """``G[f, k, l] = sum_i exp(2 pi i f u_i (d_l - d_k))``: (len f, K, K) complex128, one view row at a time;
+    with `real`, its real part alone (float64: the sum of the cosines, the same values as the complex one's)."""
     dd = d[None, :] - d[:, None]
-    G = np.zeros((f.size, d.size, d.size), dtype=np.complex128)
+    G = np.zeros((f.size, d.size, d.size), dtype=np.float64 if real else np.complex128)
     for ui in u:
         ph = (2 * np.pi * ui) * f[:, None, None] * dd
-        G.real += np.cos(ph)
-        G.imag += np.sin(ph)
+        if real:
+            G += np.cos(ph)
+        else:
+            G.real += np.cos(ph)
+            G.imag += np.sin(ph)
         del ph
     return G
+
+
+def symmetric_about_zero(u: np.ndarray) -> bool:
+    """The positions `u` are those of -u (within 1e-12 of their scale): then every Gram factor of
+    :func:`_gram_axis` is real, its sines cancelling pairwise."""
+    u = np.sort(np.asarray(u, dtype=np.float64))
+    return bool(np.abs(u + u[::-1]).max() <= 1e-12 * max(1.0, float(np.abs(u).max())))
 
 
 @dataclass(frozen=True)
@@ -122,14 +135,13 @@ def layer_system(d: np.ndarray, pos: np.ndarray, grid: tuple[int, int], frame: F
     S, T = grid
     if separable(pos, S, T):
         # G[k, l] = sum_i exp(2 pi i wy u_i (d_l - d_k)) * sum_j exp(2 pi i wx t_j (d_l - d_k)).
-        Gy = _gram_axis(fy, pos.reshape(S, T, 2)[:, 0, 0], d)  # (Hp, K, K)
-        Gx = _gram_axis(fx, pos.reshape(S, T, 2)[0, :, 1], d)  # (Wr, K, K)
-        # Views symmetric about the origin make G real (imaginary parts cancel pairwise):
-        # then one real solve with 2C right-hand sides replaces a complex one (4x fewer flops).
-        gram = "complex"
-        if np.abs(Gy.imag).max() <= 1e-9 * N and np.abs(Gx.imag).max() <= 1e-9 * N:
-            gram = "real"
-            Gy, Gx = Gy.real, Gx.real
+        # Views symmetric about the origin make G real (imaginary parts cancel pairwise): then only the
+        # cosines are summed, and one real solve with 2C right-hand sides replaces a complex one (4x fewer flops).
+        u, t = pos.reshape(S, T, 2)[:, 0, 0], pos.reshape(S, T, 2)[0, :, 1]
+        real = symmetric_about_zero(u) and symmetric_about_zero(t)
+        Gy = _gram_axis(fy, u, d, real)  # (Hp, K, K)
+        Gx = _gram_axis(fx, t, d, real)  # (Wr, K, K)
+        gram = "real" if real else "complex"
     pairs = view_pairs(pos) if gram == "real" else None
     return LayerSystem(d, fy, fx, EyH, ExH, Gy, Gx, gram, lambdas, N, pairs)
 
@@ -282,52 +294,92 @@ def view_pairs(pos: np.ndarray) -> tuple | None:
     return half, opp, flip, int(fixed[0]) if fixed.size else -1
 
 
+#: Columns of a row solved at once by :func:`_paired_rows_kernel` (the SIMD lanes of each step).
+SOLVE_LANES = 32
+
+
 @jit.compiled(fastmath={"reassoc", "contract", "nsz"})
-def _cholesky(gy, gx, gamma, L, dinv) -> bool:
-    """L L^T = gy * gx + diag(gamma) (float64, lower triangle of L, dinv = 1 / diag L); False at a pivot
-    not positive and finite."""
-    K = gy.shape[0]
+def _cholesky_lanes(gram, i, j0, L, dinv, ok):
+    """Per lane f (column j0 + f of row i): L L^T = Gy[i] * Gx[j0 + f] + diag(gamma[f]) in float64 (lower triangle
+    of ``L[:, :, f]``, ``dinv[:, f]`` = 1 / its diagonal), ``gram = (Gy, GxT, gamma)`` with ``GxT[k, l, j]`` and
+    ``gamma[k, f]``.  ``ok[f]`` False at a pivot not positive and finite (that lane's factor is then garbage)."""
+    Gy, GxT, gamma = gram
+    K = Gy.shape[1]
+    nb = ok.size
+    for f in range(nb):
+        ok[f] = True
     for k in range(K):
         for l in range(k + 1):
-            s = gy[k, l] * gx[k, l]
+            g = Gy[i, k, l]
+            for f in range(nb):
+                L[k, l, f] = g * GxT[k, l, j0 + f]
             if k == l:
-                s += gamma[k]
+                for f in range(nb):
+                    L[k, k, f] += gamma[k, f]
             for q in range(l):
-                s -= L[k, q] * L[l, q]
+                for f in range(nb):
+                    L[k, l, f] -= L[k, q, f] * L[l, q, f]
             if k == l:
-                if not (s > 0.0) or not np.isfinite(s):
-                    return False
-                L[k, k] = np.sqrt(s)
-                dinv[k] = 1.0 / L[k, k]
+                for f in range(nb):
+                    s = L[k, k, f]
+                    if not (s > 0.0) or not np.isfinite(s):
+                        ok[f] = False
+                        s = 1.0
+                    L[k, k, f] = np.sqrt(s)
+                    dinv[k, f] = 1.0 / L[k, k, f]
             else:
-                L[k, l] = s * dinv[l]
-    return True
+                for f in range(nb):
+                    L[k, l, f] *= dinv[l, f]
 
 
 @jit.compiled(fastmath={"reassoc", "contract", "nsz"})
-def _substitute(L, dinv, x, n):
-    """In place, for the columns r < n of x (K, R): L y = x[:, r], then L^T z = y; each step updates the
-    n right-hand sides at once (contiguous in a row of x)."""
+def _substitute_lanes(L, dinv, x, n, nb):
+    """In place, per lane f < nb, for the right-hand sides r < n of ``x (K, R, lanes)``: L y = x, then L^T z = y."""
     K = L.shape[0]
     for k in range(K):
         for q in range(k):
-            f = L[k, q]
             for r in range(n):
-                x[k, r] -= f * x[q, r]
+                for f in range(nb):
+                    x[k, r, f] -= L[k, q, f] * x[q, r, f]
         for r in range(n):
-            x[k, r] *= dinv[k]
+            for f in range(nb):
+                x[k, r, f] *= dinv[k, f]
     for k in range(K - 1, -1, -1):
         for q in range(k + 1, K):
-            f = L[q, k]
             for r in range(n):
-                x[k, r] -= f * x[q, r]
+                for f in range(nb):
+                    x[k, r, f] -= L[q, k, f] * x[q, r, f]
         for r in range(n):
-            x[k, r] *= dinv[k]
+            for f in range(nb):
+                x[k, r, f] *= dinv[k, f]
+
+
+@jit.compiled(fastmath={"reassoc", "contract", "nsz"})
+def _pair_sums(spec, pairs, ys, j0, slot, sums):
+    """``sums[slot] = (Re, Im of x + y, Re, Im of x - y)[c, h, f]`` for the views x, y of pair h at row `ys`,
+    columns j0 + f (the mirror row, ``slot`` 1, pairs flip[v], flip[opp[v]]: :func:`_paired_rows_kernel`)."""
+    half, opp, flip, _ = pairs
+    C = spec.shape[3]
+    nb = sums.shape[4]
+    for h in range(half.size):
+        v = half[h]
+        w = opp[v]
+        if slot == 1:
+            v, w = flip[v], flip[w]
+        for c in range(C):
+            for f in range(nb):
+                zv = spec[ys, j0 + f, v, c]
+                zw = spec[ys, j0 + f, w, c]
+                sums[slot, 0, c, h, f] = zv.real + zw.real
+                sums[slot, 1, c, h, f] = zv.imag + zw.imag
+                sums[slot, 2, c, h, f] = zv.real - zw.real
+                sums[slot, 3, c, h, f] = zv.imag - zw.imag
 
 
 @jit.compiled(fastmath={"reassoc", "contract", "nsz"})
 def _paired_rows_kernel(gram, phases, pairs, spec, out, a, b, failed):
-    """:func:`_real_rows_kernel` with A^H V summed over pairs of opposite views (``pairs`` of :func:`view_pairs`).
+    """:func:`solve_rows_real` for rows a..b-1 with A^H V summed over pairs of opposite views (``pairs`` of
+    :func:`view_pairs`), :data:`SOLVE_LANES` columns of a row at a time (every step a loop over the columns).
 
     conj(A)[v', k] = conj(conj(A)[v, k]) for v' = opp[v] (Eq. 2's phase is odd in the position), so with
     P = conj(A)[v, k] = pr + i pi and x, y the spectra of v and v',
@@ -336,83 +388,106 @@ def _paired_rows_kernel(gram, phases, pairs, spec, out, a, b, failed):
 
     and the view on the origin adds its spectrum (P = 1).  The mirror row -wy sees view v's phase at
     row wy for view flip[v] ((-u, t)), so one phase table serves both rows.  Row 0 and the Nyquist row
-    are their own mirrors and are solved once.  The Cholesky factor and the float64 solves are those
-    of :func:`_real_rows_kernel` (:func:`_cholesky`, :func:`_substitute`).
+    are their own mirrors and are solved once.  ``gram = (Gy, GxT, gamma)`` (Gx as (K, K, Wr), the diagonal
+    of Gamma as (rows, K, Wr)), ``phases = (EyH, ExHT)`` (ExH as (2, K, N, Wr): real and imaginary parts):
+    per column, the Cholesky factor of G = Gy[i] * Gx[j] + diag(gamma) in float64 (:func:`_cholesky_lanes`,
+    G is A^H A + Gamma, symmetric positive definite), A^H V in float32 (the reference's complex64 product),
+    both rows' 4C right-hand sides solved in float64 by it (:func:`_substitute_lanes`).  A pivot that is not
+    positive and finite marks ``failed[i - a, j]`` (the caller solves those by LU); their outputs are left
+    unwritten.
     """
-    Gy, Gx, gamma = gram
-    EyH, ExH = phases
-    half, opp, flip, centre = pairs
+    Gy, GxT, gamma = gram
+    EyH, ExHT = phases
+    half, _, _, centre = pairs
     Hp, Wr, _, C = spec.shape
     K = Gy.shape[1]
     P = half.size
-    L = np.empty((K, K))
-    dinv = np.empty(K)
-    x = np.empty((K, 4 * C))
-    pr = np.empty(P, np.float32)
-    pi = np.empty(P, np.float32)
-    sums = np.empty((2, 4, C, P), np.float32)  # per row: Re, Im of x + y, Re, Im of x - y
+    B = SOLVE_LANES
+    L = np.empty((K, K, B))
+    dinv = np.empty((K, B))
+    x = np.empty((K, 4 * C, B))
+    pr = np.empty((P, B), np.float32)
+    pi = np.empty((P, B), np.float32)
+    re = np.empty(B, np.float32)
+    im = np.empty(B, np.float32)
+    g = np.empty((K, B))
     for i in range(a, b):
         m = (Hp - i) % Hp
         rows = 1 if m == i else 2
-        for j in range(Wr):
-            if not _cholesky(Gy[i], Gx[j], gamma[i - a, j], L, dinv):
-                failed[i - a, j] = True
-                continue
+        for j0 in range(0, Wr, B):
+            nb = min(B, Wr - j0)
+            ok = np.empty(nb, np.bool_)
+            sums = np.empty((2, 4, C, P, nb), np.float32)  # per row: Re, Im of x + y, Re, Im of x - y
+            for k in range(K):
+                for f in range(nb):
+                    g[k, f] = gamma[i - a, k, j0 + f]
+            _cholesky_lanes((Gy, GxT, g), i, j0, L, dinv, ok)
             for slot in range(rows):
-                ys = i if slot == 0 else m
-                for h in range(P):
-                    v = half[h]
-                    w = opp[v]
-                    if slot == 1:
-                        v, w = flip[v], flip[w]
-                    for c in range(C):
-                        zv = spec[ys, j, v, c]
-                        zw = spec[ys, j, w, c]
-                        sums[slot, 0, c, h] = zv.real + zw.real
-                        sums[slot, 1, c, h] = zv.imag + zw.imag
-                        sums[slot, 2, c, h] = zv.real - zw.real
-                        sums[slot, 3, c, h] = zv.imag - zw.imag
+                _pair_sums(spec, pairs, i if slot == 0 else m, j0, slot, sums)
             for k in range(K):
                 for h in range(P):  # conj(A) = EyH * ExH at row i for view half[h]
                     e1 = EyH[i, k, half[h]]
-                    e2 = ExH[j, k, half[h]]
-                    pr[h] = e1.real * e2.real - e1.imag * e2.imag
-                    pi[h] = e1.real * e2.imag + e1.imag * e2.real
+                    for f in range(nb):
+                        e2r = ExHT[0, k, half[h], j0 + f]
+                        e2i = ExHT[1, k, half[h], j0 + f]
+                        pr[h, f] = e1.real * e2r - e1.imag * e2i
+                        pi[h, f] = e1.real * e2i + e1.imag * e2r
                 for slot in range(rows):
                     ys = i if slot == 0 else m
                     for c in range(C):
-                        re = np.float32(0.0)
-                        im = np.float32(0.0)
+                        for f in range(nb):
+                            re[f] = 0.0
+                            im[f] = 0.0
                         for h in range(P):
-                            re += pr[h] * sums[slot, 0, c, h] - pi[h] * sums[slot, 3, c, h]
-                            im += pr[h] * sums[slot, 1, c, h] + pi[h] * sums[slot, 2, c, h]
+                            for f in range(nb):
+                                re[f] += pr[h, f] * sums[slot, 0, c, h, f] - pi[h, f] * sums[slot, 3, c, h, f]
+                                im[f] += pr[h, f] * sums[slot, 1, c, h, f] + pi[h, f] * sums[slot, 2, c, h, f]
                         if centre >= 0:
-                            re += spec[ys, j, centre, c].real
-                            im += spec[ys, j, centre, c].imag
-                        x[k, 2 * slot * C + c] = re
-                        x[k, (2 * slot + 1) * C + c] = im
-            _substitute(L, dinv, x, 2 * rows * C)
-            for slot in range(rows):
-                ys = i if slot == 0 else m
-                for k in range(K):
-                    for c in range(C):
-                        out[ys, j, k, c] = complex(x[k, 2 * slot * C + c], x[k, (2 * slot + 1) * C + c])
+                            for f in range(nb):
+                                z = spec[ys, j0 + f, centre, c]
+                                re[f] += z.real
+                                im[f] += z.imag
+                        for f in range(nb):
+                            x[k, 2 * slot * C + c, f] = re[f]
+                            x[k, (2 * slot + 1) * C + c, f] = im[f]
+            _substitute_lanes(L, dinv, x, 2 * rows * C, nb)
+            for f in range(nb):
+                if not ok[f]:
+                    failed[i - a, j0 + f] = True
+                    continue
+                for slot in range(rows):
+                    ys = i if slot == 0 else m
+                    for k in range(K):
+                        for c in range(C):
+                            out[ys, j0 + f, k, c] = complex(x[k, 2 * slot * C + c, f], x[k, (2 * slot + 1) * C + c, f])
 
 
-def solve_rows_real_compiled(system: LayerSystem, spec: np.ndarray, out: np.ndarray, a: int, b: int) -> None:
+def lane_tables(system: LayerSystem) -> tuple[np.ndarray, np.ndarray]:
+    """The tables of :func:`_paired_rows_kernel` laid out with the column last: ``(GxT (K, K, Wr) float64,
+    ExHT (2, K, N, Wr) float32)``, the real and imaginary parts of ExH in ExHT."""
+    GxT = np.ascontiguousarray(system.Gx.transpose(1, 2, 0))
+    ExHT = np.ascontiguousarray(np.stack([system.ExH.real, system.ExH.imag]).transpose(0, 2, 3, 1))
+    return GxT, ExHT
+
+
+def solve_rows_real_compiled(system: LayerSystem, spec: np.ndarray, out: np.ndarray, a: int, b: int,
+                             tables: tuple | None = None) -> None:
     """:func:`solve_rows_real` by :func:`_paired_rows_kernel` where the views pair about the origin, else by
     :func:`_real_rows_kernel` (lfbench.ops.jit; the numpy function is their reference).
 
     Frequencies whose Gram does not factorise (not positive definite in
     float64, which Gamma > 0 rules out in exact arithmetic) are solved again by
-    the reference's LU, row by row.
+    the reference's LU, row by row.  `tables`: :func:`lane_tables` of `system`, made here when None
+    (:func:`solve_layers` makes them once for all its blocks).
     """
     failed = np.zeros((b - a, spec.shape[1]), np.bool_)
-    gram = (system.Gy, system.Gx, system.gamma(a, b))
     if system.pairs is not None:
-        _paired_rows_kernel(gram, (system.EyH, system.ExH), system.pairs, spec, out, a, b, failed)
+        GxT, ExHT = lane_tables(system) if tables is None else tables
+        gram = (system.Gy, GxT, np.ascontiguousarray(system.gamma(a, b).transpose(0, 2, 1)))
+        _paired_rows_kernel(gram, (system.EyH, ExHT), system.pairs, spec, out, a, b, failed)
     else:
-        _real_rows_kernel(gram, (system.EyH, system.ExH), spec, out, a, b, failed)
+        _real_rows_kernel((system.Gy, system.Gx, system.gamma(a, b)), (system.EyH, system.ExH), spec, out, a, b,
+                          failed)
     for r in np.flatnonzero(failed.any(axis=1)):
         solve_rows_real(system, spec, out, a + int(r), a + int(r) + 1)
 
@@ -457,8 +532,8 @@ def solve_layers(system: LayerSystem, spec: np.ndarray, params: FDLParams) -> np
     releases the GIL in the batched products and LAPACK calls, so `workers`
     threads share the blocks.  A real Gram (views symmetric about their mean,
     every rectangular grid lfbench renders) is solved by the compiled
-    :func:`_paired_rows_kernel` (lfbench.ops.jit; per frequency, Cholesky;
-    ``LFBENCH_JIT=0`` runs the batched numpy reference :func:`solve_rows_real`),
+    :func:`_paired_rows_kernel` (lfbench.ops.jit; a Cholesky factor per frequency, :data:`SOLVE_LANES`
+    columns at a time; ``LFBENCH_JIT=0`` runs the batched numpy reference :func:`solve_rows_real`),
     the image within 1e-4 of the reference (tested; near-singular Grams are held
     to a float64 solve instead, as both float32 paths then differ).  What bounds
     it: the Cholesky factor (K^3 / 6) and the substitutions for 4C right-hand
@@ -473,6 +548,13 @@ def solve_layers(system: LayerSystem, spec: np.ndarray, params: FDLParams) -> np
         solve = solve_rows_real_compiled if jit.enabled() else solve_rows_real
     else:
         solve = solve_rows_complex
+    if solve is solve_rows_real_compiled:
+        tables = lane_tables(system) if system.pairs is not None else None
+        solve = partial(solve_rows_real_compiled, tables=tables)
+        if params.workers > 1:
+            # the kernel holds no block-sized temporaries: blocks of at most an eighth of a worker's share of
+            # the rows, so that the workers finish together (a few equal blocks leave one idle a block long)
+            rows = min(rows, max(1, -(-system.n_rows // (8 * params.workers))))
     blocks = [(a, min(system.n_rows, a + rows)) for a in range(0, system.n_rows, rows)]
     on_workers(params.workers, lambda ab: solve(system, spec, out, *ab), blocks)
     return out
