@@ -185,5 +185,7 @@ def test_sharpness_report_ranks_methods_per_blur(tmp_path):
     build_reports(main, tmp_path / "reports" / "paper")
     claims = (tmp_path / "reports" / "paper" / "claims.md").read_text()
     assert "## At other camera blurs" in claims
-    assert "| `sparsest` | paper | hci, alpha_s=2, thin_lens | PASS | FAIL |" in claims  # 43 > 40 sharp; 47 < 50 blurred
+    # 43 > 40 sharp; 47 < 50 blurred: on the means (one scene: no interval, so INCONCLUSIVE over scenes)
+    assert ("| `sparsest` | paper | hci, alpha_s=2, thin_lens | INCONCLUSIVE (means: PASS) | INCONCLUSIVE (means: FAIL) |"
+            in claims)
     assert _sibling_sharpness(tmp_path / "reports" / "sharpness") is None

@@ -1,7 +1,9 @@
-"""Claims on hand-made results: the paper's own numbers pass, and FAIL / MISSING are reported with numbers."""
+"""Claims on hand-made results: the paper's own numbers pass on their means, verdicts over scenes need an interval
+on the claimed side, and FAIL / INCONCLUSIVE / MISSING are reported with numbers."""
 
 import math
 
+import numpy as np
 import pandas as pd
 
 from lfbench.report.claims import MARGIN, PSNR_MARGIN_DB, evaluate, render_claims
@@ -35,20 +37,26 @@ def published_rows(scene="paper"):
     return pd.DataFrame(out)
 
 
-def by_id(claims, variant="paper"):
+def by_id(claims, variant="paper", field="status"):
     out = {}
     for c in claims:
         if c.variant == variant:
-            out.setdefault(c.id, []).append(c.status)
+            out.setdefault(c.id, []).append(getattr(c, field))
     return out
 
 
+def means_of(claims, variant="paper"):
+    return by_id(claims, variant, "on_means")
+
+
 def test_the_papers_own_numbers_pass_every_claim():
+    """On their means: the tables give one number per method, so no interval, and over scenes INCONCLUSIVE."""
     claims = evaluate(published_rows())
-    s = by_id(claims)
+    s = means_of(claims)
     assert set(s) == {"sparsest", "sas_dense", "ms_quality", "ms_faster", "between"}
-    bad = [(c.id, c.scope, c.status, c.detail) for c in claims if c.variant == "paper" and c.status != "PASS"]
+    bad = [(c.id, c.scope, c.on_means, c.detail) for c in claims if c.variant == "paper" and c.on_means != "PASS"]
     assert bad == []
+    assert {c.status for c in claims if c.variant == "paper"} == {"INCONCLUSIVE"}  # n = 1: no interval
     assert set(by_id(claims, "lfbench")["sparsest"]) == {"MISSING"}  # the fixture has no lfbench rows
     # 2 presets x 1 reference; HCI alpha 2 only; 5 alpha columns
     assert len(s["sparsest"]) == 2 and len(s["sas_dense"]) == 1 and len(s["between"]) == 5
@@ -60,7 +68,7 @@ def test_single_scale_would_fail_between_on_the_papers_table_3():
     ms = df["method"] == "spatio_angular_paper_ms"
     single = df[df["method"] == "spatio_angular_paper"].set_index(["preset", "alpha_s", "disparity"])["seconds"]
     df.loc[ms, "seconds"] = [single.get((p, a, d), math.nan) for p, a, d in zip(df[ms]["preset"], df[ms]["alpha_s"], df[ms]["disparity"])]
-    s = by_id(evaluate(df))
+    s = means_of(evaluate(df))
     assert s["between"] == ["FAIL"] * 5
 
 
@@ -70,7 +78,7 @@ def test_failures_are_reported_with_numbers():
     df.loc[sel, "psnr"] = 45.0  # FDL beats ours at the sparsest setting
     claims = evaluate(df)
     c = next(c for c in claims if c.id == "sparsest" and c.scope.startswith("hci") and c.variant == "paper")
-    assert c.status == "FAIL" and "fdl 45.00 dB" in c.detail and "spatio_angular_paper 39.84 dB" in c.detail
+    assert c.on_means == "FAIL" and "fdl 45.00 dB" in c.detail and "spatio_angular_paper 39.84 dB" in c.detail
 
 
 def test_ties_within_the_margin_do_not_pass():
@@ -80,7 +88,7 @@ def test_ties_within_the_margin_do_not_pass():
     df.loc[sel, "psnr"] = float(q["psnr"].iloc[0]) - 0.9 * PSNR_MARGIN_DB  # lower, but within the margin
     t = df[(df["method"] == "spatio_angular_paper") & (df["preset"] == "hci") & (df["alpha_s"] == 2)]["seconds"].iloc[0]
     df.loc[(df["method"] == "spatio_angular_paper_ms") & (df["preset"] == "hci") & (df["alpha_s"] == 2), "seconds"] = t / (1 + 0.9 * MARGIN)
-    s = {(c.id, c.scope): c.status for c in evaluate(df) if c.variant == "paper"}
+    s = {(c.id, c.scope): c.on_means for c in evaluate(df) if c.variant == "paper"}
     assert s[("ms_quality", "hci, alpha_s=2, dense_sas")] == "FAIL"
     assert s[("ms_faster", "hci, alpha_s=2")] == "FAIL"
 
@@ -95,7 +103,7 @@ def test_methods_are_compared_on_common_scenes_only():
     b.loc[b["method"] == "spatio_angular_paper", "psnr"] = math.nan
     claims = evaluate(pd.concat([a, b]))
     c = next(c for c in claims if c.id == "sparsest" and c.scope.startswith("hci") and c.variant == "paper")
-    assert c.status == "PASS" and "left out: hard" in c.detail
+    assert c.on_means == "PASS" and "left out: hard" in c.detail
     assert "sas 36.14 dB" in c.detail  # the easy scene's value, not the mean with the hard one
 
 
@@ -111,3 +119,44 @@ def test_report_quotes_the_sentences_and_the_margin():
     md = render_claims(evaluate(published_rows()))
     assert "is faster than the single image depth-based bokeh rendering" in md
     assert "5%" in md and "0.21 dB" in md
+
+
+def _scenes(n, shift, noise, seed=0):
+    """n scenes of the paper's rows, the proposed filter's PSNR moved by ``shift`` dB against the published
+    numbers plus N(0, noise) per scene, every method's time x (1 + 10 %) noise."""
+    rng = np.random.default_rng(seed)
+    parts = []
+    for k in range(n):
+        df = published_rows(f"s{k:02d}")
+        ours = df["method"] == "spatio_angular_paper"
+        df.loc[ours, "psnr"] += shift + noise * rng.standard_normal(int(ours.sum()))
+        df["seconds"] *= 1 + 0.1 * rng.random(len(df))
+        parts.append(df)
+    return pd.concat(parts, ignore_index=True)
+
+
+def test_a_clear_margin_over_thirty_scenes_passes_and_its_interval_is_reported():
+    c = next(c for c in evaluate(_scenes(30, 3.0, 0.5)) if c.id == "sparsest" and c.scope.startswith("hci")
+             and c.variant == "paper")
+    assert c.status == "PASS" and c.n == 30 and "p_adj" in c.detail and "[" in c.detail
+
+
+def test_a_tie_over_scenes_is_inconclusive_and_a_loss_fails():
+    """Ours at its best rival's PSNR +-0.5 dB per scene: the interval holds zero; 1 dB below it: below zero."""
+    rng = np.random.default_rng(3)
+    df = _scenes(30, 0.0, 0.0)
+    scope = (df["preset"] == "hci") & (df["alpha_s"] == 4)
+    ours = scope & (df["method"] == "spatio_angular_paper") & (df["disparity"] == "gt")
+    best = df[scope & df["method"].isin(["sas", "fdl", "sibr", "slfr", "slfr_gt"])].groupby("scene")["psnr"].max()
+    noise = 0.5 * rng.standard_normal(int(ours.sum()))
+    for shift, want in ((0.0, "INCONCLUSIVE"), (-1.0, "FAIL")):
+        d = df.copy()
+        d.loc[ours, "psnr"] = best.loc[d.loc[ours, "scene"]].to_numpy() + shift + noise
+        c = next(c for c in evaluate(d) if c.id == "sparsest" and c.scope == "hci, alpha_s=4, dense_sas"
+                 and c.variant == "paper")
+        assert c.status == want, (shift, c.detail)
+
+
+def test_timing_claims_are_paired_over_scenes():
+    s = by_id(evaluate(_scenes(12, 0.0, 0.1)))
+    assert set(s["ms_faster"]) == {"PASS"}  # Table 3's MS is 2-8x faster, scene noise 10 %

@@ -1,4 +1,4 @@
-"""The paper's qualitative claims, checked on our results: PASS / FAIL with the numbers, or MISSING.
+"""The paper's qualitative claims, checked on our results: PASS / FAIL / INCONCLUSIVE with the numbers, or MISSING.
 
 Each claim is tested on what the paper's sentence is about (quoted in
 :data:`CLAIMS`), never tuned to pass.  The rules, stated once:
@@ -14,33 +14,46 @@ Each claim is tested on what the paper's sentence is about (quoted in
 * **Noise margin.** One margin, :data:`MARGIN` = 5 %, for every comparison:
   "a is faster than b" needs ``t_b / t_a > 1.05``; "a scores higher than b"
   needs an MSE ratio above 1.05, i.e. a PSNR difference above
-  ``10 log10(1.05)`` = 0.21 dB.  A tie within the margin is no PASS.  Five per
-  cent is above the spread of repeated timings on these machines and above
-  the PSNR differences that rendering noise moves between seeds.
+  ``10 log10(1.05)`` = 0.21 dB (:mod:`lfbench.report.stats`).
+* **Verdict over scenes, not on a mean.** Each comparison "a beats b" is a
+  paired one over the common scenes: the differences (PSNR a - b in dB;
+  log(t_b / t_a) for times, whose margin is log 1.05), their 95 % bootstrap
+  interval and Wilcoxon p (:func:`lfbench.report.stats.mean_interval`,
+  :func:`~lfbench.report.stats.wilcoxon_p`).  PASS: the interval lies above
+  the margin; FAIL: it lies below zero; INCONCLUSIVE: anything else,
+  including fewer than 3 common scenes (no interval)
+  (:func:`lfbench.report.stats.verdict`).  A claim made of several
+  comparisons (a method against every rival) PASSes when all of them do and
+  FAILs when any does; its p-values are Holm-adjusted over its comparisons.
+  The decision on the means alone (the margin on the mean difference) is
+  printed beside, as ``on_means``: it is what a table of means says, and it
+  is what the paper's own tables (one number per method) can be checked by.
 * A mean PSNR treats an identical image (inf) as 99 dB
   (:data:`lfbench.report.published.PSNR_CAP_DB`).
 
 ``tests/test_claims.py`` checks that the paper's own published numbers
-(Tables 1-3) PASS every claim.
+(Tables 1-3) PASS every claim on their means.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+
+import numpy as np
 
 from lfbench.core.atomic import atomic_file
 from lfbench.evaluate.results import camera_blurs
 from lfbench.report.published import capped_psnr
+from lfbench.report.stats import MARGIN, PSNR_MARGIN_DB, StatsOptions, holm, mean_interval, verdict, wilcoxon_p
 
 # The proposed filter in two variants, each claim checked for each: as printed, and lfbench's improved one.
 VARIANTS = {"paper": ("spatio_angular_paper", "spatio_angular_paper_ms"),
             "lfbench": ("spatio_angular", "spatio_angular_ms")}
 COMPETITORS = ("sas", "fdl", "sibr", "slfr", "slfr_gt")  # those with results take part
 SOURCES = ("gt", "estimated")
-MARGIN = 0.05
-PSNR_MARGIN_DB = 10 * math.log10(1 + MARGIN)
+TIME_MARGIN = math.log(1 + MARGIN)  # on log(t_b / t_a)
 
 CLAIMS = {
     "sparsest": ("Sec. 4.1: \"our proposed approach is still outperforming all other methods for the sparsest "
@@ -63,9 +76,37 @@ class Claim:
     id: str
     text: str
     scope: str  # e.g. "hci, alpha_s=4, thin_lens"
-    status: str  # PASS | FAIL | MISSING
+    status: str  # PASS | FAIL | INCONCLUSIVE (over the scenes) | MISSING
     detail: str
     variant: str = "paper"  # which variant of the proposed filter (VARIANTS)
+    on_means: str = "MISSING"  # PASS | FAIL on the mean differences alone | MISSING
+    n: int = 0  # common scenes
+
+
+@dataclass(frozen=True)
+class _Test:
+    """One comparison "a beats b" over the common scenes (module docstring)."""
+
+    a: str
+    b: str
+    n: int
+    mean: float  # mean difference (dB, or log time ratio)
+    low: float
+    high: float
+    p: float
+    status: str  # the interval's verdict
+    on_means: str  # the margin on the mean difference
+
+    def text(self, unit: str, p_adjusted: float) -> str:
+        if unit == "s":
+            ci = "" if math.isnan(self.low) else f" [{math.exp(self.low):.2f}, {math.exp(self.high):.2f}]"
+            return f"{self.b}/{self.a} time {math.exp(self.mean):.2f}x{ci}, p_adj {_p(p_adjusted)}"
+        ci = "" if math.isnan(self.low) else f" [{self.low:+.2f}, {self.high:+.2f}]"
+        return f"{self.a} - {self.b} {self.mean:+.2f} dB{ci}, p_adj {_p(p_adjusted)}"
+
+
+def _p(v: float) -> str:
+    return "-" if math.isnan(v) else f"{v:.3f}"
 
 
 def higher(a: float, b: float) -> bool:
@@ -76,6 +117,31 @@ def higher(a: float, b: float) -> bool:
 def faster(a: float, b: float) -> bool:
     """Time a beats b by more than the noise margin."""
     return b > a * (1 + MARGIN)
+
+
+#: Resamples of a claim's intervals: claims.md has a few hundred comparisons.
+CLAIM_STATS = StatsOptions(n_resamples=4999)
+
+
+def _test(per: dict, a: str, b: str, unit: str) -> _Test:
+    """"a beats b" on the scenes of ``per`` ({method: {scene: value}}, common scenes only)."""
+    scenes = sorted(per[a])
+    va, vb = np.array([per[a][s] for s in scenes]), np.array([per[b][s] for s in scenes])
+    d, margin = (va - vb, PSNR_MARGIN_DB) if unit == "dB" else (np.log(vb / va), TIME_MARGIN)
+    low, high, _, _ = mean_interval(d, CLAIM_STATS)
+    p, _ = wilcoxon_p(d)
+    mean = float(d.mean())
+    return _Test(a, b, len(d), mean, low, high, p, verdict(low, high, margin), "PASS" if mean > margin else "FAIL")
+
+
+def _joint(cid: str, scope: str, tests: list[_Test], unit: str, numbers: str, variant: str = "paper") -> Claim:
+    """A claim made of ``tests``: PASS when all pass, FAIL when any fails, else INCONCLUSIVE; Holm over them."""
+    status = ("PASS" if all(t.status == "PASS" for t in tests) else
+              "FAIL" if any(t.status == "FAIL" for t in tests) else "INCONCLUSIVE")
+    on_means = "PASS" if all(t.on_means == "PASS" for t in tests) else "FAIL"
+    adjusted = holm([t.p for t in tests])
+    detail = numbers + "; " + "; ".join(t.text(unit, q) for t, q in zip(tests, adjusted))
+    return Claim(cid, CLAIMS[cid], scope, status, detail, variant, on_means, min(t.n for t in tests))
 
 
 class _Scores:
@@ -94,18 +160,20 @@ class _Scores:
     def methods(self, p, a, r) -> list[str]:
         return sorted(m for (pp, aa, rr, m) in self.by if (pp, aa, rr) == (p, a, r))
 
-    def common(self, p, a, r, methods) -> tuple[dict[str, float] | None, str]:
-        """({method: mean over the common scenes}, note on left-out scenes) or (None, why MISSING)."""
+    def common(self, p, a, r, methods) -> tuple[dict[str, float] | None, str, dict]:
+        """({method: mean over the common scenes}, note on left-out scenes, {method: {common scene: value}})
+        or (None, why MISSING, {})."""
         per = {m: self.by.get((p, a, r, m)) for m in methods}
         absent = [m for m, v in per.items() if not v]
         if absent:
-            return None, f"no results for {', '.join(absent)}"
+            return None, f"no results for {', '.join(absent)}", {}
         scenes = set.intersection(*(set(v) for v in per.values()))
         if not scenes:
-            return None, "no scene has a score for every method"
+            return None, "no scene has a score for every method", {}
         left = sorted(set.union(*(set(v) for v in per.values())) - scenes)
-        note = f"; on {len(scenes)} common scenes, left out: {', '.join(left)}" if left else ""
-        return {m: sum(v[s] for s in scenes) / len(scenes) for m, v in per.items()}, note
+        note = f"; on {len(scenes)} common scenes, left out: {', '.join(left)}" if left else f"; {len(scenes)} scenes"
+        shared = {m: {s: v[s] for s in scenes} for m, v in per.items()}
+        return {m: sum(v.values()) / len(v) for m, v in shared.items()}, note, shared
 
 
 def _fmt(d: dict, unit: str) -> str:
@@ -119,8 +187,7 @@ def evaluate(df) -> list[Claim]:
     secs = _Scores(first_ref, "seconds")
     claims: list[Claim] = []
     for variant, (single, ms) in VARIANTS.items():
-        for c in _claims_of(psnr, secs, df, single, ms):
-            claims.append(Claim(c.id, c.text, c.scope, c.status, c.detail, variant))
+        claims += [replace(c, variant=variant) for c in _claims_of(psnr, secs, df, single, ms)]
     return claims
 
 
@@ -143,16 +210,19 @@ def _claims_of(psnr: _Scores, secs: _Scores, df, single: str, ms: str) -> list[C
     return claims
 
 
+def _missing(cid: str, scope: str, why: str) -> Claim:
+    return Claim(cid, CLAIMS[cid], scope, "MISSING", why)
+
+
 def _sparsest(psnr: _Scores, p, a, r, proposed: str) -> Claim:
     scope = f"{p}, alpha_s={a}, {r}"
     rivals = [m for m in COMPETITORS if m in psnr.methods(p, a, r)]
     if not rivals:
-        return Claim("sparsest", CLAIMS["sparsest"], scope, "MISSING", "no competitor has a result")
-    means, note = psnr.common(p, a, r, [proposed, *rivals])
+        return _missing("sparsest", scope, "no competitor has a result")
+    means, note, per = psnr.common(p, a, r, [proposed, *rivals])
     if means is None:
-        return Claim("sparsest", CLAIMS["sparsest"], scope, "MISSING", note)
-    ok = all(higher(means[proposed], means[m]) for m in rivals)
-    return Claim("sparsest", CLAIMS["sparsest"], scope, "PASS" if ok else "FAIL", _fmt(means, "dB") + note)
+        return _missing("sparsest", scope, note)
+    return _joint("sparsest", scope, [_test(per, proposed, m, "dB") for m in rivals], "dB", _fmt(means, "dB") + note)
 
 
 def _sas_dense(psnr: _Scores, p, proposed: str, proposed_ms: str) -> Claim:
@@ -160,39 +230,37 @@ def _sas_dense(psnr: _Scores, p, proposed: str, proposed_ms: str) -> Claim:
     scope = f"{p}, alpha_s=2, dense_sas"
     methods = [m for m in psnr.methods(p, 2, "dense_sas") if m in (*COMPETITORS, proposed, proposed_ms)]
     if "sas" not in methods or proposed not in methods or len(methods) < 3:
-        return Claim("sas_dense", CLAIMS["sas_dense"], scope, "MISSING", f"needs sas, {proposed} and another method")
-    means, note = psnr.common(p, 2, "dense_sas", methods)
+        return _missing("sas_dense", scope, f"needs sas, {proposed} and another method")
+    means, note, per = psnr.common(p, 2, "dense_sas", methods)
     if means is None:
-        return Claim("sas_dense", CLAIMS["sas_dense"], scope, "MISSING", note)
-    others = [m for m in methods if m not in ("sas", proposed)]
-    ok = all(higher(means["sas"], means[m]) for m in methods if m != "sas") and all(
-        higher(means[proposed], means[m]) for m in others)
-    return Claim("sas_dense", CLAIMS["sas_dense"], scope, "PASS" if ok else "FAIL", _fmt(means, "dB") + note)
+        return _missing("sas_dense", scope, note)
+    tests = [_test(per, "sas", m, "dB") for m in methods if m != "sas"]
+    tests += [_test(per, proposed, m, "dB") for m in methods if m not in ("sas", proposed)]
+    return _joint("sas_dense", scope, tests, "dB", _fmt(means, "dB") + note)
 
 
 def _pair(scores: _Scores, cid: str, p, a, r, better: str, worse: str, unit: str) -> Claim:
     """`better` beats `worse` by the margin (higher PSNR for dB, less time for s)."""
     scope = f"{p}, alpha_s={a}" + (f", {r}" if r != "-" else "")
-    means, note = scores.common(p, a, r, [better, worse])
+    means, note, per = scores.common(p, a, r, [better, worse])
     if means is None:
-        return Claim(cid, CLAIMS[cid], scope, "MISSING", note)
+        return _missing(cid, scope, note)
     b, w = means[better], means[worse]
-    ok = higher(b, w) if unit == "dB" else faster(b, w)
-    detail = _fmt(means, unit) + note
+    numbers = _fmt(means, unit) + note
     if unit == "s":
-        detail += f" ({w / b:.2f}x; PASS needs > {1 + MARGIN:.2f}x)"
+        numbers += f" (means {w / b:.2f}x; PASS needs > {1 + MARGIN:.2f}x)"
     elif abs(b - w) <= 1e-9:
-        detail += " (identical)"
-    return Claim(cid, CLAIMS[cid], scope, "PASS" if ok else "FAIL", detail)
+        numbers += " (identical)"
+    return _joint(cid, scope, [_test(per, better, worse, unit)], unit, numbers)
 
 
 def _between(secs: _Scores, p, a, proposed_ms: str) -> Claim:
     scope = f"{p}, alpha_s={a}"
-    means, note = secs.common(p, a, "-", ["sas", proposed_ms, "sibr"])
+    means, note, per = secs.common(p, a, "-", ["sas", proposed_ms, "sibr"])
     if means is None:
-        return Claim("between", CLAIMS["between"], scope, "MISSING", note)
-    ok = faster(means["sas"], means[proposed_ms]) and faster(means[proposed_ms], means["sibr"])
-    return Claim("between", CLAIMS["between"], scope, "PASS" if ok else "FAIL", _fmt(means, "s") + note)
+        return _missing("between", scope, note)
+    tests = [_test(per, "sas", proposed_ms, "s"), _test(per, proposed_ms, "sibr", "s")]
+    return _joint("between", scope, tests, "s", _fmt(means, "s") + note)
 
 
 def render_claims(claims: list[Claim], blurs: list[float] | None = None) -> str:
@@ -203,18 +271,26 @@ def render_claims(claims: list[Claim], blurs: list[float] | None = None) -> str:
              "against the paper's methods.", "",
              f"Rules: methods are compared on the scenes where all of them have a score; one noise margin of "
              f"{MARGIN:.0%} for every comparison (times: ratio > {1 + MARGIN:.2f}; PSNR: > {PSNR_MARGIN_DB:.2f} dB, an "
-             "MSE ratio of 1.05); ground-truth disparity where present. The paper's own Tables 1-3 pass every claim.", ""]
+             "MSE ratio of 1.05); ground-truth disparity where present. Each comparison is paired over the common "
+             "scenes: **PASS** when the 95 % bootstrap interval of the mean difference lies above the margin, "
+             "**FAIL** when it lies below zero, **INCONCLUSIVE** otherwise (fewer than 3 scenes included: no interval); "
+             "a claim of several comparisons passes when all pass and fails when any fails, its Wilcoxon p-values "
+             "Holm-adjusted (`lfbench stats` has every pair). `on means` is the margin applied to the mean "
+             "difference alone, what a table of means would say; the paper's own Tables 1-3 pass every claim on "
+             "their means (one number per method: no interval).", ""]
     if blurs:
         lines += [f"Scenes rendered with a camera blur of {', '.join(f'{b:g}' for b in blurs)} px (Gaussian MTF, "
                   "`lfbench.render.camera`; the `camera_blur` column). How the claims change with the blur: "
                   "`lfbench run sharpness` (`reports/sharpness/sharpness.md`).", ""]
+    outcomes = ("PASS", "FAIL", "INCONCLUSIVE", "MISSING")
     for variant in VARIANTS:
-        n = {s: sum(c.status == s and c.variant == variant for c in claims) for s in ("PASS", "FAIL", "MISSING")}
-        lines.append(f"- `{variant}`: PASS {n['PASS']}, FAIL {n['FAIL']}, MISSING {n['MISSING']}")
+        n = {s: sum(c.status == s and c.variant == variant for c in claims) for s in outcomes}
+        means = sum(c.on_means == "PASS" and c.variant == variant for c in claims)
+        lines.append(f"- `{variant}`: " + ", ".join(f"{s} {n[s]}" for s in outcomes) + f" (on means: PASS {means})")
     lines += [""] + [f"- `{cid}`: {text}" for cid, text in CLAIMS.items()]
-    lines += ["", "| claim | variant | scope | result | numbers |", "|---|---|---|---|---|"]
+    lines += ["", "| claim | variant | scope | result | on means | n | numbers |", "|---|---|---|---|---|---|---|"]
     for c in claims:
-        lines.append(f"| `{c.id}` | {c.variant} | {c.scope} | **{c.status}** | {c.detail} |")
+        lines.append(f"| `{c.id}` | {c.variant} | {c.scope} | **{c.status}** | {c.on_means} | {c.n} | {c.detail} |")
     return "\n".join(lines) + "\n"
 
 
@@ -243,11 +319,13 @@ def claims_at_blurs(df, blurs) -> list[str]:
         sub = df[df["camera_blur"] == b].copy()
         if "render_preset" in sub.columns:
             sub["preset"] = sub["render_preset"].where(sub["render_preset"].fillna("") != "", sub["preset"])
-        by_blur[b] = {(c.id, c.variant, c.scope): c.status for c in evaluate(sub) if c.id in QUALITY_CLAIMS}
+        by_blur[b] = {(c.id, c.variant, c.scope): c.status if c.status == "MISSING" else f"{c.status} (means: {c.on_means})"
+                      for c in evaluate(sub) if c.id in QUALITY_CLAIMS}
     keys = list(dict.fromkeys(k for b in blurs for k in by_blur[b]))
     lines = ["## The paper's claims at each blur", "",
-             "`lfbench/report/claims.py` on each blur's rows alone (same rules and 5 % margin as `claims.md`); the "
-             "claims about quality only, since a sharpness run may time each case once.", "",
+             "`lfbench/report/claims.py` on each blur's rows alone (same rules and 5 % margin as `claims.md`: the "
+             "verdict over scenes, and in brackets the one on the means alone); the claims about quality only, "
+             "since a sharpness run may time each case once.", "",
              "| claim | variant | scope | " + " | ".join(f"blur {b:g} px" for b in blurs) + " |",
              "|---|---|---|" + "---|" * len(blurs)]
     for cid, variant, scope in keys:

@@ -36,7 +36,7 @@ The rules, stated once (``stats.md`` repeats them):
   better), INCONCLUSIVE otherwise (the interval holds 0 or m, lies between them, or is
   NaN).  With m >= 0 the three cases are exhaustive and disjoint.
 * **Margins** in the metric's unit (:func:`metric_margin`): PSNR and the region PSNRs
-  :data:`lfbench.report.claims.PSNR_MARGIN_DB` (10 log10(1.05) = 0.21 dB, the claims'
+  :data:`PSNR_MARGIN_DB` (10 log10(1.05) = 0.21 dB, the claims'
   margin); any other metric its registered ``check`` tolerance (SSIM 0.002, FLIP 0.002),
   0 where it has none (the worst pixel).
 * **Ranking.** Kendall's tau (:func:`scipy.stats.kendalltau`, tau-b) between the suite's
@@ -60,10 +60,14 @@ import numpy as np
 
 from lfbench.core.atomic import atomic_file
 from lfbench.evaluate.results import read_results, to_long, write_csv
-from lfbench.report.claims import PSNR_MARGIN_DB
 from lfbench.report.published import DISPARITY_SUFFIX, METHOD_ORDER, PAPER_NAMES, PSNR_CAP_DB, PUBLISHED
 
 SEED = 20210601
+#: One noise margin for every claim and verdict: 5 % - a time ratio above 1.05, an MSE ratio above 1.05
+#: (PSNR: 10 log10(1.05) = 0.21 dB).  Above the spread of repeated timings on these machines and the PSNR
+#: differences that rendering noise moves between seeds.
+MARGIN = 0.05
+PSNR_MARGIN_DB = 10 * math.log10(1 + MARGIN)
 FAMILY = ["group", "alpha_s", "metric", "disparity", "reference"]
 COLUMNS = FAMILY + ["method", "rival", "n", "mean_diff", "ci_low", "ci_high", "p_value", "p_adjusted"]
 EXTRA = ["margin", "verdict", "ci_method", "note"]
