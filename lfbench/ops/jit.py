@@ -65,17 +65,6 @@ def map_threads(fn, items: list) -> list:
     return list(_pool(n).map(fn, items))
 
 
-def start_threads(fn, items: list):
-    """:func:`map_threads` started, not waited for: returns a function that waits and gives the list, so that
-    the calling thread can do other (Python) work meanwhile; without threads the list is made at once."""
-    n = threads() if enabled() else 1
-    if n == 1 or len(items) < 2:
-        done = [fn(x) for x in items]
-        return lambda: done
-    futures = [_pool(n).submit(fn, x) for x in items]
-    return lambda: [f.result() for f in futures]
-
-
 _POOLS: dict = {}
 
 

@@ -44,8 +44,7 @@ from .settings import BlurSettings
 from .shift import ShiftedViews
 
 
-def dispblur(shifted: ShiftedViews, bins: list[Bin], settings: BlurSettings, view_pixels=None,
-             kernels: dict | None = None) -> LayerSums:
+def dispblur(shifted: ShiftedViews, bins: list[Bin], settings: BlurSettings, view_pixels=None) -> LayerSums:
     """Lines 6-7 of Algorithm 1: DISPBLUR of the background and the foreground bins.
 
     ``bins`` from :func:`lfbench.ops.defocus.disparity_bins`; ``view_pixels``
@@ -55,10 +54,8 @@ def dispblur(shifted: ShiftedViews, bins: list[Bin], settings: BlurSettings, vie
     at most :data:`lfbench.ops.layer_pass.MAX_TAPS` taps go through one compiled pass together
     (:class:`lfbench.ops.layer_pass.ScatterPass`); multi-scale bins above
     level 0 take the aligned path (:func:`.multiscale.aligned_bin`), the
-    others the box pyramid of the shifted views, bin by bin.  ``kernels``: the level-0 bins' kernels made
-    beforehand (:func:`level0_kernels`), by bin code.
+    others the box pyramid of the shifted views, bin by bin.
     """
-    kernels = kernels if kernels is not None else {}
     pyramid = Pyramid(lambda: shifted.views)  # the shifted copies are made only if a bin needs them
     aligned = view_pixels is not None and settings.mask_interpolation == "nearest"
     one_pass = None
@@ -81,10 +78,10 @@ def dispblur(shifted: ShiftedViews, bins: list[Bin], settings: BlurSettings, vie
             continue
         if lvl > 0 and aligned:
             got = aligned_bin(b, lvl, shifted, settings, view_pixels)
-        elif lvl == 0 and one_pass is not None and _joins_pass(b, shifted, settings, one_pass, kernels.get(b.code)):
+        elif lvl == 0 and one_pass is not None and _joins_pass(b, shifted, settings, one_pass):
             continue
         else:
-            got = _bin_at_level(b, lvl, shifted, settings, view_pixels, pyramid, kernels.get(b.code))
+            got = _bin_at_level(b, lvl, shifted, settings, view_pixels, pyramid)
         if got is not None:
             box, size, res = got
             sums.add(b.side, lvl, size, box, res)
@@ -110,32 +107,22 @@ def _level_kernels(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettin
     return delta, shifted.frac * 2.0**-lvl, g[rows], t[rows], kernels
 
 
-def level0_kernels(bins: list[Bin], shifted: ShiftedViews, settings: BlurSettings) -> dict:
-    """Line 16 for every bin that stays at level 0: ``{bin code: _level_kernels(...)}`` (they depend on the
-    request alone, so they can be made while the views' masks are warped)."""
-    return {b.code: _level_kernels(b, 0, shifted, settings) for b in bins if settings.level(b.delta) == 0}
-
-
-def _joins_pass(b: Bin, shifted: ShiftedViews, settings: BlurSettings, one_pass: ScatterPass, made=None) -> bool:
+def _joins_pass(b: Bin, shifted: ShiftedViews, settings: BlurSettings, one_pass: ScatterPass) -> bool:
     """List a level-0 bin's pairs in ``one_pass`` when every view's kernel has at most
-    :data:`lfbench.ops.layer_pass.MAX_TAPS` taps; else False (the bin is blurred on its own).  ``made``: its
-    :func:`_level_kernels`, if made beforehand."""
-    _, _, g, t, kernels = made if made is not None else _level_kernels(b, 0, shifted, settings)
+    :data:`lfbench.ops.layer_pass.MAX_TAPS` taps; else False (the bin is blurred on its own)."""
+    _, _, g, t, kernels = _level_kernels(b, 0, shifted, settings)
     if not all(k is None or np.count_nonzero(k) <= MAX_TAPS for k in kernels.kernels):
         return False
     one_pass.add_bin(b.side, b.code, kernels.kernels, g - t)  # each view's pixels move from gather to draw
     return True
 
 
-def _bin_at_level(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettings, view_pixels, pyramid: Pyramid,
-                  made=None):
-    """Lines 15-19 for one bin at level ``lvl`` of the box pyramid: ``(box, level size, crop)`` or None (``made``:
-    its :func:`_level_kernels`, if made beforehand)."""
+def _bin_at_level(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettings, view_pixels, pyramid: Pyramid):
+    """Lines 15-19 for one bin at level ``lvl`` of the box pyramid: ``(box, level size, crop)`` or None."""
     V = pyramid.level(lvl)
     mask, box0 = downsample_mask(b.mask, b.bbox, lvl)  # alpha_d, line 17 (soft at coarse levels)
     size = V.shape[1:3]
-    made = made if made is not None and lvl == 0 else _level_kernels(b, lvl, shifted, settings)
-    delta, frac, g, t, kernels = made  # line 16
+    delta, frac, g, t, kernels = _level_kernels(b, lvl, shifted, settings)  # line 16
     place = CopyPlacement(g, t)
     pix = None
     if view_pixels is not None:

@@ -11,8 +11,8 @@ from lfbench.ops.layer_pass import MAX_TAPS
 from lfbench.ops.masked_blur import LayerSums
 from lfbench.ops.pyramid import max_level_for
 
-from .dispblur import dispblur, level0_kernels
-from .masks import start_view_pixel_index
+from .dispblur import dispblur
+from .masks import view_pixel_index
 from .settings import BlurSettings
 from .shift import shift_to_focus, views_in_aperture
 
@@ -51,15 +51,10 @@ def lf_refocus(lf, request, params, *, multiscale: bool = False) -> np.ndarray:
             view_pixels = None
             if params.masks == "warped":
                 # alpha_d per view: each view's own disparity, forward-warped from D (z-buffer, holes
-                # from the background), in the integer-shifted frame (see .masks); on the threads,
-                # while this one makes the level-0 kernels (line 16)
-                pending = start_view_pixel_index(D, shifted.offsets, shifted.shift, d_F, rho_A, bin_px=params.bin_px)
-                kernels = level0_kernels(bins, shifted, settings)
-                view_pixels = pending()
-            else:
-                kernels = level0_kernels(bins, shifted, settings)
-            sums.merge(dispblur(shifted, bins, settings, view_pixels, kernels))  # lines 6-7: DISPBLUR (Eq. 10-11)
-            del shifted, view_pixels, kernels
+                # from the background), in the integer-shifted frame (see .masks).
+                view_pixels = view_pixel_index(D, shifted.offsets, shifted.shift, d_F, rho_A, bin_px=params.bin_px)
+            sums.merge(dispblur(shifted, bins, settings, view_pixels))  # lines 6-7: DISPBLUR (Eq. 10-11)
+            del shifted, view_pixels
     bg = sums.collapse(-1, (H, W))  # I_b^n, I_b^d
     fg = sums.collapse(1, (H, W))  # I_f^n, I_f^d
     # lines 8-10: alpha_F, alpha_f and Eq. 12

@@ -41,12 +41,6 @@ def view_pixel_index(D, offsets, shifts, focus, aperture, *, bin_px: float = 1.0
     the view shifted by the whole pixels ``shifts``; a bin then costs only
     its box (:class:`lfbench.ops.layer_pass.PixelBins`).
     """
-    return start_view_pixel_index(D, offsets, shifts, focus, aperture, bin_px=bin_px)()
-
-
-def start_view_pixel_index(D, offsets, shifts, focus, aperture, *, bin_px: float = 1.0):
-    """:func:`view_pixel_index` started on :func:`lfbench.ops.jit.start_threads`: returns the function that
-    waits for it, so that the caller can make the kernels meanwhile."""
     D = np.ascontiguousarray(D, dtype=np.float64)
     offsets, shifts = np.asarray(offsets, np.float64), np.asarray(shifts, np.float64)
     N = len(offsets)
@@ -64,13 +58,8 @@ def start_view_pixel_index(D, offsets, shifts, focus, aperture, *, bin_px: float
         boxes[n], counts[n] = code_boxes(codes[n], top)
 
     # views are independent: on lfbench.ops.jit's threads when compiled
-    wait = jit.start_threads(one, list(range(N)))
-
-    def done() -> PixelBins:
-        wait()
-        return PixelBins(codes, boxes, counts)
-
-    return done
+    jit.map_threads(one, list(range(N)))
+    return PixelBins(codes, boxes, counts)
 
 
 def level_pixels(idx: np.ndarray, shape: tuple[int, int], lvl: int):
