@@ -155,7 +155,7 @@ def scene_key(suite: Suite, gi: int, scene, references=()) -> str:
         content = resolve_scene(scene.source).content_hash()
     except Exception as e:  # unknown scene: the case records the failure
         content = f"unresolved: {e}"
-    source = scene.source if scene.kind == "builtin" else portable_path(scene.source)
+    source = scene.source if scene.kind in ("builtin", "family") else portable_path(scene.source)
     spec = {"kind": scene.kind, "source": source, "content": content, "preset": g.render_preset,
             "views": g.views, "size": g.size, "focus": g.focus, "references": list(references),
             "renderer": module_version(RENDERER_MODULE)}

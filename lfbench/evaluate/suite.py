@@ -24,7 +24,7 @@ or a path to a ``.toml`` file.  Layout::
     size = 128                        # optional override of the preset's image size
     alpha_s = [2, 4]
     focus = "middle"                  # "middle" | "near" (d_F = d_max) | "far" (d_F = d_min)
-    scenes = ["builtin_name", "path/to/scene.xml", { lightfield = "saved/folder", name = "x" },
+    scenes = ["builtin_name", "layers:3", "path/to/scene.xml", { lightfield = "saved/folder", name = "x" },
               { lightfield = "hci/training/*" }]  # folders: lfbench's, HCI, Stanford, PNG views (a glob: each by its name)
     skip_methods = ["synth_sas"]      # optional: suite methods this group does not run
     camera_blur = 0.25                # optional, px: the camera's Gaussian MTF (lfbench.render.camera), default 0
@@ -64,10 +64,11 @@ class SuiteError(ValueError):
 
 @dataclass(frozen=True)
 class SceneSpec:
-    """One scene of a group: a built-in name, a scene file or a saved light-field folder."""
+    """One scene of a group: a built-in name, ``FAMILY:SEED`` of a scene family, a scene file or a saved light-field
+    folder."""
 
     name: str
-    kind: str  # "builtin" | "file" | "lightfield"
+    kind: str  # "builtin" | "family" (FAMILY:SEED) | "file" | "lightfield"
     source: str  # the name, or an absolute path
 
 
@@ -327,6 +328,14 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
                 if not p.is_file():
                     raise err(skey, f"scene file {p} does not exist")
                 scenes.append(SceneSpec(p.stem, "file", str(p)))
+            elif _family_name(s):  # FAMILY:SEED, a seeded scene family's (lfbench.render.families)
+                from lfbench.render.families import parse_name
+
+                try:
+                    parse_name(s)
+                except ValueError as e:
+                    raise err(skey, str(e)) from None
+                scenes.append(SceneSpec(s, "family", s))
             else:
                 from lfbench.render.scene import builtin_scenes
 
@@ -403,3 +412,10 @@ def _int(v, err, key, lo) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
         raise err(key, f"expected an integer in [{lo}, {hi}], got {v!r}")
     return int(v)
+
+
+def _family_name(s: str) -> bool:
+    """Whether ``s`` has the form ``FAMILY:SEED`` (:data:`lfbench.render.families.NAME_RE`)."""
+    from lfbench.render.families import NAME_RE
+
+    return NAME_RE.match(s) is not None

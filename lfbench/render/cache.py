@@ -23,7 +23,6 @@ from pathlib import Path
 from lfbench.core.lightfield import META_FILE, LightField, load
 from lfbench.render.arguments import check_focus, resolve_grid
 from lfbench.render.camera import check_camera_blur
-from lfbench.render.errors import RenderArgumentError
 from lfbench.render.quality import PILOT_SPP_VIEW, SAMPLER, RenderQuality, check_quality
 from lfbench.render.renderer import RENDER_VERSION, REFERENCE_SEED_RULE, versions
 from lfbench.render.scene import Scene, resolve_scene
@@ -31,16 +30,6 @@ from lfbench.render.scene import Scene, resolve_scene
 
 class CacheEntryWarning(UserWarning):
     """A cache entry could not be used (unreadable, or another key's): it is rendered again."""
-
-
-def cache_root(cache_dir=None) -> Path:
-    """``cache_dir``, else ``$LFBENCH_CACHE``, else ``~/.cache/lfbench``."""
-    if cache_dir is not None:
-        if not isinstance(cache_dir, (str, os.PathLike)) or not os.fspath(cache_dir):
-            raise RenderArgumentError("cache_dir", f" must be a folder path, got {cache_dir!r}")
-        return Path(cache_dir)
-    env = os.environ.get("LFBENCH_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "lfbench"
 
 
 def cache_key(scene, *, views=None, size=None, preset=None, focus=None, camera_blur: float = 0.0,

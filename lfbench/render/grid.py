@@ -65,7 +65,6 @@ from lfbench.render.arguments import (
 from lfbench.render.cache import (
     CacheEntryWarning,
     cache_key,
-    cache_root,
     check_replaceable,
     has_reference,
     hash_key,
@@ -74,6 +73,7 @@ from lfbench.render.cache import (
 )
 from lfbench.render.camera import blur_lightfield, check_camera_blur
 from lfbench.render.errors import RenderArgumentError
+from lfbench.render.locations import cache_root
 from lfbench.render.quality import NoiseTargetWarning, RenderQuality, check_quality, sample_count
 from lfbench.render.renderer import (
     DEFAULT_INTEGRATOR,

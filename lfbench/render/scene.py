@@ -24,16 +24,18 @@ frame (x to the image right, y up, as the viewer sees it) is
 world point ``(X, Y, Z)`` of a scene file (``scenes/README.md``).
 
 Textures: a scene XML may reference ``$texdir/NAME.png``; lfbench writes
-those files at render time from :data:`TEXTURES` (scikit-image's bundled
-photographs and procedural patterns, no downloads) into the cache and passes
-``texdir`` to Mitsuba.  Their bytes are part of the scene hash.
+those files at render time from :data:`lfbench.render.textures.TEXTURES`
+(scikit-image's bundled photographs and procedural patterns, no downloads)
+into the cache and passes ``texdir`` to Mitsuba.  Their bytes are part of
+the scene hash.
+
+Generated scenes: ``FAMILY:SEED`` names a scene of a seeded scene family
+(:mod:`lfbench.render.families`, :func:`family_scene`), built into the cache.
 """
 
 from __future__ import annotations
 
-import functools
 import hashlib
-import io
 import math
 import os
 import re
@@ -45,101 +47,14 @@ from pathlib import Path
 import numpy as np
 
 from lfbench.core.validate import did_you_mean
+from lfbench.render import families
+from lfbench.render.locations import cache_root, scene_dir
+from lfbench.render.textures import TEXTURES, texture_png
 
-SCENE_DIR = Path(__file__).resolve().parents[2] / "scenes"
 DEFAULT_VIEWS = 9
 DEFAULT_SIZE = 512
 DEFAULT_FOV = 40.0  # degrees, horizontal (= vertical: views are square)
 _TEX_RE = re.compile(r"\$texdir/([A-Za-z0-9_]+)\.png")
-
-
-def _scene_dir() -> Path:
-    """Built-in scene folder: the checkout's ``scenes/`` or the installed ``lfbench_scenes``."""
-    if SCENE_DIR.is_dir() and any(SCENE_DIR.glob("*.xml")):
-        return SCENE_DIR
-    import lfbench_scenes  # installed layout
-
-    return Path(lfbench_scenes.__file__).resolve().parent
-
-
-# ----------------------------------------------------------------- textures
-def _rgb(a: np.ndarray) -> np.ndarray:
-    a = np.asarray(a)
-    if a.ndim == 2:
-        a = np.stack([a] * 3, axis=-1)
-    return np.ascontiguousarray(a[..., :3].astype(np.uint8))
-
-
-def _photo(name: str):
-    def make() -> np.ndarray:
-        import skimage.data
-
-        # Flipped vertically: Mitsuba puts bitmap row 0 at v = 0, the bottom (local
-        # y = -1) of a rectangle, so the built-in scenes' photos would stand on their heads.
-        return _rgb(getattr(skimage.data, name)()[::-1])
-
-    return make
-
-
-def _checker(n: int = 16, size: int = 512) -> np.ndarray:
-    """Coloured checkerboard: sharp edges in both axes (phase correlation, aliasing)."""
-    k = (np.arange(size) * n // size)
-    c = (k[:, None] + k[None, :]) % 2
-    hue = (k[:, None] * 7 + k[None, :] * 3) % 5 / 4.0
-    img = np.empty((size, size, 3))
-    img[..., 0] = 0.25 + 0.7 * c * (0.5 + 0.5 * hue)
-    img[..., 1] = 0.2 + 0.6 * (1 - c) + 0.15 * hue
-    img[..., 2] = 0.3 + 0.5 * c * (1 - hue)
-    return _rgb(np.clip(img, 0, 1) * 255)
-
-
-def _noise(size: int = 512, sigma: float = 0.03, seed: int = 7) -> np.ndarray:
-    """Band-limited colour noise (deterministic): texture at all orientations, no aliasing."""
-    rng = np.random.default_rng(seed)
-    F = np.fft.fft2(rng.random((size, size, 3)), axes=(0, 1))
-    f = np.fft.fftfreq(size)
-    F *= np.exp(-(f[:, None, None] ** 2 + f[None, :, None] ** 2) / (2 * sigma**2))
-    t = np.real(np.fft.ifft2(F, axes=(0, 1)))
-    t = (t - t.min()) / (t.max() - t.min())
-    return _rgb(t * 255)
-
-
-def _stripes(size: int = 512, period: int = 16) -> np.ndarray:
-    """Dark/light stripes with a colour ramp: strong edges for thin occluders."""
-    x = np.arange(size)
-    s = ((x // (period // 2)) % 2).astype(float)
-    img = np.empty((size, size, 3))
-    img[..., 0] = 0.15 + 0.8 * s[None, :]
-    img[..., 1] = 0.1 + 0.5 * (x[:, None] / size)
-    img[..., 2] = 0.2 + 0.3 * s[None, :]
-    return _rgb(np.clip(img, 0, 1) * 255)
-
-
-TEXTURES = {
-    "astronaut": _photo("astronaut"),
-    "coffee": _photo("coffee"),
-    "chelsea": _photo("chelsea"),
-    "rocket": _photo("rocket"),
-    "camera": _photo("camera"),
-    "brick": _photo("brick"),
-    "grass": _photo("grass"),
-    "gravel": _photo("gravel"),
-    "checker": _checker,
-    "noise": _noise,
-    "stripes": _stripes,
-}
-
-
-@functools.lru_cache(maxsize=None)
-def texture_png(name: str) -> bytes:
-    """The PNG bytes of built-in texture `name` (8-bit sRGB, Mitsuba linearises it)."""
-    if name not in TEXTURES:
-        raise ValueError(f"unknown texture {name!r} referenced as $texdir/{name}.png; known: {sorted(TEXTURES)}")
-    import imageio.v3 as iio
-
-    buf = io.BytesIO()
-    iio.imwrite(buf, TEXTURES[name](), extension=".png")
-    return buf.getvalue()
 
 
 # --------------------------------------------------------------- parameters
@@ -367,17 +282,19 @@ def scene_from_file(path: str | os.PathLike, *, builtin: bool = False) -> Scene:
 
 def builtin_scenes() -> dict[str, Scene]:
     """The built-in scenes by name (``scenes/*.xml`` with their sidecars)."""
-    return {p.stem: scene_from_file(p, builtin=True) for p in sorted(_scene_dir().glob("*.xml"))}
+    return {p.stem: scene_from_file(p, builtin=True) for p in sorted(scene_dir().glob("*.xml"))}
 
 
 def resolve_scene(scene) -> Scene:
-    """A :class:`Scene` from a Scene, a built-in name or a path to an XML file."""
+    """A :class:`Scene` from a Scene, a built-in name, ``FAMILY:SEED`` (:func:`family_scene`) or a path to an XML file."""
     if isinstance(scene, Scene):
         return scene
     if not isinstance(scene, (str, os.PathLike)):
         raise TypeError(f"scene must be a built-in name or a path to an XML file, got {type(scene).__name__}")
     s = os.fspath(scene)
     looks_like_path = s.endswith(".xml") or os.sep in s or "/" in s
+    if not looks_like_path and families.NAME_RE.match(s):
+        return family_scene(s)
     if not looks_like_path:
         scenes = builtin_scenes()
         if s in scenes:
@@ -385,8 +302,23 @@ def resolve_scene(scene) -> Scene:
         if os.path.exists(s):  # a local file or folder without a slash: say what is wrong with it
             return scene_from_file(s)
         hint = did_you_mean(s, scenes)
-        raise ValueError(f"unknown scene {s!r}{hint}; built-in scenes: {', '.join(scenes)}; or give a path to an XML file")
+        raise ValueError(f"unknown scene {s!r}{hint}; built-in scenes: {', '.join(scenes)}; or FAMILY:SEED of a scene "
+                         f"family ({', '.join(families.families())}); or give a path to an XML file")
     return scene_from_file(s)
+
+
+def family_scene(name: str, cache_dir=None) -> Scene:
+    """The scene ``FAMILY:SEED`` of a seeded scene family (:mod:`lfbench.render.families`), its files built
+    into the cache's ``scenes/FAMILY/<hash of their text>/`` (the same bytes for the same seed) and named by
+    its ``FAMILY:SEED``."""
+    got = families.parse_name(name)
+    if got is None:
+        raise ValueError(f"a scene family's scene is named FAMILY:SEED (e.g. layers:3), got {name!r}")
+    g = families.generate(*got)
+    # one folder per content: another lfbench's build of the same name lands beside it, nothing is overwritten
+    digest = hashlib.sha256((g.xml + "\0" + g.toml).encode()).hexdigest()[:16]
+    path = families.build(name, cache_root(cache_dir) / "scenes" / got[0].name / digest)
+    return replace(scene_from_file(path), name=name)
 
 
 def with_params(scene: Scene, **changes) -> Scene:
