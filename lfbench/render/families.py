@@ -207,18 +207,19 @@ class _Draw:
         lo, hi = self.family.depth
         return 1.0 / self.uniform(1.0 / hi, 1.0 / lo)  # uniform in inverse depth: in disparity
 
-    def place(self, z: float, margin: float) -> tuple[float, float]:
-        """(x, y) at depth z inside the centre view's frame, ``margin`` of it kept free at the edges."""
-        e = z * self.half_fov * (1.0 - margin)
-        return self.uniform(-e, e), self.uniform(-e, e)
+    def spot(self, margin: float) -> tuple[float, float, float, float]:
+        """``(z, s, x, y)``: a depth, the half-width of the centre view's frame there, and a place inside
+        that frame with ``margin`` of it kept free at the edges."""
+        z = self.depth()
+        s = z * self.half_fov
+        e = s * (1.0 - margin)
+        return z, s, self.uniform(-e, e), self.uniform(-e, e)
 
 
 def _layers(d: _Draw, n: int) -> list[Layer]:
     out = []
     for _ in range(n):
-        z = d.depth()
-        s = z * d.half_fov
-        x, y = d.place(z, 0.2)
+        z, s, x, y = d.spot(0.2)
         out.append(_rectangle(d.ident("plane"), (d.uniform(0.12, 0.4) * s, d.uniform(0.12, 0.4) * s), (x, y, z),
                               d.texture()))
     return out
@@ -227,9 +228,7 @@ def _layers(d: _Draw, n: int) -> list[Layer]:
 def _clutter(d: _Draw, n: int) -> list[Layer]:
     out = []
     for _ in range(n):
-        z = d.depth()
-        s = z * d.half_fov
-        x, y = d.place(z, 0.15)
+        z, s, x, y = d.spot(0.15)
         what = int(d.rng.integers(3))
         if what == 0:
             out.append(_sphere(d.ident("sphere"), d.uniform(0.15, 0.4) * s, (x, y, z), d.texture()))
@@ -246,10 +245,8 @@ def _thin(d: _Draw, n: int) -> list[Layer]:
     out = []
     f_px = 0.5 * d.family.size / d.half_fov
     for _ in range(n):
-        z = d.depth()
-        s = z * d.half_fov
+        z, s, x, y = d.spot(0.05)
         width = d.uniform(1.5, 8.0) * z / f_px / 2  # half-width in scene units
-        x, y = d.place(z, 0.05)
         turn = float(d.rng.choice([0.0, 90.0, d.uniform(20.0, 70.0)]))
         # a long thin rectangle turned about the view axis (z), so that it stays fronto-parallel
         xml = (f'<shape type="rectangle" id="{d.ident("bar")}"><transform name="to_world">'
@@ -264,9 +261,7 @@ def _slanted(d: _Draw, n: int) -> list[Layer]:
     """Planes slanted by 25-70 degrees and curved surfaces (large spheres, cylinders) with continuous depth."""
     out = []
     for k in range(n):
-        z = d.depth()
-        s = z * d.half_fov
-        x, y = d.place(z, 0.3)
+        z, s, x, y = d.spot(0.3)
         if k % 2 == 0:
             tilt = (d.uniform(25, 70) * float(d.rng.choice([-1, 1])), d.uniform(0, 30) * float(d.rng.choice([-1, 1])))
             half = (d.uniform(0.5, 0.9) * s, d.uniform(0.5, 0.9) * s)
