@@ -52,6 +52,7 @@ def test_seeds_give_valid_scenes_on_the_familys_grid_and_disparity_width(name, t
         assert len(g.layers) - 1 >= family.count[0] and g.layers[-1].near >= family.background[0]
 
 
+@pytest.mark.render
 @pytest.mark.parametrize("name", ["layers:2", "clutter:2", "thin:2", "slanted:2", "narrow_mixed:2"])
 def test_a_render_shows_the_predicted_disparity_range(name, tmp_path):
     """The sidecar predicts the range from the nearest and farthest surface drawn; the rendered ground truth
