@@ -99,3 +99,24 @@ def test_time_columns_are_ordered_by_preset_rank_then_alpha_then_name():
     for order in (rows, rows[::-1]):
         cols = tables.time_table(pd.DataFrame(order))["columns"]
         assert cols == [("hci", 4), ("stanford", 2), ("focus_far", 2), ("wide", 2), ("wide", 4)]
+
+
+def test_a_psnr_with_three_scenes_or_more_carries_its_intervals_half_width():
+    """Five scenes: the cell's +- is half the width of scipy's BCa interval of the mean (the fixed seed);
+    the two-scene table above has none."""
+    import numpy as np
+    from scipy import stats as st
+
+    vals = [38.0, 41.5, 40.0, 36.5, 44.0]
+    rows = [{"suite": "t", "preset": "hci", "scene": f"s{k}", "method": "sas", "alpha_s": 2, "disparity": "none",
+             "reference": "thin_lens", "psnr": v, "ssim": 0.95, "seconds": 0.1, "status": "ok", "case_key": f"k{k}"}
+            for k, v in enumerate(vals)]
+    t = tables.score_table(pd.DataFrame(rows), "hci", "thin_lens")
+    ci = st.bootstrap((np.array(vals),), np.mean, n_resamples=tables.TABLE_STATS.n_resamples, method="BCa",
+                      rng=np.random.default_rng(tables.TABLE_STATS.seed)).confidence_interval
+    hw = (ci.high - ci.low) / 2
+    assert abs(dict(t["rows"])["SAS"][2]["psnr_hw"] - hw) < 1e-9 and 1.0 < hw < 5.0
+    md = "|".join(tables._marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}", str, str)[0])
+    assert md == f"SAS|40.00 ± {hw:.1f} / 0.950"
+    two = tables.score_table(hand_made(), "hci", "thin_lens")
+    assert all(math.isnan(c.get("psnr_hw", math.nan)) for _, cells in two["rows"] for c in cells.values())

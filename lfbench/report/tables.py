@@ -14,9 +14,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 
 from lfbench.core.atomic import atomic_file
-
 from lfbench.report.published import (  # noqa: F401  (re-exported for the report modules)
     DISPARITY_SUFFIX,
     METHOD_ORDER,
@@ -25,6 +25,7 @@ from lfbench.report.published import (  # noqa: F401  (re-exported for the repor
     PUBLISHED_TIMES,
     capped_psnr,
 )
+from lfbench.report.stats import StatsOptions, mean_interval
 
 
 def row_label(method: str, disparity: str) -> str:
@@ -56,7 +57,9 @@ def score_table(df, preset: str, reference: str) -> dict:
             c = sub[(sub["method"] == m) & (sub["disparity"] == d) & (sub["alpha_s"] == a)]
             ok = c[_ok(c) & c["psnr"].notna()]
             if len(ok):
-                cells[a] = {"psnr": float(capped_psnr(ok["psnr"]).mean()), "ssim": float(ok["ssim"].mean()),
+                psnr = np.asarray(capped_psnr(ok["psnr"]), dtype=float)
+                low, high, _, _ = mean_interval(psnr, TABLE_STATS)  # NaN under 3 scenes
+                cells[a] = {"psnr": float(psnr.mean()), "ssim": float(ok["ssim"].mean()), "psnr_hw": (high - low) / 2,
                             "n": int(ok["scene"].nunique()), "N": n_scenes, "state": "ok"}
             elif len(c) and (c["status"] == "failed").any():
                 cells[a] = {"state": "failed"}
@@ -82,8 +85,13 @@ def ranks(values: list[float]) -> list[int | None]:
     return out
 
 
-def _marked(table, fmt_psnr, fmt_ssim, bold, italic):
-    """Rows of formatted cells with best/second marks, per column, PSNR and SSIM separately."""
+#: The interval of a cell's mean PSNR over its scenes (lfbench.report.stats.mean_interval: BCa, fixed seed).
+TABLE_STATS = StatsOptions(n_resamples=4999)
+
+
+def _marked(table, fmt_psnr, fmt_ssim, bold, italic, pm=" ± "):
+    """Rows of formatted cells with best/second marks, per column, PSNR and SSIM separately; a PSNR with the
+    half-width of its interval over the scenes after ``pm`` (3 scenes or more)."""
     alphas = table["alphas"]
     marks = {}
     for a in alphas:
@@ -104,7 +112,9 @@ def _marked(table, fmt_psnr, fmt_ssim, bold, italic):
             for key, fmt in (("psnr", fmt_psnr), ("ssim", fmt_ssim)):
                 s = fmt(c[key])
                 r = marks[(i, a, key)]
-                parts.append(bold(s) if r == 0 else italic(s) if r == 1 else s)
+                s = bold(s) if r == 0 else italic(s) if r == 1 else s
+                hw = c.get("psnr_hw", math.nan) if key == "psnr" else math.nan
+                parts.append(s + (f"{pm}{hw:.1f}" if math.isfinite(hw) else ""))
             cell = " / ".join(parts)
             if c["n"] < c["N"]:
                 cell += f" ({c['n']}/{c['N']})"
@@ -235,7 +245,9 @@ def write_tables(df, out: str | Path) -> list[Path]:
     md = ["# Refocusing quality and speed", "",
           "Mean over scenes; PSNR (dB) / SSIM through one colour pipeline and border crop "
           "(see reports/README.md). **Bold** best, *italic* second, PSNR and SSIM ranked separately; "
-          "x = the method cannot run here; (n/N) = mean over n of N scenes.", ""]
+          "x = the method cannot run here; (n/N) = mean over n of N scenes. PSNR ± the half-width of the 95 % "
+          "bootstrap interval of its mean over the scenes (BCa, 3 scenes or more; with few scenes too short to "
+          "trust): two rows' intervals are not their difference's, which `lfbench stats` pairs scene by scene.", ""]
     if "sibr" in set(df["method"]):
         md += [SIBR_NOTE, ""]
     from lfbench.evaluate.results import camera_blurs
@@ -261,7 +273,8 @@ def write_tables(df, out: str | Path) -> list[Path]:
             md += [f"## {title}", ""]
             md += _md_table(header, _marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}", lambda s: f"**{s}**", lambda s: f"*{s}*"))
             md.append("")
-            tex_rows = _marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}", lambda s: rf"\textbf{{{s}}}", lambda s: rf"\textit{{{s}}}")
+            tex_rows = _marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}", lambda s: rf"\textbf{{{s}}}", lambda s: rf"\textit{{{s}}}",
+                               r" $\pm$ ")
             tex += _tex_table(title.replace("`", ""), ["Method"] + [f"$\\alpha_s = {a}$" for a in t["alphas"]],
                               [[_tex_escape(r[0])] + r[1:] for r in tex_rows])
         ph, pr = published_score_rows(preset)
