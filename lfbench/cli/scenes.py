@@ -35,8 +35,9 @@ def cmd_list(args) -> int:
     print(f"\nscene families (a suite or command names a scene FAMILY:SEED; `lfbench scenes show FAMILY:SEED`):")
     for name, f in fams.items():
         lo, hi = f.disparity_width
-        print(f"{name + ':SEED':<{width}}  {f.views}x{f.views}@{f.size:<5}  {f.purpose} Disparity width {lo:g}-{hi:g} "
-              f"px/view, {f.count[0]}-{f.count[1]} objects.")
+        grid = f"{f.views}x{f.views}@{f.size}"
+        print(f"{name + ':SEED':<{width}}  {grid:<11}  {f.purpose} Disparity width {lo:g}-{hi:g} px/view, "
+              f"{f.count[0]}-{f.count[1]} objects.")
     return 0
 
 
