@@ -41,6 +41,7 @@ def test_the_wheel_holds_every_package_of_the_tree(tmp_path):
     with zipfile.ZipFile(wheel) as z:
         names = set(z.namelist())
     assert "lfbench/evaluate/suites/paper.toml" in names and "lfbench_scenes/fence.xml" in names
+    assert "lfbench_scenes/families/layers.toml" in names  # the scene families, found by an installed lfbench
 
 
 def test_the_comparison_can_fail(tmp_path):
