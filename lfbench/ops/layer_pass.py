@@ -397,6 +397,13 @@ class ValuePass:
                                                (int(bounds[p]), int(bounds[p + 1]))), list(range(parts)))
 
 
+def reads_in_place(moves, shape: tuple[int, int], border: str) -> bool:
+    """Whether :meth:`ScatterPass.reading` can read views at whole-pixel ``moves`` (N, 2) of images of ``shape``
+    with ``border``: every border but a reflection beyond one image size (``sample_shifted``'s own rule there)."""
+    m = np.abs(np.asarray(moves).reshape(-1, 2))
+    return border != "reflect" or not len(m) or (m[:, 0].max() <= shape[0] and m[:, 1].max() <= shape[1])
+
+
 class ScatterPass:
     """The (bin, view) pairs of one level whose kernels scatter straight through their taps, run in one pass.
 
@@ -426,9 +433,8 @@ class ScatterPass:
         images, index, moves, border = read
         if border not in _BORDERS:
             raise ValueError(f"ScatterPass border must be one of {', '.join(_BORDERS)}, got {border!r}")
-        H, W = images.shape[1:3]
         moves = np.asarray(moves, np.int64).reshape(-1, 2)
-        if border == "reflect" and len(moves) and (np.abs(moves[:, 0]).max() > H or np.abs(moves[:, 1]).max() > W):
+        if not reads_in_place(moves, images.shape[1:3], border):
             raise ValueError("ScatterPass: a reflected read reaches at most one image size outside the image")
         one = cls(images, bins)
         one._index, one._moves, one._border = np.asarray(index, np.int64), moves, border

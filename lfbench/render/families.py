@@ -341,14 +341,19 @@ def generate(family: Family, seed: int) -> Generated:
     return Generated(name, xml, toml, tuple(layers), baseline, z_f, (d_lo, d_hi))
 
 
-def build(name: str, out: str | Path) -> Path:
-    """Write ``FAMILY_SEED.xml`` and ``.toml`` of scene ``name`` (``FAMILY:SEED``) into the folder ``out``;
-    returns the XML's path.  Files already there with the same text are left alone; other files of those
-    names are refused (never overwritten)."""
+def generated(name: str) -> Generated:
+    """:func:`generate` of ``FAMILY:SEED``; ValueError for any other name."""
     got = parse_name(name)
     if got is None:
         raise ValueError(f"a scene family's scene is named FAMILY:SEED (e.g. layers:3), got {name!r}")
-    g = generate(*got)
+    return generate(*got)
+
+
+def build(name: str, out: str | Path, g: Generated | None = None) -> Path:
+    """Write ``FAMILY_SEED.xml`` and ``.toml`` of scene ``name`` (``FAMILY:SEED``; ``g``: its
+    :func:`generated`, if made already) into the folder ``out``; returns the XML's path.  Files already there
+    with the same text are left alone; other files of those names are refused (never overwritten)."""
+    g = generated(name) if g is None else g
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {str(out)!r} is not a folder")

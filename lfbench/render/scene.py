@@ -311,13 +311,10 @@ def family_scene(name: str, cache_dir=None) -> Scene:
     """The scene ``FAMILY:SEED`` of a seeded scene family (:mod:`lfbench.render.families`), its files built
     into the cache's ``scenes/FAMILY/<hash of their text>/`` (the same bytes for the same seed) and named by
     its ``FAMILY:SEED``."""
-    got = families.parse_name(name)
-    if got is None:
-        raise ValueError(f"a scene family's scene is named FAMILY:SEED (e.g. layers:3), got {name!r}")
-    g = families.generate(*got)
+    g = families.generated(name)
     # one folder per content: another lfbench's build of the same name lands beside it, nothing is overwritten
     digest = hashlib.sha256((g.xml + "\0" + g.toml).encode()).hexdigest()[:16]
-    path = families.build(name, cache_root(cache_dir) / "scenes" / got[0].name / digest)
+    path = families.build(name, cache_root(cache_dir) / "scenes" / name.split(":")[0] / digest, g)
     return replace(scene_from_file(path), name=name)
 
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from lfbench.ops import jit
 from lfbench.ops.defocus import Bin
-from lfbench.ops.layer_pass import MAX_TAPS, ScatterPass, ValuePass
+from lfbench.ops.layer_pass import MAX_TAPS, ScatterPass, ValuePass, reads_in_place
 from lfbench.ops.masked_blur import (
     CentreMask,
     CopyPlacement,
@@ -62,11 +62,11 @@ def dispblur(shifted: ShiftedViews, bins: list[Bin], settings: BlurSettings, vie
     if aligned and settings.backend == "drjit":
         one_pass = ScatterPass(shifted.views, view_pixels, "drjit")
     elif aligned and jit.enabled():
-        H, W = shifted.image_shape
-        if shifted.border == "reflect" and np.any(np.abs(shifted.shift) > (H, W)):  # beyond one mirror image
+        read = shifted.read()
+        if reads_in_place(read[2], shifted.image_shape, read[3]):
+            one_pass = ScatterPass.reading(read, view_pixels)  # the views read in place, no copies
+        else:  # a reflection beyond one mirror image: the shifted copies
             one_pass = ScatterPass(shifted.views, view_pixels)
-        else:
-            one_pass = ScatterPass.reading(shifted.read(), view_pixels)  # the views read in place, no copies
     sums = LayerSums()
     level_passes: dict = {}  # level > 0 -> ValuePass of its aligned bins (compiled)
     for b in bins:
