@@ -55,17 +55,21 @@ def test_seeds_give_valid_scenes_on_the_familys_grid_and_disparity_width(name, t
 @pytest.mark.render
 @pytest.mark.parametrize("name", ["layers:2", "clutter:2", "thin:2", "slanted:2", "narrow_mixed:2"])
 def test_a_render_shows_the_predicted_disparity_range(name, tmp_path):
-    """The sidecar predicts the range from the nearest and farthest surface drawn; the rendered ground truth
-    (3x3 at 48 px: disparities scale with the size) lies inside it and spans most of it."""
+    """The sidecar predicts the range from the nearest and farthest surface drawn, in px per view at ANY render
+    size (``fixed_disparity``: the baseline scales inversely with the size); the rendered ground truth at 48 px
+    (and at 32 px for one of them; 3x3 grids) lies inside it and spans most of it, where a scene without the flag would give
+    2/3 of the 48-px disparities at 32 px."""
     pytest.importorskip("mitsuba")
     from lfbench.render.grid import RenderOptions, render_lightfield
 
     scene = resolve_scene(name)
-    lf = render_lightfield(scene, views=3, size=48, options=RenderOptions(cache_dir=tmp_path, progress=False))
-    D = lf.disparity[1, 1] if lf.disparity.ndim == 4 else lf.disparity
-    lo, hi = (v * 48 / scene.params.size for v in scene.params.disparity_range)
-    assert lo - 0.01 <= float(D.min()) and float(D.max()) <= hi + 0.01
-    assert float(D.max() - D.min()) >= 0.5 * (hi - lo)
+    assert scene.params.fixed_disparity
+    lo, hi = scene.params.disparity_range
+    for size in (48, 32) if name == "layers:2" else (48,):
+        lf = render_lightfield(scene, views=3, size=size, options=RenderOptions(cache_dir=tmp_path, progress=False))
+        D = lf.disparity[1, 1] if lf.disparity.ndim == 4 else lf.disparity
+        assert lo - 0.02 <= float(D.min()) and float(D.max()) <= hi + 0.02, size
+        assert float(D.max() - D.min()) >= 0.5 * (hi - lo), size
 
 
 def test_family_names_resolve_anywhere_a_scene_name_does(tmp_path, monkeypatch):

@@ -86,19 +86,22 @@ def _reconstruction_psnr(lf, state, margin):
     return np.array(out)
 
 
-# Uniform layers over the disparity source's range at each lambda setting: the tuned
-# setting (TUNED_PARAMS) and the toolbox's lambdas.
-UNIFORM = {"tuned": dict(fdl.TUNED_PARAMS), "toolbox": dict(layer_source="disparity", lambdas=fdl.TOOLBOX_LAMBDAS)}
+# Uniform layers over the disparity source's range at each lambda setting: weak regularisation (0.01, 0.01),
+# lfbench's tuned setting until stop 16), the tuned setting (TUNED_PARAMS, since stop 16 (1, 1e-4): chosen by
+# `lfbench tune fdl_lambdas` on the dev scenes) and the toolbox's lambdas.
+LOW_LAMBDAS = (0.01, 0.01)
+UNIFORM = {"low": dict(layer_source="disparity", lambdas=LOW_LAMBDAS), "tuned": dict(fdl.TUNED_PARAMS),
+           "toolbox": dict(layer_source="disparity", lambdas=fdl.TOOLBOX_LAMBDAS)}
 
 
 # ---------------------------------------------------------------- reconstruction
-@pytest.mark.parametrize("setting, worst, mean", [("tuned", 35.0, 37.0), ("toolbox", 32.0, 35.0)])
+@pytest.mark.parametrize("setting, worst, mean", [("low", 35.0, 37.0), ("tuned", 33.5, 36.5), ("toolbox", 32.0, 35.0)])
 def test_reconstructs_every_view_two_planes(setting, worst, mean):
     """Pinhole rendering at each view (Eq. 4 with rho_A = 0) gives that view back.
 
     Measured (5x5, 64 px, occluding disk at +0.5 over a background at -0.5,
-    20 uniform layers): worst / mean view 36.1 / 39.2 dB at the tuned lambdas
-    (0.01, 0.01) and 33.9 / 37.2 dB at the toolbox's (1, 0.1).  The shortfall is the occlusion
+    20 uniform layers): worst / mean view 36.1 / 39.2 dB at the low lambdas
+    (0.01, 0.01), 34.2 / 37.3 dB at the tuned (1, 1e-4) and 33.9 / 37.2 dB at the toolbox's (1, 0.1).  The shortfall is the occlusion
     edge, which the linear layer model cannot fit (at +-1 px/view: 30.4 / 33.0
     dB even at lambdas 1e-6); the toolbox itself gave 32 / 35 dB on a
     rendered scene at the same two settings.
@@ -165,12 +168,12 @@ def test_reconstruction_srgb_space():
 
 
 @pytest.mark.render
-@pytest.mark.parametrize("setting, worst", [("tuned", 35.0), ("toolbox", 32.0)])
+@pytest.mark.parametrize("setting, worst", [("low", 35.0), ("toolbox", 32.0)])
 def test_reconstructs_rendered_scene(setting, worst):
     """The built-in "planes" scene, 5x5 at 128 px (Mitsuba, cached after the first run).
 
-    Every view >= 35 dB with the tuned setting.  Measured (disparity -0.37 ..
-    0.29, 20 uniform layers): worst / mean view 36.3 / 37.9 dB at the tuned lambdas
+    Every view >= 35 dB with the low lambdas.  Measured (disparity -0.37 ..
+    0.29, 20 uniform layers): worst / mean view 36.3 / 37.9 dB at the low lambdas
     (0.01, 0.01), 33.0 / 35.5 dB at the toolbox's (1, 0.1) (the toolbox
     itself: 35 / 32 dB at the same two settings).
     """
@@ -186,17 +189,19 @@ def test_reconstructs_rendered_scene(setting, worst):
 def test_plane_at_focus_returns_centre_view():
     """A plane refocused at its own disparity is the centre view, whatever the aperture.
 
-    With the tuned setting (one layer for a one-disparity scene, lambdas (0.01,
-    0.01)) the interior error is 7.3e-5 (measured; bound 1e-3).
+    With uniform layers (one layer for a one-disparity scene) and lambdas (0.01,
+    0.01) the interior error is 7.3e-5 (measured; bound 1e-3); the tuned lam1 = 1 adds the 0.5 % gain loss of
+    test_plane_gain_is_the_l2_bias.
     """
     lf = plane_lightfield(5, 5, 64, 64, d=1.5)
     m = _margin(lf, [1.5])
     for radius in (0.5, 2.0):
-        img = lfbench.refocus(lf, "fdl_tuned", focus=1.5, aperture=radius, **fdl.TUNED_PARAMS)
+        img = lfbench.refocus(lf, "fdl_tuned", focus=1.5, aperture=radius, **UNIFORM["low"])
         assert np.abs(img - lf.centre)[m:-m, m:-m].max() < 1e-3
 
 
-@pytest.mark.parametrize("lambdas", [(0.01, 0.01), fdl.TOOLBOX_LAMBDAS], ids=["tuned", "toolbox"])
+@pytest.mark.parametrize("lambdas", [LOW_LAMBDAS, fdl.TUNED_PARAMS["lambdas"], fdl.TOOLBOX_LAMBDAS],
+                         ids=["low", "tuned", "toolbox"])
 def test_plane_gain_is_the_l2_bias(lambdas):
     """Why the tuned lambdas are not the toolbox's: with one layer, Eq. 2-3 reduce to
     L = A^H V / (N + lam1') with lam1' = 0.005 lam1 N (the lam2 term vanishes at

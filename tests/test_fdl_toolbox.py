@@ -47,7 +47,6 @@ def test_defaults_are_the_toolbox_demos():
     assert c.batch == 4096  # :93 freqBlockSz
     assert c.momentum == 0.3  # :280 gradD = ... + .3*gradD
     assert c.step == 0.2  # :343 stepD = .2/(EpsgradD + sqrt(gradN2))
-    assert fdl.TUNED_PARAMS == {"layer_source": "disparity", "lambdas": (0.01, 0.01)}  # GOLDEN_COMMIT's defaults
 
 
 def test_calibration_regulariser_by_hand():
@@ -70,9 +69,11 @@ def _golden_script():
 
 
 _GOLDEN_SCRIPT = _golden_script()
-#: fdl's images at GOLDEN_COMMIT, whose defaults are today's TUNED_PARAMS (made by tests/data/make_fdl_golden.py).
+#: fdl's images at GOLDEN_COMMIT, at its defaults GOLDEN_PARAMS (made by tests/data/make_fdl_golden.py).
 GOLDEN = Path(__file__).parent / "data" / "fdl_golden.npz"
 GOLDEN_COMMIT = _GOLDEN_SCRIPT.GOLDEN_COMMIT
+#: fdl_tuned's defaults at GOLDEN_COMMIT (TUNED_PARAMS until `lfbench tune fdl_lambdas` chose (1, 1e-4) on the dev scenes).
+GOLDEN_PARAMS = {"layer_source": "disparity", "lambdas": (0.01, 0.01)}
 GOLDEN_CASES = _GOLDEN_SCRIPT.GOLDEN_CASES
 _golden_lightfields = _GOLDEN_SCRIPT.golden_lightfields
 
@@ -95,7 +96,7 @@ def tuned_images():
     lfs = _golden_lightfields()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # FocusOutsideRangeWarning, DegenerateLayersWarning, as make_fdl_golden.py
-        return [lfbench.refocus(lfs[name], "fdl_tuned", **{**fdl.TUNED_PARAMS, **kw}) for name, kw in GOLDEN_CASES]
+        return [lfbench.refocus(lfs[name], "fdl_tuned", **{**GOLDEN_PARAMS, **kw}) for name, kw in GOLDEN_CASES]
 
 
 def test_tuned_preset_matches_the_fingerprints_of_the_golden_commit(tuned_images):
@@ -119,7 +120,7 @@ def test_tuned_preset_is_bit_identical_to_the_golden_commit(monkeypatch):
     lfs = _golden_lightfields()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        images = [lfbench.refocus(lfs[name], "fdl_tuned", **{**fdl.TUNED_PARAMS, **kw}) for name, kw in GOLDEN_CASES]
+        images = [lfbench.refocus(lfs[name], "fdl_tuned", **{**GOLDEN_PARAMS, **kw}) for name, kw in GOLDEN_CASES]
     for i, img in enumerate(images):
         assert img.dtype == golden[f"case{i}"].dtype and np.array_equal(golden[f"case{i}"], img), GOLDEN_CASES[i]
 

@@ -237,7 +237,7 @@ def test_stanford_names_grid_and_positions(tmp_path):
 
 
 def test_stanford_positions_out_of_order_are_refused(tmp_path):
-    lf = _plane(d=1.0, S=2, T=3, geometry=False)
+    _plane(d=1.0, S=2, T=3, geometry=False)
     folder = tmp_path / "s"
     folder.mkdir()
     xs = [0.0, 2.0, 1.0]  # column 2 sits between columns 0 and 1

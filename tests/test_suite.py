@@ -26,12 +26,12 @@ def test_shipped_suites_load():
     assert all(g.size and g.size <= 128 for g in ci.groups)
     hard = load_suite("hard")
     assert {g.focus for g in hard.groups} >= {"near", "far"}
-    assert [g.camera_blur for g in paper.groups] == [0.25, 0.25]  # the spectral matching rule (suites/paper.toml)
+    assert [g.camera_blur for g in paper.groups] == [0.0, 0.0]  # the spectral matching rule on the dev scenes (lfbench tune camera_blur)
     assert all(g.camera_blur == 0.0 for g in (*ci.groups, *hard.groups))
     sharp = load_suite("sharpness")
     assert [g.camera_blur for g in sharp.groups] == [0.0, 0.7, 1.5]
     assert {g.render_preset for g in sharp.groups} == {"hci"} and set(sharp.methods) == set(paper.methods)
-    assert all(g.scenes == paper.groups[0].scenes and g.alpha_s == (2, 4) for g in sharp.groups)
+    assert all(g.scenes == sharp.groups[0].scenes and g.alpha_s == (2, 4) for g in sharp.groups)
 
 
 def test_shipped_scene_names_exist():

@@ -22,7 +22,7 @@ import os
 import sys
 
 # Command modules, in the order their commands appear in --help.
-COMMAND_MODULES = ("scenes", "render", "doctor", "methods", "estimators", "metrics", "refocus", "export", "run", "report", "check", "stats", "bench")
+COMMAND_MODULES = ("scenes", "render", "doctor", "methods", "estimators", "metrics", "refocus", "export", "run", "report", "check", "stats", "bench", "tune")
 
 
 class UsageError(Exception):

@@ -32,7 +32,7 @@ def cmd_list(args) -> int:
         grid = f"{p.views}x{p.views}@{p.size}" if p else "bbox defaults"
         print(f"{name:<{width}}  {grid:<11}  {s.purpose}")
         print(f"{'':<{width}}  {'':<11}  {s.path}")
-    print(f"\nscene families (a suite or command names a scene FAMILY:SEED; `lfbench scenes show FAMILY:SEED`):")
+    print("\nscene families (a suite or command names a scene FAMILY:SEED; `lfbench scenes show FAMILY:SEED`):")
     for name, f in fams.items():
         lo, hi = f.disparity_width
         grid = f"{f.views}x{f.views}@{f.size}"

@@ -13,7 +13,7 @@ Example::
 """
 
 from lfbench.estimate import registry as _registry
-from lfbench.estimate.api import estimate_disparity, estimate_with_confidence
+from lfbench.estimate.api import estimate_disparity, estimate_with_confidence  # noqa: F401  (re-exported)
 from lfbench.estimate.registry import *  # noqa: F403 - the registry's public names (its __all__)
 
 __all__ = sorted([*_registry.__all__, "estimate_disparity", "estimate_with_confidence"])

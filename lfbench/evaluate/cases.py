@@ -109,7 +109,7 @@ def _record(suite: Suite, case: Case, prep: Prepared, lf: LightField, s: Setting
         "alpha_s": case.alpha_s, "disparity": case.disparity, "params": case.params, "focus": s.focus,
         "aperture": s.aperture, "focus_full": s.full_focus, "aperture_full": s.full_aperture,
         "focus_midpoint": prep.midpoint, "d_min": prep.d_range[0], "d_max": prep.d_range[1], "crop": prep.crop,
-        "d_range_source": prep.range_source,
+        "d_range_source": prep.range_source, "floors": dict(prep.floors or {}),
         "grid": "x".join(map(str, lf.grid_shape)), "size": "x".join(map(str, lf.image_shape)),
         "render_preset": g.render_preset if case.scene.kind != "lightfield" else "",
         "camera_blur": float(prep.lf.meta.get("camera_blur_px", math.nan)),  # a saved light field: what it was made with

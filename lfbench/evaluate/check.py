@@ -73,6 +73,17 @@ def _index(df, source: str) -> dict:
     return {_key(r, source): r for _, r in df.iterrows()}
 
 
+def _same_focus_key(a, b):
+    """The two tables with comparable ``focus`` keys: a table from before focus was in the key (no column, or
+    all NaN: one focal plane per case) is matched on the rest of the key, so both lose their focus values."""
+    def legacy(df):
+        return "focus" not in df.columns or df["focus"].isna().all()
+
+    if legacy(a) or legacy(b):
+        return a.assign(focus=float("nan")), b.assign(focus=float("nan"))
+    return a, b
+
+
 def _tolerance(flag: str, value) -> float:
     """A tolerance as a finite float >= 0, else a ValueError naming its command-line flag."""
     try:
@@ -135,6 +146,7 @@ def compare(results, baseline, *, psnr_tol: float = PSNR_TOL, ssim_tol: float = 
     """
     psnr_tol = _tolerance("--psnr-tol", psnr_tol)
     ssim_tol = _tolerance("--ssim-tol", ssim_tol)
+    results, baseline = _same_focus_key(results, baseline)
     for name, df in zip(sources, (results, baseline)):
         missing = [c for c in KEY + ["psnr", "ssim"] if c not in df.columns]
         if missing:
@@ -209,9 +221,10 @@ def _update(results, results_csv, baseline_csv: Path) -> str:
     refuse = f"refusing to replace baseline {baseline_csv}"
     if len(results) == 0:
         raise ValueError(f"results {results_csv} has no rows; {refuse} with an empty one")
-    cur = _index(results, f"results {results_csv}")
     if baseline_csv.exists():
-        old = {_key(r, f"baseline {baseline_csv}"): None for _, r in read_results(baseline_csv).iterrows()}
+        old_rows, matched = _same_focus_key(read_results(baseline_csv), results)
+        cur = _index(matched, f"results {results_csv}")
+        old = {_key(r, f"baseline {baseline_csv}"): None for _, r in old_rows.iterrows()}
         lacking = [k for k in old if k not in cur]
         if lacking:
             shown = "; ".join(_name(k) for k in lacking[:3]) + ("; ..." if len(lacking) > 3 else "")

@@ -29,7 +29,7 @@ from lfbench.evaluate.suite import Suite, preset_grid_views
 from lfbench.refocusing.registry import METHODS, Needs
 from lfbench.render.scene import resolve_scene
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2  # 2: records carry the references' noise floors; focus is in the results key
 ESTIMATED = "estimated"  # the disparity source that runs the suite's estimator (lfbench.evaluate.estimates)
 RUNNER_MODULE = "lfbench.evaluate.runner"  # the protocol code every case runs through (its import closure)
 RENDERER_MODULE = "lfbench.render.grid"

@@ -27,11 +27,11 @@ import numpy as np
 
 from lfbench.core.atomic import atomic_file
 
-COLUMNS = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference", "psnr", "ssim", "seconds"]
+COLUMNS = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference", "focus", "psnr", "ssim", "seconds"]
 EXTRA_COLUMNS = [
     "status", "error", "warnings", "seconds_spread", "prepare_seconds", "render_seconds", "repeats", "params",
-    "focus", "aperture", "focus_full", "aperture_full", "focus_midpoint", "crop", "grid", "size",
-    "render_preset", "camera_blur", "d_min", "d_max", "d_range_source", "estimator", "estimate_seconds", "est_mse100", "est_badpix_007",
+    "aperture", "focus_full", "aperture_full", "focus_midpoint", "crop", "grid", "size",
+    "render_preset", "camera_blur", "floor_db", "d_min", "d_max", "d_range_source", "estimator", "estimate_seconds", "est_mse100", "est_badpix_007",
     "est_badpix_003", "est_badpix_001", "scene_key", "case_key", "lfbench_version", "commit", "machine", "threads",
 ]
 LONG_COLUMNS = ["metric", "value", "pixels"]
@@ -40,20 +40,39 @@ LEGACY_METRICS = ("psnr", "ssim", "max_error")
 PIXELS = "_pixels"
 
 
-KEY = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference"]
-"""What identifies a row: two rows with the same key are the same measurement twice."""
+KEY = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "reference", "focus"]
+"""What identifies a row: two rows with the same key are the same measurement twice.  ``focus`` is d_F (px per
+view step of the grid the method saw): a suite may score a scene at several focal planes (``focus = "near"``,
+``"middle"``, ``"far"`` groups).  A file written before it had the column is read with focus NaN, one plane."""
+
+
+def row_key(df) -> list[str]:
+    """:data:`KEY`, less ``focus`` for a frame without that column (written before it was in the key)."""
+    return [c for c in KEY if c != "focus" or c in df.columns]
+
+
+def with_focus(df):
+    """``df``, with a ``focus`` column of NaN (one focal plane per case) inserted after ``reference`` when it has
+    none: a frame written before focus was part of :data:`KEY`."""
+    if "focus" in df.columns:
+        return df
+    df = df.copy()
+    at = list(df.columns).index("reference") + 1 if "reference" in df.columns else len(df.columns)
+    df.insert(at, "focus", np.nan)
+    return df
 
 
 def check_unique(df, what) -> None:
     """Refuse rows that repeat a key (a CSV holding two copies of a case would be averaged or picked silently)."""
-    missing = [c for c in KEY if c not in df.columns]
+    key_columns = row_key(df)
+    missing = [c for c in key_columns if c not in df.columns]
     if missing:
         raise ValueError(f"{what}: lacks the columns {missing}")
-    dup = df[df.duplicated(KEY, keep=False)]
+    dup = df[df.duplicated(key_columns, keep=False)]
     if len(dup):
-        groups = dup.groupby(KEY, sort=False).size()
+        groups = dup.groupby(key_columns, sort=False, dropna=False).size()
         key, n = groups.index[0], int(groups.iloc[0])
-        name = " ".join(f"{k}={v}" for k, v in zip(KEY, key))
+        name = " ".join(f"{k}={v}" for k, v in zip(key_columns, key))
         more = f" (and {len(groups) - 1} more repeated keys)" if len(groups) > 1 else ""
         count = "two" if n == 2 else str(n)
         raise ValueError(f"{what} has {count} rows for {name}{more}; each case must appear once")
@@ -68,7 +87,8 @@ def rows_from_record(rec: dict, references) -> list[dict]:
     extra["case_key"] = rec.get("key")
     rows = []
     for ref in references:
-        row = {**base, **extra, "reference": ref, "psnr": math.nan, "ssim": math.nan}
+        row = {**base, **extra, "reference": ref, "psnr": math.nan, "ssim": math.nan,
+               "floor_db": (rec.get("floors") or {}).get(ref, math.nan)}
         row.setdefault("seconds", math.nan)
         if rec.get("status") == "ok":
             s = rec.get("scores", {}).get(ref, {"status": "skipped", "error": f"reference {ref!r} was not scored"})
@@ -115,6 +135,7 @@ def to_long(df):
     import pandas as pd
 
     names = metric_columns(df)
+    df = with_focus(df)
     keep = [c for c in df.columns if c not in names and not c.endswith(PIXELS)]
     parts = []
     for name in names:
@@ -135,6 +156,7 @@ def to_long(df):
 
 def to_wide(long):
     """The wide view of a long frame: one row per case and reference, a column per metric (and its pixels)."""
+    long = with_focus(long)
     missing = [c for c in KEY + LONG_COLUMNS if c not in long.columns]
     if missing:
         raise ValueError(f"long-form results lack the columns {missing}")
@@ -153,6 +175,36 @@ def to_wide(long):
     for name in names:
         wide[name + PIXELS] = pixels[name].reindex(wide.index)
     return wide_frame(wide.reset_index().to_dict("records"))
+
+
+#: A PSNR within this many dB of its reference's noise floor (``floor_db``) is saturated: it measures the
+#: reference's Monte-Carlo noise more than the method, so tables mark it and claims leave it out.
+SATURATION_DB = 3.0
+
+
+def saturated(df):
+    """Boolean Series over the rows of a wide frame: PSNR at or above ``floor_db - SATURATION_DB`` (False where
+    either is unknown, as in files written before ``floor_db``)."""
+    import pandas as pd
+
+    if "floor_db" not in df.columns or "psnr" not in df.columns:
+        return pd.Series(False, index=df.index)
+    floor = pd.to_numeric(df["floor_db"], errors="coerce")
+    psnr = pd.to_numeric(df["psnr"], errors="coerce")
+    return (psnr >= floor - SATURATION_DB) & floor.notna()
+
+
+def floor_summary(df) -> str | None:
+    """'median X dB (a-b)' of the references' noise floors of a frame's rows, None when unknown."""
+    import pandas as pd
+
+    if "floor_db" not in df.columns:
+        return None
+    f = pd.to_numeric(df.drop_duplicates(["scene", "reference"] + (["focus"] if "focus" in df.columns else []))
+                      ["floor_db"], errors="coerce").dropna()
+    if not len(f):
+        return None
+    return f"median {f.median():.1f} dB ({f.min():.1f}-{f.max():.1f})"
 
 
 def camera_blurs(df) -> list[float]:
@@ -184,6 +236,7 @@ def read_results(path: str | Path):
         df = pd.read_csv(path, keep_default_na=True)
     except Exception as e:
         raise ValueError(f"{path}: cannot read as CSV: {e}") from None
+    df = with_focus(df)
     if "metric" in df.columns:
         missing = [c for c in KEY + LONG_COLUMNS if c not in df.columns]
         if missing:

@@ -106,6 +106,7 @@ def run_suite(suite: Suite | str, *, out: str | Path, options: RunOptions | None
     write_results(df, folder.results)
     write_json(folder.run_info, {
         "suite": suite.name, "suite_path": portable_path(suite.path), "full": opts.full, "repeats": reps,
+        "split": {"this": suite.split, "scenes": suite.scene_names(), "dev_suite": suite.dev_suite},
         "cases": len(cases), "computed": len(todo),
         "scheduler": opts.scheduler or (f"local cluster of {opts.workers} workers" if opts.workers else "in-process"),
         "wall_seconds": time.perf_counter() - t_start, **machine.record()})

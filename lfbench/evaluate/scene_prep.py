@@ -50,6 +50,7 @@ class Prepared:
     cache_dir: str | Path | None = None  # the render cache, where estimates are cached too
     range_source: str = "gt"  # where d_min, d_max (so d_F and the crop) came from: "gt" or "estimated:<estimator>"
     regions: dict | None = None  # lfbench.core.regions of the centre's ground truth at (d_F, rho_A)
+    floors: dict | None = None  # reference name -> its noise floor, dB (reference_floor)
 
     @property
     def focus(self) -> float:
@@ -139,8 +140,36 @@ def prepare_scene(suite: Suite, gi: int, lf: LightField, *, folder: RunFolder, s
 
         masks = regions(lf.centre_disparity, focus=focus, aperture=rho)
         save_regions(folder.region_labels(skey), masks)
+    floors = {name: reference_floor(name, lf, setting) for name in suite.references}
     return Prepared(lf, setting, 0.5 * (d_min + d_max), (d_min, d_max), crop, refs, folder, scene_key=skey,
-                    cache_dir=cache_dir, range_source=range_source, regions=masks)
+                    cache_dir=cache_dir, range_source=range_source, regions=masks, floors=floors)
+
+
+def reference_floor(name: str, lf: LightField, setting: Setting) -> float:
+    """The Monte-Carlo noise floor of a reference, dB (NaN when the light field does not say: a saved or real one).
+
+    ``thin_lens``: the renderer's two-seed PSNR of that reference image (linear RGB, data range 1; its
+    ``noise_psnr``).  ``dense_sas``: the views' two-seed PSNR plus ``10 log10 n`` for the ``n`` views inside
+    the aperture disk, whose independent noise the sum averages (each view has its own seed).  A score
+    within :data:`lfbench.report.scores.SATURATION_DB` of it measures the reference's noise, not the
+    method (reported as saturated, left out of claims).
+    """
+    focus, rho = setting.full_focus, setting.full_aperture
+    if name == "thin_lens":
+        r = lf.reference(focus, rho)
+        v = r.meta.get("noise_psnr") if r is not None else None
+    else:
+        v = lf.meta.get("noise_psnr_views")
+        if v is not None:
+            S, T = lf.grid_shape
+            cs, ct = (S - 1) / 2, (T - 1) / 2
+            n = sum(1 for i in range(S) for j in range(T) if (i - cs) ** 2 + (j - ct) ** 2 <= rho * rho + 1e-9)
+            v = float(v) + 10 * math.log10(max(n, 1))
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return math.nan
+    return v if math.isfinite(v) else math.nan
 
 
 def _reference(name: str, lf: LightField, setting: Setting, folder: RunFolder, skey: str):

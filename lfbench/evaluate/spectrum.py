@@ -15,11 +15,15 @@ adds sigma^2 to ``s2`` (tested; the fit recovers it within ~0.1 px^2 up
 to about 1 px, beyond which the remaining power is below the renders'
 noise floor).
 
-:func:`matching_blur` is the rule the ``paper`` suite's camera blur comes
-from: the Gaussian that brings the median ``s2`` of our sharp renders' centre
-views up to the median ``s2`` of real photographs (:data:`PHOTOS`: the
-offline ``skimage.data`` photographs and the Middlebury stereo pair, whose
-camera is a real one):  ``sigma = sqrt(max(0, median s2_photos - median s2_ours))``.
+:func:`matching_blur` is the rule the suites' camera blur comes from: the
+Gaussian that brings the median ``s2`` of our sharp renders' centre views up
+to the median ``s2`` of real photographs (:data:`PHOTOS`: the offline
+``skimage.data`` photographs and the Middlebury stereo pair, whose camera is
+a real one):  ``sigma = sqrt(max(0, median s2_photos - median s2_ours))``.
+``lfbench tune camera_blur`` applies it to the dev scenes (the ``dev`` suite,
+never a test scene; :mod:`lfbench.evaluate.tuning`) rendered sharp at their
+group's size, rounded to 0.05 px, and says whether it still gives the
+committed value.
 """
 
 from __future__ import annotations

@@ -32,6 +32,10 @@ or a path to a ``.toml`` file.  Layout::
     [params.spatio_angular]           # optional parameters per method
     levels = 4
 
+    split = "test"                    # "test" (default): scored, never read by tuning; "dev": the scenes
+                                      # `lfbench tune` chooses constants on (no scene in both)
+    dev_suite = "dev"                 # optional: the dev suite its tuned constants were chosen on
+
     [fractional_focus]                # optional: what dense_sas loses at a fractional d_F
     group = 0
     scene = "builtin_name"
@@ -50,10 +54,11 @@ from importlib import resources
 from pathlib import Path
 
 REFERENCES = ("dense_sas", "thin_lens")
+SPLITS = ("test", "dev")
 FOCUS_MODES = ("middle", "near", "far")
 
 _TOP_KEYS = {"name", "description", "methods", "disparity", "references", "repeats", "warmup", "crop", "estimator", "gt_only",
-             "slow_seconds", "groups", "params", "fractional_focus"}
+             "slow_seconds", "groups", "params", "fractional_focus", "split", "dev_suite"}
 _GROUP_KEYS = {"preset", "render_preset", "full_preset", "views", "size", "alpha_s", "focus", "scenes", "skip_methods",
                "camera_blur"}
 
@@ -111,6 +116,12 @@ class Suite:
     estimator_params: dict = field(default_factory=dict)
     gt_only: tuple[str, ...] = ()  # methods run with the ground-truth source only (a "- GT" variant of another row)
     fractional_focus: FractionalFocus | None = None
+    split: str = "test"  # "test": scored; "dev": what tuning reads (lfbench.evaluate.tuning)
+    dev_suite: str | None = None  # the dev suite its tuned constants come from
+
+    def scene_names(self) -> list[str]:
+        """Every scene name of the suite's groups, each once, in order."""
+        return list(dict.fromkeys(s.name for g in self.groups for s in g.scenes))
 
     def n_scenes(self) -> int:
         return sum(len(g.scenes) for g in self.groups)
@@ -218,9 +229,15 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
     seen = set()
     for g in groups:
         for s in g.scenes:
-            if (g.preset, s.name) in seen:
-                raise err("groups", f"scene {s.name!r} appears twice in preset {g.preset!r}")
-            seen.add((g.preset, s.name))
+            if (g.preset, g.focus, s.name) in seen:
+                raise err("groups", f"scene {s.name!r} appears twice in preset {g.preset!r} at focus {g.focus!r}")
+            seen.add((g.preset, g.focus, s.name))
+    split = doc.get("split", "test")
+    if split not in SPLITS:
+        raise err("split", f"expected one of {', '.join(SPLITS)}, got {split!r}")
+    dev_suite = doc.get("dev_suite")
+    if dev_suite is not None and (not isinstance(dev_suite, str) or not dev_suite):
+        raise err("dev_suite", f"expected a suite name, got {dev_suite!r}")
 
     for gi, g in enumerate(groups):
         for m in g.skip_methods:
@@ -262,7 +279,7 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
         name=name, path=path, description=str(doc.get("description", "")), methods=methods,
         disparity=disparity, references=references, repeats=repeats, warmup=warmup, crop=crop,
         slow_seconds=float(slow), groups=tuple(groups), params=params, fractional_focus=fractional,
-        estimator=estimator, estimator_params=estimator_params, gt_only=gt_only,
+        estimator=estimator, estimator_params=estimator_params, gt_only=gt_only, split=split, dev_suite=dev_suite,
     )
 
 

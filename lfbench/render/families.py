@@ -50,7 +50,7 @@ class Family:
     kind: str
     views: int
     size: int
-    disparity_width: tuple[float, float]  # d_max - d_min, px per view step at (views, size)
+    disparity_width: tuple[float, float]  # d_max - d_min, px per view step at (views, any render size: fixed_disparity)
     count: tuple[int, int]  # objects in front of the background
     depth: tuple[float, float]  # Z of the objects, scene units
     background: tuple[float, float]  # Z of the background
@@ -334,7 +334,8 @@ def generate(family: Family, seed: int) -> Generated:
             f"[lightfield]\npurpose = {json.dumps(f'{family.purpose} (family {family.name}, seed {int(seed)})')}\n"
             f"views = {family.views}\nsize = {family.size}\nbaseline = {_f(baseline)}\n"
             f"focus_distance = {_f(z_f)}\nfov = {_f(family.fov)}\norigin = [0.0, 0.0, 0.0]\n"
-            f"disparity_range = [{_f(d_lo)}, {_f(d_hi)}]\n\n"
+            f"disparity_range = [{_f(d_lo)}, {_f(d_hi)}]\n"
+            f"fixed_disparity = true  # these px-per-view disparities hold at every render size\n\n"
             f"[generated]\nfamily = {json.dumps(family.name)}\nseed = {int(seed)}\n"
             f"# [kind, nearest depth, farthest depth] of every surface drawn, the background last\n"
             f"layers = [{kinds}]\n")

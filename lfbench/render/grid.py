@@ -139,7 +139,7 @@ def _plan(scene, views, size, preset, focus, references, camera_blur, quality) -
     check_fits(views, size, references=len(refs))
     if scene.params is not None and focus != "middle":
         zf = scene.params.focus_distance if focus is None else focus
-        check_focal_plane(focus, zf, GridGeometry(scene.params.baseline, scene.params.focal_px(size), zf), size)
+        check_focal_plane(focus, zf, GridGeometry(scene.params.baseline_at(size), scene.params.focal_px(size), zf), size)
     return _Plan(scene, views, size, focus, tuple(refs), quality, check_camera_blur(camera_blur))
 
 
@@ -257,5 +257,5 @@ def _grid_renderer(scene: Scene, texdir: Path, plan: _Plan) -> GridRenderer:
         zf = 2.0 / (1.0 / float(z[hit].min()) + 1.0 / float(z[hit].max()))  # mid disparity, Eq. 2
     else:
         zf = focus
-    check_focal_plane(focus, zf, GridGeometry(params.baseline, params.focal_px(size), zf), size)
+    check_focal_plane(focus, zf, GridGeometry(params.baseline_at(size), params.focal_px(size), zf), size)
     return GridRenderer(mi, base, params, size, zf, views, scene.name)

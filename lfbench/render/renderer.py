@@ -62,7 +62,7 @@ class GridRenderer:
         self.size = size
         self.views = views
         self.f_px = params.focal_px(size)
-        self.b = params.baseline
+        self.b = params.baseline_at(size)
         self.zf = focus_distance
         self.origin = np.asarray(params.origin, dtype=np.float64)
         self.c = centre_index(views, views)

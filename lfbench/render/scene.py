@@ -64,6 +64,10 @@ class LightFieldParams:
 
     Disparities in ``disparity_range`` are in px per view step at the
     default ``views`` x ``views`` grid and ``size`` (they scale with size).
+    With ``fixed_disparity`` (the scene families') they hold at every render
+    size instead: the baseline is ``baseline * size / render size``
+    (:meth:`baseline_at`), so a smaller render keeps the px-per-view range of
+    the data set it stands in for.
     """
 
     views: int = DEFAULT_VIEWS
@@ -74,6 +78,7 @@ class LightFieldParams:
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0)  # centre camera position
     disparity_range: tuple[float, float] | None = None  # expected (d_min, d_max), informational
     purpose: str = ""
+    fixed_disparity: bool = False  # True: the px-per-view disparities hold at any render size (baseline_at)
     source: str = "sidecar"  # "sidecar" | "bounding box"
 
     def __post_init__(self):
@@ -89,10 +94,17 @@ class LightFieldParams:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+        if not isinstance(self.fixed_disparity, bool):
+            raise ValueError(f"fixed_disparity must be true or false, got {self.fixed_disparity!r}")
         if not (0 < self.fov < 180):
             raise ValueError(f"fov must be in (0, 180) degrees, got {self.fov!r}")
         if len(self.origin) != 3 or not all(math.isfinite(float(v)) for v in self.origin):
             raise ValueError(f"origin must be three finite numbers, got {self.origin!r}")
+
+    def baseline_at(self, size: int) -> float:
+        """The camera spacing of a render at ``size`` px: ``baseline``, scaled by ``self.size / size`` when
+        the disparities are fixed in px per view (``fixed_disparity``)."""
+        return self.baseline * self.size / size if self.fixed_disparity else self.baseline
 
     def focal_px(self, size: int | None = None) -> float:
         """f_px = (W / 2) / tan(fov / 2)."""
@@ -126,7 +138,10 @@ class LightFieldParams:
             raise ValueError(f"scene sidecar {path}: {e}") from None
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        if not self.fixed_disparity:  # absent when off: the render cache keys of scenes without it stay as they were
+            del d["fixed_disparity"]
+        return d
 
 
 def default_params(bbox_min, bbox_max, *, views: int = DEFAULT_VIEWS, size: int = DEFAULT_SIZE,

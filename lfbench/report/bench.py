@@ -231,7 +231,7 @@ def write_estimator_bench(rows: list[dict], path: Path) -> Path:
 def write_scaling(df, out: str | Path) -> list[Path]:
     """``scaling.csv``, ``scaling.md`` (fitted exponents) and ``scaling.png`` (time against each axis, log-log)."""
     from lfbench.evaluate.bench import fit_exponent
-    from lfbench.report.plots import pyplot, save_figure
+    from lfbench.report.figures import pyplot, save_figure
 
     out = Path(out)
     write_csv(df, out / "scaling.csv")

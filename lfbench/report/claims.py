@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from lfbench.core.atomic import atomic_file
-from lfbench.evaluate.results import camera_blurs
+from lfbench.evaluate.results import SATURATION_DB, camera_blurs, saturated
 from lfbench.report.published import capped_psnr
 from lfbench.report.stats import MARGIN, PSNR_MARGIN_DB, StatsOptions, holm, mean_interval, verdict, wilcoxon_p
 
@@ -149,13 +149,18 @@ class _Scores:
 
     def __init__(self, df, value: str):
         ok = df[(df["status"].fillna("ok") == "ok") & df[value].notna()]
+        if value == "psnr":  # within SATURATION_DB of the reference's noise floor: not a method's score
+            ok = ok[~saturated(ok)]
         self.by: dict[tuple, dict[str, float]] = {}
         for (p, a, r, m), g in ok.groupby(["preset", "alpha_s", "reference", "method"]):
             srcs = list(g["disparity"].unique())
             src = next((s for s in SOURCES if s in srcs), srcs[0])
             g = g[g["disparity"] == src]
-            vals = capped_psnr(g[value]) if value == "psnr" else g[value]
-            self.by[(p, int(a), r, m)] = {str(s): float(v) for s, v in zip(g["scene"], vals)}
+            vals = np.asarray(capped_psnr(g[value]) if value == "psnr" else g[value], dtype=float)
+            per: dict[str, list[float]] = {}
+            for sc, v in zip(g["scene"], vals):  # a scene at several focal planes: their mean (the scene is the unit)
+                per.setdefault(str(sc), []).append(float(v))
+            self.by[(p, int(a), r, m)] = {sc: float(np.mean(v)) for sc, v in per.items()}
 
     def methods(self, p, a, r) -> list[str]:
         return sorted(m for (pp, aa, rr, m) in self.by if (pp, aa, rr) == (p, a, r))
@@ -277,7 +282,10 @@ def render_claims(claims: list[Claim], blurs: list[float] | None = None) -> str:
              "a claim of several comparisons passes when all pass and fails when any fails, its Wilcoxon p-values "
              "Holm-adjusted (`lfbench stats` has every pair). `on means` is the margin applied to the mean "
              "difference alone, what a table of means would say; the paper's own Tables 1-3 pass every claim on "
-             "their means (one number per method: no interval).", ""]
+             "their means (one number per method: no interval). A PSNR within "
+             f"{SATURATION_DB:g} dB of its reference's noise floor (the renderer's two-seed PSNR, `floor_db`) is "
+             "saturated - it measures the reference's Monte-Carlo noise, not the method - and is left out: a scene "
+             "drops out of a comparison where any of its methods saturates.", ""]
     if blurs:
         lines += [f"Scenes rendered with a camera blur of {', '.join(f'{b:g}' for b in blurs)} px (Gaussian MTF, "
                   "`lfbench.render.camera`; the `camera_blur` column). How the claims change with the blur: "

@@ -11,29 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from lfbench.core.atomic import atomic_file
+from lfbench.report.figures import pyplot, save_figure  # noqa: F401  (re-exported)
 from lfbench.evaluate.runfolder import RunFolder
 from lfbench.report.published import METHOD_ORDER, capped_psnr
 from lfbench.report.tables import row_label
 
 MARKERS = "osD^vP*Xhp<>"
-
-
-def pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def save_figure(fig, path: Path, dpi: int = 110) -> Path:
-    path = Path(path)
-    with atomic_file(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=dpi, bbox_inches="tight")
-    pyplot().close(fig)
-    return path
 
 
 def _pareto(points):

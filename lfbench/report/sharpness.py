@@ -146,7 +146,7 @@ def _label(df, m: str) -> str:
 
 
 def _plot(df, figs, blurs, path: Path) -> Path:
-    from lfbench.report.plots import pyplot, save_figure
+    from lfbench.report.figures import pyplot, save_figure
 
     plt = pyplot()
     every = _ordered({m for *_, methods in figs for m in methods})

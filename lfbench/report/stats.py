@@ -59,7 +59,7 @@ from pathlib import Path
 import numpy as np
 
 from lfbench.core.atomic import atomic_file
-from lfbench.evaluate.results import read_results, to_long, write_csv
+from lfbench.evaluate.results import SATURATION_DB, read_results, to_long, write_csv
 from lfbench.report.published import DISPARITY_SUFFIX, METHOD_ORDER, PAPER_NAMES, PSNR_CAP_DB, PUBLISHED
 
 SEED = 20210601
@@ -156,8 +156,16 @@ def validate_scores(df, what: str):
         row = ok[dup].iloc[0]
         name = " ".join(f"{k}={row[k]}" for k in key)
         raise ValueError(f"{what}: two rows for {name}; each scene, focus plane and metric must appear once")
+    n_saturated = 0
+    if "floor_db" in ok.columns:  # a PSNR within SATURATION_DB of its reference's noise floor is left out
+        floor = pd.to_numeric(ok["floor_db"], errors="coerce")
+        sat = (ok["metric"] == "psnr") & floor.notna() & (ok["value"] >= floor - SATURATION_DB)
+        n_saturated = int(sat.sum())
+        ok = ok[~sat]
     ok.loc[ok["metric"].str.startswith("psnr"), "value"] = ok["value"].replace(np.inf, PSNR_CAP_DB)
-    return ok[key + ["value"]].reset_index(drop=True)
+    out = ok[key + ["value"]].reset_index(drop=True)
+    out.attrs["saturated"] = n_saturated
+    return out
 
 
 def scene_means(scores):
@@ -429,6 +437,10 @@ def render_stats(table, ranks, options: StatsOptions = StatsOptions()) -> str:
              f"- **Verdict** of \"method better than rival by at least m\": PASS if ci_low > m, FAIL if ci_high < 0 "
              f"(the rival is better), else INCONCLUSIVE. m = {PSNR_MARGIN_DB:.2f} dB for PSNR (the claims' 5 % MSE "
              "margin), the `lfbench check` tolerance for other metrics (SSIM, FLIP 0.002), 0 without one.", ""]
+    if table.attrs.get("saturated"):
+        lines += [f"Left out: {table.attrs['saturated']} PSNR rows within {SATURATION_DB:g} dB of their reference's "
+                  "noise floor (`floor_db`, the renderer's two-seed PSNR): saturated, they measure the reference's "
+                  "Monte-Carlo noise rather than the method.", ""]
     unknown = table.attrs.get("unknown_metrics") or []
     if unknown:
         lines += [f"Left out (not registered here, direction unknown): {', '.join(unknown)}.", ""]
@@ -476,11 +488,17 @@ def _ranking_lines(ranks) -> list[str]:
 def write_stats(scores, out: str | Path, options: StatsOptions = StatsOptions()) -> list[Path]:
     """Write ``stats.csv`` and ``stats.md`` of :func:`read_scores` rows into the folder `out`; their paths."""
     out = Path(out)
+    from lfbench.report.paired_plot import write_paired_plot
+
     means = scene_means(scores)
     table = paired_comparisons(means, options)
+    table.attrs["saturated"] = scores.attrs.get("saturated", 0)
     ranks = ranking_table(means, options)
-    csv, md = out / "stats.csv", out / "stats.md"
+    csv, md, png = out / "stats.csv", out / "stats.md", out / "paired.png"
     write_csv(table, csv)
     with atomic_file(md, "w", encoding="utf-8") as f:
         f.write(render_stats(table, ranks, options))
-    return [csv, md]
+    paths = [csv, md]
+    if write_paired_plot(table, png):
+        paths.append(png)
+    return paths

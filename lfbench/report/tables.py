@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from lfbench.core.atomic import atomic_file
+from lfbench.evaluate.results import SATURATION_DB, floor_summary, saturated
 from lfbench.report.published import (  # noqa: F401  (re-exported for the report modules)
     DISPARITY_SUFFIX,
     METHOD_ORDER,
@@ -57,10 +58,12 @@ def score_table(df, preset: str, reference: str) -> dict:
             c = sub[(sub["method"] == m) & (sub["disparity"] == d) & (sub["alpha_s"] == a)]
             ok = c[_ok(c) & c["psnr"].notna()]
             if len(ok):
-                psnr = np.asarray(capped_psnr(ok["psnr"]), dtype=float)
+                ok = ok.assign(psnr=np.asarray(capped_psnr(ok["psnr"]), dtype=float), saturated=saturated(ok))
+                per = ok.groupby("scene").agg(psnr=("psnr", "mean"), ssim=("ssim", "mean"), sat=("saturated", "any"))
+                psnr = per["psnr"].to_numpy(dtype=float)  # a scene at several focal planes: their mean, one unit
                 low, high, _, _ = mean_interval(psnr, TABLE_STATS)  # NaN under 3 scenes
-                cells[a] = {"psnr": float(psnr.mean()), "ssim": float(ok["ssim"].mean()), "psnr_hw": (high - low) / 2,
-                            "n": int(ok["scene"].nunique()), "N": n_scenes, "state": "ok"}
+                cells[a] = {"psnr": float(psnr.mean()), "ssim": float(per["ssim"].mean()), "psnr_hw": (high - low) / 2,
+                            "n": len(per), "N": n_scenes, "state": "ok", "saturated": int(per["sat"].sum())}
             elif len(c) and (c["status"] == "failed").any():
                 cells[a] = {"state": "failed"}
             else:
@@ -118,6 +121,8 @@ def _marked(table, fmt_psnr, fmt_ssim, bold, italic, pm=" ± "):
             cell = " / ".join(parts)
             if c["n"] < c["N"]:
                 cell += f" ({c['n']}/{c['N']})"
+            if c.get("saturated"):
+                cell += f" [sat {c['saturated']}]"
             row.append(cell)
         out.append(row)
     return out
@@ -272,7 +277,11 @@ def write_tables(df, out: str | Path) -> list[Path]:
             header = ["Method"] + [f"alpha_s = {a}" for a in t["alphas"]]
             md += [f"## {title}", ""]
             md += _md_table(header, _marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}", lambda s: f"**{s}**", lambda s: f"*{s}*"))
-            md.append("")
+            floor = floor_summary(df[(df["preset"] == preset) & (df["reference"] == reference)])
+            md += ["", (f"Noise floor of `{reference}` (two-seed PSNR, linear RGB): {floor}; [sat k] = k scenes within "
+                        f"{SATURATION_DB:g} dB of their floor (saturated: they measure the reference's noise; left "
+                        "out of claims)." if floor else f"Noise floor of `{reference}`: not recorded (a saved or real "
+                        "light field, or results from before lfbench recorded it)."), ""]
             tex_rows = _marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}", lambda s: rf"\textbf{{{s}}}", lambda s: rf"\textit{{{s}}}",
                                r" $\pm$ ")
             tex += _tex_table(title.replace("`", ""), ["Method"] + [f"$\\alpha_s = {a}$" for a in t["alphas"]],

@@ -77,7 +77,13 @@ parameter of the method.
 lfbench's tuned setting, :data:`TUNED_PARAMS` (the method ``fdl_tuned``)
 -----------------------------------------------------------------------
 ``layer_source="disparity"`` (20 layers uniform over the disparity source's
-range) and ``lambdas=(0.01, 0.01)``.  The lam1 term of Eq. 3 is a ridge that
+range) and ``lambdas=(1, 1e-4)`` ((0.01, 0.01) until stop 16, chosen on the
+hand-written test scenes).  The lambdas are chosen by
+``lfbench tune fdl_lambdas`` on the dev scenes (the ``dev`` suite, never a test
+scene; :mod:`lfbench.evaluate.tuning`): the best mean PSNR over
+{10, 1, 0.1, 0.01, 0.001} x {0.1, 0.01, 0.001, 0.0001} against the thin-lens reference
+(ground-truth disparity, the dev HCI group at alpha_s 2 and 4), the current
+value kept within 0.1 dB of the best.  The lam1 term of Eq. 3 is a ridge that
 shrinks every layer combination: for a single layer (and nearly so at low
 frequencies, where the layers' columns of A coincide) the gain is
 1 / (1 + 0.005 lam1), a 0.5 % loss at lam1 = 1 of the deviation from m (the
@@ -181,7 +187,7 @@ class FDL:
 
 
 @register_method("fdl_tuned", params=FDLTunedParams, needs="optional",
-                 summary="FDL with lfbench's tuned setting: lambdas (0.01, 0.01), layers over the disparity source's range")
+                 summary="FDL with lfbench's tuned setting: lambdas (1, 1e-4), layers over the disparity source's range")
 class FDLTuned(FDL):
     """The "FDL (tuned)" row: the same build and render, the layers spread over the request's disparity range
     (ground truth: "FDL (tuned) - GT"; an estimate: "FDL (tuned)"), with the regularisation lfbench chose."""

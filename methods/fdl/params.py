@@ -25,9 +25,10 @@ TOOLBOX_LAMBDAS = (1.0, 0.1)
 LAYER_SOURCES = ("views", "disparity")
 
 #: lfbench's tuned setting: uniform layers over the disparity source's range and lambdas
-#: (0.01, 0.01) (see the package docstring).
+#: (1, 1e-4) (see the package docstring; (0.01, 0.01) until stop 16), the lambdas chosen by ``lfbench tune fdl_lambdas``
+#: on the dev scenes (:mod:`lfbench.evaluate.tuning`).
 #: ``lfbench.refocus(lf, "fdl", ..., **TUNED_PARAMS)`` is the "FDL (tuned)" row.
-TUNED_PARAMS = MappingProxyType({"layer_source": "disparity", "lambdas": (0.01, 0.01)})
+TUNED_PARAMS = MappingProxyType({"layer_source": "disparity", "lambdas": (1.0, 1e-4)})
 
 
 class DegenerateLayersWarning(UserWarning):
@@ -138,7 +139,7 @@ class FDLParams:
 
 @dataclass(frozen=True)
 class FDLTunedParams(FDLParams):
-    """:class:`FDLParams` with lfbench's tuned defaults (:data:`TUNED_PARAMS`): lambdas (0.01, 0.01), layers
+    """:class:`FDLParams` with lfbench's tuned defaults (:data:`TUNED_PARAMS`): lambdas (1, 1e-4), layers
     uniform over the disparity source's range."""
 
     layer_source: str = TUNED_PARAMS["layer_source"]

@@ -9,7 +9,7 @@ d is processed at level
 
 where its disparity is ``(d - d_F) sigma^l`` and the kernels are
 ``h^{(d - d_F) sigma^l}`` (Eq. 10 at that level): every view's cell is at
-most ``max_cell_px`` px (default 5: the measured choice, see
+most ``max_cell_px`` px (default 3: `lfbench tune max_cell_px` on the dev scenes, see
 :class:`..params.SpatioAngularMSParams`), so the kernels stay a few taps
 whatever the defocus.
 The paper's ``l = log_sigma(d)`` is read as ``log_{1/sigma}|d - d_F|`` (its

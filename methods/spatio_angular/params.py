@@ -75,24 +75,27 @@ class SpatioAngularMSParams(SpatioAngularParams):
     Attributes
     ----------
     max_cell_px : float in (0.5, 64]
-        Largest per-view cell (kernel side) filtered at any level, px (default 5):
+        Largest per-view cell (kernel side) filtered at any level, px (default 3):
         bin d goes to the first level l with |d - d_F| 2^-l <= max_cell_px.  The
         rule is on the cell, not the CoC, so the kernels stay at most
         (max_cell_px + 2)^2 taps whatever the defocus and a refocus costs
-        O(views x pixels) plus what the levels add.  Why 5 and not the paper's
+        O(views x pixels) plus what the levels add.  Why 3 and not the paper's
         ~1: a level-l bin is blurred by the splat, the box and the linear
         upsampling on top of its CoC (compensated in variance, :mod:`.multiscale`,
         but not in shape: rims and depth edges soften over ~2^l px), and with the
         compiled kernels the time goes to the per-view passes (warp, labels,
-        gathers), not to the kernel size, so a coarser level buys little.  5 is
-        the smallest bound that keeps the loss to single scale within 1.5 dB on
-        the `paper` suite's rendered scenes (PSNR against dense SAS, HCI and
-        Stanford subsampled by 4, Stanford by 8); the multi-scale path pays off
-        where single scale is slow, at large cells (at 1024 px every |Delta|
-        doubles).
+        gathers), not to the kernel size, so a coarser level buys little.  The
+        bound is chosen by ``lfbench tune max_cell_px`` on the dev scenes (the
+        ``dev`` suite, never a test scene; :mod:`lfbench.evaluate.tuning`): the
+        smallest of 2, 3, 4, 5, 6, 8 px whose mean PSNR loss to single scale is
+        within 1.5 dB (against dense SAS, ground-truth disparity, the dev groups
+        subsampled by 4, Stanford's also by 8); the command prints whether it
+        still gives 3 (5 until stop 16, chosen on the hand-written test scenes).
+        The multi-scale path pays off where single scale is
+        slow, at large cells (at 1024 px every |Delta| doubles).
     """
 
-    max_cell_px: float = 5.0
+    max_cell_px: float = 3.0
 
     def __post_init__(self):
         super().__post_init__()
