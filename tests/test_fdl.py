@@ -87,7 +87,7 @@ def _reconstruction_psnr(lf, state, margin):
 
 
 # Uniform layers over the disparity source's range at each lambda setting: weak regularisation (0.01, 0.01),
-# lfbench's tuned setting until stop 16), the tuned setting (TUNED_PARAMS, since stop 16 (1, 1e-4): chosen by
+# lfbench's former tuned setting), the tuned setting (TUNED_PARAMS, (1, 1e-4): chosen by
 # `lfbench tune fdl_lambdas` on the dev scenes) and the toolbox's lambdas.
 LOW_LAMBDAS = (0.01, 0.01)
 UNIFORM = {"low": dict(layer_source="disparity", lambdas=LOW_LAMBDAS), "tuned": dict(fdl.TUNED_PARAMS),

@@ -192,3 +192,63 @@ def test_a_baseline_from_before_focus_is_matched_on_the_rest_of_the_key(tmp_path
     _, msg = check_files(tmp_path / "new.csv", tmp_path / "baseline.csv", update=True)
     assert "updated" in msg
     assert "focus" in pd.read_csv(tmp_path / "baseline.csv").columns
+
+
+def test_stats_leaves_saturated_psnr_out_and_says_so(tmp_path):
+    from lfbench.report.stats import StatsOptions, read_scores, write_stats
+
+    df = _claim_rows(12, 2.0, floor=33.0, seed=3)
+    write_results(df, tmp_path / "r.csv")
+    scores = read_scores(tmp_path / "r.csv")
+    n_sat = int(saturated(df).sum())
+    assert n_sat >= 3 and scores.attrs["saturated"] == n_sat
+    assert len(scores[scores["metric"] == "psnr"]) == len(df) - n_sat  # SSIM rows stay
+    paths = write_stats(scores, tmp_path / "out", StatsOptions(n_resamples=999))
+    md = (tmp_path / "out" / "stats.md").read_text()
+    assert f"Left out: {n_sat} PSNR rows within 3 dB" in md
+    assert not any(p.name == "paired.png" for p in paths)  # no spatio_angular rows: nothing to pair with
+    df["method"] = df["method"].replace("spatio_angular_paper", "spatio_angular")
+    write_results(df, tmp_path / "r2.csv")
+    paths = write_stats(read_scores(tmp_path / "r2.csv"), tmp_path / "out2", StatsOptions(n_resamples=999))
+    assert any(p.name == "paired.png" and p.stat().st_size > 10_000 for p in paths)
+
+
+def test_tables_print_kendalls_tau_beside_the_published_tables(tmp_path):
+    """The paper's own numbers as a run's rows: its ranking agrees with itself, tau = 1 under its table."""
+    from tests.test_claims import published_rows
+
+    df = pd.concat([published_rows(scene=f"s{k}") for k in range(3)], ignore_index=True)
+    write_tables(df, tmp_path)
+    md = (tmp_path / "tables.md").read_text()
+    line = next(x for x in md.splitlines() if x.startswith("Kendall's tau of this run's PSNR ranking"))
+    assert "dense_sas gt alpha_s=2 ours=paper: 1.00" in line
+
+
+def test_a_first_run_slowed_by_compilation_is_not_the_timing(monkeypatch):
+    """A case whose first run is slow only because numba compiled kernels in it is timed like a fast one
+    (warm-up, then the median of the repeats); a genuinely slow first run stays the only timed one."""
+    from lfbench.evaluate import cases
+    from lfbench.ops import jit
+    from lfbench.refocusing.request import Result
+
+    if jit.numba is None:
+        pytest.skip("numba is not installed")
+    calls = []
+
+    def fake_run(spec, lf, request, params):
+        first = not calls
+        calls.append(1)
+        if first and spec == "compiles":  # a kernel never compiled before, compiled inside the first call
+            jit.numba.njit(lambda x: x * 2.0)(1.0)
+        return Result(np.zeros(1), 2.0 if first or spec == "slow" else 0.01, 0.0, 0.0)
+
+    monkeypatch.setattr(cases, "run_method", fake_run)
+    timing = cases.Timing(repeats=3, warmup=1, slow_seconds=1.0)
+    _, times = cases._timed_runs("compiles", None, None, None, timing)
+    assert [t[0] for t in times] == [0.01, 0.01, 0.01]
+    calls.clear()
+    _, times = cases._timed_runs("slow", None, None, None, timing)
+    assert [t[0] for t in times] == [2.0]
+    with jit.compilations() as c:
+        pass
+    assert c.count == 0

@@ -15,6 +15,7 @@ NotImplementedError) is *skipped*.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import traceback
 import warnings
@@ -33,6 +34,7 @@ from lfbench.evaluate.runfolder import RunFolder
 from lfbench.evaluate.scene_prep import (Prepared, fractional_study, load_lightfield, prepare_scene, save_png,
                                          save_spectrum)
 from lfbench.evaluate.suite import Suite
+from lfbench.ops.jit import compilations
 from lfbench.refocusing.registry import METHODS
 from lfbench.refocusing.request import MethodError, make_request, run_method
 
@@ -209,7 +211,12 @@ def _save_estimate(path: Path, case: Case, est, lf: LightField) -> None:
 
 def _timed_runs(spec, lf: LightField, request, params, timing: Timing):
     """(image of the first run, [(seconds, prepare, render)] of the timed runs): warm-ups, then the median's samples."""
-    first = run_method(spec, lf, request, params)  # the first run is a warm-up and gives the image
+    with compilations() as compiling:
+        first = run_method(spec, lf, request, params)  # the first run is a warm-up and gives the image
+    if first.seconds > timing.slow_seconds and compiling.count:
+        # slow because numba compiled (or loaded) kernels in it: a one-time cost of the process, not the method's;
+        # the next run says whether the method itself is slow
+        first = dataclasses.replace(run_method(spec, lf, request, params), image=first.image)
     if first.seconds > timing.slow_seconds:  # a slow method: its own first run is the one timing (warm-up is noise there)
         return first.image, [(first.seconds, first.prepare_seconds, first.render_seconds)]
     for _ in range(max(timing.warmup, 1) - 1):

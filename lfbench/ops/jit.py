@@ -93,6 +93,29 @@ def compiled(fn=None, *, fastmath=False):
 _jit = compiled
 
 
+class compilations:
+    """``with compilations() as c: ...`` then ``c.count``: how many kernels numba compiled (or loaded from its
+    cache) inside the block - a first call's one-time cost, which a timing must not take for the method's."""
+
+    def __init__(self):
+        self.count = 0
+        self._recorder = None
+
+    def __enter__(self):
+        if numba is not None:
+            from numba.core import event
+
+            self._recorder = event.install_recorder("numba:compile")
+            self._buffer = self._recorder.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self._recorder is not None:
+            self._recorder.__exit__(*exc)
+            self.count = sum(1 for _, e in self._buffer.buffer if e.is_start)
+        return False
+
+
 # ------------------------------------------------------------------ forward warp of a disparity map
 # Holes (-inf) take the smaller of their nearest valid values on the line (along x, else along y), read
 # from the unfilled buffer, -inf where neither exists (lfbench.ops.forward_warp._fill_line).  Each value

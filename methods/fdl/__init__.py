@@ -77,7 +77,7 @@ parameter of the method.
 lfbench's tuned setting, :data:`TUNED_PARAMS` (the method ``fdl_tuned``)
 -----------------------------------------------------------------------
 ``layer_source="disparity"`` (20 layers uniform over the disparity source's
-range) and ``lambdas=(1, 1e-4)`` ((0.01, 0.01) until stop 16, chosen on the
+range) and ``lambdas=(1, 1e-4)`` ((0.01, 0.01) before, chosen on the
 hand-written test scenes).  The lambdas are chosen by
 ``lfbench tune fdl_lambdas`` on the dev scenes (the ``dev`` suite, never a test
 scene; :mod:`lfbench.evaluate.tuning`): the best mean PSNR over

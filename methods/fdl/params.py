@@ -25,7 +25,7 @@ TOOLBOX_LAMBDAS = (1.0, 0.1)
 LAYER_SOURCES = ("views", "disparity")
 
 #: lfbench's tuned setting: uniform layers over the disparity source's range and lambdas
-#: (1, 1e-4) (see the package docstring; (0.01, 0.01) until stop 16), the lambdas chosen by ``lfbench tune fdl_lambdas``
+#: (1, 1e-4) (see the package docstring; (0.01, 0.01) before, chosen on test scenes), the lambdas chosen by ``lfbench tune fdl_lambdas``
 #: on the dev scenes (:mod:`lfbench.evaluate.tuning`).
 #: ``lfbench.refocus(lf, "fdl", ..., **TUNED_PARAMS)`` is the "FDL (tuned)" row.
 TUNED_PARAMS = MappingProxyType({"layer_source": "disparity", "lambdas": (1.0, 1e-4)})

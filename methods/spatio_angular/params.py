@@ -90,7 +90,7 @@ class SpatioAngularMSParams(SpatioAngularParams):
         smallest of 2, 3, 4, 5, 6, 8 px whose mean PSNR loss to single scale is
         within 1.5 dB (against dense SAS, ground-truth disparity, the dev groups
         subsampled by 4, Stanford's also by 8); the command prints whether it
-        still gives 3 (5 until stop 16, chosen on the hand-written test scenes).
+        still gives 3 (5 before, chosen on the hand-written test scenes).
         The multi-scale path pays off where single scale is
         slow, at large cells (at 1024 px every |Delta| doubles).
     """
