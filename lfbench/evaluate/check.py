@@ -22,7 +22,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from lfbench.evaluate.results import KEY, check_unique, read_results, write_results
+from lfbench.evaluate.results import KEY, check_unique, read_results, with_focus, write_results
 
 PSNR_TOL = 0.1
 SSIM_TOL = 0.002
@@ -76,10 +76,8 @@ def _index(df, source: str) -> dict:
 def _same_focus_key(a, b):
     """The two tables with comparable ``focus`` keys: a table from before focus was in the key (no column, or
     all NaN: one focal plane per case) is matched on the rest of the key, so both lose their focus values."""
-    def legacy(df):
-        return "focus" not in df.columns or df["focus"].isna().all()
-
-    if legacy(a) or legacy(b):
+    a, b = with_focus(a), with_focus(b)
+    if a["focus"].isna().all() or b["focus"].isna().all():
         return a.assign(focus=float("nan")), b.assign(focus=float("nan"))
     return a, b
 

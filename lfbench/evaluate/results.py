@@ -46,11 +46,6 @@ view step of the grid the method saw): a suite may score a scene at several foca
 ``"middle"``, ``"far"`` groups).  A file written before it had the column is read with focus NaN, one plane."""
 
 
-def row_key(df) -> list[str]:
-    """:data:`KEY`, less ``focus`` for a frame without that column (written before it was in the key)."""
-    return [c for c in KEY if c != "focus" or c in df.columns]
-
-
 def with_focus(df):
     """``df``, with a ``focus`` column of NaN (one focal plane per case) inserted after ``reference`` when it has
     none: a frame written before focus was part of :data:`KEY`."""
@@ -64,15 +59,15 @@ def with_focus(df):
 
 def check_unique(df, what) -> None:
     """Refuse rows that repeat a key (a CSV holding two copies of a case would be averaged or picked silently)."""
-    key_columns = row_key(df)
-    missing = [c for c in key_columns if c not in df.columns]
+    df = with_focus(df)
+    missing = [c for c in KEY if c not in df.columns]
     if missing:
         raise ValueError(f"{what}: lacks the columns {missing}")
-    dup = df[df.duplicated(key_columns, keep=False)]
+    dup = df[df.duplicated(KEY, keep=False)]
     if len(dup):
-        groups = dup.groupby(key_columns, sort=False, dropna=False).size()
+        groups = dup.groupby(KEY, sort=False, dropna=False).size()
         key, n = groups.index[0], int(groups.iloc[0])
-        name = " ".join(f"{k}={v}" for k, v in zip(key_columns, key))
+        name = " ".join(f"{k}={v}" for k, v in zip(KEY, key))
         more = f" (and {len(groups) - 1} more repeated keys)" if len(groups) > 1 else ""
         count = "two" if n == 2 else str(n)
         raise ValueError(f"{what} has {count} rows for {name}{more}; each case must appear once")
@@ -182,16 +177,21 @@ def to_wide(long):
 SATURATION_DB = 3.0
 
 
+def saturated_psnr(psnr, floor_db):
+    """Boolean Series: each PSNR at or above its ``floor_db - SATURATION_DB`` (False where either is unknown)."""
+    import pandas as pd
+
+    floor = pd.to_numeric(floor_db, errors="coerce")
+    return (pd.to_numeric(psnr, errors="coerce") >= floor - SATURATION_DB) & floor.notna()
+
+
 def saturated(df):
-    """Boolean Series over the rows of a wide frame: PSNR at or above ``floor_db - SATURATION_DB`` (False where
-    either is unknown, as in files written before ``floor_db``)."""
+    """:func:`saturated_psnr` over the rows of a wide frame (all False in files written before ``floor_db``)."""
     import pandas as pd
 
     if "floor_db" not in df.columns or "psnr" not in df.columns:
         return pd.Series(False, index=df.index)
-    floor = pd.to_numeric(df["floor_db"], errors="coerce")
-    psnr = pd.to_numeric(df["psnr"], errors="coerce")
-    return (psnr >= floor - SATURATION_DB) & floor.notna()
+    return saturated_psnr(df["psnr"], df["floor_db"])
 
 
 def floor_summary(df) -> str | None:

@@ -28,6 +28,7 @@ from lfbench.evaluate import metrics
 from lfbench.evaluate.protocol import Setting, digest, method_version, preset_views
 from lfbench.evaluate.runfolder import RunFolder
 from lfbench.evaluate.suite import Suite
+from lfbench.ops.aperture import Aperture
 from lfbench.refocusing.registry import METHODS
 
 #: Without ground truth the disparity range is that of the suite's estimate on the full grid, between
@@ -151,7 +152,7 @@ def reference_floor(name: str, lf: LightField, setting: Setting) -> float:
     ``thin_lens``: the renderer's two-seed PSNR of that reference image (linear RGB, data range 1; its
     ``noise_psnr``).  ``dense_sas``: the views' two-seed PSNR plus ``10 log10 n`` for the ``n`` views inside
     the aperture disk, whose independent noise the sum averages (each view has its own seed).  A score
-    within :data:`lfbench.report.scores.SATURATION_DB` of it measures the reference's noise, not the
+    within :data:`lfbench.evaluate.results.SATURATION_DB` of it measures the reference's noise, not the
     method (reported as saturated, left out of claims).
     """
     focus, rho = setting.full_focus, setting.full_aperture
@@ -161,9 +162,8 @@ def reference_floor(name: str, lf: LightField, setting: Setting) -> float:
     else:
         v = lf.meta.get("noise_psnr_views")
         if v is not None:
-            S, T = lf.grid_shape
-            cs, ct = (S - 1) / 2, (T - 1) / 2
-            n = sum(1 for i in range(S) for j in range(T) if (i - cs) ** 2 + (j - ct) ** 2 <= rho * rho + 1e-9)
+            o = rules.centre_offsets(*lf.grid_shape)
+            n = int(Aperture().contains(o[..., 0], o[..., 1], rho).sum())  # the disk of dense SAS
             v = float(v) + 10 * math.log10(max(n, 1))
     try:
         v = float(v)

@@ -71,7 +71,9 @@ TIE_DB = 0.1
 #: camera_blur: the step (px) the matching blur is rounded to.
 BLUR_STEP = 0.05
 #: fdl_lambdas: the (lam1, lam2) grid searched.
-FDL_LAMBDA_GRID = tuple((l1, l2) for l1 in (10.0, 1.0, 0.1, 0.01, 0.001) for l2 in (0.1, 0.01, 0.001, 0.0001))
+FDL_LAMBDA1 = (10.0, 1.0, 0.1, 0.01, 0.001)
+FDL_LAMBDA2 = (0.1, 0.01, 0.001, 0.0001)
+FDL_LAMBDA_GRID = tuple((l1, l2) for l1 in FDL_LAMBDA1 for l2 in FDL_LAMBDA2)
 #: The first line (markdown) or the ``written_by`` value (JSON) of a record :func:`write_record` may replace.
 RECORD_MARK = "lfbench tune"
 
@@ -318,7 +320,8 @@ TUNERS: dict[str, Tuner] = {t.name: t for t in (
     Tuner("max_cell_px", "spatio_angular_ms's max_cell_px: the smallest bound whose mean PSNR loss to single scale "
           f"(GT disparity, vs dense_sas, dev groups at alpha_s >= 4) is <= {MAX_CELL_LOSS_DB:g} dB",
           MAX_CELL_CANDIDATES, current_max_cell_px, tune_max_cell_px),
-    Tuner("fdl_lambdas", "fdl_tuned's lambdas: the best mean PSNR over {10, 1, 0.1, 0.01, 0.001} x {0.1, 0.01, 0.001, 0.0001} "
+    Tuner("fdl_lambdas", "fdl_tuned's lambdas: the best mean PSNR over {" + ", ".join(f"{v:g}" for v in FDL_LAMBDA1) + "} x {"
+          + ", ".join(f"{v:g}" for v in FDL_LAMBDA2) + "} "
           f"(GT disparity, vs thin_lens, dev hci group, alpha_s 2 and 4; within {TIE_DB:g} dB the current value)",
           FDL_LAMBDA_GRID, current_fdl_lambdas, tune_fdl_lambdas),
     Tuner("camera_blur", "the suites' camera_blur: sqrt(median s2 of photographs - median s2 of the sharp dev "

@@ -59,7 +59,7 @@ from pathlib import Path
 import numpy as np
 
 from lfbench.core.atomic import atomic_file
-from lfbench.evaluate.results import SATURATION_DB, read_results, to_long, write_csv
+from lfbench.evaluate.results import SATURATION_DB, read_results, saturated_psnr, to_long, write_csv
 from lfbench.report.published import DISPARITY_SUFFIX, METHOD_ORDER, PAPER_NAMES, PSNR_CAP_DB, PUBLISHED
 
 SEED = 20210601
@@ -158,8 +158,7 @@ def validate_scores(df, what: str):
         raise ValueError(f"{what}: two rows for {name}; each scene, focus plane and metric must appear once")
     n_saturated = 0
     if "floor_db" in ok.columns:  # a PSNR within SATURATION_DB of its reference's noise floor is left out
-        floor = pd.to_numeric(ok["floor_db"], errors="coerce")
-        sat = (ok["metric"] == "psnr") & floor.notna() & (ok["value"] >= floor - SATURATION_DB)
+        sat = (ok["metric"] == "psnr") & saturated_psnr(ok["value"], ok["floor_db"])
         n_saturated = int(sat.sum())
         ok = ok[~sat]
     ok.loc[ok["metric"].str.startswith("psnr"), "value"] = ok["value"].replace(np.inf, PSNR_CAP_DB)
