@@ -28,7 +28,7 @@ import numpy as np
 from lfbench.core.atomic import atomic_file, write_json
 from lfbench.core.lightfield import LightField
 from lfbench.evaluate import machine
-from lfbench.evaluate import metrics
+from lfbench.evaluate import metrics, sensor
 from lfbench.evaluate.protocol import ESTIMATED, Case, SetupError, Setting, scene_key
 from lfbench.evaluate.runfolder import RunFolder
 from lfbench.evaluate.scene_prep import (Prepared, fractional_study, load_lightfield, prepare_scene, save_png,
@@ -87,6 +87,9 @@ def run_scene(run: RunState, gi: int, group_cases: list[Case]) -> None:
     try:
         lf = load_lightfield(suite, gi, sc, cache_dir=run.cache_dir, progress=run.progress)
         prep = prepare_scene(suite, gi, lf, folder=folder, skey=skey, cache_dir=run.cache_dir)
+        noise = suite.groups[gi].sensor_noise
+        if noise is not None:  # after the references: they stay clean (lfbench.evaluate.sensor)
+            prep = dataclasses.replace(prep, lf=sensor.noisy(prep.lf, noise, skey))
     except (ValueError, RuntimeError) as e:  # OSError, MemoryError and bugs go through as they are
         raise SetupError(f"scene {sc.name!r} could not be prepared: {type(e).__name__}: {e}") from e
     save_spectrum(folder, suite.groups[gi], sc.name, lf)
@@ -115,8 +118,20 @@ def _record(suite: Suite, case: Case, prep: Prepared, lf: LightField, s: Setting
         "grid": "x".join(map(str, lf.grid_shape)), "size": "x".join(map(str, lf.image_shape)),
         "render_preset": g.render_preset if case.scene.kind != "lightfield" else "",
         "camera_blur": float(prep.lf.meta.get("camera_blur_px", math.nan)),  # a saved light field: what it was made with
+        **scene_kind(g, prep.lf),
         **machine.record(),
     }
+
+
+def scene_kind(g, lf: LightField) -> dict:
+    """What the rows say of the scene's kind: its hard-case ``category`` (the group's, else the scene's sidecar's),
+    the ``transport`` and ``max_depth`` it was rendered with (lfbench.render.transport) and the views'
+    ``sensor_noise`` ("" for none)."""
+    params = lf.meta.get("scene_params") or {}
+    depth = lf.meta.get("max_depth")
+    return {"category": g.category or params.get("category", ""), "transport": lf.meta.get("transport", ""),
+            "max_depth": math.nan if depth is None else int(depth),
+            "sensor_noise": g.sensor_noise.label() if g.sensor_noise is not None else ""}
 
 
 def run_case(suite: Suite, case: Case, prep: Prepared, timing: Timing) -> dict:

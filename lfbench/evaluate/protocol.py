@@ -161,6 +161,10 @@ def scene_key(suite: Suite, gi: int, scene, references=()) -> str:
             "renderer": module_version(RENDERER_MODULE)}
     if g.camera_blur:  # absent at 0: a sharp scene's key does not name the blur option
         spec["camera_blur"] = g.camera_blur
+    if g.sensor_noise is not None:  # likewise: a noise-free scene's key is as it was
+        spec["sensor_noise"] = g.sensor_noise.label()
+    if g.category:
+        spec["category"] = g.category
     return digest(spec)
 
 

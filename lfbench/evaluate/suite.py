@@ -28,6 +28,8 @@ or a path to a ``.toml`` file.  Layout::
               { lightfield = "hci/training/*" }]  # folders: lfbench's, HCI, Stanford, PNG views (a glob: each by its name)
     skip_methods = ["synth_sas"]      # optional: suite methods this group does not run
     camera_blur = 0.25                # optional, px: the camera's Gaussian MTF (lfbench.render.camera), default 0
+    category = "noise"                # optional: the hard case the group stands for (default: each scene's own)
+    sensor_noise = { photons = 2000, gaussian = 0.005 }   # optional: noise on the views (lfbench.evaluate.sensor)
 
     [params.spatio_angular]           # optional parameters per method
     levels = 4
@@ -53,6 +55,9 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
+from lfbench.evaluate.sensor import SensorNoise, parse_sensor_noise
+from lfbench.render.transport import CATEGORIES
+
 REFERENCES = ("dense_sas", "thin_lens")
 SPLITS = ("test", "dev")
 FOCUS_MODES = ("middle", "near", "far")
@@ -60,7 +65,7 @@ FOCUS_MODES = ("middle", "near", "far")
 _TOP_KEYS = {"name", "description", "methods", "disparity", "references", "repeats", "warmup", "crop", "estimator", "gt_only",
              "slow_seconds", "groups", "params", "fractional_focus", "split", "dev_suite"}
 _GROUP_KEYS = {"preset", "render_preset", "full_preset", "views", "size", "alpha_s", "focus", "scenes", "skip_methods",
-               "camera_blur"}
+               "camera_blur", "category", "sensor_noise"}
 
 
 class SuiteError(ValueError):
@@ -89,6 +94,8 @@ class Group:
     scenes: tuple[SceneSpec, ...]
     skip_methods: tuple[str, ...] = ()  # suite methods not run in this group (say why in the suite file)
     camera_blur: float = 0.0  # px: the renderer's Gaussian MTF on every view and reference (lfbench.render.camera)
+    category: str = ""  # the hard case the group stands for (lfbench.render.transport.CATEGORIES); "": its scenes'
+    sensor_noise: SensorNoise | None = None  # noise on the views, not the references (lfbench.evaluate.sensor)
 
 
 @dataclass(frozen=True)
@@ -396,7 +403,15 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
     blur = float(blur)
     if blur and any(sc.kind == "lightfield" for sc in scenes):
         raise err(f"{key}.camera_blur", "applies to rendered scenes; a saved light field keeps the blur it was made with")
-    return Group(preset, render_preset, full_preset, views, size, alphas, focus, tuple(scenes), skip, blur)
+    category = g.get("category", "")
+    if not isinstance(category, str) or category not in CATEGORIES:
+        raise err(f"{key}.category", f"expected one of {', '.join(repr(c) for c in CATEGORIES)}, got {category!r}")
+    try:
+        noise = parse_sensor_noise(g.get("sensor_noise"))
+    except (TypeError, ValueError) as e:
+        raise err(f"{key}.sensor_noise", str(e)) from None
+    return Group(preset, render_preset, full_preset, views, size, alphas, focus, tuple(scenes), skip, blur, category,
+                 noise)
 
 
 def _safe(text, err, key) -> None:

@@ -33,10 +33,15 @@ import numpy as np
 from lfbench.core.atomic import atomic_file
 from lfbench.core.validate import did_you_mean
 from lfbench.render.locations import scene_dir
+from lfbench.render import materials
 from lfbench.render.textures import TEXTURES
+from lfbench.render.transport import check_category, transport_of
 
 #: What a family draws in front of its background.
-KINDS = ("layers", "clutter", "thin", "slanted", "mixed")
+KINDS = ("layers", "clutter", "thin", "slanted", "mixed", "glossy", "transparent", "wires")
+#: Kinds with surfaces that are lit, not emitters (:mod:`lfbench.render.materials`): their scenes have an
+#: environment and a path depth above 1.
+LIT_KINDS = ("glossy", "transparent")
 NAME_RE = re.compile(r"^([a-z][a-z0-9_]*):([0-9]{1,9})$")
 MAX_SEED = 999_999_999
 
@@ -56,6 +61,9 @@ class Family:
     background: tuple[float, float]  # Z of the background
     textures: tuple[str, ...]
     fov: float = 40.0
+    transport: str = ""  # lfbench.render.transport: "" = emission (path depth 1, as the Lambertian families)
+    category: str = ""  # the hard case its scenes stand for (lfbench.render.transport.CATEGORIES)
+    width_px: tuple[float, float] = (0.15, 0.8)  # the wires kind: a strand's width in px at `size`
 
     @classmethod
     def from_toml(cls, path: Path) -> "Family":
@@ -67,14 +75,17 @@ class Family:
         if not isinstance(t, dict):
             raise ValueError(f"scene family {path} has no [family] table")
         known = set(cls.__dataclass_fields__) - {"name"}
-        if set(t) - known or set(known) - set(t) - {"fov"}:
-            raise ValueError(f"scene family {path}: expected the keys {sorted(known)} (fov optional), got {sorted(t)}")
+        optional = {"fov", "transport", "category", "width_px"}
+        if set(t) - known or set(known) - set(t) - optional:
+            raise ValueError(f"scene family {path}: expected the keys {sorted(known)} ({', '.join(sorted(optional))} "
+                             f"optional), got {sorted(t)}")
         try:
             fam = cls(name=Path(path).stem, purpose=str(t["purpose"]), kind=str(t["kind"]), views=int(t["views"]),
                       size=int(t["size"]), disparity_width=_pair(t["disparity_width"], float),
                       count=_pair(t["count"], int), depth=_pair(t["depth"], float),
                       background=_pair(t["background"], float), textures=tuple(str(x) for x in t["textures"]),
-                      fov=float(t.get("fov", 40.0)))
+                      fov=float(t.get("fov", 40.0)), transport=str(t.get("transport", "")),
+                      category=str(t.get("category", "")), width_px=_pair(t.get("width_px", [0.15, 0.8]), float))
             fam.check()
         except (TypeError, ValueError) as e:
             raise ValueError(f"scene family {path}: {e}") from None
@@ -93,6 +104,14 @@ class Family:
             raise ValueError(f"count must be [low, high] with 1 <= low <= high <= 64, got {list(self.count)}")
         if self.depth[1] >= self.background[0]:
             raise ValueError(f"the objects' depths {list(self.depth)} must lie before the background's {list(self.background)}")
+        if self.transport:
+            transport_of(self.transport, "transport")
+        check_category(self.category)
+        if self.kind in LIT_KINDS and self.transport not in ("glossy", "transparent"):
+            raise ValueError(f"kind {self.kind!r} draws lit surfaces: transport must be 'glossy' or 'transparent', "
+                             f"got {self.transport or 'none'!r}")
+        if not 0 < self.width_px[0] <= self.width_px[1]:
+            raise ValueError(f"width_px must be [low, high] with 0 < low <= high, got {list(self.width_px)}")
         unknown = [x for x in self.textures if x not in TEXTURES]
         if not self.textures or unknown:
             raise ValueError(f"textures must name built-in textures ({', '.join(sorted(TEXTURES))}), got {unknown or '[]'}")
@@ -141,12 +160,11 @@ def _f(v: float) -> str:
 
 
 def _emitter(texture: str) -> str:
-    return (f'<emitter type="area"><texture type="bitmap" name="radiance">'
-            f'<string name="filename" value="$texdir/{texture}.png"/></texture></emitter>')
+    return materials.emitter(texture)
 
 
 def _rectangle(ident: str, half: tuple[float, float], at: tuple[float, float, float], texture: str,
-               tilt: tuple[float, float] = (0.0, 0.0)) -> Layer:
+               tilt: tuple[float, float] = (0.0, 0.0), surface: str | None = None) -> Layer:
     """A textured rectangle facing the cameras (Mitsuba's faces +z: turned by 180 degrees), tilted by
     ``tilt = (about y, about x)`` degrees, centred at ``at``."""
     hx, hy = half
@@ -157,22 +175,22 @@ def _rectangle(ident: str, half: tuple[float, float], at: tuple[float, float, fl
     rot = "".join(f'<rotate {axis}="1" angle="{_f(a)}"/>' for axis, a in (("y", ay), ("x", ax)) if a)
     xml = (f'<shape type="rectangle" id="{ident}"><transform name="to_world"><scale x="{_f(hx)}" y="{_f(hy)}"/>'
            f'<rotate y="1" angle="180"/>{rot}<translate x="{_f(x)}" y="{_f(y)}" z="{_f(z)}"/></transform>'
-           f'{_emitter(texture)}</shape>')
+           f'{surface or _emitter(texture)}</shape>')
     return Layer("slanted" if reach else "plane", z - reach, z + reach, xml)
 
 
-def _sphere(ident: str, r: float, at, texture: str) -> Layer:
+def _sphere(ident: str, r: float, at, texture: str, surface: str | None = None) -> Layer:
     x, y, z = at
     xml = (f'<shape type="sphere" id="{ident}"><point name="center" x="{_f(x)}" y="{_f(y)}" z="{_f(z)}"/>'
-           f'<float name="radius" value="{_f(r)}"/>{_emitter(texture)}</shape>')
+           f'<float name="radius" value="{_f(r)}"/>{surface or _emitter(texture)}</shape>')
     return Layer("sphere", z - r, z + r, xml)
 
 
-def _cube(ident: str, half: float, at, angles, texture: str) -> Layer:
+def _cube(ident: str, half: float, at, angles, texture: str, surface: str | None = None) -> Layer:
     x, y, z = at
     rot = "".join(f'<rotate {axis}="1" angle="{_f(a)}"/>' for axis, a in zip("xyz", angles))
     xml = (f'<shape type="cube" id="{ident}"><transform name="to_world"><scale value="{_f(half)}"/>{rot}'
-           f'<translate x="{_f(x)}" y="{_f(y)}" z="{_f(z)}"/></transform>{_emitter(texture)}</shape>')
+           f'<translate x="{_f(x)}" y="{_f(y)}" z="{_f(z)}"/></transform>{surface or _emitter(texture)}</shape>')
     reach = half * math.sqrt(3)  # a bound: the cube turned any way lies within its circumsphere
     return Layer("cube", z - reach, z + reach, xml)
 
@@ -291,6 +309,92 @@ def _mixed(d: _Draw, n: int) -> list[Layer]:
 _DRAW["mixed"] = _mixed
 
 
+def _strand(ident: str, r: float, centre, angle: float, length: float, texture: str) -> Layer:
+    """A round wire of radius ``r`` through ``centre`` (fronto-parallel), at ``angle`` degrees in the image."""
+    x, y, z = centre
+    ca, sa = math.cos(math.radians(angle)) * length / 2, math.sin(math.radians(angle)) * length / 2
+    xml = (f'<shape type="cylinder" id="{ident}"><point name="p0" x="{_f(x - ca)}" y="{_f(y - sa)}" z="{_f(z)}"/>'
+           f'<point name="p1" x="{_f(x + ca)}" y="{_f(y + sa)}" z="{_f(z)}"/><float name="radius" value="{_f(r)}"/>'
+           f'{_emitter(texture)}</shape>')
+    return Layer("wire", z - r, z + r, xml)
+
+
+def _wires(d: _Draw, n: int) -> list[Layer]:
+    """Strands thinner than a pixel (``width_px`` at the family's size), most in loose bundles like hair, at
+    random depths and angles across the frame: every pixel they cross mixes them with what lies behind."""
+    out = []
+    f_px = 0.5 * d.family.size / d.half_fov
+    while len(out) < n:
+        z, s, x, y = d.spot(0.1)
+        angle = d.uniform(0.0, 180.0)
+        for _ in range(int(d.rng.integers(1, 6))):  # a bundle: nearly parallel strands a few px apart
+            w_px = d.uniform(*d.family.width_px)
+            off = d.uniform(-6.0, 6.0) * z / f_px
+            cx = x - off * math.sin(math.radians(angle))
+            cy = y + off * math.cos(math.radians(angle))
+            out.append(_strand(d.ident("wire"), 0.5 * w_px * z / f_px, (cx, cy, z + d.uniform(-0.02, 0.02) * z),
+                               angle + d.uniform(-4.0, 4.0), 3.0 * s, d.texture()))
+    return out[:n]
+
+
+def _glossy(d: _Draw, n: int) -> list[Layer]:
+    """Textured emitter planes and glossy objects between them: rough gold, copper and aluminium spheres and
+    cubes, rough plastic, rough glass spheres, and in about half the seeds a mirror (a slanted plane)."""
+    out = _layers(d, max(1, n // 3))
+    mirror = d.rng.random() < 0.5
+    for k in range(n - len(out)):
+        z, s, x, y = d.spot(0.2)
+        what = "mirror" if (mirror and k == 0) else str(d.rng.choice(["conductor", "conductor", "plastic", "glass"]))
+        if what == "mirror":
+            tilt = (d.uniform(20.0, 35.0) * float(d.rng.choice([-1, 1])), d.uniform(-10.0, 10.0))
+            half = (d.uniform(0.25, 0.4) * s, d.uniform(0.25, 0.4) * s)
+            out.append(_rectangle(d.ident("mirror"), half, (x, y, z), "", tilt, surface=materials.mirror()))
+            continue
+        if what == "conductor":
+            surface = materials.rough_conductor(str(d.rng.choice(materials.CONDUCTORS)), d.uniform(0.05, 0.3))
+        elif what == "plastic":
+            surface = materials.rough_plastic([d.uniform(0.1, 0.8) for _ in range(3)], d.uniform(0.05, 0.2))
+        else:
+            surface = materials.rough_glass(d.uniform(0.01, 0.08))
+        if what != "glass" and d.rng.random() < 0.4:
+            angles = tuple(d.uniform(0, 90) for _ in range(3))
+            out.append(_cube(d.ident("cube"), d.uniform(0.12, 0.25) * s, (x, y, z), angles, "", surface=surface))
+        else:
+            out.append(_sphere(d.ident(what), d.uniform(0.15, 0.35) * s, (x, y, z), "", surface=surface))
+    return out
+
+
+def _transparent(d: _Draw, n: int) -> list[Layer]:
+    """Textured emitter planes behind one or two tinted glass panes (nearest of all, covering part of the
+    frame) and, in about half the seeds, a gauze: a grid of wires under a pixel wide, 2-4 px apart."""
+    out = _layers(d, n)
+    near = min(layer.near for layer in out)
+    lo = d.family.depth[0]
+    for _ in range(int(d.rng.integers(1, 3))):
+        z = d.uniform(0.7 * lo, max(0.7 * lo, min(0.95 * near, lo)))
+        s = z * d.half_fov
+        half = (d.uniform(0.35, 0.7) * s, d.uniform(0.35, 0.7) * s)
+        at = (d.uniform(-0.4, 0.4) * s, d.uniform(-0.4, 0.4) * s, z)
+        tint = [d.uniform(0.75, 1.0) for _ in range(3)]
+        out.append(_rectangle(d.ident("pane"), half, at, "", (d.uniform(-15, 15), d.uniform(-15, 15)),
+                              surface=materials.pane(tint)))
+    if d.rng.random() < 0.5:
+        f_px = 0.5 * d.family.size / d.half_fov
+        z = d.uniform(0.7 * lo, lo)
+        s = z * d.half_fov
+        pitch, width = d.uniform(2.0, 4.0) * z / f_px, d.uniform(0.3, 0.7) * z / f_px
+        cx, cy, half = d.uniform(-0.3, 0.3) * s, d.uniform(-0.3, 0.3) * s, d.uniform(0.25, 0.45) * s
+        texture = d.texture()
+        for k in range(int(2 * half / pitch) + 1):
+            t = -half + k * pitch
+            out.append(_strand(d.ident("gauze"), width / 2, (cx + t, cy, z), 90.0, 2 * half, texture))
+            out.append(_strand(d.ident("gauze"), width / 2, (cx, cy + t, z), 0.0, 2 * half, texture))
+    return out
+
+
+_DRAW.update({"wires": _wires, "glossy": _glossy, "transparent": _transparent})
+
+
 @dataclass(frozen=True)
 class Generated:
     """A family's scene for one seed: the two files' text and what it holds."""
@@ -324,18 +428,24 @@ def generate(family: Family, seed: int) -> Generated:
     d_lo, d_hi = baseline * f_px * (1.0 / far - inv_f), baseline * f_px * (1.0 / near - inv_f)
     name = f"{family.name}:{int(seed)}"
     body = "\n    ".join(layer.xml for layer in layers)
+    depth = transport_of(family.transport).max_depth if family.transport else 1
+    if family.kind in LIT_KINDS:  # emitters stay emitters (black BSDF); an environment lights the rest
+        body = body.replace('<emitter type="area">', materials.BLACK + '<emitter type="area">')
+        body += "\n    " + materials.environment(d.texture(), d.uniform(0.3, 0.8))
     note = family.purpose.replace("--", "-")  # an XML comment holds no "--"
     xml = (f'<scene version="3.0.0">\n    <!-- lfbench scene family {family.name!r}, seed {int(seed)} '
            f'(lfbench/render/families.py): {note} -->\n'
            f'    <default name="texdir" value="."/>\n'
-           f'    <integrator type="path"><integer name="max_depth" value="1"/></integrator>\n    {body}\n</scene>\n')
+           f'    <integrator type="path"><integer name="max_depth" value="{depth}"/></integrator>\n    {body}\n</scene>\n')
     kinds = ", ".join(f'["{layer.kind}", {_f(layer.near)}, {_f(layer.far)}]' for layer in layers)
     toml = (f"# Built by lfbench from the scene family {family.name!r} with seed {int(seed)}; do not edit.\n"
             f"[lightfield]\npurpose = {json.dumps(f'{family.purpose} (family {family.name}, seed {int(seed)})')}\n"
             f"views = {family.views}\nsize = {family.size}\nbaseline = {_f(baseline)}\n"
             f"focus_distance = {_f(z_f)}\nfov = {_f(family.fov)}\norigin = [0.0, 0.0, 0.0]\n"
             f"disparity_range = [{_f(d_lo)}, {_f(d_hi)}]\n"
-            f"fixed_disparity = true  # these px-per-view disparities hold at every render size\n\n"
+            f"fixed_disparity = true  # these px-per-view disparities hold at every render size\n"
+            + (f"transport = {json.dumps(family.transport)}\n" if family.transport else "")
+            + (f"category = {json.dumps(family.category)}\n" if family.category else "") + "\n"
             f"[generated]\nfamily = {json.dumps(family.name)}\nseed = {int(seed)}\n"
             f"# [kind, nearest depth, farthest depth] of every surface drawn, the background last\n"
             f"layers = [{kinds}]\n")

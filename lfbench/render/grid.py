@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -86,6 +86,7 @@ from lfbench.render.renderer import (
     render_reference,
 )
 from lfbench.render.scene import Scene, default_params, resolve_scene
+from lfbench.render.transport import transport_of
 
 __all__ = [
     "CacheEntryWarning", "DEFAULT_INTEGRATOR", "GridPreset", "MAX_PARALLAX", "MAX_SEED", "MAX_SIZE", "MAX_SPP",
@@ -135,12 +136,21 @@ def _plan(scene, views, size, preset, focus, references, camera_blur, quality) -
     views, size = resolve_grid(scene, views, size, preset)
     focus = check_focus(focus)
     refs = check_references(references, views=views, size=size)
-    quality = check_quality(quality, "render_lightfield")
+    quality = with_transport_caps(check_quality(quality, "render_lightfield"), scene.params)
     check_fits(views, size, references=len(refs))
     if scene.params is not None and focus != "middle":
         zf = scene.params.focus_distance if focus is None else focus
         check_focal_plane(focus, zf, GridGeometry(scene.params.baseline_at(size), scene.params.focal_px(size), zf), size)
     return _Plan(scene, views, size, focus, tuple(refs), quality, check_camera_blur(camera_blur))
+
+
+def with_transport_caps(quality: RenderQuality, params) -> RenderQuality:
+    """``quality`` with its spp caps raised to what the scene's transport needs (:mod:`lfbench.render.transport`):
+    a glossy scene's views converge slowly; a scene without a transport keeps the caps it was given."""
+    if params is None or not params.transport:
+        return quality
+    t = transport_of(params.transport)
+    return replace(quality, view_spp_cap=min(MAX_SPP, quality.view_spp_cap * t.view_cap_factor))
 
 
 def render_lightfield(

@@ -41,6 +41,7 @@ from lfbench.core.lightfield import LightField
 from lfbench.render.arguments import MAX_SEED
 from lfbench.render.quality import SAMPLER, RenderQuality, noise_matched, sample_count
 from lfbench.render.scene import Scene
+from lfbench.render.transport import transport_of
 
 RENDER_VERSION = 1  # bump when the rendering changes what a cached light field's views contain
 #: How a reference's sampler seed is made (:func:`reference_seed`); a cached reference whose
@@ -48,6 +49,21 @@ RENDER_VERSION = 1  # bump when the rendering changes what a cached light field'
 REFERENCE_SEED_RULE = 2
 DEFAULT_INTEGRATOR = "path"  # for a scene file without <integrator>
 _MAX_SAMPLES_PER_PASS = 1 << 24  # pixels * spp per Mitsuba call: bounds the wavefront's memory
+
+
+def _max_depth(integrator) -> int | None:
+    """The path depth of a scene file's integrator (Mitsuba's ``max_depth``, -1 = unbounded, as Mitsuba prints
+    it: ``PathIntegrator[ max_depth = 1, ...``); -1 without one (the default path tracer); None when it says none."""
+    if integrator is None:
+        return -1
+    for part in str(integrator).replace("[", ",").replace("]", ",").split(","):
+        name, _, value = part.partition("=")
+        if name.strip() == "max_depth":
+            try:
+                return int(value.strip())
+            except ValueError:
+                return None
+    return None
 
 
 # ---------------------------------------------------------------- renderer
@@ -69,9 +85,16 @@ class GridRenderer:
         # A scene file may omit <integrator> (Mitsuba then returns None, and a
         # None in load_dict crashes the process): use a plain path tracer, which
         # renders emitters seen directly and lit surfaces alike.
+        # A sidecar's `transport` decides instead (lfbench.render.transport): the depth its light needs.
         integ = base.integrator()
-        self.integrator = integ if integ is not None else {"type": DEFAULT_INTEGRATOR}
-        self.integrator_source = "scene" if integ is not None else f"default ({DEFAULT_INTEGRATOR}: the scene has none)"
+        if params.transport:
+            t = transport_of(params.transport)
+            self.integrator, self.max_depth = t.integrator(), t.max_depth
+            self.integrator_source = f"transport {t.name}: path, max_depth {t.max_depth}"
+        else:
+            self.integrator = integ if integ is not None else {"type": DEFAULT_INTEGRATOR}
+            self.integrator_source = "scene" if integ is not None else f"default ({DEFAULT_INTEGRATOR}: the scene has none)"
+            self.max_depth = _max_depth(integ)
         self.scene = mi.load_dict(self._scene_dict(self._perspective()))
         self.traversed = mi.traverse(self.scene)
         self.view = None
@@ -278,6 +301,10 @@ def render_grid(gr: GridRenderer, scene: Scene, focus, key: str, quality: Render
         "miss_count": int(depth.size - hits),
         "hit_fraction": hits / depth.size,
         "integrator": gr.integrator_source,
+        # no transport stated: a path depth of 1 sees emitters directly and nothing else, which is "emission"
+        "transport": params.transport or ("emission" if gr.max_depth == 1 else "scene"),
+        "max_depth": gr.max_depth,
+        "category": params.category,
         "disparity_at_infinity": geom.disparity_at_infinity,
         "view_render_seconds": time.perf_counter() - t_views,
         "render_version": RENDER_VERSION,

@@ -50,6 +50,7 @@ from lfbench.core.validate import did_you_mean
 from lfbench.render import families
 from lfbench.render.locations import cache_root, scene_dir
 from lfbench.render.textures import TEXTURES, texture_png
+from lfbench.render.transport import check_category, transport_of
 
 DEFAULT_VIEWS = 9
 DEFAULT_SIZE = 512
@@ -67,7 +68,9 @@ class LightFieldParams:
     With ``fixed_disparity`` (the scene families') they hold at every render
     size instead: the baseline is ``baseline * size / render size``
     (:meth:`baseline_at`), so a smaller render keeps the px-per-view range of
-    the data set it stands in for.
+    the data set it stands in for.  ``transport`` and ``category``: what the
+    renderer needs to render and which hard case the scene stands for
+    (:mod:`lfbench.render.transport`).
     """
 
     views: int = DEFAULT_VIEWS
@@ -79,6 +82,8 @@ class LightFieldParams:
     disparity_range: tuple[float, float] | None = None  # expected (d_min, d_max), informational
     purpose: str = ""
     fixed_disparity: bool = False  # True: the px-per-view disparities hold at any render size (baseline_at)
+    transport: str = ""  # lfbench.render.transport.TRANSPORTS: the integrator and spp caps; "" = the file's own
+    category: str = ""  # lfbench.render.transport.CATEGORIES: the hard case the scene stands for; "" = none
     source: str = "sidecar"  # "sidecar" | "bounding box"
 
     def __post_init__(self):
@@ -96,6 +101,9 @@ class LightFieldParams:
                 raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
         if not isinstance(self.fixed_disparity, bool):
             raise ValueError(f"fixed_disparity must be true or false, got {self.fixed_disparity!r}")
+        if self.transport:
+            transport_of(self.transport)
+        check_category(self.category)
         if not (0 < self.fov < 180):
             raise ValueError(f"fov must be in (0, 180) degrees, got {self.fov!r}")
         if len(self.origin) != 3 or not all(math.isfinite(float(v)) for v in self.origin):
@@ -139,8 +147,10 @@ class LightFieldParams:
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        if not self.fixed_disparity:  # absent when off: the render cache keys of scenes without it stay as they were
-            del d["fixed_disparity"]
+        # absent when off or empty: the render cache keys of scenes without them stay as they were
+        for name, off in (("fixed_disparity", False), ("transport", ""), ("category", "")):
+            if d[name] == off:
+                del d[name]
         return d
 
 

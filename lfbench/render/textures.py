@@ -64,6 +64,19 @@ def _stripes(size: int = 512, period: int = 16) -> np.ndarray:
     return _rgb(np.clip(img, 0, 1) * 255)
 
 
+def _flat(rgb, size: int = 64) -> np.ndarray:
+    """One colour everywhere: a textureless surface (nothing for a disparity estimator to match)."""
+    return _rgb(np.broadcast_to(np.asarray(rgb, float) * 255, (size, size, 3)))
+
+
+def _tiles(size: int = 512, period: int = 8) -> np.ndarray:
+    """A repeated small motif (a dot on a tile), period ``period`` px: every match repeats at each period."""
+    y, x = np.mgrid[0:size, 0:size] % period
+    r = np.hypot(y - period / 2 + 0.5, x - period / 2 + 0.5)
+    img = np.where(r[..., None] < period / 4, [0.85, 0.8, 0.3], [0.25, 0.35, 0.55])
+    return _rgb(img * 255)
+
+
 TEXTURES = {
     "astronaut": _photo("astronaut"),
     "coffee": _photo("coffee"),
@@ -81,6 +94,11 @@ TEXTURES = {
     "noise_coarse": lambda: _noise(sigma=0.008, seed=13),
     "noise_faint": lambda: _noise(sigma=0.03, seed=17, contrast=0.2),
     "stripes_fine": lambda: _stripes(period=6),
+    # textureless and repetitive surfaces, for the hard-case families
+    "flat_grey": lambda: _flat((0.5, 0.5, 0.5)),
+    "flat_warm": lambda: _flat((0.8, 0.45, 0.25)),
+    "flat_cool": lambda: _flat((0.2, 0.4, 0.7)),
+    "tiles": _tiles,
 }
 
 
