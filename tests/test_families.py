@@ -18,11 +18,12 @@ FAMILIES = sorted(fam.families())
 def test_every_kind_has_an_hci_like_and_a_stanford_like_family():
     got = fam.families()
     assert {f.kind for f in got.values()} == set(fam.KINDS)
-    for kind in fam.KINDS:
-        grids = {(f.views, f.size) for f in got.values() if f.kind == kind}
+    ordinary = {n: f for n, f in got.items() if not f.category}  # the hard-case families are HCI-like only
+    for kind in set(fam.KINDS) - set(fam.LIT_KINDS) - {"wires"}:
+        grids = {(f.views, f.size) for f in ordinary.values() if f.kind == kind}
         assert grids == {(9, 512), (17, 512)}, kind
-    narrow = [f.disparity_width[1] for f in got.values() if f.views == 17]
-    wide = [f.disparity_width[0] for f in got.values() if f.views == 9]
+    narrow = [f.disparity_width[1] for f in ordinary.values() if f.views == 17]
+    wide = [f.disparity_width[0] for f in ordinary.values() if f.views == 9]
     assert max(narrow) <= min(wide)  # the Stanford-like sets' baselines are the narrower
 
 

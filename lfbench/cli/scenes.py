@@ -44,6 +44,7 @@ def cmd_list(args) -> int:
 def cmd_show(args) -> int:
     from lfbench.render.families import generate, parse_name
     from lfbench.render.scene import resolve_scene
+    from lfbench.render.transport import CATEGORIES, GROUND_TRUTH_RULE, TRANSPORTS
 
     scene = resolve_scene(args.name)
     p = scene.resolved_params()
@@ -53,6 +54,13 @@ def cmd_show(args) -> int:
           f"focal plane Z_F = {p.focus_distance:g}")
     if p.disparity_range:
         print(f"disparity  [{p.disparity_range[0]:.3f}, {p.disparity_range[1]:.3f}] px per view step (predicted)")
+    if p.transport:
+        t = TRANSPORTS[p.transport]
+        print(f"transport  {t.name}: {t.what}; path tracer, max_depth {t.max_depth}")
+    else:
+        print("transport  not stated: the scene file's own integrator")
+    print(f"category   {p.category or '(none)'}: {CATEGORIES[p.category]}")
+    print(f"truth      {GROUND_TRUTH_RULE}")
     got = parse_name(args.name)
     if got is not None:
         layers = generate(*got).layers

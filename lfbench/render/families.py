@@ -309,6 +309,11 @@ def _mixed(d: _Draw, n: int) -> list[Layer]:
 _DRAW["mixed"] = _mixed
 
 
+def _named(kind: str, layer: Layer) -> Layer:
+    """``layer`` listed as ``kind`` (what it is made of: a mirror, a pane, gold) in the sidecar and `scenes show`."""
+    return Layer(kind, layer.near, layer.far, layer.xml)
+
+
 def _strand(ident: str, r: float, centre, angle: float, length: float, texture: str) -> Layer:
     """A round wire of radius ``r`` through ``centre`` (fronto-parallel), at ``angle`` degrees in the image."""
     x, y, z = centre
@@ -348,7 +353,7 @@ def _glossy(d: _Draw, n: int) -> list[Layer]:
         if what == "mirror":
             tilt = (d.uniform(20.0, 35.0) * float(d.rng.choice([-1, 1])), d.uniform(-10.0, 10.0))
             half = (d.uniform(0.25, 0.4) * s, d.uniform(0.25, 0.4) * s)
-            out.append(_rectangle(d.ident("mirror"), half, (x, y, z), "", tilt, surface=materials.mirror()))
+            out.append(_named("mirror", _rectangle(d.ident("mirror"), half, (x, y, z), "", tilt, surface=materials.mirror())))
             continue
         if what == "conductor":
             surface = materials.rough_conductor(str(d.rng.choice(materials.CONDUCTORS)), d.uniform(0.05, 0.3))
@@ -358,9 +363,10 @@ def _glossy(d: _Draw, n: int) -> list[Layer]:
             surface = materials.rough_glass(d.uniform(0.01, 0.08))
         if what != "glass" and d.rng.random() < 0.4:
             angles = tuple(d.uniform(0, 90) for _ in range(3))
-            out.append(_cube(d.ident("cube"), d.uniform(0.12, 0.25) * s, (x, y, z), angles, "", surface=surface))
+            out.append(_named(what, _cube(d.ident("cube"), d.uniform(0.12, 0.25) * s, (x, y, z), angles, "",
+                                          surface=surface)))
         else:
-            out.append(_sphere(d.ident(what), d.uniform(0.15, 0.35) * s, (x, y, z), "", surface=surface))
+            out.append(_named(what, _sphere(d.ident(what), d.uniform(0.15, 0.35) * s, (x, y, z), "", surface=surface)))
     return out
 
 
@@ -376,8 +382,8 @@ def _transparent(d: _Draw, n: int) -> list[Layer]:
         half = (d.uniform(0.35, 0.7) * s, d.uniform(0.35, 0.7) * s)
         at = (d.uniform(-0.4, 0.4) * s, d.uniform(-0.4, 0.4) * s, z)
         tint = [d.uniform(0.75, 1.0) for _ in range(3)]
-        out.append(_rectangle(d.ident("pane"), half, at, "", (d.uniform(-15, 15), d.uniform(-15, 15)),
-                              surface=materials.pane(tint)))
+        out.append(_named("pane", _rectangle(d.ident("pane"), half, at, "", (d.uniform(-15, 15), d.uniform(-15, 15)),
+                                             surface=materials.pane(tint))))
     if d.rng.random() < 0.5:
         f_px = 0.5 * d.family.size / d.half_fov
         z = d.uniform(0.7 * lo, lo)
@@ -387,8 +393,8 @@ def _transparent(d: _Draw, n: int) -> list[Layer]:
         texture = d.texture()
         for k in range(int(2 * half / pitch) + 1):
             t = -half + k * pitch
-            out.append(_strand(d.ident("gauze"), width / 2, (cx + t, cy, z), 90.0, 2 * half, texture))
-            out.append(_strand(d.ident("gauze"), width / 2, (cx, cy + t, z), 0.0, 2 * half, texture))
+            for at, angle in (((cx + t, cy, z), 90.0), ((cx, cy + t, z), 0.0)):
+                out.append(_named("gauze", _strand(d.ident("gauze"), width / 2, at, angle, 2 * half, texture)))
     return out
 
 
@@ -431,7 +437,7 @@ def generate(family: Family, seed: int) -> Generated:
     depth = transport_of(family.transport).max_depth if family.transport else 1
     if family.kind in LIT_KINDS:  # emitters stay emitters (black BSDF); an environment lights the rest
         body = body.replace('<emitter type="area">', materials.BLACK + '<emitter type="area">')
-        body += "\n    " + materials.environment(d.texture(), d.uniform(0.3, 0.8))
+        body += "\n    " + materials.environment(d.texture(), d.uniform(0.8, 1.5))
     note = family.purpose.replace("--", "-")  # an XML comment holds no "--"
     xml = (f'<scene version="3.0.0">\n    <!-- lfbench scene family {family.name!r}, seed {int(seed)} '
            f'(lfbench/render/families.py): {note} -->\n'

@@ -65,6 +65,11 @@ CATEGORIES = {
 }
 
 
+#: What the ground-truth depth and disparity hold where no single depth explains a pixel (one line).
+GROUND_TRUTH_RULE = ("depth and disparity of the FIRST surface a pixel-centre ray meets: a glossy surface's own (not "
+                     "the reflected one), a glass pane's or a wire's (not what shows through or around it)")
+
+
 def transport_of(name: str, where: str = "transport") -> Transport:
     """The :class:`Transport` called ``name``; ValueError naming ``where`` and the known ones otherwise."""
     if name not in TRANSPORTS:
