@@ -194,3 +194,25 @@ def test_a_glossy_scene_renders_with_its_transport_and_a_builtin_with_depth_one(
     assert np.isfinite(lf.views).all() and lf.views.max() > 0
     planes = render_lightfield("planes", views=3, size=32, options=opts)
     assert planes.meta["transport"] == "emission" and planes.meta["max_depth"] == 1
+
+
+def test_renders_md_says_per_scene_what_was_rendered_and_what_it_cost(tmp_path):
+    from lfbench.evaluate.runfolder import RunFolder
+    from lfbench.evaluate.scene_prep import save_render_info
+    from lfbench.report.renders import write_renders
+
+    s = parse_suite(_suite(sensor_noise={"photons": 100, "gaussian": 0.02}, category="noise"))
+    lf = _flat_lf(0.3)
+    lf.add_reference(0.0, 1.0, np.zeros((64, 64, 3), np.float32), spp=1443, noise_psnr=50.8, seconds=31.7)
+    lf.meta.update(spp_views=20, noise_psnr_views=46.3, transport="emission", max_depth=1, render_seconds=45.7)
+    run = RunFolder(tmp_path / "run")
+    save_render_info(run, s.groups[0], "planes", lf)
+    save_render_info(run, s.groups[0], "saved", _flat_lf(0.3))  # a saved light field (no render meta): no record
+    (path,) = write_renders(run, tmp_path)
+    text = path.read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| hci | planes"))
+    for cell in ("noise", "emission", "| 1 |", "3x3@64x64", "| 20 |", "46.3", "(0, 1): 1443, 50.8, 31.7", "45.7",
+                 "photons=100,gaussian=0.02"):
+        assert cell in row, cell
+    assert "saved" not in text and "0.8 min" in text
+    assert write_renders(RunFolder(tmp_path / "none"), tmp_path / "x") == []

@@ -32,7 +32,7 @@ from lfbench.evaluate import metrics, sensor
 from lfbench.evaluate.protocol import ESTIMATED, Case, SetupError, Setting, scene_key
 from lfbench.evaluate.runfolder import RunFolder
 from lfbench.evaluate.scene_prep import (Prepared, fractional_study, load_lightfield, prepare_scene, save_png,
-                                         save_spectrum)
+                                         save_render_info, save_spectrum)
 from lfbench.evaluate.suite import Suite
 from lfbench.ops.jit import compilations
 from lfbench.refocusing.registry import METHODS
@@ -93,6 +93,7 @@ def run_scene(run: RunState, gi: int, group_cases: list[Case]) -> None:
     except (ValueError, RuntimeError) as e:  # OSError, MemoryError and bugs go through as they are
         raise SetupError(f"scene {sc.name!r} could not be prepared: {type(e).__name__}: {e}") from e
     save_spectrum(folder, suite.groups[gi], sc.name, lf)
+    save_render_info(folder, suite.groups[gi], sc.name, lf)
     ff = suite.fractional_focus
     if ff and ff.group == gi and ff.scene == sc.name:
         fractional_study(suite, prep, folder)

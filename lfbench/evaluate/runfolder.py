@@ -9,6 +9,7 @@ A run folder ``OUT`` holds::
     OUT/cases/refs/<scene key>-...       per scene: reference images, the dense-SAS cache, region labels
     OUT/cases/estimates/<...>.npz        estimated and ground-truth centre maps (the report's disparity figure)
     OUT/cases/spectra/<...>.json         the centre view's spectral sharpness (the report's sharpness study)
+    OUT/cases/renders/<...>.json         per scene, what was rendered and what it cost (the report's renders.md)
 
 The runner writes through a :class:`RunFolder`, the report and ``check`` read through one, and Dask
 workers receive one; no other module spells these names.  Paths that a run records in its files
@@ -29,6 +30,7 @@ FRACTIONAL = "fractional_focus.json"
 REFS = "refs"
 ESTIMATES = "estimates"
 SPECTRA = "spectra"
+RENDERS = "renders"
 _IGNORE = "# per-case cache of `lfbench run` (images, JSON): never committed\n*\n"
 
 
@@ -113,6 +115,13 @@ class RunFolder:
 
     def spectrum(self, preset: str, scene: str) -> Path:
         return self.spectra / f"{preset}-{scene}.json"
+
+    @property
+    def renders(self) -> Path:
+        return self.cases / RENDERS
+
+    def render_info(self, preset: str, scene: str) -> Path:
+        return self.renders / f"{preset}-{scene}.json"
 
 
 REPOSITORY = Path(__file__).resolve().parents[2]  # the checkout (or site-packages) lfbench runs from

@@ -226,6 +226,24 @@ def save_spectrum(folder: RunFolder, g, scene: str, lf: LightField) -> None:
                 "high_fraction": s.high_fraction})
 
 
+def save_render_info(folder: RunFolder, g, scene: str, lf: LightField) -> None:
+    """What the renderer rendered for the scene and what it cost (its meta: transport, path depth, spp, noise
+    reached, seconds; each reference's), for the report's renders.md; nothing for a saved light field."""
+    m = lf.meta
+    if "spp_views" not in m:
+        return
+    refs = [{"focus": r.focus, "aperture": r.aperture, "spp": r.meta.get("spp"), "noise_db": r.meta.get("noise_psnr"),
+             "seconds": r.meta.get("seconds")} for r in lf.references]
+    write_json(folder.render_info(g.preset, scene),
+               {"preset": g.preset, "scene": scene, "grid": "x".join(map(str, lf.grid_shape)),
+                "size": "x".join(map(str, lf.image_shape)), "transport": m.get("transport", ""),
+                "max_depth": m.get("max_depth"), "category": g.category or (m.get("scene_params") or {}).get("category", ""),
+                "spp_views": m.get("spp_views"), "noise_views_db": m.get("noise_psnr_views"),
+                "view_seconds": m.get("view_render_seconds"), "render_seconds": m.get("render_seconds"),
+                "cache_hit": bool(m.get("cache_hit")), "references": refs,
+                "sensor_noise": g.sensor_noise.label() if g.sensor_noise is not None else ""})
+
+
 def fractional_study(suite: Suite, prep: Prepared, folder: RunFolder) -> None:
     """dense_sas vs thin_lens at d_F = 0 and at a fractional d_F (what interpolation costs the reference)."""
     from lfbench.refocusing.request import refocus

@@ -395,6 +395,13 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
             if (n - 1) % a and all(sc.kind != "lightfield" for sc in scenes):
                 raise err(f"{key}.alpha_s", f"alpha_s={a} does not divide the {n}x{n} grid's {n - 1} view steps")
     skip = tuple(_str_list(g["skip_methods"], err, f"{key}.skip_methods")) if g.get("skip_methods") else ()
+    blur, category, noise = _parse_conditions(g, key, err, scenes)
+    return Group(preset, render_preset, full_preset, views, size, alphas, focus, tuple(scenes), skip, blur, category,
+                 noise)
+
+
+def _parse_conditions(g, key, err, scenes) -> tuple[float, str, SensorNoise | None]:
+    """The group's camera blur, hard-case category and sensor noise, checked."""
     from lfbench.render.camera import CAMERA_BLUR_RULE, is_camera_blur
 
     blur = g.get("camera_blur", 0.0)
@@ -410,8 +417,7 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
         noise = parse_sensor_noise(g.get("sensor_noise"))
     except (TypeError, ValueError) as e:
         raise err(f"{key}.sensor_noise", str(e)) from None
-    return Group(preset, render_preset, full_preset, views, size, alphas, focus, tuple(scenes), skip, blur, category,
-                 noise)
+    return blur, category, noise
 
 
 def _safe(text, err, key) -> None:

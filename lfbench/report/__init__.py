@@ -16,11 +16,12 @@ def build_reports(df, out: str | Path, *, run: RunFolder | None = None) -> list[
 
     tables.md/.tex, claims.md, metrics.md, scenes.md, regions.md (when rows have region scores),
     speed_vs_error.png; from the run folder: visual_<scene>.png (case images), disparity.md/.png,
-    fractional_focus.md (when the run made that study); sharpness.md/.png when the rows hold two or
-    more camera blurs."""
+    fractional_focus.md (when the run made that study), renders.md (what each scene's render held and cost);
+    sharpness.md/.png when the rows hold two or more camera blurs."""
     from lfbench.evaluate.results import check_unique
     from lfbench.report import claims, plots, scores, tables
     from lfbench.report.disparity import write_disparity_report
+    from lfbench.report.renders import write_renders
     from lfbench.report.sharpness import write_sharpness
 
     check_unique(df, "results")
@@ -33,6 +34,7 @@ def build_reports(df, out: str | Path, *, run: RunFolder | None = None) -> list[
         written.extend(plots.visuals(df, out, run))
     written.extend(write_disparity_report(df, out, run))
     written.extend(write_sharpness(df, out, run))
+    written.extend(write_renders(run, out))
     if run is not None and run.fractional.is_file():
         written.append(write_fractional_focus(run.fractional, out / "fractional_focus.md"))
     return written
