@@ -19,10 +19,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import shlex
 import sys
 
 # Command modules, in the order their commands appear in --help.
-COMMAND_MODULES = ("scenes", "render", "doctor", "methods", "estimators", "metrics", "refocus", "export", "run", "report", "check", "stats", "bench", "tune")
+COMMAND_MODULES = ("scenes", "render", "doctor", "methods", "estimators", "metrics", "refocus", "export", "run", "report", "check", "stats", "bench", "tune", "reports")
 
 
 class UsageError(Exception):
@@ -59,6 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.command_line = shlex.join(["lfbench", *(sys.argv[1:] if argv is None else argv)])  # for provenance.json
     debug = bool(os.environ.get("LFBENCH_DEBUG"))
     from lfbench.core.memory import keep_freed_memory
 

@@ -40,6 +40,7 @@ def register(sub) -> None:
 
 def _bench(args) -> int:
     from lfbench.core.outdir import claim_output_dir
+    from lfbench.evaluate import provenance
     from lfbench.evaluate.bench import (DEFAULT_FOCUS, PAPER_CASES, QUICK_CASES, SCALING_METHODS, BenchOptions,
                                         bench_entry, parse_size, run_bench, run_scaling)
     from lfbench.refocusing.registry import METHODS
@@ -53,6 +54,7 @@ def _bench(args) -> int:
     for m in args.methods or []:
         bench_entry(m)  # unknown, or no Dr.Jit backend: one line before any work
     out = claim_output_dir(args.out, force=args.force)
+    sources = provenance.collect(args.methods or METHODS.names(), provenance.BENCH_MODULES)  # hashed before the work
     df = run_bench(cases, args.methods, options=options)
     for p in write_bench(df, cases, out):
         print(p)
@@ -69,4 +71,5 @@ def _bench(args) -> int:
         from lfbench.report.bench import write_estimator_bench
 
         print(write_estimator_bench(bench_estimators(repeats=args.repeats), out / "estimators.md"))
+    provenance.record(out, "bench", args.command_line, sources, step="bench")
     return 0

@@ -21,4 +21,8 @@ def _check(args) -> int:
 
     res, msg = check_files(args.results, args.baseline, update=args.update, psnr_tol=args.psnr_tol, ssim_tol=args.ssim_tol)
     print(msg)
+    if args.update:
+        from lfbench.evaluate.provenance import record_baseline
+
+        record_baseline(args.baseline, args.results, args.command_line)
     return 0 if res is None or res.ok else 1

@@ -17,6 +17,7 @@ def register(sub) -> None:
 
 def _report(args) -> int:
     from lfbench.core.outdir import claim_output_dir
+    from lfbench.evaluate import provenance
     from lfbench.evaluate.results import read_results
     from lfbench.evaluate.runfolder import RunFolder
     from lfbench.report import build_reports
@@ -27,6 +28,9 @@ def _report(args) -> int:
     df = read_results(csv)
     run = RunFolder(csv.parent)
     written = build_reports(df, out, run=run if run.cases.is_dir() else None)
+    provenance.record(out, None, args.command_line,
+                      provenance.collect(modules=[*provenance.REPORT_MODULES, "lfbench.cli.report"], extra_files=[csv]),
+                      step="report", inputs_from=csv.parent)
     for p in written:
         print(p)
     if not run.cases.is_dir():

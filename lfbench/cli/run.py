@@ -29,6 +29,7 @@ def register(sub) -> None:
 
 
 def _run(args) -> int:
+    from lfbench.evaluate import provenance
     from lfbench.evaluate.runfolder import RunFolder
     from lfbench.evaluate.runner import RunOptions, run_suite
     from lfbench.evaluate.suite import load_suite
@@ -39,8 +40,12 @@ def _run(args) -> int:
                          scheduler=args.scheduler, workers=args.workers)
     suite = load_suite(args.suite, full=args.full)
     out = Path(args.out) if args.out else Path("reports") / suite.name
-    df = run_suite(suite, out=out, options=options)
+    df = run_suite(suite, out=out, options=options, command=args.command_line)
     build_reports(df, out, run=RunFolder(out))
+    provenance.record(out, suite.name, args.command_line,
+                      provenance.collect(modules=[*provenance.REPORT_MODULES, "lfbench.cli.run"],
+                                         extra_files=[RunFolder(out).results]),
+                      step="report")
     n_ok = int((df["status"] == "ok").sum())
     n_fail = int((df["status"] == "failed").sum())
     n_skip = int((df["status"] == "skipped").sum())

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 
 def register(sub) -> None:
     from lfbench.report.stats import SEED
@@ -26,6 +28,7 @@ def register(sub) -> None:
 
 def _stats(args) -> int:
     from lfbench.core.outdir import claim_output_dir
+    from lfbench.evaluate import provenance
     from lfbench.report.stats import StatsOptions, read_scores, write_stats
 
     options = StatsOptions(seed=args.seed, n_resamples=args.resamples, md_metrics=tuple(args.md_metrics))
@@ -33,4 +36,7 @@ def _stats(args) -> int:
     out = claim_output_dir(args.out, force=args.force)
     for p in write_stats(scores, out, options):
         print(p)
+    provenance.record(out, "stats", args.command_line,
+                      provenance.collect(modules=provenance.STATS_MODULES, extra_files=[args.results]),
+                      step="stats", inputs_from=Path(args.results).parent)
     return 0

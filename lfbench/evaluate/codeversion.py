@@ -62,9 +62,15 @@ def _imports(path: Path, name: str, is_pkg: bool) -> set[str]:
 
 def import_closure(module: str) -> dict[str, Path]:
     """{module name: source file} of `module` and everything it imports within lfbench (see module docstring)."""
-    roots = set(FOLLOWED) | {module.split(".")[0]}
+    return import_closures([module])
+
+
+def import_closures(modules) -> dict[str, Path]:
+    """The union of the import closures of `modules`, each shared file read once (a report's many modules)."""
+    modules = list(modules)
+    roots = set(FOLLOWED) | {m.split(".")[0] for m in modules}
     seen: dict[str, Path] = {}
-    todo = [module]
+    todo = list(reversed(modules))
     while todo:
         name = todo.pop()
         if name in seen or name.split(".")[0] not in roots:

@@ -4,6 +4,7 @@ A run folder ``OUT`` holds::
 
     OUT/results.csv                      the rows (lfbench.evaluate.results)
     OUT/run.json                         what ran: suite, options, counts, wall time, machine
+    OUT/provenance.json                  the code and input files each step that wrote OUT used (lfbench.evaluate.provenance)
     OUT/fractional_focus.json            the fractional-focus study, when the suite asks for it
     OUT/cases/<key>.json, <key>.png      one case: its record (written last: the completion marker) and image
     OUT/cases/refs/<scene key>-...       per scene: reference images, the dense-SAS cache, region labels
@@ -25,6 +26,7 @@ from pathlib import Path
 CASES = "cases"
 RESULTS = "results.csv"
 RUN_INFO = "run.json"
+PROVENANCE = "provenance.json"
 FRACTIONAL = "fractional_focus.json"
 REFS = "refs"
 ESTIMATES = "estimates"
@@ -49,6 +51,10 @@ class RunFolder:
     @property
     def run_info(self) -> Path:
         return self.root / RUN_INFO
+
+    @property
+    def provenance(self) -> Path:
+        return self.root / PROVENANCE
 
     @property
     def fractional(self) -> Path:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from lfbench.core.atomic import write_json
 from lfbench.core.outdir import claim_output_dir
-from lfbench.evaluate import machine
+from lfbench.evaluate import machine, provenance
 from lfbench.evaluate.cases import DISPARITY_SOURCES, RunState, run_scene
 from lfbench.evaluate.protocol import Case, SetupError, Setting, core_version, method_version, plan, scene_key
 from lfbench.evaluate.results import rows_from_record, wide_frame, write_results
@@ -72,13 +72,17 @@ class RunOptions:
         return self.scheduler is not None or self.workers is not None
 
 
-def run_suite(suite: Suite | str, *, out: str | Path, options: RunOptions | None = None, **values):
+def run_suite(suite: Suite | str, *, out: str | Path, options: RunOptions | None = None, command: str | None = None,
+              **values):
     """Run (or resume) a suite into the run folder `out`; returns the results DataFrame.
 
     ``options`` is a :class:`RunOptions`; keyword ``values`` make one (``run_suite(s, out=o,
     progress=False)``), not both.  `out` must be lfbench's to write
     (:func:`lfbench.core.outdir.claim_output_dir`: new, empty, or marked by an earlier run).  The
     tables, plots and claims are the report stage's (:func:`lfbench.report.build_reports`).
+    ``command`` is the command line that ``provenance.json`` records (default: this call), with the files
+    of the code, suite and scenes the run used, hashed once the cases are planned
+    (:mod:`lfbench.evaluate.provenance`).
     """
     if options is not None and values:
         raise TypeError("run_suite takes options= or option keywords, not both")
@@ -91,6 +95,7 @@ def run_suite(suite: Suite | str, *, out: str | Path, options: RunOptions | None
 
         require_dask()  # not installed: say so before any work
     cases = plan(suite, list(opts.methods) if opts.methods else None)  # bad methods or scenes fail before any write
+    sources = provenance.collect(*provenance.suite_inputs(suite, dict.fromkeys(c.method for c in cases)))
     if opts.cache_dir is not None:
         _check_writable_folder(opts.cache_dir, "cache_dir")
     folder = RunFolder(claim_output_dir(out, force=opts.force, what="--out"))
@@ -110,6 +115,7 @@ def run_suite(suite: Suite | str, *, out: str | Path, options: RunOptions | None
         "cases": len(cases), "computed": len(todo),
         "scheduler": opts.scheduler or (f"local cluster of {opts.workers} workers" if opts.workers else "in-process"),
         "wall_seconds": time.perf_counter() - t_start, **machine.record()})
+    provenance.record(folder.root, suite.name, command or f"run_suite({suite.name!r})", sources, step="run")
     return df
 
 
