@@ -34,6 +34,8 @@ def fake(tmp_path, monkeypatch):
     (pkg / "method_a.py").write_text(f"from {PKG}.helper import SCALE\nfrom lfbench.core import rules\n\n"
                                      "def run(x):\n    return SCALE * x\n")
     (pkg / "unused.py").write_text("VALUE = 1\n")
+    (pkg / "plugin.py").write_text(f"import pathlib\npathlib.Path({str(tmp_path / 'ran')!r}).write_text('x')\nX = 1\n")
+    (pkg / "user.py").write_text(f"from {PKG}.plugin import X\n")
     monkeypatch.setattr(sys, "path", [*sys.path, str(repo)])
     importlib.invalidate_caches()
     yield repo
@@ -66,6 +68,12 @@ def test_a_fresh_record_is_current_and_lists_the_import_closure_only(fake, tmp_p
     assert "lfbench.core.rules" in step["outside_repository"]  # lfbench lies outside this root: named, not listed
     assert not any(f.startswith("lfbench/") or f.startswith("/") for f in files)
     assert provenance.status(tmp_path / "out", root=fake) == (True, [], [])
+
+
+def test_collecting_runs_no_module_it_reads(fake, tmp_path):
+    src = provenance.collect(modules=[f"{PKG}.user"], root=fake)  # user.py names plugin.X: plugin is read, not run
+    assert {f"{PKG}/user.py", f"{PKG}/plugin.py"} <= set(src.files)
+    assert not (tmp_path / "ran").exists() and f"{PKG}.plugin" not in sys.modules
 
 
 def test_one_changed_byte_of_a_used_file_makes_it_stale_and_names_it(fake, tmp_path):

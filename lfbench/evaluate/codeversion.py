@@ -19,6 +19,7 @@ from __future__ import annotations
 import ast
 import functools
 import hashlib
+import importlib.machinery
 import importlib.util
 import sys
 from pathlib import Path
@@ -26,15 +27,31 @@ from pathlib import Path
 FOLLOWED = ("lfbench", "lfbench_methods")
 
 
+def module_spec(name: str):
+    """The import spec of module `name`, found without running any module: ``importlib.util.find_spec``
+    imports the parents of a dotted name, and a parent that is a plugin (``from pkg.plugin import X`` names
+    ``pkg.plugin.X``) would register itself outside its registry.  None when there is no such module."""
+    parent = name.rpartition(".")[0]
+    try:
+        if not parent:
+            return importlib.util.find_spec(name)  # a top-level name: nothing is imported
+        mod = sys.modules.get(parent)
+        if mod is not None:
+            path = getattr(mod, "__path__", None)
+        else:
+            spec = module_spec(parent)
+            path = spec.submodule_search_locations if spec is not None else None
+        return importlib.machinery.PathFinder.find_spec(name, list(path)) if path else None
+    except (ImportError, ValueError, AttributeError):
+        return None
+
+
 def _spec_origin(name: str) -> tuple[Path | None, bool]:
-    """(source file, is_package) of module `name` without importing it (its parents may be imported)."""
+    """(source file, is_package) of module `name` without importing it or its parents."""
     mod = sys.modules.get(name)
     if mod is not None and getattr(mod, "__file__", None):
         return Path(mod.__file__), hasattr(mod, "__path__")
-    try:
-        spec = importlib.util.find_spec(name)
-    except (ImportError, ValueError, AttributeError):
-        return None, False
+    spec = module_spec(name)
     if spec is None or not spec.origin or not spec.origin.endswith(".py"):
         return None, False
     return Path(spec.origin), spec.submodule_search_locations is not None

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import datetime
 import hashlib
-import importlib.util
 import json
 import subprocess
 import sys
@@ -39,7 +38,7 @@ from typing import Iterable, NamedTuple
 
 from lfbench.core.atomic import write_json
 from lfbench.evaluate import machine
-from lfbench.evaluate.codeversion import import_closures
+from lfbench.evaluate.codeversion import import_closures, module_spec
 from lfbench.evaluate.runfolder import PROVENANCE, REPOSITORY, portable_path
 
 FILE = PROVENANCE
@@ -162,10 +161,7 @@ def _method_modules(name: str) -> list[str]:
 
 def _package_modules(name: str) -> list[str]:
     """`name`, and when it is a package every module in its folder and below."""
-    try:
-        spec = importlib.util.find_spec(name)
-    except (ImportError, ValueError):
-        spec = None
+    spec = module_spec(name)
     if spec is None or not spec.submodule_search_locations:
         return [name]
     out = [name]
