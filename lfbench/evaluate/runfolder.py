@@ -4,7 +4,7 @@ A run folder ``OUT`` holds::
 
     OUT/results.csv                      the rows (lfbench.evaluate.results)
     OUT/run.json                         what ran: suite, options, counts, wall time, machine
-    OUT/provenance.json                  the code and input files each step that wrote OUT used (lfbench.evaluate.provenance)
+    OUT/provenance.json                  sha256 of the code and inputs each step used (lfbench.evaluate.provenance)
     OUT/fractional_focus.json            the fractional-focus study, when the suite asks for it
     OUT/cases/<key>.json, <key>.png      one case: its record (written last: the completion marker) and image
     OUT/cases/refs/<scene key>-...       per scene: reference images, the dense-SAS cache, region labels
