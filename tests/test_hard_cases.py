@@ -16,7 +16,7 @@ from lfbench.core.lightfield import LightField
 from lfbench.evaluate.sensor import SensorNoise, noisy, parse_sensor_noise
 from lfbench.evaluate.suite import SuiteError, load_suite, parse_suite
 from lfbench.render import families as fam
-from lfbench.render.scene import LightFieldParams, builtin_scenes, resolve_scene
+from lfbench.render.scene import LightFieldParams, builtin_scenes, resolve_scene, scene_from_file
 from lfbench.render.transport import CATEGORIES, TRANSPORTS
 
 HARD_FAMILIES = [n for n, f in fam.families().items() if f.category]
@@ -216,3 +216,21 @@ def test_renders_md_says_per_scene_what_was_rendered_and_what_it_cost(tmp_path):
         assert cell in row, cell
     assert "saved" not in text and "0.8 min" in text
     assert write_renders(RunFolder(tmp_path / "none"), tmp_path / "x") == []
+
+
+def test_the_declared_transport_comes_from_the_sidecar_else_the_files_integrator(tmp_path):
+    """What a light field's meta (and so every row) says was rendered; also what fills in a light field cached before
+    the meta said it."""
+    from lfbench.render.renderer import declared_transport
+
+    glossy = resolve_scene("glossy:2")
+    assert declared_transport(glossy, glossy.params) == {"transport": "glossy", "max_depth": 4, "category": "glossy"}
+    layers = resolve_scene("layers:2")  # a Lambertian family: no transport stated, path depth 1 in its XML
+    assert declared_transport(layers, layers.params)["transport"] == "emission"
+    assert declared_transport(layers, layers.params)["max_depth"] == 1
+    for depth, integrator, want in ((3, '<integrator type="path"><integer name="max_depth" value="3"/></integrator>',
+                                     "scene"), (-1, "", "scene")):
+        path = tmp_path / f"user{depth}.xml"
+        path.write_text(f'<scene version="3.0.0">{integrator}<shape type="sphere"/></scene>')
+        got = declared_transport(scene_from_file(path), None)
+        assert got == {"transport": want, "max_depth": depth, "category": ""}

@@ -81,6 +81,7 @@ from lfbench.render.renderer import (
     RENDER_VERSION,
     GridRenderer,
     centre_disparity,
+    declared_transport,
     reference_seed,
     render_grid,
     render_reference,
@@ -210,6 +211,8 @@ def render_lightfield(
     lf = load_cached(folder, key)
     if lf is None:
         check_replaceable(folder)
+    elif "max_depth" not in lf.meta:  # cached before the meta said what was rendered: the same files say it
+        lf.meta.update(declared_transport(scene, scene.params))
     missing = [(k, r) for k, r in enumerate(plan.references)
                if lf is None or not has_reference(lf, r, quality.reference_target_db)]
     if lf is not None and not missing:

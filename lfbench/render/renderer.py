@@ -33,6 +33,7 @@ import hashlib
 import json
 import math
 import time
+import xml.etree.ElementTree as ET
 
 import numpy as np
 
@@ -49,21 +50,6 @@ RENDER_VERSION = 1  # bump when the rendering changes what a cached light field'
 REFERENCE_SEED_RULE = 2
 DEFAULT_INTEGRATOR = "path"  # for a scene file without <integrator>
 _MAX_SAMPLES_PER_PASS = 1 << 24  # pixels * spp per Mitsuba call: bounds the wavefront's memory
-
-
-def _max_depth(integrator) -> int | None:
-    """The path depth of a scene file's integrator (Mitsuba's ``max_depth``, -1 = unbounded, as Mitsuba prints
-    it: ``PathIntegrator[ max_depth = 1, ...``); -1 without one (the default path tracer); None when it says none."""
-    if integrator is None:
-        return -1
-    for part in str(integrator).replace("[", ",").replace("]", ",").split(","):
-        name, _, value = part.partition("=")
-        if name.strip() == "max_depth":
-            try:
-                return int(value.strip())
-            except ValueError:
-                return None
-    return None
 
 
 # ---------------------------------------------------------------- renderer
@@ -89,12 +75,11 @@ class GridRenderer:
         integ = base.integrator()
         if params.transport:
             t = transport_of(params.transport)
-            self.integrator, self.max_depth = t.integrator(), t.max_depth
+            self.integrator = t.integrator()
             self.integrator_source = f"transport {t.name}: path, max_depth {t.max_depth}"
         else:
             self.integrator = integ if integ is not None else {"type": DEFAULT_INTEGRATOR}
             self.integrator_source = "scene" if integ is not None else f"default ({DEFAULT_INTEGRATOR}: the scene has none)"
-            self.max_depth = _max_depth(integ)
         self.scene = mi.load_dict(self._scene_dict(self._perspective()))
         self.traversed = mi.traverse(self.scene)
         self.view = None
@@ -190,6 +175,26 @@ class GridRenderer:
     def geometry(self) -> GridGeometry:
         """The grid's geometry (baseline, focal length in px, Z_F) as the light field records it."""
         return GridGeometry(self.b, self.f_px, self.zf)
+
+
+def declared_transport(scene: Scene, params) -> dict:
+    """``transport``, ``max_depth`` and ``category`` as a rendered light field's meta records them: the sidecar's
+    transport (:mod:`lfbench.render.transport`), else the scene file's ``<integrator>`` (its ``max_depth``; -1, the
+    default path tracer's, without one), called ``emission`` at depth 1 (emitters seen directly, nothing else)
+    and ``scene`` otherwise."""
+    if params is not None and params.transport:
+        t = transport_of(params.transport)
+        return {"transport": t.name, "max_depth": t.max_depth, "category": params.category}
+    depth = -1
+    try:
+        integ = ET.parse(scene.path).getroot().find("integrator")
+    except (ET.ParseError, OSError):
+        integ = None
+    if integ is not None:
+        el = integ.find("integer[@name='max_depth']")
+        depth = int(el.get("value")) if el is not None else -1
+    return {"transport": "emission" if depth == 1 else "scene", "max_depth": depth,
+            "category": params.category if params is not None else ""}
 
 
 def drjit():
@@ -301,10 +306,7 @@ def render_grid(gr: GridRenderer, scene: Scene, focus, key: str, quality: Render
         "miss_count": int(depth.size - hits),
         "hit_fraction": hits / depth.size,
         "integrator": gr.integrator_source,
-        # no transport stated: a path depth of 1 sees emitters directly and nothing else, which is "emission"
-        "transport": params.transport or ("emission" if gr.max_depth == 1 else "scene"),
-        "max_depth": gr.max_depth,
-        "category": params.category,
+        **declared_transport(scene, params),
         "disparity_at_infinity": geom.disparity_at_infinity,
         "view_render_seconds": time.perf_counter() - t_views,
         "render_version": RENDER_VERSION,
