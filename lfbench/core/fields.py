@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from lfbench.core.validate import nonfinite_problem, position_text, value_text
+
 
 def read_only_view(a: np.ndarray | None) -> np.ndarray | None:
     """A read-only view of `a` (the array itself stays writable for its owner)."""
@@ -71,8 +73,9 @@ def check_views(views) -> np.ndarray:
     if min(views.shape[:4]) < 1:
         raise FieldError("views", f"views must not be empty, got shape {views.shape}")
     views = np.ascontiguousarray(views, dtype=np.float32)
-    if not np.isfinite(views).all():
-        raise FieldError("views", "views contain NaN or Inf values")
+    problem = nonfinite_problem("views", views)
+    if problem:
+        raise FieldError("views", problem)
     return views
 
 
@@ -85,8 +88,9 @@ def check_disparity(disparity, stack: tuple[int, int, int, int]) -> np.ndarray:
             "disparity",
             f"disparity must have shape (S, T, H, W)={(S, T, H, W)} or (H, W)={(H, W)}, got {disparity.shape}",
         )
-    if not np.isfinite(disparity).all():
-        raise FieldError("disparity", "disparity contains NaN or Inf values")
+    problem = nonfinite_problem("disparity", disparity, single="the centre view's map")
+    if problem:
+        raise FieldError("disparity", problem)
     return disparity
 
 
@@ -95,8 +99,11 @@ def check_depth(depth, stack: tuple[int, int, int, int] | None) -> np.ndarray:
     depth = _numeric("depth", depth).astype(np.float32, copy=False)
     if stack is not None and depth.shape not in (stack, stack[2:]):
         raise FieldError("depth", f"depth must have shape {stack} or {stack[2:]}, got {depth.shape}")
-    if np.isnan(depth).any() or (depth <= 0).any():
-        raise FieldError("depth", "depth must be > 0 (inf for misses), got NaN or non-positive values")
+    if depth.size and not depth.min() > 0:  # NaN propagates through the min
+        index = tuple(int(i) for i in np.argwhere(~(depth > 0))[0])
+        owner, pixel = position_text(index, depth.ndim, "the centre view's map")
+        raise FieldError("depth", f"depth must be > 0 (inf for misses): {owner} has {value_text(depth[index])} "
+                                  f"at {pixel}")
     return depth
 
 
@@ -145,7 +152,8 @@ def check_reference(n: int, ref, image_shape: tuple[int, int]) -> None:
         raise FieldError(field, f"reference image must have shape {(*image_shape, 3)}, got {got}")
     if not np.issubdtype(image.dtype, np.floating):
         raise FieldError(field, f"reference image must be floating-point linear RGB, got dtype {image.dtype}")
-    if not np.isfinite(image).all():
-        raise FieldError(field, "reference image contains NaN or Inf values")
+    problem = nonfinite_problem(field, image, single="the reference image")
+    if problem:
+        raise FieldError(field, problem)
     if not isinstance(ref.meta, dict):
         raise FieldError(field, f"reference meta must be a dict, got {type(ref.meta).__name__}")

@@ -18,6 +18,7 @@ import numpy as np
 
 from lfbench.core import rules
 from lfbench.core.lightfield import LightField
+from lfbench.core.validate import nonfinite_problem, position_text
 from lfbench.refocusing.registry import METHODS, MethodSpec, Needs
 
 
@@ -96,11 +97,14 @@ def make_request(lf: LightField, spec: MethodSpec, *, focus: float, aperture: fl
     problem = rules.shift_problem(focus, offsets, (H, W))
     if problem:
         raise ValueError(problem)
+    problem = nonfinite_problem("views", lf.views)  # a light field's views may have been written since it was made
+    if problem:
+        raise ValueError(problem)
     d = _resolve_disparity(lf, spec, disparity, c)
     if d is not None:
         problem = rules.coc_problem((float(np.min(d)), float(np.max(d))), focus, aperture, (H, W))
         if problem:
-            raise ValueError(problem)
+            raise ValueError(f"{problem}; {_farthest(d, focus)}")
     d_range = _scene_range(lf, disparity)
     if d_range is not None:
         dmin, dmax = d_range
@@ -130,6 +134,13 @@ def _scene_range(lf: LightField, disparity) -> tuple[float, float] | None:
     return None
 
 
+def _farthest(d: np.ndarray, focus: float) -> str:
+    """Where the disparity map `d` lies farthest from the focus: ``"d=50 px/view at pixel (3, 40) of view (1, 1)"``."""
+    index = np.unravel_index(int(np.argmax(np.abs(d - np.float32(focus)))), d.shape)
+    owner, pixel = position_text(index, d.ndim, "the refocus view's map")
+    return f"the farthest is d={float(d[index]):g} px/view at {pixel} of {owner}"
+
+
 def _finite(name: str, v) -> float:
     try:
         f = float(v)
@@ -154,6 +165,9 @@ def _resolve_disparity(lf: LightField, spec: MethodSpec, disparity, centre) -> n
                 "and no disparity= was given"
             )
         d = lf.disparity if lf.disparity is not None else lf.centre_disparity
+        problem = nonfinite_problem("the light field's disparity", d, single="the centre view's map")
+        if problem:  # written since the light field was made
+            raise ValueError(problem)
     else:
         if not isinstance(disparity, np.ndarray) and not isinstance(disparity, (list, tuple)):
             raise ValueError(
@@ -163,8 +177,9 @@ def _resolve_disparity(lf: LightField, spec: MethodSpec, disparity, centre) -> n
         d = np.asarray(disparity, dtype=np.float32)
         if d.shape not in ((H, W), (S, T, H, W)):
             raise ValueError(f"disparity must have shape (H, W)={(H, W)} or (S, T, H, W)={(S, T, H, W)}, got {d.shape}")
-        if not np.isfinite(d).all():
-            raise ValueError("disparity contains NaN or Inf values")
+        problem = nonfinite_problem("disparity", d, single="the refocus view's map")
+        if problem:
+            raise ValueError(problem)
     if spec.needs is Needs.ALL:
         if d.ndim != 4:
             raise ValueError(f"method {spec.name!r} needs every view's disparity (S, T, H, W), got shape {d.shape}")
