@@ -250,10 +250,11 @@ def test_filters_with_one_view_keep_in_focus_pixels_and_blur_the_rest(method, fo
 
 @pytest.mark.parametrize("method", ["slfr", "slfr_gt"])
 def test_slfr_with_every_coc_below_half_a_pixel_does_not_depend_on_the_aperture(method):
+    """rho_A enters slfr's bokeh only, and a bokeh whose every CoC is under half a pixel is the centre view."""
     from lfbench_methods.slfr.bokeh import bokeh
 
     lf = field("ramp")
-    top = 0.5 / float(np.abs(lf.centre_disparity - FOCUS).max())
+    top = 0.49 / float(np.abs(lf.centre_disparity - FOCUS).max())
     for aperture in (top / 10, top):
         np.testing.assert_allclose(bokeh(lf.centre, lf.centre_disparity, FOCUS, aperture), lf.centre, rtol=1e-6, atol=0)
     a, b = (lfbench.refocus(lf, method, focus=FOCUS, aperture=r) for r in (top / 10, top))
