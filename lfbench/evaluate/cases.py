@@ -89,7 +89,8 @@ def run_scene(run: RunState, gi: int, group_cases: list[Case]) -> None:
         prep = prepare_scene(suite, gi, lf, folder=folder, skey=skey, cache_dir=run.cache_dir)
         noise = suite.groups[gi].sensor_noise
         if noise is not None:  # after the references: they stay clean (lfbench.evaluate.sensor)
-            prep = dataclasses.replace(prep, lf=sensor.noisy(prep.lf, noise, skey))
+            # seeded by the scene's identity, not its cache key (which moves with the renderer's code)
+            prep = dataclasses.replace(prep, lf=sensor.noisy(prep.lf, noise, f"{suite.groups[gi].preset}/{sc.name}"))
     except (ValueError, RuntimeError) as e:  # OSError, MemoryError and bugs go through as they are
         raise SetupError(f"scene {sc.name!r} could not be prepared: {type(e).__name__}: {e}") from e
     save_spectrum(folder, suite.groups[gi], sc.name, lf)

@@ -9,8 +9,9 @@ the same noisy views:
 
 ``N`` is the photon count of a pixel of radiance 1 (shot noise: variance ``x / N``; 0 = none), ``sigma``
 the read noise (in radiance units).  The result is not clipped (a dark pixel may read below 0, as a
-raw sensor's does after black-level subtraction).  Seeded by the scene's cache key, so the same scene
-gets the same noise in every run and every method of a case the same views.
+raw sensor's does after black-level subtraction).  Seeded by the scene's identity (the group's preset and
+the scene's name) and the level, so the same scene gets the same noise in every run and every method of a
+case the same views.
 """
 
 from __future__ import annotations
