@@ -10,7 +10,8 @@ def register(sub) -> None:
     p = sub.add_parser("run", help="run (or resume) a benchmark suite and write its report",
                        description="Run every (scene, method, alpha_s, disparity) case of a suite, caching each "
                                    "result under OUT/cases/ so an interrupted run resumes; then write results.csv, "
-                                   "tables, plots and claims into OUT (default reports/<suite>).")
+                                   "tables, plots and claims into OUT (default reports/<suite>; a sweep suite: its "
+                                   "sweep.md, sweep.csv and plots into reports/sweeps/<sweep>).")
     from lfbench.evaluate.suite import builtin_suites
 
     p.add_argument("suite", help=f"a suite name ({', '.join(sorted(builtin_suites()))}) or a path to a .toml file")
@@ -38,9 +39,15 @@ def _run(args) -> int:
                          cache_dir=args.cache_dir, retry_failed=args.retry_failed, force=args.force,
                          scheduler=args.scheduler, workers=args.workers)
     suite = load_suite(args.suite, full=args.full)
-    out = Path(args.out) if args.out else Path("reports") / suite.name
+    default = Path("reports") / "sweeps" / suite.sweep if suite.sweep else Path("reports") / suite.name
+    out = Path(args.out) if args.out else default
     df = run_suite(suite, out=out, options=options)
-    build_reports(df, out, run=RunFolder(out))
+    if suite.sweep:  # a sweep's report is its curves (lfbench.report.sweep), not the paper's tables
+        from lfbench.report.sweep import write_sweep
+
+        write_sweep(df, out)
+    else:
+        build_reports(df, out, run=RunFolder(out))
     n_ok = int((df["status"] == "ok").sum())
     n_fail = int((df["status"] == "failed").sum())
     n_skip = int((df["status"] == "skipped").sum())

@@ -29,6 +29,7 @@ from lfbench.core.atomic import atomic_file, write_json
 from lfbench.core.lightfield import LightField
 from lfbench.evaluate import machine
 from lfbench.evaluate import metrics
+from lfbench.evaluate.perturb import is_perturbed, perturbed_disparity
 from lfbench.evaluate.protocol import ESTIMATED, Case, SetupError, Setting, scene_key
 from lfbench.evaluate.runfolder import RunFolder
 from lfbench.evaluate.scene_prep import (Prepared, fractional_study, load_lightfield, prepare_scene, save_png,
@@ -48,7 +49,8 @@ DISPARITY_SOURCES: dict[str, Callable[[LightField], np.ndarray | None]] = {"gt":
 """Name -> function(light field as the method sees it) -> disparity or None (skipped).
 
 ``estimated`` is the suite's estimator (:func:`_disparity_for`; a new estimator is a plugin of
-:mod:`lfbench.estimate`); ``none`` is implicit: the source of every method with ``needs="none"``."""
+:mod:`lfbench.estimate`); ``none`` is implicit: the source of every method with ``needs="none"``;
+``gt+noise:SIGMA``, ``gt+outliers:RATE`` are the ground truth with errors (:mod:`lfbench.evaluate.perturb`)."""
 
 
 class Skip(Exception):
@@ -191,6 +193,11 @@ def _disparity_for(case: Case, lf: LightField, suite: Suite, prep: Prepared) -> 
         info = {"estimator": est.estimator, "estimate_seconds": est.seconds,
                 **{f"est_{k}": v for k, v in est.accuracy.items() if k != "pixels"}}
         return {"disparity": est.disparity, "_estimate": info}
+    if is_perturbed(case.disparity):  # seeded by the scene and the label: one map for every method of the case
+        d = perturbed_disparity(_gt(lf), case.disparity, scale=case.alpha_s, scene_key=prep.scene_key)
+        if d is None:
+            raise Skip(f"the light field has no ground-truth disparity to perturb ({case.disparity!r})")
+        return {"disparity": d}
     if case.disparity not in DISPARITY_SOURCES:
         raise Skip(f"disparity source {case.disparity!r} is not available (known: {', '.join(DISPARITY_SOURCES)}, {ESTIMATED})")
     d = DISPARITY_SOURCES[case.disparity](lf)

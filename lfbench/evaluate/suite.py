@@ -7,7 +7,8 @@ or a path to a ``.toml`` file.  Layout::
     name = "ci"
     description = "..."
     methods = ["sas", "fdl"]          # optional: default every registered method
-    disparity = ["gt"]                # sources for methods that need disparity
+    disparity = ["gt"]                # sources for methods that need disparity; also "gt+noise:0.25",
+                                      # "gt+outliers:0.05" (lfbench.evaluate.perturb)
     references = ["dense_sas", "thin_lens"]
     repeats = 3                       # timed repeats after `warmup` runs
     warmup = 1
@@ -35,6 +36,8 @@ or a path to a ``.toml`` file.  Layout::
     split = "test"                    # "test" (default): scored, never read by tuning; "dev": the scenes
                                       # `lfbench tune` chooses constants on (no scene in both)
     dev_suite = "dev"                 # optional: the dev suite its tuned constants were chosen on
+    sweep = "disparity_noise"         # optional: a sweep over its perturbed disparity sources, reported in
+                                      # reports/sweeps/<sweep>/ (lfbench.report.sweep); needs "gt" among them
 
     [fractional_focus]                # optional: what dense_sas loses at a fractional d_F
     group = 0
@@ -58,7 +61,7 @@ SPLITS = ("test", "dev")
 FOCUS_MODES = ("middle", "near", "far")
 
 _TOP_KEYS = {"name", "description", "methods", "disparity", "references", "repeats", "warmup", "crop", "estimator", "gt_only",
-             "slow_seconds", "groups", "params", "fractional_focus", "split", "dev_suite"}
+             "slow_seconds", "groups", "params", "fractional_focus", "split", "dev_suite", "sweep"}
 _GROUP_KEYS = {"preset", "render_preset", "full_preset", "views", "size", "alpha_s", "focus", "scenes", "skip_methods",
                "camera_blur"}
 
@@ -118,6 +121,7 @@ class Suite:
     fractional_focus: FractionalFocus | None = None
     split: str = "test"  # "test": scored; "dev": what tuning reads (lfbench.evaluate.tuning)
     dev_suite: str | None = None  # the dev suite its tuned constants come from
+    sweep: str | None = None  # a sweep's name (its report: lfbench.report.sweep, in reports/sweeps/<name>/)
 
     def scene_names(self) -> list[str]:
         """Every scene name of the suite's groups, each once, in order."""
@@ -202,7 +206,7 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
         methods = tuple(_str_list(methods, err, "methods"))
         if not methods:
             raise err("methods", "expected at least one method name (leave the key out for every registered method)")
-    disparity = tuple(_str_list(doc.get("disparity", ["gt"]), err, "disparity"))
+    disparity = _disparity_sources(doc, err)
     references = tuple(_str_list(doc.get("references", list(REFERENCES)), err, "references"))
     for r in references:
         if r not in REFERENCES:
@@ -278,9 +282,20 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
     return Suite(
         name=name, path=path, description=str(doc.get("description", "")), methods=methods,
         disparity=disparity, references=references, repeats=repeats, warmup=warmup, crop=crop,
-        slow_seconds=float(slow), groups=tuple(groups), params=params, fractional_focus=fractional,
+        slow_seconds=float(slow), groups=tuple(groups), params=params, fractional_focus=fractional, sweep=doc.get("sweep"),
         estimator=estimator, estimator_params=estimator_params, gt_only=gt_only, split=split, dev_suite=dev_suite,
     )
+
+
+def _disparity_sources(doc, err) -> tuple[str, ...]:
+    """The ``disparity`` list, its ``gt+...`` labels and the ``sweep`` name checked (lfbench.evaluate.perturb)."""
+    from lfbench.evaluate.perturb import sweep_problem
+
+    disparity = tuple(_str_list(doc.get("disparity", ["gt"]), err, "disparity"))
+    problem = sweep_problem(disparity, doc.get("sweep"))
+    if problem:
+        raise err(*problem)
+    return disparity
 
 
 def _parse_estimator(doc, err) -> tuple[str | None, dict]:

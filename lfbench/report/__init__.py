@@ -17,11 +17,12 @@ def build_reports(df, out: str | Path, *, run: RunFolder | None = None) -> list[
     tables.md/.tex, claims.md, metrics.md, scenes.md, regions.md (when rows have region scores),
     speed_vs_error.png; from the run folder: visual_<scene>.png (case images), disparity.md/.png,
     fractional_focus.md (when the run made that study); sharpness.md/.png when the rows hold two or
-    more camera blurs."""
+    more camera blurs; sweep.md/.csv/.png when rows hold perturbed disparity sources (lfbench.report.sweep)."""
     from lfbench.evaluate.results import check_unique
     from lfbench.report import claims, plots, scores, tables
     from lfbench.report.disparity import write_disparity_report
     from lfbench.report.sharpness import write_sharpness
+    from lfbench.report.sweep import write_sweep
 
     check_unique(df, "results")
     out = Path(out)
@@ -35,6 +36,7 @@ def build_reports(df, out: str | Path, *, run: RunFolder | None = None) -> list[
     written.extend(write_sharpness(df, out, run))
     if run is not None and run.fractional.is_file():
         written.append(write_fractional_focus(run.fractional, out / "fractional_focus.md"))
+    written.extend(write_sweep(df, out))  # rows with perturbed disparity sources: their curves
     return written
 
 
