@@ -30,6 +30,7 @@ def register(sub) -> None:
 
 
 def _run(args) -> int:
+    from lfbench.evaluate import provenance
     from lfbench.evaluate.runfolder import RunFolder
     from lfbench.evaluate.runner import RunOptions, run_suite
     from lfbench.evaluate.suite import load_suite
@@ -41,13 +42,17 @@ def _run(args) -> int:
     suite = load_suite(args.suite, full=args.full)
     default = Path("reports") / "sweeps" / suite.sweep if suite.sweep else Path("reports") / suite.name
     out = Path(args.out) if args.out else default
-    df = run_suite(suite, out=out, options=options)
+    df = run_suite(suite, out=out, options=options, command=args.command_line)
     if suite.sweep:  # a sweep's report is its curves (lfbench.report.sweep), not the paper's tables
         from lfbench.report.sweep import write_sweep
 
         write_sweep(df, out)
     else:
         build_reports(df, out, run=RunFolder(out))
+    provenance.record(out, suite.name, args.command_line,
+                      provenance.collect(modules=[*provenance.REPORT_MODULES, "lfbench.cli.run"],
+                                         extra_files=[RunFolder(out).results]),
+                      step="report")
     n_ok = int((df["status"] == "ok").sum())
     n_fail = int((df["status"] == "failed").sum())
     n_skip = int((df["status"] == "skipped").sum())

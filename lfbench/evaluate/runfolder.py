@@ -4,11 +4,13 @@ A run folder ``OUT`` holds::
 
     OUT/results.csv                      the rows (lfbench.evaluate.results)
     OUT/run.json                         what ran: suite, options, counts, wall time, machine
+    OUT/provenance.json                  sha256 of the code and inputs each step used (lfbench.evaluate.provenance)
     OUT/fractional_focus.json            the fractional-focus study, when the suite asks for it
     OUT/cases/<key>.json, <key>.png      one case: its record (written last: the completion marker) and image
     OUT/cases/refs/<scene key>-...       per scene: reference images, the dense-SAS cache, region labels
     OUT/cases/estimates/<...>.npz        estimated and ground-truth centre maps (the report's disparity figure)
     OUT/cases/spectra/<...>.json         the centre view's spectral sharpness (the report's sharpness study)
+    OUT/cases/renders/<...>.json         per scene, what was rendered and what it cost (the report's renders.md)
 
 The runner writes through a :class:`RunFolder`, the report and ``check`` read through one, and Dask
 workers receive one; no other module spells these names.  Paths that a run records in its files
@@ -25,10 +27,12 @@ from pathlib import Path
 CASES = "cases"
 RESULTS = "results.csv"
 RUN_INFO = "run.json"
+PROVENANCE = "provenance.json"
 FRACTIONAL = "fractional_focus.json"
 REFS = "refs"
 ESTIMATES = "estimates"
 SPECTRA = "spectra"
+RENDERS = "renders"
 _IGNORE = "# per-case cache of `lfbench run` (images, JSON): never committed\n*\n"
 
 
@@ -49,6 +53,10 @@ class RunFolder:
     @property
     def run_info(self) -> Path:
         return self.root / RUN_INFO
+
+    @property
+    def provenance(self) -> Path:
+        return self.root / PROVENANCE
 
     @property
     def fractional(self) -> Path:
@@ -113,6 +121,13 @@ class RunFolder:
 
     def spectrum(self, preset: str, scene: str) -> Path:
         return self.spectra / f"{preset}-{scene}.json"
+
+    @property
+    def renders(self) -> Path:
+        return self.cases / RENDERS
+
+    def render_info(self, preset: str, scene: str) -> Path:
+        return self.renders / f"{preset}-{scene}.json"
 
 
 REPOSITORY = Path(__file__).resolve().parents[2]  # the checkout (or site-packages) lfbench runs from

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -81,11 +81,13 @@ from lfbench.render.renderer import (
     RENDER_VERSION,
     GridRenderer,
     centre_disparity,
+    declared_transport,
     reference_seed,
     render_grid,
     render_reference,
 )
 from lfbench.render.scene import Scene, default_params, resolve_scene
+from lfbench.render.transport import transport_of
 
 __all__ = [
     "CacheEntryWarning", "DEFAULT_INTEGRATOR", "GridPreset", "MAX_PARALLAX", "MAX_SEED", "MAX_SIZE", "MAX_SPP",
@@ -135,12 +137,21 @@ def _plan(scene, views, size, preset, focus, references, camera_blur, quality) -
     views, size = resolve_grid(scene, views, size, preset)
     focus = check_focus(focus)
     refs = check_references(references, views=views, size=size)
-    quality = check_quality(quality, "render_lightfield")
+    quality = with_transport_caps(check_quality(quality, "render_lightfield"), scene.params)
     check_fits(views, size, references=len(refs))
     if scene.params is not None and focus != "middle":
         zf = scene.params.focus_distance if focus is None else focus
         check_focal_plane(focus, zf, GridGeometry(scene.params.baseline_at(size), scene.params.focal_px(size), zf), size)
     return _Plan(scene, views, size, focus, tuple(refs), quality, check_camera_blur(camera_blur))
+
+
+def with_transport_caps(quality: RenderQuality, params) -> RenderQuality:
+    """``quality`` with its spp caps raised to what the scene's transport needs (:mod:`lfbench.render.transport`):
+    a glossy scene's views converge slowly; a scene without a transport keeps the caps it was given."""
+    if params is None or not params.transport:
+        return quality
+    t = transport_of(params.transport)
+    return replace(quality, view_spp_cap=min(MAX_SPP, quality.view_spp_cap * t.view_cap_factor))
 
 
 def render_lightfield(
@@ -200,6 +211,8 @@ def render_lightfield(
     lf = load_cached(folder, key)
     if lf is None:
         check_replaceable(folder)
+    elif "max_depth" not in lf.meta:  # cached before the meta said what was rendered: the same files say it
+        lf.meta.update(declared_transport(scene, scene.params))
     missing = [(k, r) for k, r in enumerate(plan.references)
                if lf is None or not has_reference(lf, r, quality.reference_target_db)]
     if lf is not None and not missing:

@@ -33,6 +33,7 @@ import hashlib
 import json
 import math
 import time
+import xml.etree.ElementTree as ET
 
 import numpy as np
 
@@ -41,6 +42,7 @@ from lfbench.core.lightfield import LightField
 from lfbench.render.arguments import MAX_SEED
 from lfbench.render.quality import SAMPLER, RenderQuality, noise_matched, sample_count
 from lfbench.render.scene import Scene
+from lfbench.render.transport import transport_of
 
 RENDER_VERSION = 1  # bump when the rendering changes what a cached light field's views contain
 #: How a reference's sampler seed is made (:func:`reference_seed`); a cached reference whose
@@ -69,9 +71,15 @@ class GridRenderer:
         # A scene file may omit <integrator> (Mitsuba then returns None, and a
         # None in load_dict crashes the process): use a plain path tracer, which
         # renders emitters seen directly and lit surfaces alike.
+        # A sidecar's `transport` decides instead (lfbench.render.transport): the depth its light needs.
         integ = base.integrator()
-        self.integrator = integ if integ is not None else {"type": DEFAULT_INTEGRATOR}
-        self.integrator_source = "scene" if integ is not None else f"default ({DEFAULT_INTEGRATOR}: the scene has none)"
+        if params.transport:
+            t = transport_of(params.transport)
+            self.integrator = t.integrator()
+            self.integrator_source = f"transport {t.name}: path, max_depth {t.max_depth}"
+        else:
+            self.integrator = integ if integ is not None else {"type": DEFAULT_INTEGRATOR}
+            self.integrator_source = "scene" if integ is not None else f"default ({DEFAULT_INTEGRATOR}: the scene has none)"
         self.scene = mi.load_dict(self._scene_dict(self._perspective()))
         self.traversed = mi.traverse(self.scene)
         self.view = None
@@ -167,6 +175,26 @@ class GridRenderer:
     def geometry(self) -> GridGeometry:
         """The grid's geometry (baseline, focal length in px, Z_F) as the light field records it."""
         return GridGeometry(self.b, self.f_px, self.zf)
+
+
+def declared_transport(scene: Scene, params) -> dict:
+    """``transport``, ``max_depth`` and ``category`` as a rendered light field's meta records them: the sidecar's
+    transport (:mod:`lfbench.render.transport`), else the scene file's ``<integrator>`` (its ``max_depth``; -1, the
+    default path tracer's, without one), called ``emission`` at depth 1 (emitters seen directly, nothing else)
+    and ``scene`` otherwise."""
+    if params is not None and params.transport:
+        t = transport_of(params.transport)
+        return {"transport": t.name, "max_depth": t.max_depth, "category": params.category}
+    depth = -1
+    try:
+        integ = ET.parse(scene.path).getroot().find("integrator")
+    except (ET.ParseError, OSError):
+        integ = None
+    if integ is not None:
+        el = integ.find("integer[@name='max_depth']")
+        depth = int(el.get("value")) if el is not None else -1
+    return {"transport": "emission" if depth == 1 else "scene", "max_depth": depth,
+            "category": params.category if params is not None else ""}
 
 
 def drjit():
@@ -278,6 +306,7 @@ def render_grid(gr: GridRenderer, scene: Scene, focus, key: str, quality: Render
         "miss_count": int(depth.size - hits),
         "hit_fraction": hits / depth.size,
         "integrator": gr.integrator_source,
+        **declared_transport(scene, params),
         "disparity_at_infinity": geom.disparity_at_infinity,
         "view_render_seconds": time.perf_counter() - t_views,
         "render_version": RENDER_VERSION,
