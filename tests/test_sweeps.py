@@ -30,34 +30,34 @@ def _two_layers(n=1024):
 def test_noise_has_the_asked_sigma_in_subgrid_steps():
     d = _two_layers()
     for sigma, scale in ((0.25, 1), (0.25, 2), (1.0, 4)):
-        e = perturbed_disparity(d, f"gt+noise:{sigma}", scale=scale, scene_key=KEY) - d
+        e = perturbed_disparity(d, f"gt+noise:{sigma}", scale=scale, seed_key=KEY) - d
         assert e.std() == pytest.approx(sigma * scale, rel=0.01)
         assert abs(e.mean()) < 0.01 * sigma * scale
     # alpha_s scales the same draws: the error on the alpha_s = 4 grid is twice the alpha_s = 2 one
-    e2 = perturbed_disparity(d, "gt+noise:0.1", scale=2, scene_key=KEY) - d
-    e4 = perturbed_disparity(d, "gt+noise:0.1", scale=4, scene_key=KEY) - d
+    e2 = perturbed_disparity(d, "gt+noise:0.1", scale=2, seed_key=KEY) - d
+    e4 = perturbed_disparity(d, "gt+noise:0.1", scale=4, seed_key=KEY) - d
     np.testing.assert_allclose(e4, 2 * e2, atol=1e-5)
 
 
 def test_level_zero_is_the_ground_truth_bit_for_bit():
     d = _two_layers(64)
     for label in ("gt+noise:0", "gt+outliers:0", "gt+outliers:0+noise:0.0"):
-        p = perturbed_disparity(d, label, scale=2, scene_key=KEY)
+        p = perturbed_disparity(d, label, scale=2, seed_key=KEY)
         assert p.dtype == np.float32 and np.array_equal(p, d) and p is not d
-    assert perturbed_disparity(None, "gt+noise:1", scale=1, scene_key=KEY) is None
+    assert perturbed_disparity(None, "gt+noise:1", scale=1, seed_key=KEY) is None
 
 
 def test_outliers_are_the_asked_fraction_on_another_layer():
     d = _two_layers()
     for rate in (0.01, 0.05, 0.2):
-        p = perturbed_disparity(d, f"gt+outliers:{rate}", scale=1, scene_key=KEY)
+        p = perturbed_disparity(d, f"gt+outliers:{rate}", scale=1, seed_key=KEY)
         moved = p != d
         # 8 draws per pixel: a pixel stays on its own layer with probability 2^-8 (two equal layers)
         assert moved.mean() == pytest.approx(rate, rel=0.01)
         assert set(np.unique(p[moved])) <= {-1.5, 2.0}  # a value the map has: the other layer
         assert np.all(p[moved] != d[moved])
     ramp = np.tile(np.linspace(0, 4, 300, dtype=np.float32), (300, 1))
-    p = perturbed_disparity(ramp, "gt+outliers:0.1", scale=1, scene_key=KEY)
+    p = perturbed_disparity(ramp, "gt+outliers:0.1", scale=1, seed_key=KEY)
     moved = p != ramp
     assert moved.mean() == pytest.approx(0.1, abs=0.002)
     assert p.min() >= 0 and p.max() <= 4
@@ -66,18 +66,18 @@ def test_outliers_are_the_asked_fraction_on_another_layer():
 
 def test_draws_are_seeded_by_scene_and_kind_and_shared_by_the_levels():
     d = _two_layers(256)
-    a = perturbed_disparity(d, "gt+noise:0.25", scale=2, scene_key=KEY)
-    assert np.array_equal(a, perturbed_disparity(d, "gt+noise:0.25", scale=2, scene_key=KEY))
-    assert not np.array_equal(a, perturbed_disparity(d, "gt+noise:0.25", scale=2, scene_key="another scene"))
-    b = perturbed_disparity(d, "gt+noise:0.5", scale=2, scene_key=KEY)
+    a = perturbed_disparity(d, "gt+noise:0.25", scale=2, seed_key=KEY)
+    assert np.array_equal(a, perturbed_disparity(d, "gt+noise:0.25", scale=2, seed_key=KEY))
+    assert not np.array_equal(a, perturbed_disparity(d, "gt+noise:0.25", scale=2, seed_key="another scene"))
+    b = perturbed_disparity(d, "gt+noise:0.5", scale=2, seed_key=KEY)
     np.testing.assert_allclose(b - d, 2 * (a - d), atol=1e-5)  # common random numbers
-    few = perturbed_disparity(d, "gt+outliers:0.01", scale=2, scene_key=KEY)
-    many = perturbed_disparity(d, "gt+outliers:0.05", scale=2, scene_key=KEY)
+    few = perturbed_disparity(d, "gt+outliers:0.01", scale=2, seed_key=KEY)
+    many = perturbed_disparity(d, "gt+outliers:0.05", scale=2, seed_key=KEY)
     assert np.array_equal(few[few != d], many[few != d])  # the smaller rate's outliers are the larger one's
-    both = perturbed_disparity(d, "gt+outliers:0.05+noise:0.25", scale=2, scene_key=KEY)
+    both = perturbed_disparity(d, "gt+outliers:0.05+noise:0.25", scale=2, seed_key=KEY)
     np.testing.assert_allclose(both - many, a - d, atol=1e-5)  # outliers first, then the same noise
     stack = np.broadcast_to(d, (3, 3) + d.shape)
-    p = perturb(stack, Perturbation(noise=0.1, outliers=0.05), scale=1, scene_key=KEY)
+    p = perturb(stack, Perturbation(noise=0.1, outliers=0.05), scale=1, seed_key=KEY)
     assert p.shape == stack.shape and not np.array_equal(p[0, 0], p[1, 1])  # each view its own draws
 
 

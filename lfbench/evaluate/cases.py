@@ -209,8 +209,9 @@ def _disparity_for(case: Case, lf: LightField, suite: Suite, prep: Prepared) -> 
         info = {"estimator": est.estimator, "estimate_seconds": est.seconds,
                 **{f"est_{k}": v for k, v in est.accuracy.items() if k != "pixels"}}
         return {"disparity": est.disparity, "_estimate": info}
-    if is_perturbed(case.disparity):  # seeded by the scene and the label: one map for every method of the case
-        d = perturbed_disparity(_gt(lf), case.disparity, scale=case.alpha_s, scene_key=prep.scene_key)
+    if is_perturbed(case.disparity):  # seeded by the scene's identity and the label: one map for every method of the case
+        seed = f"{suite.groups[case.group].preset}/{case.scene.name}"
+        d = perturbed_disparity(_gt(lf), case.disparity, scale=case.alpha_s, seed_key=seed)
         if d is None:
             raise Skip(f"the light field has no ground-truth disparity to perturb ({case.disparity!r})")
         return {"disparity": d}

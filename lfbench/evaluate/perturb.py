@@ -15,12 +15,14 @@ truth with errors added::
   A draw within a tenth of the map's range (``max - min``) of the pixel's own value is the same
   layer, not a wrong one, and is drawn again, up to :data:`OUTLIER_DRAWS` times; a pixel whose
   draws all fall on its own layer (a map of one plane) keeps the last one.
-* **Determinism.** The random numbers come from a seed of the scene's cache key and the kind of
-  perturbation (``noise``, ``outliers``), not its size: every method of a case sees the same map,
-  a rerun draws it again bit for bit, and the levels of a sweep share their draws (common random
-  numbers): sigma 0.5's noise is twice sigma 0.25's, and the outliers at rate 0.01 are a subset
-  of those at 0.05, each with the same wrong value.  A curve against the level is then not
-  jittered by fresh draws at each level.
+* **Determinism.** The random numbers come from a seed of the scene's identity (``seed_key``: the
+  runner passes ``PRESET/SCENE``, the group's preset and the scene's name) and the kind of
+  perturbation (``noise``, ``outliers``), not its size.  Not the scene's cache key: that changes with
+  the renderer's code, and the same scene would get other errors after every renderer edit.  So every
+  method of a case sees the same map, a rerun draws it again bit for bit, and the levels of a sweep
+  share their draws (common random numbers): sigma 0.5's noise is twice sigma 0.25's, and the
+  outliers at rate 0.01 are a subset of those at 0.05, each with the same wrong value.  A curve
+  against the level is then not jittered by fresh draws at each level.
 * ``gt+noise:0`` (or rate 0) is the ground-truth map itself, bit for bit.
 * A map of every view (``(S, T, H, W)``) is perturbed view by view, each with its own draws.
 """
@@ -115,21 +117,21 @@ def sweep_problem(disparity, sweep) -> tuple[str, str] | None:
     return None
 
 
-def seed_of(scene_key: str, kind: str) -> int:
-    """The seed of one kind of perturbation of one scene (module docstring: the levels share it)."""
-    return int.from_bytes(hashlib.sha256(f"{scene_key}|{kind}".encode()).digest()[:8], "little")
+def seed_of(seed_key: str, kind: str) -> int:
+    """The seed of one kind of perturbation of one scene identity (module docstring: the levels share it)."""
+    return int.from_bytes(hashlib.sha256(f"{seed_key}|{kind}".encode()).digest()[:8], "little")
 
 
-def perturb(disparity: np.ndarray, p: Perturbation, *, scale: float, scene_key: str) -> np.ndarray:
+def perturb(disparity: np.ndarray, p: Perturbation, *, scale: float, seed_key: str) -> np.ndarray:
     """`disparity` ((H, W) or (S, T, H, W), px per step of its grid) with `p`'s errors; `scale`: that grid's
     step in full-grid steps (alpha_s).  A new float32 array; the input is not changed."""
     d = np.array(disparity, dtype=np.float32, copy=True)
     if d.ndim not in (2, 4) or d.size == 0:
         raise ValueError(f"disparity must be a non-empty (H, W) or (S, T, H, W) map, got shape {d.shape}")
     if p.outliers > 0:
-        d = _with_outliers(d, p.outliers, np.random.default_rng(seed_of(scene_key, "outliers")))
+        d = _with_outliers(d, p.outliers, np.random.default_rng(seed_of(seed_key, "outliers")))
     if p.noise > 0:
-        z = np.random.default_rng(seed_of(scene_key, "noise")).standard_normal(d.shape)
+        z = np.random.default_rng(seed_of(seed_key, "noise")).standard_normal(d.shape)
         d = (d + (p.noise * float(scale)) * z).astype(np.float32)
     return d
 
@@ -155,11 +157,11 @@ def _with_outliers(d: np.ndarray, rate: float, rng: np.random.Generator) -> np.n
     return maps.reshape(d.shape)
 
 
-def perturbed_disparity(ground_truth: np.ndarray | None, label: str, *, scale: float, scene_key: str) -> np.ndarray | None:
+def perturbed_disparity(ground_truth: np.ndarray | None, label: str, *, scale: float, seed_key: str) -> np.ndarray | None:
     """The map of a ``gt+...`` label from the ground truth the method would get (None: the light field has none)."""
     if ground_truth is None:
         return None
     p = parse_label(label)
     if p.is_identity:
         return np.array(ground_truth, dtype=np.float32, copy=True)
-    return perturb(ground_truth, p, scale=scale, scene_key=scene_key)
+    return perturb(ground_truth, p, scale=scale, seed_key=seed_key)
