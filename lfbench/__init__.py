@@ -8,7 +8,14 @@ on first use (see :mod:`lfbench.render.mitsuba` and :mod:`lfbench.refocusing.reg
 from lfbench.ops.aperture import Aperture
 from lfbench.core.geometry import GridGeometry
 from lfbench.core.lightfield import LightField, Reference, load
-from lfbench.refocusing.request import FocusOutsideRangeWarning, Request, Result, refocus, refocus_timed
+from lfbench.refocusing.request import (
+    FocusOutsideRangeWarning,
+    Request,
+    Result,
+    note_range_source,
+    refocus,
+    refocus_timed,
+)
 from lfbench.refocusing.registry import METHODS, Needs, register_method
 from lfbench.core.regions import regions
 
@@ -36,6 +43,7 @@ __all__ = [
     "Result",
     "estimate_disparity",
     "load",
+    "note_range_source",
     "refocus",
     "refocus_timed",
     "regions",

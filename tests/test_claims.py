@@ -53,9 +53,15 @@ def test_the_papers_own_numbers_pass_every_claim():
     """On their means: the tables give one number per method, so no interval, and over scenes INCONCLUSIVE."""
     claims = evaluate(published_rows())
     s = means_of(claims)
-    assert set(s) == {"sparsest", "sas_dense", "ms_quality", "ms_faster", "between"}
-    bad = [(c.id, c.scope, c.on_means, c.detail) for c in claims if c.variant == "paper" and c.on_means != "PASS"]
-    assert bad == []
+    assert set(s) == {"sparsest", "sparsest_estimated", "estimated_decrease", "ssim_second", "sas_dense", "ms_quality",
+                      "ms_faster", "between"}
+    bad = [(c.id, c.scope, c.on_means) for c in claims if c.variant == "paper" and c.on_means != "PASS"]
+    # The one exception is the paper's own: "a clear decrease for all disparity dependant methods" with estimates,
+    # but Table 1 has SIBR at alpha_s 4 fall by 0.16 dB (34.08 -> 33.92), inside the 5 % margin (0.21 dB).
+    assert bad == [("estimated_decrease", "hci, alpha_s=4, dense_sas", "FAIL")]
+    (sibr,) = [c.detail for c in claims if c.variant == "paper" and c.scope == "hci, alpha_s=4, dense_sas"
+               and c.id == "estimated_decrease"]
+    assert "sibr (gt) - sibr (estimated) +0.16 dB" in sibr
     assert {c.status for c in claims if c.variant == "paper"} == {"INCONCLUSIVE"}  # n = 1: no interval
     assert set(by_id(claims, "lfbench")["sparsest"]) == {"MISSING"}  # the fixture has no lfbench rows
     # 2 presets x 1 reference; HCI alpha 2 only; 5 alpha columns
@@ -160,3 +166,18 @@ def test_a_tie_over_scenes_is_inconclusive_and_a_loss_fails():
 def test_timing_claims_are_paired_over_scenes():
     s = by_id(evaluate(_scenes(12, 0.0, 0.1)))
     assert set(s["ms_faster"]) == {"PASS"}  # Table 3's MS is 2-8x faster, scene noise 10 %
+
+
+def test_the_strongest_rival_is_named_and_the_pyramid_claim_appears_with_its_rows():
+    df = published_rows()
+    claims = evaluate(df)
+    (hci,) = [c for c in claims if c.id == "sparsest" and c.variant == "paper" and c.scope.startswith("hci")]
+    assert "strongest rival: sas (36.14 dB)" in hci.detail  # SAS and SLFR - GT tie at 36.14; SAS listed first
+    assert not any(c.id == "kernels_matter" for c in claims)  # no pyramid-only rows: no claim
+    ms = df[df["method"] == "spatio_angular_paper_ms"]
+    worse = ms.assign(method="spatio_angular_pyramid", psnr=ms["psnr"] - 1.0)
+    claims = evaluate(pd.concat([df, worse], ignore_index=True))
+    kernels = [c for c in claims if c.id == "kernels_matter" and c.variant == "paper"]
+    assert kernels and {c.on_means for c in kernels} == {"PASS"}
+    (hci,) = [c for c in claims if c.id == "sparsest" and c.variant == "paper" and c.scope.startswith("hci")]
+    assert "spatio_angular_pyramid" in hci.detail  # a rival like the others

@@ -108,7 +108,7 @@ def test_reconstructs_every_view_two_planes(setting, worst, mean):
     """
     lf = two_plane_lightfield(d_back=-0.5, d_front=0.5)
     p = fdl.FDLParams(**UNIFORM[setting])
-    state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
+    state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p, lf.centre_disparity), p)
     ps = _reconstruction_psnr(lf, state, _margin(lf, [-0.5, 0.5]))
     assert ps.min() >= worst and ps.mean() >= mean, ps.round(1)
 
@@ -121,7 +121,7 @@ def test_reconstructs_transparent_planes_exactly():
     b = plane_lightfield(5, 5, 64, 64, d=-0.6, seed=2)
     lf = lfbench.LightField((a.views + b.views) / 2)
     p = fdl.FDLParams(layers=(-0.6, 0.8), lambdas=(1e-6, 1e-6))
-    state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
+    state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p, lf.centre_disparity), p)
     assert _reconstruction_psnr(lf, state, _margin(lf, [0.8])).min() >= 45.0
 
 
@@ -137,7 +137,7 @@ def test_reconstruction_irregular_view_positions():
     coords = np.stack([ii, jj], -1) + rng.uniform(-0.2, 0.2, (4, 4, 2))
     lf = two_plane_lightfield(4, 4, 48, 48, d_back=-0.5, d_front=0.5, coords=coords)
     p = fdl.FDLParams(n_layers=12, layer_source="disparity", lambdas=(0.01, 0.01))
-    state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
+    state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p, lf.centre_disparity), p)
     ps = _reconstruction_psnr(lf, state, _margin(lf, [-0.5, 0.5]))
     assert ps.min() >= 33.0 and ps.mean() >= 36.0, ps.round(1)
 
@@ -155,7 +155,7 @@ def test_reconstruction_separable_asymmetric_grid_and_odd_size():
         lfs.append(two_plane_lightfield(3, 3, 45, 50, d_back=d, d_front=d, seed=seed, coords=coords))
     lf = lfbench.LightField((lfs[0].views + lfs[1].views) / 2, view_coords=coords)
     p = fdl.FDLParams(layers=(-0.4, 0.6), lambdas=(1e-6, 1e-6), pad=0)
-    state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
+    state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p, lf.centre_disparity), p)
     assert state.padded_shape == (45, 50)
     assert _reconstruction_psnr(lf, state, _margin(lf, [0.6])).min() >= 45.0
 
@@ -163,7 +163,7 @@ def test_reconstruction_separable_asymmetric_grid_and_odd_size():
 def test_reconstruction_srgb_space():
     lf = two_plane_lightfield(3, 3, 48, 48, d_back=-0.5, d_front=0.5)
     p = fdl.FDLParams(color_space="srgb", n_layers=8, layer_source="disparity", lambdas=(0.01, 0.01))
-    state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
+    state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p, lf.centre_disparity), p)
     assert _reconstruction_psnr(lf, state, _margin(lf, [-0.5, 0.5])).min() >= 35.0
 
 
@@ -180,7 +180,7 @@ def test_reconstructs_rendered_scene(setting, worst):
     lf = render_lightfield("planes", views=5, size=128, options=RenderOptions(progress=False))
     assert lf.centre_disparity is not None, "the rendered light field must carry its disparity"
     p = fdl.FDLParams(**UNIFORM[setting])
-    state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
+    state = fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p, lf.centre_disparity), p)
     ps = _reconstruction_psnr(lf, state, _margin(lf, lf.disparity_range()))
     assert ps.min() >= worst, ps.round(1)
 
@@ -277,9 +277,10 @@ def test_off_centre_refocus_position():
 
 # ---------------------------------------------------------------- degenerate input
 def _build(lf, **kw):
-    """Layers at ``kw``'s disparities, uniform over the light field's range unless ``layers`` are given."""
+    """Layers at ``kw``'s disparities, uniform over the range of the light field's disparity (passed as the
+    request's map: FDL never reads the light field's own) unless ``layers`` are given."""
     p = fdl.FDLParams(**{"layer_source": "disparity", **kw})
-    return fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p), p)
+    return fdl.build_layers(lf.views, lf.view_coords, fdl.layer_disparities(lf, p, lf.centre_disparity), p)
 
 
 def _finite_render(state, lf, **kw):
@@ -327,7 +328,7 @@ def test_constant_images_stay_constant():
 
 def test_one_disparity_scene_gets_one_layer():
     lf = plane_lightfield(3, 3, 32, 32, d=0.7)
-    np.testing.assert_allclose(fdl.layer_disparities(lf, fdl.FDLParams(layer_source="disparity")), [0.7], rtol=1e-6)
+    np.testing.assert_allclose(fdl.layer_disparities(lf, fdl.FDLParams(layer_source="disparity"), lf.centre_disparity), [0.7], rtol=1e-6)
 
 
 # ---------------------------------------------------------------- memory
@@ -371,7 +372,7 @@ def test_blocked_equals_unblocked(gram):
 
 
 def _traced_peak(lf, p):
-    d = fdl.layer_disparities(lf, p)
+    d = fdl.layer_disparities(lf, p, lf.centre_disparity)
     tracemalloc.start()
     try:
         fdl.build_layers(lf.views, lf.view_coords, d, p)

@@ -145,7 +145,9 @@ def test_default_layers_ignore_the_request_disparity(monkeypatch):
     assert np.array_equal(a, b) and len(calls) == 4
     tuned = fdl.FDLParams(**fdl.TUNED_PARAMS)
     np.testing.assert_array_equal(fdl.layer_disparities(lf, tuned, wild), [3.0])
-    np.testing.assert_allclose(fdl.layer_disparities(lf, tuned), np.linspace(-1.0, 1.0, 20))
+    np.testing.assert_allclose(fdl.layer_disparities(lf, tuned, lf.centre_disparity), np.linspace(-1.0, 1.0, 20))
+    own = fdl.layer_disparities(lf, tuned)  # no map: the views' own range (a coarse plane sweep), not the truth
+    assert own[0] <= -1.0 and own[-1] >= 1.0 and not np.allclose(own, np.linspace(-1.0, 1.0, 20))
     assert len(calls) == 4
 
 

@@ -87,8 +87,8 @@ def test_layers_that_leave_the_image_are_refused(kw, source):
     with pytest.raises(ValueError, match=rf"fdl: {source} .* more than the 16x16 image"):
         lfbench.refocus(lf, "fdl", focus=0.0, aperture=1.0, **kw)
     far = lfbench.LightField(np.zeros((3, 3, 16, 16, 3), np.float32), disparity=np.full((16, 16), 40.0, np.float32))
-    with pytest.raises(ValueError, match="the light field's disparity range"):
-        fdl.layer_disparities(far, fdl.FDLParams(layer_source="disparity"))
+    with pytest.raises(ValueError, match="the request's disparity"):
+        fdl.layer_disparities(far, fdl.FDLParams(layer_source="disparity"), far.centre_disparity)
 
 
 def test_calibrated_layers_that_leave_the_image_are_refused():

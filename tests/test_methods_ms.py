@@ -234,3 +234,22 @@ def test_aligned_splat_matches_the_scatter_reference(lvl):
         assert list(y) == sorted(y)
         for yy, xx, v in zip(y, x, vals):
             assert np.abs(v - ref[(int(yy), int(xx))]).max() <= 1e-4
+
+
+@pytest.mark.parametrize("border", ["edge", "zero", "reflect"])
+def test_aligned_bins_read_in_place_equal_the_shifted_copies(monkeypatch, border):
+    """The multi-scale bins above level 0 read each view's pixels of a bin straight from its code map and the
+    light field (no pixel list, no shifted copy; reads across the border answered as ``border``): the same
+    image, bit for bit, as the pixel lists over the shifted copies.  A slanted plane at d_F = 2.6 px/view on a
+    5x5 grid: shifts of up to 5 px bring the border in, and |d - d_F| up to 6.6 puts bins at levels 1 and 2."""
+    import methods.spatio_angular.multiscale as ms
+    from lfbench.evaluate.bench import ramp_lightfield
+
+    lf = ramp_lightfield(5, 64, 1)
+    kw = dict(focus=2.6, aperture=2.0, border=border, max_cell_px=2.0)
+    fast = refocus_quiet(lf, "spatio_angular_ms", **kw)
+    monkeypatch.setattr(ms, "reads_in_place", lambda *a: False)  # the pixel lists over the shifted copies
+    ref = refocus_quiet(lf, "spatio_angular_ms", **kw)
+    assert np.array_equal(fast, ref)
+    single = refocus_quiet(lf, "spatio_angular", focus=2.6, aperture=2.0, border=border)
+    assert not np.array_equal(fast, single)  # some bins were above level 0

@@ -78,14 +78,19 @@ def test_no_3x3_around_the_refocus_view_is_not_implemented(method, grid, centre)
         refocus_quiet(lf, method, focus=0.0, aperture=0.5, centre=centre)
 
 
-def test_own_estimate_needs_a_range_without_disparity():
+def test_own_estimate_searches_the_range_the_views_give():
+    """No disparity_range: the range of a coarse plane sweep of the 3x3 views (lfbench.ops.view_range), the
+    same with or without the light field's ground truth, which slfr never reads; an explicit range replaces it."""
+    from lfbench.ops.view_range import range_from_views
+
     lf = two_planes(S=3, H=48, d_near=0.5, d_far=-1.5, lo=12, hi=36)
     bare = lfbench.LightField.from_arrays(lf.views)
-    with pytest.raises(ValueError, match="disparity_range"):
-        refocus_quiet(bare, "slfr", focus=0.5, aperture=1.0)
-    a = refocus_quiet(bare, "slfr", focus=0.5, aperture=1.0, disparity_range=(-1.5, 0.5))
-    b = refocus_quiet(lf, "slfr", focus=0.5, aperture=1.0)  # the light field's own range is the same
-    assert np.array_equal(a, b)
+    lo, hi = range_from_views(lf.views, lf.view_offsets(), lf.centre_index)
+    assert lo <= -1.5 and hi >= 0.5
+    a = refocus_quiet(bare, "slfr", focus=0.5, aperture=1.0)
+    assert np.array_equal(a, refocus_quiet(lf, "slfr", focus=0.5, aperture=1.0))
+    assert np.array_equal(a, refocus_quiet(bare, "slfr", focus=0.5, aperture=1.0, disparity_range=(lo, hi)))
+    assert not np.array_equal(a, refocus_quiet(bare, "slfr", focus=0.5, aperture=1.0, disparity_range=(-1.5, 0.5)))
     for bad in ((1.0, 0.0), (0.0,), ("a", 1.0), (0.0, float("inf"))):
         with pytest.raises(ValueError, match="d_min < d_max"):
             refocus_quiet(lf, "slfr", focus=0.5, aperture=1.0, disparity_range=bad)

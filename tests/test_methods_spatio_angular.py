@@ -246,23 +246,24 @@ def test_warped_disparity_on_rendered_fence(tmp_path):
 
 
 @pytest.mark.skipif(not __import__("lfbench.ops.jit", fromlist=["enabled"]).enabled(), reason="the compiled pass only")
-def test_single_scale_refocus_reads_the_views_in_place(monkeypatch):
-    """Eq. 9's whole-pixel shift is a read offset of the one-pass DISPBLUR: no shifted copy of the views is
-    made (they are as large as the light field), and the image is the one the copies give."""
+def test_refocus_reads_the_views_in_place(monkeypatch):
+    """Eq. 9's whole-pixel shift is a read offset of the one-pass DISPBLUR and of the multi-scale bins' level
+    pixels: no shifted copy of the views is made (they are as large as the light field), and the image is the
+    one the copies give (the multi-scale side: test_aligned_bins_read_in_place_equal_the_shifted_copies)."""
     from lfbench_methods.spatio_angular import shift as shift_mod
 
     lf = two_planes(S=5, H=48, d_near=2.0, d_far=-1.5)
-    copied = refocus_quiet(lf, "spatio_angular_ms", focus=0.4, aperture=2.0, max_cell_px=1.0)  # coarse levels copy
     one = refocus_quiet(lf, "spatio_angular", focus=0.4, aperture=2.0)
+    ms = refocus_quiet(lf, "spatio_angular_ms", focus=0.4, aperture=2.0, max_cell_px=1.0)  # bins at levels 1, 2
 
     def refuse(self):
         raise AssertionError("a shifted copy of the views was made")
 
     monkeypatch.setattr(shift_mod.ShiftedViews, "views", property(refuse))
     assert np.array_equal(refocus_quiet(lf, "spatio_angular", focus=0.4, aperture=2.0), one)
-    with pytest.raises(Exception, match="shifted copy"):
-        refocus_quiet(lf, "spatio_angular_ms", focus=0.4, aperture=2.0, max_cell_px=1.0)
-    assert np.isfinite(copied).all()
+    assert np.array_equal(refocus_quiet(lf, "spatio_angular_ms", focus=0.4, aperture=2.0, max_cell_px=1.0), ms)
+    with pytest.raises(Exception, match="shifted copy"):  # the box-pyramid path still needs them
+        refocus_quiet(lf, "spatio_angular_ms", focus=0.4, aperture=2.0, max_cell_px=1.0, masks="centre")
 
 
 # ------------------------------------------------------------------ dense grid

@@ -244,10 +244,10 @@ def test_a_first_run_slowed_by_compilation_is_not_the_timing(monkeypatch):
 
     monkeypatch.setattr(cases, "run_method", fake_run)
     timing = cases.Timing(repeats=3, warmup=1, slow_seconds=1.0)
-    _, times = cases._timed_runs("compiles", None, None, None, timing)
+    _, times, _ = cases._timed_runs("compiles", None, None, None, timing)
     assert [t[0] for t in times] == [0.01, 0.01, 0.01]
     calls.clear()
-    _, times = cases._timed_runs("slow", None, None, None, timing)
+    _, times, _ = cases._timed_runs("slow", None, None, None, timing)
     assert [t[0] for t in times] == [2.0]
     with jit.compilations() as c:
         pass

@@ -199,6 +199,20 @@ class LightField:
         ro.meta = copy.deepcopy(self.meta)
         return ro
 
+    def without_truth(self, *, keep_disparity: bool = False) -> "LightField":
+        """This light field as a method may see it: its views, grid and geometry, none of its references (the
+        images the methods are scored against) and - unless ``keep_disparity`` (a row labelled ground truth) -
+        no disparity or depth, so that a method given an estimate or nothing cannot read the ground truth.
+        No copy of the views; ``meta`` copied."""
+        import copy
+
+        out = copy.copy(self)
+        out.references = []
+        if not keep_disparity:
+            out._disparity = out._depth = None
+        out.meta = copy.deepcopy(self.meta)
+        return out
+
     def view_index(self, position) -> tuple[int, int] | None:
         """``(i, j)`` of the view whose camera sits at grid position ``position`` (view steps), else None.
 

@@ -151,14 +151,15 @@ def run_case(suite: Suite, case: Case, prep: Prepared, timing: Timing) -> dict:
     rec.update(request_kwargs.pop("_estimate", {}))
     spec = METHODS.get(case.method)
     params = spec.make_params(**case.params)
+    seen = lf.without_truth(keep_disparity=_from_truth(case.disparity))  # what the method may read
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            request = make_request(lf, spec, focus=setting.focus, aperture=setting.aperture, **request_kwargs)
+            request = make_request(seen, spec, focus=setting.focus, aperture=setting.aperture, **request_kwargs)
         except ValueError as e:  # the suite asks this light field for something impossible: not a result
             raise SetupError(f"{case.scene.name} {case.method} alpha_s={case.alpha_s}: {e}") from None
         try:
-            image, times = _timed_runs(spec, lf, request, params, timing)
+            image, times, source = _timed_runs(spec, seen, request, params, timing)
         except NotImplementedError as e:
             rec.update(status="skipped", error=f"NotImplementedError: {e}", warnings=_messages(caught))
             return rec
@@ -167,6 +168,7 @@ def run_case(suite: Suite, case: Case, prep: Prepared, timing: Timing) -> dict:
                        traceback=traceback.format_exc(limit=8))
             return rec
     rec["warnings"] = _messages(caught)
+    rec["method_range_source"] = method_range_source(source, case.disparity, rec.get("estimator", ""))
     t = np.array(times)
     rec.update(status="ok", error="", seconds=float(np.median(t[:, 0])), seconds_spread=float(t[:, 0].max() - t[:, 0].min()),
                prepare_seconds=float(np.median(t[:, 1])), render_seconds=float(np.median(t[:, 2])), repeats=len(times))
@@ -186,6 +188,23 @@ def _scores(prep: Prepared, case: Case, image: np.ndarray) -> dict:
         else:
             scores[name] = {"status": "ok", "metrics": metrics.score_all(ref, image, prep.crop, truth=truth)}
     return scores
+
+
+def _from_truth(source: str) -> bool:
+    """Whether a row's disparity source is the ground truth or made from it (``gt``, ``gt+noise:...``): its
+    method may read the light field's own disparity; every other row's method sees none."""
+    return source in DISPARITY_SOURCES or is_perturbed(source)
+
+
+def method_range_source(noted: str, source: str, estimator: str = "") -> str:
+    """The ``method_range_source`` column: where the method's own disparity range came from - ``none``,
+    ``views``, ``params``, or, where it took the request's map (``noted == "request"``), the row's source:
+    ``gt``, ``estimated:<estimator>``, or the perturbed label (``gt+noise:0.25``)."""
+    if noted != "request":
+        return noted
+    if source == ESTIMATED:
+        return f"estimated:{estimator}" if estimator else "estimated"
+    return source
 
 
 def _disparity_for(case: Case, lf: LightField, suite: Suite, prep: Prepared) -> dict:
@@ -235,22 +254,24 @@ def _save_estimate(path: Path, case: Case, est, lf: LightField) -> None:
 
 
 def _timed_runs(spec, lf: LightField, request, params, timing: Timing):
-    """(image of the first run, [(seconds, prepare, render)] of the timed runs): warm-ups, then the median's samples."""
+    """(image of the first run, [(seconds, prepare, render)] of the timed runs, its ``range_source``): warm-ups, then
+    the median's samples."""
     with compilations() as compiling:
         first = run_method(spec, lf, request, params)  # the first run is a warm-up and gives the image
+    source = first.range_source
     if first.seconds > timing.slow_seconds and compiling.count:
         # slow because numba compiled (or loaded) kernels in it: a one-time cost of the process, not the method's;
         # the next run says whether the method itself is slow
         first = dataclasses.replace(run_method(spec, lf, request, params), image=first.image)
     if first.seconds > timing.slow_seconds:  # a slow method: its own first run is the one timing (warm-up is noise there)
-        return first.image, [(first.seconds, first.prepare_seconds, first.render_seconds)]
+        return first.image, [(first.seconds, first.prepare_seconds, first.render_seconds)], source
     for _ in range(max(timing.warmup, 1) - 1):
         run_method(spec, lf, request, params)
     times = []
     for _ in range(timing.repeats):
         r = run_method(spec, lf, request, params)
         times.append((r.seconds, r.prepare_seconds, r.render_seconds))
-    return first.image, times
+    return first.image, times, source
 
 
 def _messages(caught) -> list[str]:

@@ -59,7 +59,7 @@ def estimate_for_case(lf: LightField, *, scene_key: str, alpha_s: int, estimator
         d, seconds = cached
     else:
         t0 = time.perf_counter()
-        d = estimate_disparity(lf, name, **params)
+        d = estimate_disparity(lf.without_truth(), name, **params)  # from the views alone; scored against the truth
         seconds = time.perf_counter() - t0
         _write(path, d, seconds)
     return Estimate(d, seconds, name, accuracy(d, lf, alpha_s))

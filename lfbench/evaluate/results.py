@@ -32,7 +32,7 @@ EXTRA_COLUMNS = [
     "status", "error", "warnings", "seconds_spread", "prepare_seconds", "render_seconds", "repeats", "params",
     "aperture", "focus_full", "aperture_full", "focus_midpoint", "crop", "grid", "size",
     "render_preset", "camera_blur", "category", "transport", "max_depth", "sensor_noise", "floor_db", "d_min", "d_max",
-    "d_range_source", "estimator", "estimate_seconds", "est_mse100", "est_badpix_007", "est_badpix_003", "est_badpix_001", "scene_key", "case_key", "lfbench_version", "commit", "machine", "threads",
+    "d_range_source", "method_range_source", "estimator", "estimate_seconds", "est_mse100", "est_badpix_007", "est_badpix_003", "est_badpix_001", "scene_key", "case_key", "lfbench_version", "commit", "machine", "threads",
 ]
 LONG_COLUMNS = ["metric", "value", "pixels"]
 #: Metrics of a wide results file written before the long form (no ``<id>_pixels`` columns).

@@ -45,7 +45,7 @@ BACKENDS = ("numba", "drjit")  # where ScatterPass.run adds the pairs up
 _VIEW, _SIDE, _CODE, _DY, _DX, _K0, _KN, _R0, _R1, _C0, _C1, _SRC, _RY, _RX = range(14)
 
 #: How a read outside the source image is answered (lfbench.ops.shift's borders, within one image size).
-_BORDERS = {"edge": 0, "zero": 1, "reflect": 2}
+BORDERS = {"edge": 0, "zero": 1, "reflect": 2}
 
 #: Kernels of at most this many non-zero taps go through the pass.  Its cost grows with the taps (a
 #: run's multiply-adds tap by tap); a separable convolution's with their square root, and measured
@@ -68,6 +68,19 @@ def _first_at_least(order, a, b, value):
         else:
             b = m
     return a
+
+
+@jit.compiled
+def code_run(cmap, base, at, code):
+    """``(xs, xe)``: the next run of ``code`` in the row of the flat code map ``cmap`` that starts at ``base``,
+    searched over columns ``at = (x, c1)``: its columns xs .. xe - 1; xs = c1 when there is none."""
+    x, c1 = at
+    while x < c1 and cmap[base + x] != code:
+        x += 1
+    xs = x
+    while x < c1 and cmap[base + x] == code:
+        x += 1
+    return xs, x
 
 
 @jit.compiled
@@ -101,7 +114,7 @@ def _scatter_pixel(sums, row, at, kern, band):
 
 
 @jit.compiled
-def _read_outside(dst, image, shape, at, border):
+def read_outside(dst, image, shape, at, border):
     """``dst[:3 L]`` = the L pixels of row y, columns x .. x + L - 1 (``at = (y, x, L)``) of the flat RGB
     ``image`` (``shape = (H, W)``), some outside it: ``border`` 0 the nearest edge pixel, 1 zero, 2 the mirror
     (edge pixel repeated, within one image size), as :func:`lfbench.ops.shift.sample_shifted` brings them in."""
@@ -182,7 +195,7 @@ def _pass(sums, src, W, jobs, kern, band):
 
     ``sums = (num_bg, den_bg, num_fg, den_fg)``: (3 H W,) and (H W,) float32 (flat), added to;
     ``src = (images (V, 3 H W) float32, codes (N or 1, H W), border)``: the images the colours are read
-    from, the views' maps of bin codes (one map: every view's) and the border code (:data:`_BORDERS`);
+    from, the views' maps of bin codes (one map: every view's) and the border code (:data:`BORDERS`);
     ``kern``: the pairs' dense kernels, flat float32.  A pair's pixels are those of its code inside its box,
     taken row by row in runs, their colours read at the pair's offset into its image; a pixel that its move
     takes outside the image is not read; taps outside it are dropped.
@@ -210,12 +223,9 @@ def _pass(sums, src, W, jobs, kern, band):
             base = y * W
             x = c0
             while x < c1:
-                if cmap[base + x] != code:
-                    x += 1
-                    continue
-                xs = x  # the run of the code's pixels xs .. x - 1
-                while x < c1 and cmap[base + x] == code:
-                    x += 1
+                xs, x = code_run(cmap, base, (x, c1), code)  # the run of the code's pixels xs .. x - 1
+                if xs >= c1:
+                    break
                 xa = max(xs, -dx)
                 L = min(x - 1, W - 1 - dx) - xa + 1
                 if L <= 0:
@@ -225,7 +235,7 @@ def _pass(sums, src, W, jobs, kern, band):
                 if 0 <= sy < H and sx >= 0 and sx + L <= W:  # read in place
                     _run(out, image, (sy * W + sx, *at), k, band)
                 else:
-                    _read_outside(outside, image, (H, W), (sy, sx, L), border)
+                    read_outside(outside, image, (H, W), (sy, sx, L), border)
                     _run(out, outside, (0, *at), k, band)
 
 
@@ -316,6 +326,14 @@ class PixelBins:
     def count(self, n: int, code: int) -> int:
         """How many pixels view n has in bin ``code``."""
         return 0 if self.box(n, code) is None else int(self.counts[self._row(n), code + 1])
+
+    def of_code(self, code: int, views: list) -> tuple[list, list]:
+        """``(counts, boxes)`` of bin ``code`` in each of ``views``: :meth:`count` and :meth:`box` (as plain ints;
+        a box where the count is 0 is meaningless) of them all in one array read."""
+        if not -1 <= code < self.counts.shape[1] - 1:
+            return [0] * len(views), [(0, 0, 0, 0)] * len(views)
+        rows = [self._row(n) for n in views]
+        return self.counts[rows, code + 1].tolist(), [tuple(b) for b in self.boxes[rows, code + 1].tolist()]
 
     def pixels(self, n: int, code: int) -> np.ndarray:
         """View n's pixels of bin ``code``, flat and ascending (empty: none)."""
@@ -431,8 +449,8 @@ class ScatterPass:
         ``read = (images (V, H, W, 3) float32, index (N,), moves (N, 2), border)``, e.g. the light field's
         own views at each view's shift towards the focus, instead of shifted copies."""
         images, index, moves, border = read
-        if border not in _BORDERS:
-            raise ValueError(f"ScatterPass border must be one of {', '.join(_BORDERS)}, got {border!r}")
+        if border not in BORDERS:
+            raise ValueError(f"ScatterPass border must be one of {', '.join(BORDERS)}, got {border!r}")
         moves = np.asarray(moves, np.int64).reshape(-1, 2)
         if not reads_in_place(moves, images.shape[1:3], border):
             raise ValueError("ScatterPass: a reflected read reaches at most one image size outside the image")
@@ -459,15 +477,15 @@ class ScatterPass:
         stack = np.stack([kernels[n] for n in use])
         flat = np.where(stack > 0, stack, 0).astype(np.float32).reshape(len(use), -1)
         nnz = np.count_nonzero(flat, axis=1)
+        counts, boxes = self.bins.of_code(code, use)  # what PixelBins.count and .box give, for all at once
         for row, n in enumerate(use):
-            box = self.bins.box(n, code)
-            if box is None or nnz[row] == 0:
+            if counts[row] == 0 or nnz[row] == 0:
                 continue
             self._kernels.append(flat[row])
-            self._jobs.append((n, sgn, code, int(moves[n, 0]), int(moves[n, 1]), self._nk, size, *box,
+            self._jobs.append((n, sgn, code, int(moves[n, 0]), int(moves[n, 1]), self._nk, size, *boxes[row],
                                int(self._index[n]), int(self._moves[n, 0]), int(self._moves[n, 1])))
             self._nk += flat.shape[1]
-            self.work += self.bins.count(n, code) * int(nnz[row])
+            self.work += int(counts[row]) * int(nnz[row])
 
     def run(self, sums_bg: tuple[np.ndarray, np.ndarray], sums_fg: tuple[np.ndarray, np.ndarray]) -> None:
         """Add every listed pair into the sides' full-resolution ``(numerator (H, W, 3), denominator (H, W))``."""
@@ -485,7 +503,7 @@ class ScatterPass:
                 acc += add
             return
         sums = (sums_bg[0].reshape(-1), sums_bg[1].reshape(-1), sums_fg[0].reshape(-1), sums_fg[1].reshape(-1))
-        src = (self.views.reshape(V, H * W * 3), self.bins.codes.reshape(len(self.bins), H * W), _BORDERS[self._border])
+        src = (self.views.reshape(V, H * W * 3), self.bins.codes.reshape(len(self.bins), H * W), BORDERS[self._border])
         parts = min(jit.threads(), max(1, H // 16))
         if parts == 1 or self.work < jit.PARALLEL_MIN_WORK:
             _pass(sums, src, W, jobs, kern, (0, H))

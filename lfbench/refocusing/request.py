@@ -10,6 +10,7 @@ the same physical aperture).
 
 from __future__ import annotations
 
+import contextvars
 import time
 import warnings
 from dataclasses import dataclass
@@ -56,12 +57,33 @@ class Request:
     disparity: np.ndarray | None
 
 
+#: Where a method's own disparity range (the disparities it searches or places layers at) may come from, as
+#: the method says it with :func:`note_range_source`: its ``views`` (a calibration, a coarse search), its
+#: ``params`` (an explicit range), or the ``request``'s disparity map.
+RANGE_SOURCES = ("views", "params", "request")
+_RANGE_NOTES: contextvars.ContextVar = contextvars.ContextVar("lfbench_range_notes", default=None)
+
+
+def note_range_source(source: str) -> None:
+    """Said by a method when it takes a disparity range: from its ``views``, its ``params`` or the ``request``'s
+    disparity (:data:`RANGE_SOURCES`).  :func:`run_method` returns it as ``Result.range_source``; a method that
+    says nothing reads no range but the request's map, if it has one."""
+    if source not in RANGE_SOURCES:
+        raise ValueError(f"range source must be one of {', '.join(RANGE_SOURCES)}, got {source!r}")
+    notes = _RANGE_NOTES.get()
+    if notes is not None and source not in notes:
+        notes.append(source)
+
+
 @dataclass(frozen=True)
 class Result:
     image: np.ndarray
     seconds: float  # wall time of the method alone (prepare + render)
     prepare_seconds: float
     render_seconds: float
+    #: where the method's own range came from: what it noted (:func:`note_range_source`, "+"-joined),
+    #: else "request" when the request had a disparity map, else "none"
+    range_source: str = "none"
 
 
 def make_request(lf: LightField, spec: MethodSpec, *, focus: float, aperture: float,
@@ -205,6 +227,8 @@ def run_method(spec: MethodSpec, lf: LightField, request: Request, params) -> Re
     failure, ``sys.exit`` included, becomes a :class:`MethodError` naming it.
     """
     lf = lf.read_only()  # a method cannot corrupt the inputs of the methods run after it
+    notes: list = []
+    token = _RANGE_NOTES.set(notes)
     try:
         if spec.two_phase:
             impl = spec.impl()
@@ -221,8 +245,11 @@ def run_method(spec: MethodSpec, lf: LightField, request: Request, params) -> Re
         raise
     except BaseException as e:
         raise MethodError(f"method {spec.name!r} ({spec.source}) failed: {type(e).__name__}: {e}") from e
+    finally:
+        _RANGE_NOTES.reset(token)
     image = _check_output(spec, lf, image)
-    return Result(image=image, seconds=t2 - t0, prepare_seconds=t1 - t0, render_seconds=t2 - t1)
+    source = "+".join(notes) if notes else ("request" if request.disparity is not None else "none")
+    return Result(image=image, seconds=t2 - t0, prepare_seconds=t1 - t0, render_seconds=t2 - t1, range_source=source)
 
 
 def _check_output(spec: MethodSpec, lf: LightField, image) -> np.ndarray:

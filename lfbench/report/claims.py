@@ -51,8 +51,18 @@ from lfbench.report.stats import MARGIN, PSNR_MARGIN_DB, StatsOptions, holm, mea
 # The proposed filter in two variants, each claim checked for each: as printed, and lfbench's improved one.
 VARIANTS = {"paper": ("spatio_angular_paper", "spatio_angular_paper_ms"),
             "lfbench": ("spatio_angular", "spatio_angular_ms")}
-COMPETITORS = ("sas", "fdl", "sibr", "slfr", "slfr_gt")  # those with results take part
+#: Every rival of "outperforms" (those with results take part): the paper's methods and the strongest baselines
+#: lfbench adds (SAS over synthesised views, FDL with tuned settings, the classical scattering bokeh, the
+#: pyramid without the kernels).
+COMPETITORS = ("sas", "synth_sas", "fdl", "fdl_tuned", "sibr", "sibr_paper", "sibr_scatter", "slfr", "slfr_gt",
+               "spatio_angular_pyramid")
+PYRAMID_ONLY = "spatio_angular_pyramid"  # the printed multi-scale filter without Eq. 10's kernels
+#: The paper's own comparison set: what its rankings ("second best after SAS") are among (its SIBR as lfbench
+#: improves it and as printed).
+PAPER_METHODS = ("sas", "fdl", "sibr", "sibr_paper", "slfr", "slfr_gt")
 SOURCES = ("gt", "estimated")
+#: A method given ground truth and the same method on its own estimate, where lfbench registers them apart.
+GT_TWINS = {"slfr_gt": "slfr"}
 TIME_MARGIN = math.log(1 + MARGIN)  # on log(t_b / t_a)
 
 CLAIMS = {
@@ -64,6 +74,16 @@ CLAIMS = {
                    "the single scale implementation\""),
     "ms_faster": ("Sec. 4.1: \"it can be advantageous in terms of computational complexity\" (Table 3: Ours w/ MS "
                   "below Ours in every column)"),
+    "sparsest_estimated": ("Sec. 4.1 (HCI): \"While there is a clear decrease in performance [...] when using the "
+                           "estimated disparity maps [...], our proposed approach is still outperforming all other "
+                           "methods for the sparsest input setting\" - every disparity-based method on its estimate"),
+    "estimated_decrease": ("Sec. 4.1 (HCI): \"there is a clear decrease in performance for all disparity dependant "
+                           "methods when using the estimated disparity maps compared to the ground truth\""),
+    "ssim_second": ("Sec. 4.1 (HCI): \"For alpha_s = 2, our method [...] is second best in terms of SSIM without "
+                    "ground truth disparity\" (SSIM margin: a 5 % ratio of 1 - SSIM)"),
+    "kernels_matter": ("Sec. 3: the spatio-angular kernels h^d_ij (Eq. 10) are what the method adds to a pyramid's "
+                       "blur (the mipmaps of its ref. [21]) - tested as Ours w/ MS against the same pyramid without "
+                       "Eq. 10 (spatio_angular_pyramid)"),
     "between": ("Sec. 4.1: \"while the proposed approach has an increased complexity compared to the shift-and-sum "
                 "algorithm, it is faster than the single image depth-based bokeh rendering\" - in Table 3 only the "
                 "multi-scale variant is faster than SIBR (single scale is slower in all five columns), so this is "
@@ -98,9 +118,10 @@ class _Test:
     on_means: str  # the margin on the mean difference
 
     def text(self, unit: str, p_adjusted: float) -> str:
-        if unit == "s":
+        if unit in ("s", "ssim"):
             ci = "" if math.isnan(self.low) else f" [{math.exp(self.low):.2f}, {math.exp(self.high):.2f}]"
-            return f"{self.b}/{self.a} time {math.exp(self.mean):.2f}x{ci}, p_adj {_p(p_adjusted)}"
+            what = "time" if unit == "s" else "1 - SSIM"
+            return f"{self.b}/{self.a} {what} {math.exp(self.mean):.2f}x{ci}, p_adj {_p(p_adjusted)}"
         ci = "" if math.isnan(self.low) else f" [{self.low:+.2f}, {self.high:+.2f}]"
         return f"{self.a} - {self.b} {self.mean:+.2f} dB{ci}, p_adj {_p(p_adjusted)}"
 
@@ -127,7 +148,12 @@ def _test(per: dict, a: str, b: str, unit: str) -> _Test:
     """"a beats b" on the scenes of ``per`` ({method: {scene: value}}, common scenes only)."""
     scenes = sorted(per[a])
     va, vb = np.array([per[a][s] for s in scenes]), np.array([per[b][s] for s in scenes])
-    d, margin = (va - vb, PSNR_MARGIN_DB) if unit == "dB" else (np.log(vb / va), TIME_MARGIN)
+    if unit == "dB":
+        d, margin = va - vb, PSNR_MARGIN_DB
+    elif unit == "ssim":  # the margin on 1 - SSIM (a dissimilarity, as MSE): a ratio above 1.05
+        d, margin = np.log(np.maximum(1 - vb, 1e-12) / np.maximum(1 - va, 1e-12)), TIME_MARGIN
+    else:
+        d, margin = np.log(vb / va), TIME_MARGIN
     low, high, _, _ = mean_interval(d, CLAIM_STATS)
     p, _ = wilcoxon_p(d)
     mean = float(d.mean())
@@ -145,16 +171,19 @@ def _joint(cid: str, scope: str, tests: list[_Test], unit: str, numbers: str, va
 
 
 class _Scores:
-    """Per (preset, alpha_s, reference, method): {scene: value}, one disparity source per method."""
+    """Per (preset, alpha_s, reference, method): {scene: value}, one disparity source per method: the first of
+    ``sources`` it has, else its disparity-free rows; a method with neither takes no part."""
 
-    def __init__(self, df, value: str):
+    def __init__(self, df, value: str, sources: tuple = SOURCES):
         ok = df[(df["status"].fillna("ok") == "ok") & df[value].notna()]
         if value == "psnr":  # within SATURATION_DB of the reference's noise floor: not a method's score
             ok = ok[~saturated(ok)]
         self.by: dict[tuple, dict[str, float]] = {}
         for (p, a, r, m), g in ok.groupby(["preset", "alpha_s", "reference", "method"]):
             srcs = list(g["disparity"].unique())
-            src = next((s for s in SOURCES if s in srcs), srcs[0])
+            src = next((s for s in (*sources, "none") if s in srcs), None)
+            if src is None:
+                continue
             g = g[g["disparity"] == src]
             vals = np.asarray(capped_psnr(g[value]) if value == "psnr" else g[value], dtype=float)
             per: dict[str, list[float]] = {}
@@ -185,34 +214,101 @@ def _fmt(d: dict, unit: str) -> str:
     return ", ".join(f"{k} {v:.2f} dB" if unit == "dB" else f"{k} {v:.3g} s" for k, v in d.items())
 
 
+@dataclass(frozen=True)
+class _Tables:
+    """The scores the claims read: PSNR and times with ground truth first, and PSNR, SSIM on estimates alone."""
+
+    psnr: _Scores
+    secs: _Scores
+    psnr_est: _Scores
+    ssim_est: _Scores
+    gt_psnr: _Scores  # the ground-truth rows alone
+
+
 def evaluate(df) -> list[Claim]:
-    psnr = _Scores(df, "psnr")
     # times: one row per case (the reference does not change them)
     first_ref = df.drop_duplicates(["preset", "scene", "method", "alpha_s", "disparity"]).assign(reference="-")
-    secs = _Scores(first_ref, "seconds")
+    t = _Tables(_Scores(df, "psnr"), _Scores(first_ref, "seconds"), _Scores(df, "psnr", ("estimated",)),
+                _Scores(df, "ssim", ("estimated",)) if "ssim" in df.columns else _Scores(df.assign(ssim=np.nan), "ssim"),
+                _Scores(df[df["disparity"] == "gt"], "psnr", ("gt",)))
     claims: list[Claim] = []
     for variant, (single, ms) in VARIANTS.items():
-        claims += [replace(c, variant=variant) for c in _claims_of(psnr, secs, df, single, ms)]
+        claims += [replace(c, variant=variant) for c in _claims_of(t, df, single, ms)]
     return claims
 
 
-def _claims_of(psnr: _Scores, secs: _Scores, df, single: str, ms: str) -> list[Claim]:
+def _claims_of(t: _Tables, df, single: str, ms: str) -> list[Claim]:
     claims: list[Claim] = []
     for p in sorted(df["preset"].unique()):
-        alphas = sorted(int(a) for a in df[df["preset"] == p]["alpha_s"].unique())
-        refs = sorted(df[df["preset"] == p]["reference"].unique())
+        rows = df[df["preset"] == p]
+        alphas = sorted(int(a) for a in rows["alpha_s"].unique())
+        refs = sorted(rows["reference"].unique())
         if not alphas:
             continue
+        with_gt = bool(((rows["method"] == single) & (rows["disparity"] == "gt")).any())
         for r in refs:
-            claims.append(_sparsest(psnr, p, alphas[-1], r, single))
+            claims.append(_sparsest(t.psnr, p, alphas[-1], r, single))
+            if with_gt:  # where ground truth is used, the same claim on the estimates (else it is the one above)
+                claims.append(replace(_sparsest(t.psnr_est, p, alphas[-1], r, single), id="sparsest_estimated",
+                                      text=CLAIMS["sparsest_estimated"]))
         if p == "hci" and 2 in alphas and "dense_sas" in refs:
-            claims.append(_sas_dense(psnr, p, single, ms))
+            claims.append(_sas_dense(t.psnr, p, single, ms))
+        if p == "hci" and 2 in alphas:
+            claims += [_ssim_second(t.ssim_est, p, r, single, ms) for r in refs]
+        pyramid = PYRAMID_ONLY in set(rows["method"])
         for a in alphas:
             for r in refs:
-                claims.append(_pair(psnr, "ms_quality", p, a, r, single, ms, "dB"))
-            claims.append(_pair(secs, "ms_faster", p, a, "-", ms, single, "s"))
-            claims.append(_between(secs, p, a, ms))
+                claims.append(_pair(t.psnr, "ms_quality", p, a, r, single, ms, "dB"))
+                if pyramid:
+                    claims.append(_pair(t.psnr, "kernels_matter", p, a, r, ms, PYRAMID_ONLY, "dB"))
+                if with_gt:
+                    claims.append(_estimated_decrease(t, p, a, r, (single, ms)))
+            claims.append(_pair(t.secs, "ms_faster", p, a, "-", ms, single, "s"))
+            claims.append(_between(t.secs, p, a, ms))
     return claims
+
+
+def _estimated_decrease(t: _Tables, p, a, r, proposed: tuple) -> Claim:
+    """Every disparity-based method with both sources (the proposed filters, the rivals; SLFR's ground-truth row
+    against its own estimate): its ground-truth rows beat its estimated ones, paired over scenes."""
+    scope = f"{p}, alpha_s={a}, {r}"
+    pairs = []
+    for m in (*proposed, *COMPETITORS):
+        est = GT_TWINS.get(m, m)
+        gt_scores, est_scores = t.gt_psnr.by.get((p, a, r, m)), t.psnr_est.by.get((p, a, r, est))
+        if gt_scores and est_scores and (m != est or (p, a, r, m) in t.psnr_est.by):
+            src = "estimated" if m == est else "own estimate"
+            pairs.append((f"{m} (gt)", f"{est} ({src})", gt_scores, est_scores))
+    if not pairs:
+        return _missing("estimated_decrease", scope, "no method has both ground-truth and estimated rows")
+    tests, means = [], {}
+    for a_name, b_name, ga, gb in pairs:
+        scenes = sorted(set(ga) & set(gb))
+        if not scenes:
+            continue
+        per = {a_name: {s: ga[s] for s in scenes}, b_name: {s: gb[s] for s in scenes}}
+        tests.append(_test(per, a_name, b_name, "dB"))
+        means[a_name], means[b_name] = np.mean(list(per[a_name].values())), np.mean(list(per[b_name].values()))
+    if not tests:
+        return _missing("estimated_decrease", scope, "no scene has both a ground-truth and an estimated score")
+    return _joint("estimated_decrease", scope, tests, "dB", _fmt(means, "dB"))
+
+
+def _ssim_second(ssim: _Scores, p, r, proposed: str, proposed_ms: str) -> Claim:
+    """Without ground truth at alpha_s 2, among the paper's methods: one method (the best) beats the proposed
+    filter on SSIM, and the proposed filter beats every other."""
+    scope = f"{p}, alpha_s=2, {r}"
+    methods = [m for m in ssim.methods(p, 2, r) if m in (*PAPER_METHODS, proposed, proposed_ms)]
+    if proposed not in methods or len(methods) < 3:
+        return _missing("ssim_second", scope, f"needs {proposed} and two other methods without ground truth")
+    means, note, per = ssim.common(p, 2, r, methods)
+    if means is None:
+        return _missing("ssim_second", scope, note)
+    best = max((m for m in methods if m != proposed), key=lambda m: means[m])
+    tests = [_test(per, best, proposed, "ssim")] + [_test(per, proposed, m, "ssim") for m in methods
+                                                      if m not in (best, proposed)]
+    numbers = ", ".join(f"{m} {v:.4f}" for m, v in means.items()) + note + f"; the best: {best}"
+    return _joint("ssim_second", scope, tests, "ssim", numbers)
 
 
 def _missing(cid: str, scope: str, why: str) -> Claim:
@@ -227,13 +323,15 @@ def _sparsest(psnr: _Scores, p, a, r, proposed: str) -> Claim:
     means, note, per = psnr.common(p, a, r, [proposed, *rivals])
     if means is None:
         return _missing("sparsest", scope, note)
-    return _joint("sparsest", scope, [_test(per, proposed, m, "dB") for m in rivals], "dB", _fmt(means, "dB") + note)
+    strongest = max(rivals, key=lambda m: means[m])
+    numbers = _fmt(means, "dB") + note + f"; strongest rival: {strongest} ({means[strongest]:.2f} dB)"
+    return _joint("sparsest", scope, [_test(per, proposed, m, "dB") for m in rivals], "dB", numbers)
 
 
 def _sas_dense(psnr: _Scores, p, proposed: str, proposed_ms: str) -> Claim:
     """SAS first, the proposed filter second, among the paper's methods (the competitors and its own MS)."""
     scope = f"{p}, alpha_s=2, dense_sas"
-    methods = [m for m in psnr.methods(p, 2, "dense_sas") if m in (*COMPETITORS, proposed, proposed_ms)]
+    methods = [m for m in psnr.methods(p, 2, "dense_sas") if m in (*PAPER_METHODS, proposed, proposed_ms)]
     if "sas" not in methods or proposed not in methods or len(methods) < 3:
         return _missing("sas_dense", scope, f"needs sas, {proposed} and another method")
     means, note, per = psnr.common(p, 2, "dense_sas", methods)
@@ -317,7 +415,8 @@ def write_claims(df, path: str | Path, sharpness=None) -> Path:
     return path
 
 
-QUALITY_CLAIMS = ("sparsest", "sas_dense", "ms_quality")  # the claims whose numbers are PSNRs (CLAIMS)
+QUALITY_CLAIMS = ("sparsest", "sparsest_estimated", "estimated_decrease", "ssim_second", "sas_dense", "ms_quality",
+                  "kernels_matter")  # the claims whose numbers are PSNRs (CLAIMS)
 
 
 def claims_at_blurs(df, blurs) -> list[str]:

@@ -13,8 +13,10 @@ PSNR_CAP_DB = 99.0  # an identical image (PSNR = inf) counts as 99 dB in every m
 PAPER_NAMES = {"sas": "SAS", "fdl": "FDL", "fdl_tuned": "FDL (tuned)", "slfr": "SLFR", "slfr_gt": "SLFR", "sibr": "SIBR",
                "spatio_angular_paper": "Ours (paper)", "spatio_angular_paper_ms": "Ours w/ MS (paper)",
                "spatio_angular": "Ours (lfbench)", "spatio_angular_ms": "Ours w/ MS (lfbench)",
-               "synth_sas": "SAS over synthesised views"}
-METHOD_ORDER = ["sas", "synth_sas", "fdl", "fdl_tuned", "slfr", "slfr_gt", "sibr", "spatio_angular_paper", "spatio_angular_paper_ms",
+               "synth_sas": "SAS over synthesised views", "sibr_paper": "SIBR (paper)",
+               "sibr_scatter": "SIBR scatter (BokehMe)", "spatio_angular_pyramid": "Pyramid only (paper MS without Eq. 10)"}
+METHOD_ORDER = ["sas", "synth_sas", "fdl", "fdl_tuned", "slfr", "slfr_gt", "sibr", "sibr_paper", "sibr_scatter",
+                "spatio_angular_pyramid", "spatio_angular_paper", "spatio_angular_paper_ms",
                 "spatio_angular", "spatio_angular_ms"]
 DISPARITY_SUFFIX = {"gt": " - GT", "estimated": "", "none": ""}
 

@@ -241,7 +241,10 @@ def _fmt_s(v):
 SIBR_NOTE = ("SIBR (`sibr`) blurs the centre view at the pyramid level its circle of confusion rho_A |d - d_F| "
              "calls for; subsampling by alpha_s scales rho_A by 1/alpha_s and the disparities by alpha_s, so the "
              "CoC and SIBR's image are the same at every alpha_s (the physically consistent choice). The paper's "
-             "SIBR changes with alpha_s (HCI 36.85 -> 34.08 dB with GT): its level rule is not printed.")
+             "SIBR changes with alpha_s (HCI 36.85 -> 34.08 dB with GT); `sibr_paper` is SIBR as the paper describes "
+             "it (its printed multi-scale filter on the centre view, the level floor(log2 |d - d_F|) of the grid's "
+             "disparity, so it changes with alpha_s too), and `sibr_scatter` the classical scattering renderer of "
+             "BokehMe (CVPR 2022).")
 
 
 def _rankings(df):

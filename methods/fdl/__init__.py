@@ -171,10 +171,14 @@ class FDL:
     the layers spread over a disparity source's range, is :class:`FDLTuned`.
     """
 
+    #: whether, given no disparity, layer_source="disparity" spreads the layers over the views' own range
+    #: (:func:`.layers.layer_disparities`) instead of refusing
+    ranges_from_views = False
+
     def prepare(self, lf, request, params: FDLParams) -> FDLState:
         disparity = None if request is None else request.disparity
         if disparity is None and params.layer_source == "disparity" and params.layers is None \
-                and params.disparity_range is None:
+                and params.disparity_range is None and not self.ranges_from_views:
             raise ValueError("fdl takes no disparity (it calibrates its layers from the views): for "
                              "layer_source='disparity' use the method 'fdl_tuned', or pass disparity_range=(dmin, dmax)")
         d = layer_disparities(lf, params, disparity)
@@ -190,4 +194,7 @@ class FDL:
                  summary="FDL with lfbench's tuned setting: lambdas (1, 1e-4), layers over the disparity source's range")
 class FDLTuned(FDL):
     """The "FDL (tuned)" row: the same build and render, the layers spread over the request's disparity range
-    (ground truth: "FDL (tuned) - GT"; an estimate: "FDL (tuned)"), with the regularisation lfbench chose."""
+    (ground truth: "FDL (tuned) - GT"; an estimate: "FDL (tuned)"; none: the range a coarse plane sweep of the
+    views finds), with the regularisation lfbench chose."""
+
+    ranges_from_views = True

@@ -13,7 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lfbench import note_range_source
 from lfbench.core.rules import shift_problem
+from lfbench.ops.view_range import range_from_views
 
 from .calibration import calibrate_layers
 from .memory import check_memory
@@ -50,28 +52,30 @@ def layer_disparities(lf, params: FDLParams, disparity: np.ndarray | None = None
     views (:func:`.calibration.calibrate_layers`), which never reads a disparity map, so
     `disparity` is not used.  ``"disparity"``: uniform over the range of the
     given `disparity` map (the request's: ground truth or an estimate), else
-    of the light field's centre disparity.  ``disparity_range`` spreads them
+    over the range a coarse plane sweep of the views finds
+    (:func:`lfbench.ops.view_range.range_from_views`; never the light field's
+    own disparity).  ``disparity_range`` spreads them
     uniformly over it whatever the source.  Each layer must move by at most
     the image between the origin and the farthest view
     (:func:`_check_layer_reach`), the rule the refocus stage applies to d_F.
     """
     if params.layers is not None:
         d, source = np.asarray(params.layers, dtype=np.float64), "layers"
+        note_range_source("params")
     elif params.disparity_range is None and params.layer_source == "views":
         d, source = calibrate_layers(lf.views, lf.view_coords, params).disparities, "the calibration from the views"
+        note_range_source("views")
     else:
         if params.disparity_range is not None:
             (lo, hi), source = params.disparity_range, "disparity_range"
+            note_range_source("params")
         elif disparity is not None:
             lo, hi = float(np.min(disparity)), float(np.max(disparity))
             source = "the request's disparity"
-        elif lf.centre_disparity is not None:
-            (lo, hi), source = lf.disparity_range(), "the light field's disparity range"
-        else:
-            raise ValueError(
-                "fdl needs the layer disparities: the light field has no disparity, so pass "
-                "disparity_range=(dmin, dmax), layers=(d_1, ..., d_K) or layer_source='views'"
-            )
+            note_range_source("request")
+        else:  # never the light field's ground truth: the range a coarse plane sweep of the views finds
+            (lo, hi), source = range_from_views(lf.views, lf.view_offsets(), lf.centre_index), "the views"
+            note_range_source("views")
         if params.n_layers == 1 or hi - lo <= 1e-9 * max(1.0, abs(hi)):
             d = np.array([(lo + hi) / 2])  # one layer for a one-disparity scene (not n coincident ones)
         else:

@@ -35,9 +35,10 @@ Parameters (:class:`SLFRParams`; ``slfr_gt``: :class:`SLFRGTParams`):
 ``bokeh_weight`` (lambda_b = 5), ``Demo_run.m`` lines 43-45 and 47; ``slfr``
 also ``layers`` (``depth_res = 20``, line 20) and ``disparity_range``, the
 disparity range searched (``slope_begin`` /
-``slope_end``, line 19, set per scene by hand there; by default here the
-light field's own range, the two numbers HCI ships in each scene's
-``parameters.cfg`` - the only ground truth ``slfr`` reads).
+``slope_end``, line 19, set per scene by hand there, from the two numbers HCI
+ships in each scene's ``parameters.cfg``; by default here the range a coarse
+plane sweep of the 3x3 views finds, :mod:`lfbench.ops.view_range`: ``slfr``
+reads no ground truth).
 """
 
 from __future__ import annotations
@@ -46,7 +47,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lfbench import register_method
+from lfbench import note_range_source, register_method
+from lfbench.ops.view_range import range_from_views
 from lfbench.core.validate import choice, integer, number
 
 from .bokeh import bokeh
@@ -104,7 +106,7 @@ class SLFRParams(SLFRGTParams):
         Disparities tried between the range's ends (depth_res, 20).
     disparity_range : (d_min, d_max) or None
         The range searched, px per view step of the light field, d_min < d_max;
-        None: the light field's own disparity range (:meth:`lfbench.LightField.disparity_range`).
+        None: found from the 3x3 views by a coarse plane sweep (:func:`lfbench.ops.view_range.range_from_views`).
     """
 
     layers: int = 20
@@ -145,15 +147,20 @@ def neighbour_views(lf, request, grid: str = "any") -> np.ndarray:
     return np.stack(out)
 
 
-def _search_layers(lf, params: SLFRParams) -> np.ndarray:
-    """``SLOPE = linspace(slope_begin, slope_end, depth_res)`` (``Demo_run.m`` line 21)."""
+def _search_layers(views: np.ndarray, params: SLFRParams) -> np.ndarray:
+    """``SLOPE = linspace(slope_begin, slope_end, depth_res)`` (``Demo_run.m`` line 21) for the 3x3 ``views``
+    (9, H, W, 3), linear values.
+
+    The authors set ``slope_begin`` / ``slope_end`` per scene by hand (HCI ships them in each scene's
+    ``parameters.cfg``); here ``disparity_range``, else the range a coarse plane sweep of the 3x3 views finds
+    (:func:`lfbench.ops.view_range.range_from_views`): never the light field's ground truth.
+    """
     if params.disparity_range is not None:
         lo, hi = params.disparity_range
-    elif lf.centre_disparity is not None:
-        lo, hi = lf.disparity_range()
+        note_range_source("params")
     else:
-        raise ValueError("slfr needs a disparity range to search: pass disparity_range=(d_min, d_max) "
-                         "(the light field has no disparity to take it from)")
+        lo, hi = range_from_views(views.reshape(3, 3, *views.shape[1:]), _NEIGHBOURS.reshape(3, 3, 2), (1, 1))
+        note_range_source("views")
     if not lo < hi:
         raise ValueError(f"slfr's disparity range is empty: [{lo:g}, {hi:g}]; pass disparity_range=(d_min, d_max)")
     return np.linspace(float(lo), float(hi), int(params.layers))
@@ -161,9 +168,11 @@ def _search_layers(lf, params: SLFRParams) -> np.ndarray:
 
 def slfr_refocus(lf, request, params, disparity=None) -> np.ndarray:
     """Steps 1-5 of the module docstring; ``disparity`` (H, W) replaces the own estimate (``slfr_gt``)."""
-    views = neighbour_views(lf, request, params.grid) * np.float32(VALUE_SCALE)  # step 1, 8-bit units
+    views = neighbour_views(lf, request, params.grid)
+    slopes = _search_layers(views, params) if disparity is None else None
+    views = views * np.float32(VALUE_SCALE)  # step 1, 8-bit units
     centre = views[4]
-    D = estimate_disparity(views, _NEIGHBOURS, _search_layers(lf, params)) if disparity is None else disparity
+    D = estimate_disparity(views, _NEIGHBOURS, slopes) if disparity is None else disparity
     D = np.asarray(D, np.float64)
     B = bokeh(centre, D, request.focus, request.aperture)  # step 3
     hr = super_resolve(views, _NEIGHBOURS, request.focus, D, B, params)  # step 4

@@ -31,6 +31,13 @@ Where each step is, in the order of Algorithm 1:
   :func:`lfbench.ops.composite.composite`;
 * Algorithm 1 itself: :func:`.lfrefocus.lf_refocus`.
 
+``spatio_angular_pyramid`` is the printed multi-scale filter without Eq. 10's
+kernels (one tap per view: the pyramid's blur alone), the baseline that
+measures what the kernels add (:func:`.paper.lf_refocus_pyramid`).
+
+``sibr_paper`` is the paper's SIBR: the printed multi-scale filter on the
+centre view alone (:mod:`.sibr_paper`).
+
 ``spatio_angular_paper`` and ``spatio_angular_paper_ms`` are the filter as
 printed, for comparison (one centre mask for every view, Eq. 10's windows
 of half-width |d - d_F| on whole pixels, the unit disparity step, binary
@@ -45,8 +52,9 @@ from __future__ import annotations
 from lfbench import register_method
 
 from .lfrefocus import lf_refocus
-from .paper import lf_refocus_paper
+from .paper import lf_refocus_paper, lf_refocus_pyramid
 from .params import SpatioAngularMSParams, SpatioAngularPaperParams, SpatioAngularParams
+from .sibr_paper import sibr_refocus_paper
 
 __all__ = ["VARIANTS", "SpatioAngularMSParams", "SpatioAngularPaperParams", "SpatioAngularParams", "lf_refocus",
            "lf_refocus_paper"]
@@ -62,6 +70,9 @@ VARIANTS = {
                              "'+alpha_F')"),
     "spatio_angular_paper_ms": (SpatioAngularPaperParams, lf_refocus_paper, True,
                                 "the printed filter, multi-scale (level floor(log2 |d - d_F|), sigma = 1/2)"),
+    "spatio_angular_pyramid": (SpatioAngularPaperParams, lf_refocus_pyramid, True,
+                               "the printed multi-scale filter without its spatio-angular kernels (Eq. 10): the "
+                               "pyramid's blur alone, a baseline"),
 }
 
 
@@ -77,3 +88,10 @@ def _variant(name: str, refocus, multiscale: bool):
 
 for _name, (_params, _refocus, _multiscale, _summary) in VARIANTS.items():
     register_method(_name, params=_params, needs="centre", summary=_summary)(_variant(_name, _refocus, _multiscale))
+
+
+@register_method("sibr_paper", params=SpatioAngularPaperParams, needs="centre",
+                 summary="SIBR as the paper compares it: the printed multi-scale filter on the centre view alone "
+                         "(whole CoC, level floor(log2 |d - d_F|))")
+def sibr_paper(lf, request, params):
+    return sibr_refocus_paper(lf, request, params)

@@ -37,8 +37,11 @@ the bins as in single scale.  With ``masks="centre"`` or
 used (:mod:`.dispblur`).
 
 Compiled, every bin of a level goes through one pass with the level's
-other bins (:class:`lfbench.ops.layer_pass.ValuePass`, :func:`aligned_into`);
-:func:`aligned_bin` is the same bin blurred on its own (the reference path).
+other bins (:class:`lfbench.ops.layer_pass.ValuePass`, :func:`aligned_into`),
+and each view's pixels of a bin are found in its map of bin codes and read
+from the light field's view in place (:func:`_aligned_code_sums`: no pixel
+list, no shifted copy of the views); :func:`aligned_bin` is the same bin
+blurred on its own (the reference path).
 Measured (3x3x512 two planes, cells of 8, 16 and 24 px): multi-scale takes
 1.0x, 0.4x and 0.2x the single-scale time - with single scale's one pass
 the coarse levels pay from cells of about 16 px; below, the per-view work
@@ -61,6 +64,7 @@ import numpy as np
 
 from lfbench.ops import jit
 from lfbench.ops.defocus import Bin
+from lfbench.ops.layer_pass import BORDERS, code_run, read_outside, reads_in_place
 from lfbench.ops.masked_blur import CopyPlacement, ViewPixels, blur_sparse, crop_around
 from lfbench.ops.pyramid import level_shape
 
@@ -170,6 +174,58 @@ def _splat_run(L, view, run, grid, w):
 
 
 @jit.compiled
+def _split_weights(fy, fx, lvl):
+    """``w[dy, dx]``: the bilinear split of a move by the fractions (fy, fx), times the level's box 1 / 4^l."""
+    box = np.float32(1.0 / (1 << (2 * lvl)))
+    wy = (np.float32(1) - fy, fy)
+    wx = (np.float32(1) - fx, fx)
+    w = np.empty((2, 2), np.float32)
+    for dy in range(2):
+        for dx in range(2):
+            w[dy, dx] = wy[dy] * wx[dx] * box
+    return w
+
+
+@jit.compiled
+def _aligned_code_sums(src, sel, grid, eps):
+    """:func:`_aligned_level_sums` of the pixels of one code, found in the view's map of bin codes and read from
+    the light field in place (no pixel list, no shifted copy).
+
+    ``src = (image (H W, 3), flat image (3 H W), codes (H W), (H, W, ry, rx, border))``: the shifted view's
+    pixel k is the image's k + (ry, rx), ``border`` outside it (:func:`lfbench.ops.layer_pass.read_outside`);
+    ``sel = (code, r0, r1, c0, c1)``: the code and the box of its pixels (tight); ``grid = (ay, ax, lvl)``.
+    The same runs in the same order as the pixel list, so the same sums.
+    """
+    image, flat, cmap, geom = src
+    H, W, ry, rx, border = geom
+    code, r0, r1, c0, c1 = sel
+    ay, ax, lvl = grid
+    fay, fax = np.floor(ay), np.floor(ax)
+    iy, ix = int(fay), int(fax)
+    ly0, lx0 = (r0 + iy) >> lvl, (c0 + ix) >> lvl
+    gh = ((r1 + iy) >> lvl) - ly0 + 1
+    gw = ((c1 + ix) >> lvl) - lx0 + 1
+    L = np.zeros((gh, gw, 4), np.float32)
+    w = _split_weights(np.float32(ay - fay), np.float32(ax - fax), lvl)
+    buf = np.empty((W, 3), np.float32)
+    for y in range(r0, r1):
+        base = y * W
+        x = c0
+        while x < c1:
+            xs, x = code_run(cmap, base, (x, c1), code)  # the run xs .. x - 1 of the code's pixels
+            if xs >= c1:
+                break
+            m = x - xs
+            sy, sx = y + ry, xs + rx
+            if 0 <= sy < H and sx >= 0 and sx + m <= W:
+                _splat_run(L, image, (sy * W + sx, m, y + iy, xs + ix), (ly0, lx0, lvl), w)
+            else:
+                read_outside(buf.reshape(-1), flat, (H, W), (sy, sx, m), border)
+                _splat_run(L, buf, (0, m, y + iy, xs + ix), (ly0, lx0, lvl), w)
+    return _landed(L, (ly0, lx0), eps)
+
+
+@jit.compiled
 def _aligned_level_sums(view, idx, W, ay, ax, lvl, eps):
     """:func:`aligned_level_pixels` pixel by pixel: each pixel's four bilinear taps (the shift (ay, ax)) added
     straight into its level pixels (weight 1 / 4^l), so the cost is the bin's pixels, not their bounding box;
@@ -192,13 +248,7 @@ def _aligned_level_sums(view, idx, W, ay, ax, lvl, eps):
     gh = ((ymax + 1) >> lvl) - ly0 + 1
     gw = ((xmax + 1) >> lvl) - lx0 + 1
     L = np.zeros((gh, gw, 4), np.float32)
-    box = np.float32(1.0 / (1 << (2 * lvl)))
-    wy = (np.float32(1) - fy, fy)
-    wx = (np.float32(1) - fx, fx)
-    w = np.empty((2, 2), np.float32)
-    for dy in range(2):
-        for dx in range(2):
-            w[dy, dx] = wy[dy] * wx[dx] * box
+    w = _split_weights(fy, fx, lvl)
     r, base = 0, 0
     i = 0
     while i < n:
@@ -209,6 +259,15 @@ def _aligned_level_sums(view, idx, W, ay, ax, lvl, eps):
             e += 1
         _splat_run(L, view, (p, e - i, r + iy, p - base + ix), (ly0, lx0, lvl), w)
         i = e
+    return _landed(L, (ly0, lx0), eps)
+
+
+@jit.compiled
+def _landed(L, origin, eps):
+    """The level pixels of ``L`` (gh, gw, 4) whose mass is above ``eps``, as ``(y, x, vals (K, 4))`` on level
+    coordinates (``L``'s first pixel at ``origin``), y sorted."""
+    ly0, lx0 = origin
+    gh, gw = L.shape[0], L.shape[1]
     k = 0
     for qy in range(gh):
         for qx in range(gw):
@@ -259,7 +318,7 @@ def _aligned_pixels(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSetti
     """Each view's aligned level pixels of bin ``b`` and its level kernels: ``(got, kernels, t)`` with ``got``
     ``{view: (y, x, vals)}`` (:func:`aligned_level_pixels`) and ``t = round(o Delta 2^-l)`` the whole level
     pixels each view's cell is drawn away by (the rest is in its kernel)."""
-    views, offsets = shifted.views, shifted.offsets
+    offsets = shifted.offsets
     delta = b.delta * 2.0**-lvl  # (d - d_F) sigma^l
     a_full = offsets * b.delta + shifted.frac  # where p's copy is: p - a
     t_ = np.round(offsets * delta)
@@ -269,9 +328,23 @@ def _aligned_pixels(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSetti
                            residuals=np.round(all_od) - all_od, supersample=settings.supersample).take(rows)
     todo = [n for n in range(len(view_pixels))
             if kernels.kernels[n] is not None and view_pixels.count(n, b.code) > 0]
+    source, index, moves, border = shifted.read()
+    if jit.enabled() and len(view_pixels) == len(index) and reads_in_place(moves, shifted.image_shape, border):
+        H, W = shifted.image_shape
+        images = source.reshape(len(source), H * W, 3)
+
+        def one(n):  # view n's pixels of the bin straight from its code map and the light field's view
+            src = (images[index[n]], images[index[n]].reshape(-1), view_pixels.codes[n].reshape(-1),
+                   (H, W, int(moves[n, 0]), int(moves[n, 1]), BORDERS[border]))
+            return _aligned_code_sums(src, (b.code, *view_pixels.box(n, b.code)),
+                                      (float(a_full[n, 0]), float(a_full[n, 1]), int(lvl)), _NOTHING_LANDED)
+    else:
+        views = shifted.views  # made here: it runs on the same threads as the views below
+
+        def one(n):
+            return aligned_level_pixels(view_pixels.pixels(n, b.code), views[n], lvl, a_full[n])
     # views are independent: on lfbench.ops.jit's threads when compiled (the same arrays whatever the count)
-    got = dict(zip(todo, jit.map_threads(
-        lambda n: aligned_level_pixels(view_pixels.pixels(n, b.code), views[n], lvl, a_full[n]), todo)))
+    got = dict(zip(todo, jit.map_threads(one, todo)))
     return got, kernels, t_.astype(np.int64)
 
 

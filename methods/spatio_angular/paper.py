@@ -52,7 +52,7 @@ from lfbench.ops.masked_blur import CentreMask, CopyPlacement, LayerSums, blur_s
 from lfbench.ops.pyramid import Pyramid, downsample_mask, max_level_for
 from lfbench.ops.shift import sample_shifted
 
-from .paper_kernels import paper_kernels, window_meets_aperture
+from .paper_kernels import paper_kernels, point_kernels, window_meets_aperture
 
 _FOCUS_TOL = 1e-12  # the tolerance of alpha_F in lfbench.ops.composite: a pixel is in focus or in a bin, never both
 
@@ -155,7 +155,7 @@ def _shifted_views(lf, request):
     return views, offsets
 
 
-def _blur_bin(b: LoopBin, lvl: int, pyramid: Pyramid, offsets: np.ndarray, aperture: float):
+def _blur_bin(b: LoopBin, lvl: int, pyramid: Pyramid, offsets: np.ndarray, kern):
     """Lines 15-19 for one bin at pyramid level ``lvl``: ``(box, level size, crop)`` or None.
 
     Eq. 11 with the one centre mask: ``sum_ij (I^{d_F}_{ij} x alpha_d) * h^d_{ij}`` and
@@ -169,7 +169,7 @@ def _blur_bin(b: LoopBin, lvl: int, pyramid: Pyramid, offsets: np.ndarray, apert
         mask, box0 = b.mask, b.bbox  # line 17: alpha_d (binary)
     else:
         mask, box0 = downsample_mask(b.mask, b.bbox, lvl)  # alpha_d at the level: its box average
-    kernels = paper_kernels(offsets, delta, aperture)  # line 16: h^d_{ij} (Eq. 10)
+    kernels = kern(delta)  # line 16: h^d_{ij} (Eq. 10)
     if all(k is None for k in kernels.kernels):
         return None
     box = crop_around(box0, kernels.half + 1, size)
@@ -186,10 +186,10 @@ def _loop_codes(bins: list[LoopBin], shape: tuple[int, int]) -> np.ndarray:
     return codes
 
 
-def _into_pass(one_pass: ScatterPass, i: int, b: LoopBin, offsets: np.ndarray, aperture: float) -> bool:
+def _into_pass(one_pass: ScatterPass, i: int, b: LoopBin, offsets: np.ndarray, kern) -> bool:
     """List a level-0 bin in ``one_pass`` (lines 15-19 for every view at once) when its kernels are at most
     :data:`lfbench.ops.layer_pass.MAX_TAPS` taps; else False."""
-    kernels = paper_kernels(offsets, b.delta, aperture)  # line 16: h^d_{ij} (Eq. 10)
+    kernels = kern(b.delta)  # line 16: h^d_{ij} (Eq. 10)
     if any(k is not None and np.count_nonzero(k) > MAX_TAPS for k in kernels.kernels):
         return False
     one_pass.add_bin(b.side, i, kernels.kernels, np.zeros((len(offsets), 2), np.int64))  # the mask unmoved
@@ -201,20 +201,21 @@ def _into_pass(one_pass: ScatterPass, i: int, b: LoopBin, offsets: np.ndarray, a
 VALUE_PASS_BYTES = 256 * 2**20
 
 
-def _values_into(level_pass: ValuePass, b: LoopBin, lvl: int, pyramid: Pyramid, offsets: np.ndarray,
-                 aperture: float) -> bool:
+def _values_into(level_pass: ValuePass, b: LoopBin, lvl: int, pyramid: Pyramid, kern) -> bool:
     """List a bin at level ``lvl`` > 0 in ``level_pass`` (lines 16-19: every view's pixels of the level mask
     alpha_d, the bin's box average, unmoved); False when its kernels are over
     :data:`lfbench.ops.layer_pass.MAX_TAPS` taps or its values over :data:`VALUE_PASS_BYTES`."""
-    kernels = paper_kernels(offsets, b.delta * 2.0**-lvl, aperture)  # line 16 at the level
+    kernels = kern(b.delta * 2.0**-lvl)  # line 16 at the level
     if any(k is not None and np.count_nonzero(k) > MAX_TAPS for k in kernels.kernels):
         return False
     mask = downsample_mask(b.mask, b.bbox, lvl)  # line 17: alpha_d at the level
     return level_pass.add_masked(b.side, pyramid.level(lvl), mask, kernels.kernels, VALUE_PASS_BYTES)
 
 
-def lf_refocus_paper(lf, request, params, *, multiscale: bool = False) -> np.ndarray:
-    """Algorithm 1 (LFRefocus) as printed; ``multiscale`` blurs each bin at :func:`paper_level`."""
+def lf_refocus_paper(lf, request, params, *, multiscale: bool = False, cells: bool = True) -> np.ndarray:
+    """Algorithm 1 (LFRefocus) as printed; ``multiscale`` blurs each bin at :func:`paper_level`; ``cells`` False
+    replaces Eq. 10's kernels by one tap per view inside the aperture (:func:`.paper_kernels.point_kernels`:
+    ``spatio_angular_pyramid``, the pyramid's blur alone)."""
     rho_A, d_F = request.aperture, request.focus
     D = np.asarray(request.disparity, dtype=np.float64)  # line 3: D_{i_r,j_r}
     centre = all_in_focus_image(lf, request.centre)  # line 2: I_{i_r,j_r} (the refocus position must be a view)
@@ -223,6 +224,12 @@ def lf_refocus_paper(lf, request, params, *, multiscale: bool = False) -> np.nda
     sums = LayerSums()
     if bins:
         views, offsets = _shifted_views(lf, request)  # line 5: L^{d_F}
+        if cells:
+            def kern(delta):
+                return paper_kernels(offsets, delta, rho_A)
+        else:
+            def kern(delta):
+                return point_kernels(offsets, rho_A)
         pyramid = Pyramid(views)  # Sec. 3: one pyramid per shifted view, sigma = 1/2
         top = max_level_for((H, W)) if multiscale else 0  # levels stop while the image is >= 8 px
         # compiled: the level-0 bins of every view in one pass (lfbench.ops.layer_pass)
@@ -230,14 +237,14 @@ def lf_refocus_paper(lf, request, params, *, multiscale: bool = False) -> np.nda
         level_passes: dict = {}  # level > 0 -> its bins' ValuePass
         for i, b in enumerate(bins):  # lines 6-7: DISPBLUR of the background, then the foreground
             lvl = min(paper_level(b.delta), top)
-            if lvl == 0 and one_pass is not None and _into_pass(one_pass, i, b, offsets, rho_A):
+            if lvl == 0 and one_pass is not None and _into_pass(one_pass, i, b, offsets, kern):
                 continue
             if lvl > 0 and one_pass is not None:
                 if lvl not in level_passes:
                     level_passes[lvl] = ValuePass(pyramid.level(lvl).shape[1:3])
-                if _values_into(level_passes[lvl], b, lvl, pyramid, offsets, rho_A):
+                if _values_into(level_passes[lvl], b, lvl, pyramid, kern):
                     continue
-            got = _blur_bin(b, lvl, pyramid, offsets, rho_A)
+            got = _blur_bin(b, lvl, pyramid, offsets, kern)
             if got is not None:
                 box, size, res = got
                 sums.add(b.side, lvl, size, box, res)  # lines 20-21: I^n += B, I^d += alpha (levels upsampled linearly)
@@ -250,3 +257,9 @@ def lf_refocus_paper(lf, request, params, *, multiscale: bool = False) -> np.nda
     # lines 8-10: alpha_F = |D - d_F| <= 1/(2 rho_A), alpha_f = I_f^d > 0 (or coverage), Eq. 12
     return composite(centre, D, d_F, rho_A, bg, fg, denominator=params.denominator,
                      foreground_alpha=params.foreground_alpha)
+
+
+def lf_refocus_pyramid(lf, request, params, *, multiscale: bool = True) -> np.ndarray:
+    """``spatio_angular_pyramid``: the printed multi-scale filter without Eq. 10's kernels (every bin at its
+    level of each shifted view's pyramid, each view one tap): what the pyramid's blur does alone."""
+    return lf_refocus_paper(lf, request, params, multiscale=multiscale, cells=False)

@@ -84,3 +84,27 @@ def paper_kernels(offsets: np.ndarray, delta: float, aperture: float) -> LayerKe
         kernels.append(inside / area)
         groups.append(SeparableGroup(_FULL_WINDOW_KEY, 1.0 / area, ones, ones) if inside.all() else None)
     return LayerKernels(kernels, groups)
+
+
+def paper_coc_disk(delta: float, aperture: float) -> np.ndarray:
+    """The whole CoC ``C_{rho_C} / |C_{rho_C}|`` of ``delta = d - d_F`` (its level's) for a single view
+    (``sibr_paper``): the disk of radius ``rho_C = rho_A |Delta|`` (Eq. 6) tested at pixel centres, boundary
+    included, divided by its area ``pi rho_C^2`` - the reading of :func:`paper_kernels` without the window."""
+    ad = abs(float(delta))
+    if ad <= 0:
+        raise ValueError("paper_coc_disk needs delta != 0 (in-focus points are not blurred)")
+    rho_c = float(coc_radius(delta, aperture))
+    h = int(math.floor(rho_c + 1e-9))
+    u = np.arange(-h, h + 1, dtype=np.float64)
+    inside = (u[:, None] ** 2 + u[None, :] ** 2) <= (rho_c * (1 + 1e-9) + 1e-9) ** 2
+    return inside / (math.pi * rho_c * rho_c)
+
+
+def point_kernels(offsets: np.ndarray, aperture: float) -> LayerKernels:
+    """No spatio-angular kernel: one tap of weight 1 for every view whose position lies in the aperture disk
+    (``|o| <= rho_A``, boundary included, as ``sas`` takes its views), None for the others - Eq. 11's sums
+    are then the shifted views' bin masks and colours as they are (``spatio_angular_pyramid``)."""
+    offsets = np.asarray(offsets, np.float64).reshape(-1, 2)
+    inside = np.hypot(offsets[:, 0], offsets[:, 1]) <= float(aperture) * (1 + 1e-9)
+    one = np.ones((1, 1))
+    return LayerKernels([one if i else None for i in inside], [None] * len(inside))
