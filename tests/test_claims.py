@@ -64,8 +64,10 @@ def test_the_papers_own_numbers_pass_every_claim():
     assert "sibr (gt) - sibr (estimated) +0.16 dB" in sibr
     assert {c.status for c in claims if c.variant == "paper"} == {"INCONCLUSIVE"}  # n = 1: no interval
     assert set(by_id(claims, "lfbench")["sparsest"]) == {"MISSING"}  # the fixture has no lfbench rows
-    # 2 presets x 1 reference; HCI alpha 2 only; 5 alpha columns
-    assert len(s["sparsest"]) == 2 and len(s["sas_dense"]) == 1 and len(s["between"]) == 5
+    # HCI at alpha_s 4, Stanford at 4 and 8 (Table 2's sparse columns), 1 reference; HCI alpha 2 only; 5 alpha columns
+    assert len(s["sparsest"]) == 3 and len(s["sas_dense"]) == 1 and len(s["between"]) == 5
+    assert {c.scope for c in claims if c.id == "sparsest" and c.variant == "paper"} == {
+        "hci, alpha_s=4, dense_sas", "stanford, alpha_s=4, dense_sas", "stanford, alpha_s=8, dense_sas"}
 
 
 def test_single_scale_would_fail_between_on_the_papers_table_3():

@@ -247,7 +247,7 @@ def _claims_of(t: _Tables, df, single: str, ms: str) -> list[Claim]:
             continue
         with_gt = bool(((rows["method"] == single) & (rows["disparity"] == "gt")).any())
         for r in refs:
-            claims.append(_sparsest(t.psnr, p, alphas[-1], r, single))
+            claims += [_sparsest(t.psnr, p, a, r, single) for a in _sparse_columns(p, alphas)]
             if with_gt:  # where ground truth is used, the same claim on the estimates (else it is the one above)
                 claims.append(replace(_sparsest(t.psnr_est, p, alphas[-1], r, single), id="sparsest_estimated",
                                       text=CLAIMS["sparsest_estimated"]))
@@ -266,6 +266,14 @@ def _claims_of(t: _Tables, df, single: str, ms: str) -> list[Claim]:
             claims.append(_pair(t.secs, "ms_faster", p, a, "-", ms, single, "s"))
             claims.append(_between(t.secs, p, a, ms))
     return claims
+
+
+def _sparse_columns(preset: str, alphas: list[int]) -> list[int]:
+    """The alpha_s a "sparsest" claim is tested at: the largest; on the Stanford set every alpha_s >= 4 (Table 2's
+    "outperforms existing methods for sparse input light fields" is said of its alpha_s 4 and 8 columns)."""
+    if preset.startswith("stanford"):
+        return [a for a in alphas if a >= 4] or alphas[-1:]
+    return alphas[-1:]
 
 
 def _estimated_decrease(t: _Tables, p, a, r, proposed: tuple) -> Claim:
