@@ -161,6 +161,7 @@ def test_a_file_with_only_the_key_columns_metric_value_status_works(tmp_path):
     (lambda df: df.drop(columns=["status"]), "lacks the columns ['status']"),
     (lambda df: df.assign(status="failed"), "no row with status ok"),
     (lambda df: df.assign(value=["abc"] + list(df["value"][1:])), "value must be a number, got 'abc'"),
+    (lambda df: df[df["method"] == df["method"].iloc[0]], "hold one method"),
 ])
 def test_bad_input_is_one_line_naming_the_file(tmp_path, capsys, edit, message):
     path = tmp_path / "bad.csv"

@@ -109,7 +109,7 @@ def read_scores(path: str | Path):
     ------
     ValueError
         One line naming the file: not a CSV, missing columns, a non-numeric value or
-        alpha_s, a repeated row, no row with status ok.
+        alpha_s, a repeated row, no row with status ok, a single method.
     """
     import pandas as pd
 
@@ -126,7 +126,12 @@ def read_scores(path: str | Path):
     if missing:
         raise ValueError(f"{path}: lacks the columns {missing}; lfbench stats needs {REQUIRED} "
                          "(one row per scene, method, alpha_s, disparity, reference and metric)")
-    return validate_scores(df, str(path))
+    scores = validate_scores(df, str(path))
+    methods = sorted(scores["method"].unique())
+    if len(methods) < 2:
+        raise ValueError(f"{path}: its scored rows hold one method ({methods[0]}); paired statistics compare two "
+                         "or more methods on the same scenes")
+    return scores
 
 
 def validate_scores(df, what: str):
