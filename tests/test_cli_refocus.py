@@ -138,3 +138,30 @@ def test_refocus_without_stored_disparity(tmp_path, capsys):
     assert "stores no ground truth disparity" in capsys.readouterr().err
     assert main(["refocus", str(d), "--method", "sas", "--focus", "0", "--aperture", "1",
                  "--out", str(tmp_path / "x.npy")]) == 0
+
+
+def test_a_documented_limit_is_a_user_error(lf_dir, tmp_path, capsys):
+    """SLFR runs on 3x3 grids: on a 5x5 light field that is the user's to change (exit 2, the reason), not a bug."""
+    assert main(["refocus", str(lf_dir), "--method", "slfr", "--focus", "0", "--aperture", "1",
+                 "--out", str(tmp_path / "o.png")]) == 2
+    err = capsys.readouterr().err
+    assert "3x3 grid" in err and "internal error" not in err
+    assert not (tmp_path / "o.png").exists()
+
+
+def test_without_ground_truth_the_method_sees_none(lf_dir, tmp_path, monkeypatch):
+    """--disparity none / estimated: the method gets the light field without its disparity, as in the runner."""
+    from lfbench.refocusing import request as req
+
+    seen = []
+    real = req.run_method
+
+    def spy(spec, lf, request, params):
+        seen.append(lf.disparity is None)
+        return real(spec, lf, request, params)
+
+    monkeypatch.setattr(req, "run_method", spy)
+    for source, hidden in (("none", True), ("gt", False)):
+        assert main(["refocus", str(lf_dir), "--method", "sas", "--focus", "0", "--aperture", "1",
+                     "--disparity", source, "--out", str(tmp_path / f"{source}.png")]) == 0
+        assert seen[-1] is hidden

@@ -81,3 +81,12 @@ def test_failed_cases_exit_1_and_bad_methods_write_nothing(tmp_path, capsys):
         lfbench.METHODS.unregister("t_boom")
     assert main(["run", str(suite), "--out", str(tmp_path / "none"), "--methods", "nope"]) == 2
     assert not (tmp_path / "none").exists()
+
+
+@pytest.mark.parametrize("flag", ["--out", "--cache-dir"])
+def test_an_empty_folder_option_is_refused_before_any_work(tmp_path, capsys, monkeypatch, flag):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "ci", flag, ""]) == 2
+    err = capsys.readouterr().err
+    assert f"{flag} is empty" in err and "\n" not in err.strip()
+    assert list(tmp_path.iterdir()) == []  # nothing written, not even reports/ci

@@ -221,8 +221,13 @@ def cmd_refocus(args) -> int:
 
             views = "all" if spec.needs is Needs.ALL else "centre"
             disparity = estimate_disparity(lf, estimator, views=views, **est_params)
+    if source != "gt":  # as the runner does: a method given an estimate or nothing sees no ground truth
+        lf = lf.without_truth()
     request = make_request(lf, spec, focus=focus, aperture=aperture, disparity=disparity)
-    result = run_method(spec, lf, request, params)
+    try:
+        result = run_method(spec, lf, request, params)
+    except NotImplementedError as e:  # a documented limit of the method (SLFR's 3x3 grid, ...): the user's to change
+        raise UsageError(f"method {spec.name!r} cannot refocus {folder}: {e}") from None
     write_image(out, result.image)
     S, T = lf.grid_shape
     H, W = lf.image_shape

@@ -18,7 +18,8 @@ def register(sub) -> None:
     p.add_argument("--methods", nargs="+", metavar="NAME", help="only these methods (default: the suite's)")
     p.add_argument("--out", metavar="DIR", help="output folder (default reports/<suite>)")
     p.add_argument("--full", action="store_true", help="full-size presets (Stanford-like scenes at 1024x1024)")
-    p.add_argument("--repeats", type=int, metavar="N", help="timed repeats per case (default: the suite's, >= 3)")
+    p.add_argument("--repeats", type=int, metavar="N",
+                   help="timed repeats per case, 1 to 1000 (default: the suite's; the shipped suites time 3)")
     p.add_argument("--cache-dir", metavar="DIR", help="render cache (default: the renderer's)")
     p.add_argument("--retry-failed", action="store_true", help="recompute cases recorded as failed")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out folder that lfbench did not create")
@@ -36,6 +37,9 @@ def _run(args) -> int:
     from lfbench.evaluate.suite import load_suite
     from lfbench.report import build_reports
 
+    for flag, value in (("--out", args.out), ("--cache-dir", args.cache_dir)):
+        if value is not None and not str(value).strip():
+            raise ValueError(f"{flag} is empty; give a folder, or omit the option for the default")
     options = RunOptions(methods=args.methods, full=args.full, repeats=args.repeats, progress=not args.no_progress,
                          cache_dir=args.cache_dir, retry_failed=args.retry_failed, force=args.force,
                          scheduler=args.scheduler, workers=args.workers)
