@@ -68,3 +68,24 @@ def test_update_rewrites_the_baseline(tmp_path):
     assert res.ok
     with pytest.raises(FileNotFoundError, match="--update"):
         check_files(c, tmp_path / "none.csv")
+
+
+def test_a_check_of_nothing_fails(tmp_path, capsys):
+    """A baseline with only its header, or one sharing no row with the results, compares nothing: FAILED (exit 1),
+    naming the baseline - even against results that regressed by 3 dB everywhere."""
+    from lfbench.cli import main
+
+    worse = baseline().assign(psnr=lambda d: d["psnr"] - 3.0)
+    results = tmp_path / "results.csv"
+    write_csv(worse, results)
+    empty = tmp_path / "header_only.csv"
+    write_csv(baseline().iloc[:0], empty)
+    assert main(["check", str(results), "--baseline", str(empty)]) == 1
+    out = capsys.readouterr().out
+    assert "compared 0 rows" in out and "nothing compared" in out and str(empty) in out and "check: FAILED" in out
+    other = tmp_path / "other.csv"
+    write_csv(baseline().assign(scene=lambda d: d["scene"] + "z"), other)
+    r = compare(baseline(), pd.read_csv(other))
+    assert not r.ok and r.compared == 0 and len(r.missing) == 8
+    empty_both = compare(baseline().iloc[:0], baseline().iloc[:0])
+    assert not empty_both.ok and "nothing compared" in empty_both.report()

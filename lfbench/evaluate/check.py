@@ -36,10 +36,12 @@ class CheckResult:
     new: list[str] = field(default_factory=list)
     compared: int = 0
     unchecked: list[str] = field(default_factory=list)  # metrics both tables hold that no registered metric names
+    baseline: str = "the baseline"  # what the rows were compared against, named when nothing matched
 
     @property
     def ok(self) -> bool:
-        return not self.regressions and not self.missing
+        """No regression, no missing row, and at least one row compared: a check of nothing cannot pass."""
+        return not self.regressions and not self.missing and self.compared > 0
 
     def report(self) -> str:
         lines = [f"compared {self.compared} rows: {len(self.regressions)} regressed, {len(self.missing)} missing, "
@@ -51,6 +53,9 @@ class CheckResult:
                 lines += [f"  {s}" for s in items]
         if self.unchecked:
             lines.append(f"not checked (no such metric registered here): {', '.join(self.unchecked)}")
+        if self.compared == 0:
+            lines.append(f"nothing compared: {self.baseline} has no row that the results hold (an empty baseline "
+                         "or another suite's); a check of nothing fails")
         lines.append("check: " + ("OK" if self.ok else "FAILED"))
         return "\n".join(lines)
 
@@ -152,7 +157,7 @@ def compare(results, baseline, *, psnr_tol: float = PSNR_TOL, ssim_tol: float = 
     tols, unknown = _tolerances(results, baseline, psnr_tol, ssim_tol)
     cur = _index(results, sources[0])
     base = _index(baseline, sources[1])
-    res = CheckResult()
+    res = CheckResult(baseline=sources[1])
     res.unchecked = unknown
     for k, b in base.items():
         if k not in cur:
