@@ -247,10 +247,11 @@ def _claims_of(t: _Tables, df, single: str, ms: str) -> list[Claim]:
             continue
         with_gt = bool(((rows["method"] == single) & (rows["disparity"] == "gt")).any())
         for r in refs:
-            claims += [_sparsest(t.psnr, p, a, r, single) for a in _sparse_columns(p, alphas)]
-            if with_gt:  # where ground truth is used, the same claim on the estimates (else it is the one above)
-                claims.append(replace(_sparsest(t.psnr_est, p, alphas[-1], r, single), id="sparsest_estimated",
-                                      text=CLAIMS["sparsest_estimated"]))
+            for a in _sparse_columns(p, alphas):
+                claims.append(_sparsest(t.psnr, p, a, r, single))
+                if with_gt:  # where ground truth is used, the same claim on the estimates (else it is the one above)
+                    claims.append(replace(_sparsest(t.psnr_est, p, a, r, single), id="sparsest_estimated",
+                                          text=CLAIMS["sparsest_estimated"]))
         if p == "hci" and 2 in alphas and "dense_sas" in refs:
             claims.append(_sas_dense(t.psnr, p, single, ms))
         if p == "hci" and 2 in alphas:
