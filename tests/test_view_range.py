@@ -41,3 +41,33 @@ def test_bad_grids_are_refused():
         range_from_views(np.zeros((1, 1, 8, 8, 3), np.float32), np.zeros((1, 1, 2)), (0, 0))
     with pytest.raises(ValueError, match="offsets"):
         range_from_views(np.zeros((3, 3, 8, 8, 3), np.float32), np.zeros((3, 2)), (1, 1))
+
+
+def _periodic_band_lightfield(period: int = 8, band_d: int = 1):
+    """3x3x128 views of a random texture at d = 0 with a band of rows (40-88) that is a plane at ``band_d``
+    px/view textured by vertical stripes of ``period`` px: along x its aliases band_d + k period match exactly
+    as well as its disparity, along y every candidate does."""
+    rng = np.random.default_rng(5)
+    h = w = 128
+    back = rng.random((h, w, 3), np.float32)
+    x = np.arange(w)
+    stripes = (0.5 + 0.4 * np.sin(2 * np.pi * x / period)).astype(np.float32)[None, :, None] * np.ones((h, 1, 3))
+    views = np.empty((3, 3, h, w, 3), np.float32)
+    offsets = np.stack(np.meshgrid(np.arange(3) - 1.0, np.arange(3) - 1.0, indexing="ij"), -1)
+    for i in range(3):
+        for j in range(3):
+            oy, ox = (int(v) for v in offsets[i, j])
+            v = back.copy()  # V(p) = C(p + o d): the plane at d = 0 does not move
+            moved = np.roll(stripes, (-oy * band_d, -ox * band_d), axis=(0, 1))
+            v[40:88] = moved[40:88]
+            views[i, j] = v
+    return views, offsets
+
+
+def test_a_periodic_texture_does_not_widen_the_range_to_its_aliases():
+    """Stripes of period 8 px at d = 1 tie at d = 1 - 8, 1 - 16, ... (the search reaches +-32 px/view); the
+    confidence test alone takes those ties as winners, the uniqueness test leaves them out, so the range stays
+    within a step of the scene's [0, 1] instead of reaching an alias 8 px/view away."""
+    views, offsets = _periodic_band_lightfield()
+    lo, hi = range_from_views(views, offsets, (1, 1))
+    assert -1.5 <= lo <= 0.0 and 0.0 <= hi <= 2.5, (lo, hi)

@@ -17,16 +17,29 @@ at a coarse scale:
    cost is the mean absolute difference to the centre, truncated at
    ``TAU`` (a robust, occlusion-tolerant photo-consistency), box-filtered over
    ``WINDOW`` px;
-4. winner-take-all per pixel; a pixel is confident where its best cost is
-   at most ``1 - CONFIDENT`` of its mean cost (textureless pixels match
-   everywhere and say nothing);
-5. the range is the 0.5th-99.5th percentile of the confident pixels'
-   winners, widened by ``MARGIN`` candidate steps on each side (in px per
-   view step of the full-resolution grid).
+4. winner-take-all per pixel; a pixel takes part where its match is both
+   confident and unique: its best cost is at most ``1 - CONFIDENT`` of its
+   mean cost (textureless pixels match everywhere and say nothing) and at
+   most ``1 - UNIQUE`` of its best cost more than ``APART`` candidates away
+   (the uniqueness test of block-matching stereo: a periodic texture matches
+   at its aliases about as well as at its disparity, and an alias taken for
+   a winner would widen the range by a period);
+5. the range is the 0.5th-99.5th percentile of those pixels' winners,
+   widened by ``MARGIN`` candidate steps on each side (in px per view step
+   of the full-resolution grid).
 
 Measured (``lfbench.evaluate.bench.ramp_lightfield``, a slanted textured
 plane): 5x5x256 with d in [-4, 4] gives [-4.25, 4.25]; 3x3x512 with [-8, 8]
-gives [-9, 9]; about 0.1 s on 2 cores.  It is a search range, not an
+gives [-9, 9]; about 0.1 s on 2 cores.  On the paper suite's 128 px scenes
+at their sparsest grids, the uniqueness test and the 3 px window took the
+range of ``narrow_mixed:2`` (ground truth +-6.0 px/view at alpha_s 8) from
+[-18.25, 6.25] to [-6.25, 6.25] and ``narrow_layers:1`` (+-6.0) from
+[-18.25, 6.25] to [-6.25, 6.25]; ``clutter:2``, whose background is
+vertical stripes (ambiguous in every view of a 3x3 grid), stays at
+[-22.25, 10.25] against +-9.2, and ``thin:2``'s one-pixel foreground sticks
+are too thin to be found ([-14.25, -4.75] against +-9.3): limits of a
+search from the views alone.  A periodic region whose aliases tie is left
+out, so its own disparity may be missing from the range.  It is a search range, not an
 estimate: the method's own search refines inside it (tests:
 ``tests/test_view_range.py``).
 """
@@ -41,8 +54,10 @@ import numpy as np
 COARSE_SIZE = 128  # short side of the downsampled views, px
 STEP_PX = 0.5  # shift of the farthest view between neighbouring candidates, px of the small views
 TAU = 0.05  # truncation of a view's absolute grey difference (linear values in [0, 1])
-WINDOW = 5  # side of the box the costs are averaged over, px of the small views
-CONFIDENT = 0.2  # a pixel whose best cost is below (1 - CONFIDENT) of its mean cost takes part
+WINDOW = 3  # side of the box the costs are averaged over, px of the small views
+CONFIDENT = 0.2  # a pixel whose best cost is below (1 - CONFIDENT) of its mean cost is confident
+UNIQUE = 0.2  # ... and unique where it is below (1 - UNIQUE) of its best cost APART candidates away
+APART = 2  # candidates nearer the winner than this (its own basin) are not a rival
 MARGIN = 0.5  # candidate steps added on each side of the range found
 LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
 
@@ -63,31 +78,32 @@ def range_from_views(views: np.ndarray, offsets: np.ndarray, centre: tuple[int, 
     f = max(1, math.ceil(min(H, W) / COARSE_SIZE))
     size = (max(1, round(W / f)), max(1, round(H / f)))
     small = lambda v: _small_grey(v, size, f)  # noqa: E731
-    grey = views
     ci, cj = centre
-    ref = small(grey[ci, cj])
+    ref = small(views[ci, cj])
     rows, cols = _spread(views.shape[0], ci), _spread(views.shape[1], cj)
-    others = [(offsets[i, j] * (1.0 / f), small(grey[i, j])) for i in rows for j in cols if reach_views[i, j] > 0]
+    others = [(offsets[i, j] * (1.0 / f), small(views[i, j])) for i in rows for j in cols if reach_views[i, j] > 0]
     farthest = float(reach_views.max()) / f  # small-view px the farthest view moves per unit of d
     step = STEP_PX / farthest
     reach = min(size) / 4 / farthest
     candidates = np.arange(-math.floor(reach / step), math.floor(reach / step) + 1) * step
-    best = np.full(ref.shape, np.inf, np.float32)
-    winner = np.zeros(ref.shape, np.float32)
-    total = np.zeros(ref.shape, np.float32)
-    for d in candidates:
-        cost = _plane_cost(ref, others, float(d))
-        better = cost < best
-        best[better] = cost[better]
-        winner[better] = d
-        total += cost
-    mean = total / np.float32(len(candidates))
-    confident = (mean > 0) & (best <= (1 - CONFIDENT) * mean)
+    costs = np.stack([_plane_cost(ref, others, float(d)) for d in candidates])  # (K, h, w), a few MB
+    taking = _unique_matches(costs)
+    winner = candidates[costs.argmin(axis=0)]
     margin = MARGIN * step
-    if not confident.any():  # no texture anywhere: nothing to find, stay around zero
+    if not taking.any():  # no texture, or only ambiguous texture: nothing to find, stay around zero
         return -margin, margin
-    lo, hi = np.percentile(winner[confident], [0.5, 99.5])
+    lo, hi = np.percentile(winner[taking], [0.5, 99.5])
     return float(lo) - margin, float(hi) + margin
+
+
+def _unique_matches(costs: np.ndarray) -> np.ndarray:
+    """Step 4: the pixels whose winner over ``costs`` (K, h, w) is confident and unique (module docstring)."""
+    k = costs.argmin(axis=0)
+    best = np.take_along_axis(costs, k[None], axis=0)[0]
+    mean = costs.mean(axis=0)
+    away = np.abs(np.arange(len(costs))[:, None, None] - k[None]) > APART
+    rival = np.where(away, costs, np.inf).min(axis=0)
+    return (mean > 0) & (best <= (1 - CONFIDENT) * mean) & (best < (1 - UNIQUE) * rival)  # a tie at 0 is no match
 
 
 def _spread(n: int, c: int) -> list[int]:
