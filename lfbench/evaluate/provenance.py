@@ -49,6 +49,7 @@ CHANGED_DURING = "changed while the command ran"  # a recorded value no file has
 RUN_MODULES = ("lfbench.evaluate.runner", "lfbench.evaluate.distributed", "lfbench.evaluate.metric_plugins")
 REPORT_MODULES = ("lfbench.report",)
 STATS_MODULES = ("lfbench.report.stats", "lfbench.cli.stats")
+ABLATION_MODULES = ("lfbench.report.ablation", "lfbench.report.stats", "lfbench.cli.ablation")
 BENCH_MODULES = ("lfbench.evaluate.bench", "lfbench.report.bench", "lfbench.estimate.bench",
                  "lfbench.estimate.estimators", "lfbench.cli.bench")
 CHECK_MODULES = ("lfbench.evaluate.check", "lfbench.cli.check")

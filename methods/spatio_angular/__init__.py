@@ -38,6 +38,10 @@ measures what the kernels add (:func:`.paper.lf_refocus_pyramid`).
 ``sibr_paper`` is the paper's SIBR: the printed multi-scale filter on the
 centre view alone (:mod:`.sibr_paper`).
 
+``spatio_angular.binary_alpha`` and the other ablation variants are
+``spatio_angular`` with one of its additions over the printed filter
+switched off (:mod:`.ablation`).
+
 ``spatio_angular_paper`` and ``spatio_angular_paper_ms`` are the filter as
 printed, for comparison (one centre mask for every view, Eq. 10's windows
 of half-width |d - d_F| on whole pixels, the unit disparity step, binary
@@ -95,3 +99,6 @@ for _name, (_params, _refocus, _multiscale, _summary) in VARIANTS.items():
                          "(whole CoC, level floor(log2 |d - d_F|))")
 def sibr_paper(lf, request, params):
     return sibr_refocus_paper(lf, request, params)
+
+
+from . import ablation  # noqa: E402,F401  (registers the ablation variants, after the methods they vary)
