@@ -191,7 +191,8 @@ def cmd_refocus(args) -> int:
     est_params = _estimator_params(estimator, args.estimator_param) if source == "estimated" else {}
     folder = Path(args.lf_dir)
     if not folder.is_dir():
-        raise FileNotFoundError(f"LF_DIR {folder} is not a folder")
+        raise UsageError(f"LF_DIR {folder} is not a folder: it {'is a file' if folder.exists() else 'does not exist'}, "
+                         "expected a light field folder")
     lf = lfbench.load(folder)
     A = args.subsample
     if A > 1:
@@ -226,7 +227,7 @@ def cmd_refocus(args) -> int:
     request = make_request(lf, spec, focus=focus, aperture=aperture, disparity=disparity)
     try:
         result = run_method(spec, lf, request, params)
-    except NotImplementedError as e:  # a documented limit of the method (SLFR's 3x3 grid, ...): the user's to change
+    except (NotImplementedError, ValueError) as e:  # a limit of the method (SLFR's 3x3 grid, ...): the user's to change
         raise UsageError(f"method {spec.name!r} cannot refocus {folder}: {e}") from None
     write_image(out, result.image)
     S, T = lf.grid_shape

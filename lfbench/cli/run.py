@@ -16,12 +16,18 @@ def register(sub) -> None:
 
     p.add_argument("suite", help=f"a suite name ({', '.join(sorted(builtin_suites()))}) or a path to a .toml file")
     p.add_argument("--methods", nargs="+", metavar="NAME", help="only these methods (default: the suite's)")
+    p.add_argument("--add-methods", nargs="+", metavar="NAME",
+                   help="also run these registered methods (e.g. a plugin in LFBENCH_METHODS_PATH) after the suite's "
+                        "own; the rows keep the suite's name, so an existing run folder of the suite resumes")
     p.add_argument("--out", metavar="DIR", help="output folder (default reports/<suite>)")
     p.add_argument("--full", action="store_true", help="full-size presets (Stanford-like scenes at 1024x1024)")
     p.add_argument("--repeats", type=int, metavar="N",
                    help="timed repeats per case, 1 to 1000 (default: the suite's; the shipped suites time 3)")
     p.add_argument("--cache-dir", metavar="DIR", help="render cache (default: the renderer's)")
     p.add_argument("--retry-failed", action="store_true", help="recompute cases recorded as failed")
+    p.add_argument("--case-timeout", type=float, metavar="SECONDS",
+                   help="a case whose method runs take longer fails and the run goes on "
+                        "(default: the suite's case_timeout_s, else no limit)")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out folder that lfbench did not create")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run the scenes on an existing dask.distributed cluster "
@@ -42,7 +48,8 @@ def _run(args) -> int:
             raise ValueError(f"{flag} is empty; give a folder, or omit the option for the default")
     options = RunOptions(methods=args.methods, full=args.full, repeats=args.repeats, progress=not args.no_progress,
                          cache_dir=args.cache_dir, retry_failed=args.retry_failed, force=args.force,
-                         scheduler=args.scheduler, workers=args.workers)
+                         scheduler=args.scheduler, workers=args.workers, case_timeout=args.case_timeout,
+                         add_methods=args.add_methods)
     suite = load_suite(args.suite, full=args.full)
     default = Path("reports") / "sweeps" / suite.sweep if suite.sweep else Path("reports") / suite.name
     out = Path(args.out) if args.out else default

@@ -9,7 +9,16 @@ and per reference image.  :func:`write_folder` writes it atomically;
 (FileNotFoundError for a missing file) naming the file, the field and what
 was expected, anything that is not such a folder: malformed JSON, a field of
 the wrong type, a file outside the folder (``..``, absolute, or a symlink
-out of it), an unreadable or truncated ``.npy``.  The arrays' own checks
+out of it), an unreadable or truncated ``.npy``.
+
+``lightfield.json`` also lists the sha256 of each ``.npy`` file it names
+(``"sha256": {file: hex}``, the folder's form of the rule of
+:mod:`lfbench.core.checked`; the folder is written in one atomic step, so
+the hashes and the arrays appear together).  :func:`read_folder` does not
+check them - a folder someone edits by hand is theirs to load -;
+:func:`verify_folder` does, for the render cache.  A folder written before
+the hashes has no ``sha256`` field and verifies as legacy (nothing to
+compare).  The arrays' own checks
 are the :class:`~lfbench.core.model.LightField` constructor's
 (:mod:`lfbench.core.fields`); :func:`lfbench.core.lightfield.load` builds the
 light field and names the file of an array it refuses.
@@ -26,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from lfbench.core.atomic import atomic_dir, write_json
+from lfbench.core.checked import check_npy_size, digest_file
 from lfbench.core.fields import Reference
 from lfbench.core.geometry import GridGeometry
 
@@ -41,12 +51,15 @@ def write_folder(folder: str | Path, arrays: dict, references: list[Reference], 
     to `folder` atomically (see module docstring); returns `folder`."""
     folder = Path(folder)
     with atomic_dir(folder, marker=META_FILE) as tmp:
+        hashes = {}
         for name, a in arrays.items():
             np.save(tmp / f"{name}.npy", a, allow_pickle=False)
+            hashes[f"{name}.npy"] = digest_file(tmp / f"{name}.npy")
         refs = []
         for n, r in enumerate(references):
             fname = f"reference_{n:03d}.npy"
             np.save(tmp / fname, r.image, allow_pickle=False)
+            hashes[fname] = digest_file(tmp / fname)
             refs.append({"focus": r.focus, "aperture": r.aperture, "file": fname, "meta": r.meta})
         doc = {
             "format": FORMAT,
@@ -56,9 +69,36 @@ def write_folder(folder: str | Path, arrays: dict, references: list[Reference], 
             "arrays": {name: f"{name}.npy" for name in arrays},
             "references": refs,
             "meta": meta,
+            "sha256": hashes,
         }
         write_json(tmp / META_FILE, doc)
     return folder
+
+
+def verify_folder(folder: str | Path) -> str | None:
+    """The first array file of a saved light field whose bytes differ from the sha256 its ``lightfield.json``
+    lists, as a sentence; None when all match or it lists none (a legacy folder; see module docstring).
+
+    Call it on a folder :func:`read_folder` has read: a missing or malformed ``lightfield.json`` is its error.
+    """
+    folder = Path(folder)
+    try:
+        hashes = json.loads((folder / META_FILE).read_text(encoding="utf-8")).get("sha256")
+    except (OSError, ValueError, AttributeError) as e:
+        return f"{META_FILE} cannot be read ({e})"
+    if hashes is None:
+        return None
+    if not isinstance(hashes, dict):
+        return f"{META_FILE}: sha256: expected an object mapping files to their sha256"
+    for rel, want in hashes.items():
+        path = folder / str(rel)
+        try:
+            got = digest_file(path) if path.resolve().is_relative_to(folder.resolve()) else None
+        except OSError as e:
+            return f"{rel} cannot be read ({e})"
+        if got != want:
+            return f"{rel} is altered or truncated (its sha256 differs from the one {META_FILE} lists)"
+    return None
 
 
 @dataclass(frozen=True)
@@ -188,46 +228,28 @@ def _doc_references(doc: dict, where: str) -> list:
 
 def _read_npy(folder: Path, where: str, label: str, rel: str) -> np.ndarray:
     """Read the ``.npy`` file `rel` of `folder`, refusing paths that leave it and broken files."""
+    if "\x00" in rel:  # before any path call: those raise a bare "embedded null byte"
+        raise ValueError(f"{where}: {label} contains a NUL byte ({rel!r}), expected a file name in the folder")
     path = folder / rel
     try:
         inside = not Path(rel).is_absolute() and path.resolve().is_relative_to(folder.resolve())
     except (OSError, RuntimeError) as e:  # a symlink loop
         raise ValueError(f"{where}: {label} cannot be resolved ({e})") from None
-    if not inside or "\x00" in rel:
+    if not inside:
         raise ValueError(f"{where}: {label} points outside the folder")
+    if path.is_dir():
+        raise ValueError(f"{where}: {label} is a folder, expected a file (.npy)")
     if not path.is_file():
-        raise FileNotFoundError(f"{where}: {label} does not exist" + (" as a file" if path.exists() else ""))
+        raise FileNotFoundError(f"{where}: {label} does not exist")
     try:
         with open(path, "rb") as f:
-            _check_npy_size(f, path.stat().st_size)
+            check_npy_size(f, path.stat().st_size)
             a = np.load(f, allow_pickle=False)
     except (ValueError, OSError, EOFError, pickle.UnpicklingError) as e:
         raise ValueError(f"{where}: {label} is not a readable .npy file ({e})") from None
     if not isinstance(a, np.ndarray):
         raise ValueError(f"{where}: {label} is a .npz archive, expected a .npy array")
     return a
-
-
-def _check_npy_size(f, size: int) -> None:
-    """Refuse an empty or truncated ``.npy`` before numpy allocates what its header promises."""
-    if size == 0:
-        raise ValueError("the file is empty (0 bytes)")
-    if f.read(6) != np.lib.format.MAGIC_PREFIX:
-        f.seek(0)
-        return  # not .npy: np.load says what it is (e.g. a .npz archive)
-    f.seek(0)
-    version = np.lib.format.read_magic(f)
-    if version == (1, 0):
-        shape, _, dtype = np.lib.format.read_array_header_1_0(f)
-    elif version == (2, 0):
-        shape, _, dtype = np.lib.format.read_array_header_2_0(f)
-    else:
-        f.seek(0)
-        return
-    need = f.tell() + math.prod(shape) * dtype.itemsize
-    if size < need:
-        raise ValueError(f"truncated: {size} bytes, its header promises {need}")
-    f.seek(0)
 
 
 def _is_int(v) -> bool:

@@ -33,16 +33,23 @@ def load(folder: str | Path, *, linear: bool = False) -> LightField:
     ``RRCC.png``); ``linear`` says that its PNGs hold linear values, not sRGB.
 
     Anything that is not such a folder raises one ValueError (FileNotFoundError
-    for a missing file) naming the file, the field and what was expected:
+    for a missing file, NotADirectoryError for a file given as the folder,
+    IsADirectoryError for a folder where a PFM file belongs) naming the file, the
+    field and what was expected: a path with a NUL byte,
     malformed JSON, a field of the wrong type, a file outside the folder
     (``..``, absolute, or a symlink out of it), an unreadable or truncated
     ``.npy`` (:func:`lfbench.core.folder.read_folder`), or arrays the
     :class:`LightField` constructor refuses.
     """
+    if "\x00" in str(folder):
+        raise ValueError(f"{str(folder)!r}: contains a NUL byte, expected the path of a light field folder")
     folder = Path(folder)
     if not (folder / META_FILE).is_file():
+        if folder.exists() and not folder.is_dir():
+            hint = f": give its folder, {folder.parent}" if folder.name == META_FILE else ""
+            raise NotADirectoryError(f"{folder} is not a light field folder: it is a file{hint}")
         if not folder.is_dir():
-            raise FileNotFoundError(f"{folder} is not a light field folder (no {META_FILE})")
+            raise FileNotFoundError(f"{folder} is not a light field folder: it does not exist")
         return load_folder(folder, linear=linear)
     saved = read_folder(folder)
     try:

@@ -43,6 +43,8 @@ def claim_output_dir(path: str | os.PathLike, *, force: bool = False, what: str 
     ValueError
         One line naming `what` and the folder, saying why it is refused.
     """
+    if "\x00" in os.fspath(path):  # before any path call: those raise a bare "embedded null byte"
+        raise ValueError(f"{what}: contains a NUL byte ({os.fspath(path)!r}), expected a folder name")
     folder = Path(path)
     where = f"{what} {folder}"
     try:

@@ -38,7 +38,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable
 
-from lfbench.core.validate import did_you_mean
+from lfbench.core.validate import did_you_mean, is_integer_number, is_real_number
 
 
 #: What a plugin may be named (see module docstring); ``fullmatch`` it.
@@ -82,7 +82,32 @@ def make_params(kind: str, name: str, params: type, kwargs: dict):
         raise ParameterError(
             f"{kind} {name!r} has no parameter {hints}; its parameters are: {', '.join(sorted(fields)) or 'none'}"
         )
-    return params(**kwargs)
+    p = params(**kwargs)
+    check_number_fields(kind, name, p)
+    return p
+
+
+#: What a field declared ``int`` or ``float`` must hold (:func:`check_number_fields`): the test and its words.
+_NUMBER_FIELDS = {"int": (is_integer_number, "an integer"), "float": (is_real_number, "a real number")}
+
+
+def check_number_fields(kind: str, name: str, p) -> None:
+    """Refuse, with a :class:`ParameterError` naming the plugin, the field and the value, a field of the
+    dataclass instance `p` declared ``int`` or ``float`` that holds no such number: a bool, a str, a complex,
+    None, or a float in an ``int`` field (:func:`lfbench.core.validate.is_real_number`).
+
+    Every plugin's parameters pass here (:func:`make_params`), so a plugin whose ``__post_init__`` checks a
+    field only in some cases (a polygon's ``blades``) still never holds ``blades=True``.  A field declared
+    otherwise (``int | None``, ``tuple``) is the plugin's own to check.
+    """
+    for f in dataclasses.fields(p):
+        declared = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+        if declared not in _NUMBER_FIELDS:
+            continue
+        test, words = _NUMBER_FIELDS[declared]
+        v = getattr(p, f.name)
+        if not test(v):
+            raise ParameterError(f"{kind} {name!r}: parameter {f.name} must be {words}, got {v!r} ({type(v).__name__})")
 
 
 def parameter_table(params: type) -> list[tuple[str, str, Any]]:

@@ -1,4 +1,5 @@
-"""Argument checks written once: "did you mean", choices, bounded integers and numbers, finite arrays.
+"""Argument checks written once: "did you mean", choices, bounded integers and numbers, real numbers, finite
+arrays and the maps of a request.
 
 Every message names the field (or argument) and says what was expected, so
 that the CLI can print it as one line.  Used by the registry, the scene and
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import numbers
 from collections.abc import Iterable
 
 import numpy as np
@@ -43,6 +45,55 @@ def number(field: str, value, lo: float, hi: float, *, low_open: bool = True) ->
     if not ok:
         bracket = "(" if low_open else "["
         raise ValueError(f"{field} must be a number in {bracket}{lo}, {hi}], got {value!r}")
+
+
+def is_real_number(value) -> bool:
+    """Whether `value` is a real number: an int, a float, a numpy integer or floating scalar, or a 0-d array of one.
+
+    Not a bool (``True`` would be 1, ``numbers.Real`` counts it), a str (``float("0.5")`` parses text), a
+    complex or None: each of these passes ``float()`` or fails later with a message about something else.
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return value.dtype.kind in "iuf"
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def is_integer_number(value) -> bool:
+    """Whether `value` is an integer (Python's or numpy's), not a bool: :func:`is_real_number` for ``int`` fields."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+
+
+def real_number(field: str, value, *, finite: bool = True) -> float:
+    """`value` as a float when it is a real number (:func:`is_real_number`), finite unless ``finite=False``;
+    else ValueError naming `field` and showing the value: ``focus must be a number (a real int or float), got
+    '0.5' (a str)``, ``focus must be finite, got nan``."""
+    if not is_real_number(value):
+        raise ValueError(f"{field} must be a number (a real int or float), got {value!r} (a {type(value).__name__})")
+    f = float(value)
+    if finite and not math.isfinite(f):
+        raise ValueError(f"{field} must be finite, got {value!r}")
+    return f
+
+
+def float_map_problem(field: str, a, shapes, *, single: str = "the map") -> str | None:
+    """Why `a` is not a finite real floating-point map of one of `shapes` (tuples), naming `field`; None when it is.
+
+    The array's kind (an ndarray, or a list or tuple of numbers), its dtype (float16/32/64: not bool, integer,
+    complex or object), its shape and its values (:func:`nonfinite_problem`) are checked, in that order.
+    """
+    shapes = [tuple(s) for s in shapes]
+    wanted = " or ".join(str(s) for s in shapes)
+    if not isinstance(a, (np.ndarray, list, tuple)):
+        return f"{field} must be an array of shape {wanted}, got {type(a).__name__}"
+    try:
+        arr = np.asarray(a)
+    except (TypeError, ValueError) as e:  # a ragged list
+        return f"{field} must be an array of shape {wanted}: {e}"
+    if arr.dtype.kind != "f":
+        return f"{field} must hold real floating-point values (float16, float32 or float64), got dtype {arr.dtype}"
+    if arr.shape not in shapes:
+        return f"{field} must have shape {wanted}, got {arr.shape}"
+    return nonfinite_problem(field, arr, single=single)
 
 
 def first_nonfinite(a) -> tuple[int, ...] | None:

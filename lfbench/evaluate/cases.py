@@ -6,17 +6,24 @@
 * :func:`run_case` computes one case: its sub-grid (:meth:`Setting.on_grid`), the disparity its
   source gives, the method's image and times, and the scores against every reference;
 * time: ``warmup`` runs (the first one's image is scored) then the median of ``repeats`` runs of
-  the method alone (no I/O).
+  the method alone (no I/O);
+* a time limit (the suite's ``case_timeout_s``, ``lfbench run --case-timeout``): a case whose method runs
+  (warm-ups and timed repeats together; not the scene's loading, the disparity estimate or the scoring)
+  take longer fails, ``timed out after N s``, and the run goes on with the next case (:class:`TimeLimit`).
 
 A case's record is written atomically after its image, so a case is complete or absent.  A failed
 case is recorded with its error; a case that cannot run (no such disparity, the method raises
-NotImplementedError) is *skipped*.
+NotImplementedError) is *skipped*.  A case with a score outside its metric's valid range
+(:func:`score_range_problem`) fails with that score named, and writes neither the score nor the image.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import signal
+import threading
+import time
 import traceback
 import warnings
 from dataclasses import dataclass
@@ -25,7 +32,7 @@ from typing import Callable
 
 import numpy as np
 
-from lfbench.core.atomic import atomic_file, write_json
+from lfbench.core.atomic import atomic_file
 from lfbench.core.lightfield import LightField
 from lfbench.evaluate import machine
 from lfbench.evaluate import metrics, sensor
@@ -60,11 +67,71 @@ class Skip(Exception):
 @dataclass(frozen=True)
 class Timing:
     """How a case is timed: ``warmup`` runs, then the median of ``repeats``; a first run over
-    ``slow_seconds`` is the only one."""
+    ``slow_seconds`` is the only one.  ``timeout_s``: the seconds all of them may take (None: no limit)."""
 
     repeats: int
     warmup: int
     slow_seconds: float
+    timeout_s: float | None = None
+
+
+class CaseTimeout(Exception):
+    """Raised in a case's method runs when its time limit is over (:class:`TimeLimit`)."""
+
+
+def time_limit_problem() -> str | None:
+    """Why this thread cannot stop a case at its time limit (no SIGALRM, or not the main thread); None when it can."""
+    if not hasattr(signal, "SIGALRM") or not hasattr(signal, "setitimer"):
+        return "this platform has no SIGALRM"
+    if threading.current_thread() is not threading.main_thread():
+        return "cases run outside the main thread, where no signal reaches them"
+    return None
+
+
+class TimeLimit:
+    """``with TimeLimit(seconds):`` raises :class:`CaseTimeout` in the block once `seconds` are over (None: no limit).
+
+    A POSIX interval timer (``signal.setitimer``) sends SIGALRM; Python runs the handler, which raises, between two
+    of its bytecodes, so a compiled kernel (numba, numpy, Dr.Jit) that does not return to Python is stopped only
+    when it does.  The timer fires again every second (every `seconds` when shorter) after the limit, so a method
+    that catches the exception and goes on is interrupted again (one that swallows every exception in a loop cannot
+    be stopped this way); :attr:`fired` tells a caller that the limit was reached, whatever the method made of the
+    exception.  It works in the main thread of a platform with SIGALRM (:func:`time_limit_problem`); the
+    runner warns and runs without a limit elsewhere.  The previous SIGALRM handler and timer are restored on exit.
+    """
+
+    def __init__(self, seconds: float | None):
+        self.seconds = seconds
+        self.fired = False
+        self._armed = False
+        self._previous = None
+        self._pending = (0.0, 0.0)
+        self._start = 0.0
+
+    def _on_alarm(self, signum, frame):
+        if self._armed:
+            self.fired = True
+            raise CaseTimeout(f"timed out after {self.seconds:g} s")
+
+    def __enter__(self):
+        if self.seconds is None:
+            return self
+        self._previous = signal.signal(signal.SIGALRM, self._on_alarm)
+        self._start = time.monotonic()
+        self._armed = True
+        self._pending = signal.setitimer(signal.ITIMER_REAL, self.seconds, min(self.seconds, 1.0))
+        return self
+
+    def __exit__(self, *exc):
+        if self.seconds is None:
+            return False
+        self._armed = False
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, signal.SIG_DFL if self._previous is None else self._previous)
+        left, interval = self._pending
+        if left > 0:  # someone else's timer was running: it goes on, less the time spent here
+            signal.setitimer(signal.ITIMER_REAL, max(left - (time.monotonic() - self._start), 1e-3), interval)
+        return False
 
 
 @dataclass(frozen=True)
@@ -78,6 +145,18 @@ class RunState:
     progress: bool
     records: dict  # case key -> record, filled as cases finish
     bar: object  # a progress bar (tqdm's set_postfix_str and update)
+    case_timeout: float | None = None  # seconds a case's method runs may take (None: no limit)
+
+
+def enforceable_timeout(seconds: float | None) -> float | None:
+    """`seconds` when this thread can hold a case to them (:func:`time_limit_problem`); else None, with a
+    RuntimeWarning saying that the cases run without a limit."""
+    problem = None if seconds is None else time_limit_problem()
+    if problem:
+        warnings.warn(f"case_timeout_s = {seconds:g} s is not enforced: {problem}; the cases run without a time limit",
+                      RuntimeWarning, stacklevel=2)
+        return None
+    return seconds
 
 
 def run_scene(run: RunState, gi: int, group_cases: list[Case]) -> None:
@@ -100,12 +179,12 @@ def run_scene(run: RunState, gi: int, group_cases: list[Case]) -> None:
     ff = suite.fractional_focus
     if ff and ff.group == gi and ff.scene == sc.name:
         fractional_study(suite, prep, folder)
-    timing = Timing(run.repeats, suite.warmup, suite.slow_seconds)
+    timing = Timing(run.repeats, suite.warmup, suite.slow_seconds, enforceable_timeout(run.case_timeout))
     for c in group_cases:
         bar.set_postfix_str(f"{sc.name} {c.method} a={c.alpha_s} {c.disparity}")
         rec = run_case(suite, c, prep, timing)
         rec["scene_key"] = skey
-        write_json(folder.case_record(c.key), rec)  # the completion marker, written last
+        folder.write_record(c.key, rec)  # the completion marker, written last (with its sha256)
         run.records[c.key] = rec
         bar.update(1)
 
@@ -158,14 +237,15 @@ def run_case(suite: Suite, case: Case, prep: Prepared, timing: Timing) -> dict:
             request = make_request(seen, spec, focus=setting.focus, aperture=setting.aperture, **request_kwargs)
         except ValueError as e:  # the suite asks this light field for something impossible: not a result
             raise SetupError(f"{case.scene.name} {case.method} alpha_s={case.alpha_s}: {e}") from None
+        limit = TimeLimit(timing.timeout_s)
         try:
-            image, times, source = _timed_runs(spec, seen, request, params, timing)
-        except NotImplementedError as e:
-            rec.update(status="skipped", error=f"NotImplementedError: {e}", warnings=_messages(caught))
+            with limit:
+                image, times, source = _timed_runs(spec, seen, request, params, timing)
+        except (CaseTimeout, NotImplementedError, MethodError, ValueError) as e:
+            rec.update(_failure(e, limit, case), warnings=_messages(caught))
             return rec
-        except (MethodError, ValueError) as e:  # the method's own failure on a valid request: a result
-            rec.update(status="failed", error=f"{type(e).__name__}: {e}", warnings=_messages(caught),
-                       traceback=traceback.format_exc(limit=8))
+        if limit.fired:  # the method caught the time limit's exception and returned late: it still ran too long
+            rec.update(_failure(CaseTimeout(), limit, case), warnings=_messages(caught))
             return rec
     rec["warnings"] = _messages(caught)
     rec["method_range_source"] = method_range_source(source, case.disparity, rec.get("estimator", ""))
@@ -173,8 +253,24 @@ def run_case(suite: Suite, case: Case, prep: Prepared, timing: Timing) -> dict:
     rec.update(status="ok", error="", seconds=float(np.median(t[:, 0])), seconds_spread=float(t[:, 0].max() - t[:, 0].min()),
                prepare_seconds=float(np.median(t[:, 1])), render_seconds=float(np.median(t[:, 2])), repeats=len(times))
     rec["scores"] = _scores(prep, case, image)
+    problem = score_range_problem(case, rec["scores"])
+    if problem:  # a metric (or the image it scored) is broken: the case fails rather than write the number
+        del rec["scores"]
+        rec.update(status="failed", error=f"score out of range: {problem}")
+        return rec
     save_png(prep.folder.case_image(case.key), image)
     return rec
+
+
+def _failure(e: BaseException, limit: TimeLimit, case: Case) -> dict:
+    """The status and error of a case whose method runs raised `e`: failed at its time limit (whatever the method
+    made of it), skipped for NotImplementedError, else failed with the method's own error (a result)."""
+    if limit.fired:
+        return {"status": "failed", "error": f"method {case.method!r} timed out after {limit.seconds:g} s "
+                                             "(case_timeout_s)"}
+    if isinstance(e, NotImplementedError):
+        return {"status": "skipped", "error": f"NotImplementedError: {e}"}
+    return {"status": "failed", "error": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(limit=8)}
 
 
 def _scores(prep: Prepared, case: Case, image: np.ndarray) -> dict:
@@ -188,6 +284,22 @@ def _scores(prep: Prepared, case: Case, image: np.ndarray) -> dict:
         else:
             scores[name] = {"status": "ok", "metrics": metrics.score_all(ref, image, prep.crop, truth=truth)}
     return scores
+
+
+def score_range_problem(case: Case, scores: dict) -> str | None:
+    """The first score of a case's `scores` (:func:`_scores`) outside its metric's valid range
+    (:func:`lfbench.evaluate.metric_registry.range_problem`), naming the row - scene, method, alpha_s, disparity,
+    reference - the metric and the value; None when every score is admitted (NaN, not scored, always is)."""
+    from lfbench.evaluate.metric_registry import range_problem
+
+    for ref, s in scores.items():
+        for name, m in (s.get("metrics") or {}).items():
+            where = (f"scene={case.scene.name} method={case.method} alpha_s={case.alpha_s} "
+                     f"disparity={case.disparity} reference={ref}")
+            problem = range_problem(name, m["value"], where)
+            if problem:
+                return problem
+    return None
 
 
 def _from_truth(source: str) -> bool:

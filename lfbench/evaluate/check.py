@@ -6,14 +6,18 @@ reference).  It regresses when its PSNR drops by more than ``psnr_tol``
 metric both files hold moves the wrong way by more than its registered
 tolerance (``lfbench metrics``; a metric without one is not checked), when a row of the
 baseline is missing, or when a case that had a score now has none (skipped
-or failed).  Improvements beyond the tolerances and new rows are reported
-but pass.  Times are not checked (they depend on the machine).
+or failed).  A score outside its metric's valid range (``valid_range`` of
+:mod:`lfbench.evaluate.metric_registry`: an SSIM of 5, a negative FLIP) in
+either table fails the check too, naming the row, the metric and the value;
+NaN, a score missing on purpose, is never out of range.  Improvements beyond
+the tolerances and new rows are reported but pass.  Times are not checked
+(they depend on the machine).
 
 Input that could make a regression pass is refused with a ValueError: a
 tolerance that is NaN, infinite or negative, and a key that appears twice
 in the results or the baseline (one regressed and one good copy).
-``--update`` refuses results with no rows, and results that lack rows of
-an existing baseline.
+``--update`` refuses results with no rows, results with a score out of its
+metric's range, and results that lack rows of an existing baseline.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lfbench.evaluate.metric_registry import out_of_range_rows
 from lfbench.evaluate.results import KEY, check_unique, read_results, with_focus, write_results
 
 PSNR_TOL = 0.1
@@ -36,17 +41,21 @@ class CheckResult:
     new: list[str] = field(default_factory=list)
     compared: int = 0
     unchecked: list[str] = field(default_factory=list)  # metrics both tables hold that no registered metric names
+    out_of_range: list[str] = field(default_factory=list)  # scores outside their metric's valid range, by row
     baseline: str = "the baseline"  # what the rows were compared against, named when nothing matched
 
     @property
     def ok(self) -> bool:
-        """No regression, no missing row, and at least one row compared: a check of nothing cannot pass."""
-        return not self.regressions and not self.missing and self.compared > 0
+        """No regression, no missing row, no score out of range, and at least one row compared: a check of
+        nothing cannot pass."""
+        return not self.regressions and not self.missing and not self.out_of_range and self.compared > 0
 
     def report(self) -> str:
         lines = [f"compared {self.compared} rows: {len(self.regressions)} regressed, {len(self.missing)} missing, "
-                 f"{len(self.improvements)} improved, {len(self.new)} new"]
-        for title, items in (("REGRESSED", self.regressions), ("MISSING (in baseline, not in results)", self.missing),
+                 f"{len(self.improvements)} improved, {len(self.new)} new"
+                 + (f", {len(self.out_of_range)} scores out of range" if self.out_of_range else "")]
+        for title, items in (("OUT OF RANGE (no metric gives these scores)", self.out_of_range),
+                             ("REGRESSED", self.regressions), ("MISSING (in baseline, not in results)", self.missing),
                              ("improved", self.improvements), ("new (not in baseline)", self.new)):
             if items:
                 lines.append(f"{title}:")
@@ -159,6 +168,7 @@ def compare(results, baseline, *, psnr_tol: float = PSNR_TOL, ssim_tol: float = 
     base = _index(baseline, sources[1])
     res = CheckResult(baseline=sources[1])
     res.unchecked = unknown
+    res.out_of_range = [f"{name}: {p}" for name, df in zip(sources, (results, baseline)) for p in out_of_range_rows(df)]
     for k, b in base.items():
         if k not in cur:
             res.missing.append(_name(k))
@@ -224,6 +234,10 @@ def _update(results, results_csv, baseline_csv: Path) -> str:
     refuse = f"refusing to replace baseline {baseline_csv}"
     if len(results) == 0:
         raise ValueError(f"results {results_csv} has no rows; {refuse} with an empty one")
+    bad = out_of_range_rows(results)
+    if bad:
+        more = f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""
+        raise ValueError(f"results {results_csv}: {bad[0]}{more}; {refuse} with scores no metric gives")
     if baseline_csv.exists():
         old_rows, matched = _same_focus_key(read_results(baseline_csv), results)
         cur = _index(matched, f"results {results_csv}")

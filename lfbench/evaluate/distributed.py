@@ -12,6 +12,10 @@ Threads: each task sets OpenCV's, Dr.Jit's and numpy's BLAS (``threadpoolctl``, 
 thread counts to ``threads``; a local cluster (``--workers N``) also starts its worker processes
 with ``OMP_NUM_THREADS`` etc. set to ``cores // N``, so N workers do not oversubscribe the cores.
 Dask is an optional extra: ``pip install 'lfbench[dask]'``.
+
+A per-case time limit (``case_timeout_s``, ``--case-timeout``) is not enforced here: a worker runs its tasks
+outside its main thread, where SIGALRM cannot interrupt them (:class:`lfbench.evaluate.cases.TimeLimit`); the
+runner says so with a warning.
 """
 
 from __future__ import annotations

@@ -5,7 +5,9 @@ estimates from the sparse input), by the suite's estimator (default :data:`lfben
 with the suite's parameters.  It is cached under ``<render cache>/estimates/<key>.npz``, keyed by the
 scene, alpha_s, the estimator's name, the version of its code (import closure,
 :mod:`lfbench.evaluate.codeversion`) and its parameters, so every method of a case gets the same map and
-a rerun recomputes nothing.
+a rerun recomputes nothing.  The cache file carries its sha256 (:mod:`lfbench.core.checked`): one that is
+unreadable, altered or not a finite map is moved into ``<render cache>/quarantine/estimates/`` with one
+:class:`~lfbench.core.checked.CacheEntryWarning` and estimated again.
 
 Accuracy (HCI 4D benchmark measures, Honauer et al. 2016), on the centre view against the ground truth
 where the light field has one, with the HCI border crop of 15 px (scaled to the image: 15/512 of its side)
@@ -22,10 +24,10 @@ import json
 import math
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from lfbench.core import checked
 from lfbench.core.lightfield import LightField
 
 HCI_BORDER = 15 / 512  # the HCI evaluation's 15 px border of 512 px views, as a fraction of the side
@@ -53,15 +55,16 @@ def estimate_for_case(lf: LightField, *, scene_key: str, alpha_s: int, estimator
     key = hashlib.sha256(json.dumps({"scene": scene_key, "alpha": alpha_s, "estimator": name,
                                      "code": object_version(spec.fn), "params": repr(p)}, sort_keys=True).encode()
                          ).hexdigest()[:20]
-    path = cache_root(cache_dir) / "estimates" / f"{name}-{key}.npz"
-    cached = _read(path)
+    root = cache_root(cache_dir)
+    path = root / "estimates" / f"{name}-{key}.npz"
+    cached = checked.read_entry(path, lambda data: _parse(data, lf.image_shape), root=root)
     if cached is not None:
         d, seconds = cached
     else:
         t0 = time.perf_counter()
         d = estimate_disparity(lf.without_truth(), name, **params)  # from the views alone; scored against the truth
         seconds = time.perf_counter() - t0
-        _write(path, d, seconds)
+        checked.write_npz(path, {"disparity": np.asarray(d, np.float32), "seconds": np.float64(seconds)})
     return Estimate(d, seconds, name, accuracy(d, lf, alpha_s))
 
 
@@ -87,22 +90,11 @@ def accuracy(d: np.ndarray, lf: LightField, alpha_s: int) -> dict:
     return out
 
 
-def _read(path: Path):
-    if not path.is_file():
-        return None
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            d = np.asarray(z["disparity"], np.float32)
-            seconds = float(z["seconds"])
-    except (OSError, ValueError, KeyError, EOFError):
-        return None  # unreadable: estimate again
-    if not np.isfinite(d).all() or not math.isfinite(seconds):
-        return None
+def _parse(data: bytes, shape: tuple[int, int]) -> tuple[np.ndarray, float]:
+    """(map, seconds) of a cached estimate's ``.npz`` bytes, the map of `shape`; ValueError for anything else."""
+    z = checked.parse_npz(data)
+    d = np.asarray(z["disparity"], np.float32)
+    seconds = float(z["seconds"])
+    if d.shape != tuple(shape) or not np.isfinite(d).all() or not math.isfinite(seconds):
+        raise ValueError(f"not a finite map of shape {tuple(shape)} and a time (map of shape {d.shape})")
     return d, seconds
-
-
-def _write(path: Path, d: np.ndarray, seconds: float) -> None:
-    from lfbench.core.atomic import atomic_file
-
-    with atomic_file(path, "wb") as f:
-        np.savez(f, disparity=np.asarray(d, np.float32), seconds=np.float64(seconds))

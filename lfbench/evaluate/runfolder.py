@@ -13,16 +13,22 @@ A run folder ``OUT`` holds::
     OUT/cases/renders/<...>.json         per scene, what was rendered and what it cost (the report's renders.md)
 
 The runner writes through a :class:`RunFolder`, the report and ``check`` read through one, and Dask
-workers receive one; no other module spells these names.  Paths that a run records in its files
+workers receive one; no other module spells these names.
+
+Everything under ``cases/`` is a cache of the run, written with its sha256 and verified on read
+(:mod:`lfbench.core.checked`): a record (:meth:`RunFolder.write_record`, :meth:`RunFolder.read_record`)
+whose bytes, image or scene pictures are bad is moved into ``cases/quarantine/`` with one
+:class:`~lfbench.core.checked.CacheEntryWarning` and its case computed again.  Paths that a run records in its files
 (``run.json``'s suite path) are relative to the repository or the run folder.
 """
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
+
+from lfbench.core import checked
 
 CASES = "cases"
 RESULTS = "results.csv"
@@ -81,16 +87,33 @@ class RunFolder:
     def case_image(self, key: str) -> Path:
         return self.cases / f"{key}.png"
 
+    def write_record(self, key: str, rec: dict) -> None:
+        """Write a case's record (after its image: the completion marker) with its sha256."""
+        checked.write_json(self.case_record(key), rec)
+
     def read_record(self, key: str) -> dict | None:
-        """A case's record, or None when it is absent or unreadable (then it is computed again)."""
-        path = self.case_record(key)
-        if not path.is_file():
-            return None
-        try:
-            rec = json.loads(path.read_text())
-        except (OSError, ValueError):
-            return None
-        return rec if isinstance(rec, dict) else None
+        """A case's record, or None when it is absent or bad (then it is computed again).
+
+        Bad (moved into ``cases/quarantine/`` with one :class:`~lfbench.core.checked.CacheEntryWarning`):
+        a record that is not a JSON object or differs from its sha256; for a completed case, its image
+        or a picture of its scene (reference images, region labels) that is truncated, altered or not
+        a PNG.  A record or picture without a sha256 (an earlier lfbench's) is accepted when it parses;
+        a completed case without an image is accepted as before.
+        """
+        rec = checked.read_entry(self.case_record(key), checked.parse_json_object, root=self.cases)
+        if rec is None or rec.get("status") != "ok":
+            return rec
+        pictures = [self.case_image(key)]
+        skey = rec.get("scene_key")
+        if isinstance(skey, str) and skey:
+            refs = rec.get("scores") if isinstance(rec.get("scores"), dict) else {}
+            pictures += [self.reference_image(skey, name) for name in refs if isinstance(name, str)]
+            pictures.append(self.region_labels(skey))
+        sound = True
+        for p in pictures:  # each bad picture is moved aside (and warned about) once
+            if p.is_file() and checked.read_entry(p, checked.parse_png, root=self.cases) is None:
+                sound = False
+        return rec if sound else None
 
     # ---------------------------------------------------------------- per scene
     def reference_image(self, scene_key: str, reference: str) -> Path:

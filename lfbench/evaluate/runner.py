@@ -11,25 +11,38 @@ The stages of a run, each in its module:
 
 This module is the loop: it validates the options, claims the output folder, skips the cases whose
 record is already there (a complete case's JSON is its completion marker; ``retry_failed`` recomputes
-failed ones), runs the rest scene by scene, and writes ``results.csv`` and ``run.json``.
+failed ones), runs the rest scene by scene, and writes ``results.csv`` and ``run.json``.  A run that
+fails before any case is recorded (a scene that cannot be loaded or rendered, a request the suite cannot
+make) takes its claim back: a folder it created is removed, a folder that was there before is left as
+it was; once a case is recorded the folder stays, to resume.
+
+``add_methods`` runs methods beside the suite's own (a plugin through ``LFBENCH_METHODS_PATH``): the
+suite keeps its name (the ``suite`` column) and its own cases their keys, so its run folder resumes with
+the new methods' cases alone, and ``lfbench check`` against the suite's baseline reports only their rows
+as new.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import shutil
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from lfbench.core.atomic import write_json
-from lfbench.core.outdir import claim_output_dir
+from lfbench.core.outdir import MARKER, claim_output_dir
 from lfbench.evaluate import machine, provenance
 from lfbench.evaluate.cases import DISPARITY_SOURCES, RunState, run_scene
 from lfbench.evaluate.protocol import Case, SetupError, Setting, core_version, method_version, plan, scene_key
 from lfbench.evaluate.results import rows_from_record, wide_frame, write_results
 from lfbench.evaluate.runfolder import RunFolder, portable_path
-from lfbench.evaluate.suite import Suite, load_suite
+from lfbench.evaluate.suite import Suite, case_timeout_problem, load_suite, with_methods
+from lfbench.refocusing.registry import METHODS, UnknownMethodError
 
 __all__ = ["DISPARITY_SOURCES", "Case", "RunOptions", "SetupError", "Setting", "core_version", "method_version",
            "plan", "run_suite", "scene_key"]
@@ -41,7 +54,9 @@ class RunOptions:
 
     ``scheduler`` (a dask.distributed address) or ``workers`` (a local cluster of that many
     processes) run the scenes on Dask; the default runs them in this process.  ``force`` accepts a
-    non-empty output folder that lfbench did not create.
+    non-empty output folder that lfbench did not create.  ``case_timeout`` (seconds) overrides the suite's
+    ``case_timeout_s`` (:class:`lfbench.evaluate.cases.TimeLimit`); ``add_methods`` are registered methods run
+    after the suite's own, under the suite's name (module docstring).
     """
 
     methods: tuple[str, ...] | None = None
@@ -53,6 +68,8 @@ class RunOptions:
     force: bool = False
     scheduler: str | None = None
     workers: int | None = None
+    case_timeout: float | None = None
+    add_methods: tuple[str, ...] | None = None
 
     def __post_init__(self):
         r, w, s = self.repeats, self.workers, self.scheduler
@@ -64,8 +81,15 @@ class RunOptions:
             raise ValueError(f"--workers must be an integer in [1, 256], got {w!r}")
         if s is not None and (not isinstance(s, str) or not s.strip()):
             raise ValueError(f"--scheduler must be a dask.distributed address such as tcp://host:8786, got {s!r}")
-        if self.methods is not None:
-            object.__setattr__(self, "methods", tuple(self.methods))
+        problem = case_timeout_problem(self.case_timeout)
+        if problem:
+            raise ValueError(f"--case-timeout: {problem}")
+        for name in ("methods", "add_methods"):
+            names = getattr(self, name)
+            if names is not None:
+                if isinstance(names, str) or not all(isinstance(m, str) and m for m in names):
+                    raise ValueError(f"--{name.replace('_', '-')} must be a list of method names, got {names!r}")
+                object.__setattr__(self, name, tuple(names))
 
     @property
     def on_dask(self) -> bool:
@@ -82,7 +106,8 @@ def run_suite(suite: Suite | str, *, out: str | Path, options: RunOptions | None
     tables, plots and claims are the report stage's (:func:`lfbench.report.build_reports`).
     ``command`` is the command line that ``provenance.json`` records (default: this call), with the files
     of the code, suite and scenes the run used, hashed once the cases are planned
-    (:mod:`lfbench.evaluate.provenance`).
+    (:mod:`lfbench.evaluate.provenance`).  A run that fails before any case is recorded takes its claim on `out`
+    back (module docstring).
     """
     if options is not None and values:
         raise TypeError("run_suite takes options= or option keywords, not both")
@@ -94,16 +119,26 @@ def run_suite(suite: Suite | str, *, out: str | Path, options: RunOptions | None
         from lfbench.evaluate.distributed import require_dask
 
         require_dask()  # not installed: say so before any work
-    cases = plan(suite, list(opts.methods) if opts.methods else None)  # bad methods or scenes fail before any write
+    suite, only = _added_methods(suite, opts)
+    cases = plan(suite, only)  # bad methods or scenes fail before any write
     sources = provenance.collect(*provenance.suite_inputs(suite, dict.fromkeys(c.method for c in cases)))
     if opts.cache_dir is not None:
         _check_writable_folder(opts.cache_dir, "cache_dir")
-    folder = RunFolder(claim_output_dir(out, force=opts.force, what="--out"))
-    folder.create_cases()
-    records, todo = _resume(cases, folder, opts.retry_failed)
-    t_start = time.perf_counter()
-    _run_cases(todo, RunState(suite, folder, reps, opts.cache_dir, opts.progress, records, None), opts,
-               total=len(cases))
+    timeout = opts.case_timeout if opts.case_timeout is not None else suite.case_timeout_s
+    if timeout is not None and opts.on_dask:
+        warnings.warn(f"case_timeout_s = {timeout:g} s is not enforced on Dask workers (their cases run outside "
+                      "a main thread, where no signal reaches them); the cases run without a time limit",
+                      RuntimeWarning, stacklevel=2)
+    folder, take_back = _claim(out, opts.force)
+    try:
+        folder.create_cases()
+        records, todo = _resume(cases, folder, opts.retry_failed)
+        t_start = time.perf_counter()
+        state = RunState(suite, folder, reps, opts.cache_dir, opts.progress, records, None, timeout)
+        _run_cases(todo, state, opts, total=len(cases))
+    except BaseException:
+        take_back()
+        raise
     rows = []
     for c in cases:
         rows.extend(rows_from_record(records[c.key], suite.references))
@@ -114,9 +149,66 @@ def run_suite(suite: Suite | str, *, out: str | Path, options: RunOptions | None
         "split": {"this": suite.split, "scenes": suite.scene_names(), "dev_suite": suite.dev_suite},
         "cases": len(cases), "computed": len(todo),
         "scheduler": opts.scheduler or (f"local cluster of {opts.workers} workers" if opts.workers else "in-process"),
-        "wall_seconds": time.perf_counter() - t_start, **machine.record()})
+        "wall_seconds": time.perf_counter() - t_start,
+        **({"case_timeout_s": timeout} if timeout is not None else {}),
+        **({"added_methods": list(opts.add_methods)} if opts.add_methods else {}), **machine.record()})
     provenance.record(folder.root, suite.name, command or f"run_suite({suite.name!r})", sources, step="run")
     return df
+
+
+def _added_methods(suite: Suite, opts: RunOptions) -> tuple[Suite, list[str] | None]:
+    """(the suite with ``opts.add_methods`` after its own methods, the methods ``plan`` keeps: None for all).
+
+    Each added name must be a registered method (an unknown one: "did you mean", before any work); with
+    ``opts.methods`` the added ones are kept beside those.
+    """
+    added = list(opts.add_methods or ())
+    for m in added:
+        try:
+            METHODS.get(m)
+        except UnknownMethodError as e:
+            raise UnknownMethodError(f"--add-methods: {e}") from None
+    only = list(dict.fromkeys([*opts.methods, *added])) if opts.methods else None
+    return with_methods(suite, added), only
+
+
+def _claim(out, force: bool) -> tuple[RunFolder, Callable[[], None]]:
+    """The run folder `out`, claimed (:func:`lfbench.core.outdir.claim_output_dir`), and a function that takes the
+    claim back while no case is recorded in it: it removes the folders the claim created (`out` and any parent
+    made for it), or, in a folder that was there without lfbench's marker, the entries the run added.  A folder
+    marked by an earlier run, and any folder once a case record is in it, is left as it is."""
+    root = Path(out).absolute()
+    created = None
+    p = root
+    while not os.path.lexists(p) and p.parent != p:
+        created, p = p, p.parent
+    before = None
+    if created is None and root.is_dir() and not (root / MARKER).is_file():
+        before = set(os.listdir(root))
+    folder = RunFolder(claim_output_dir(out, force=force, what="--out"))
+
+    def take_back() -> None:
+        try:
+            if folder.cases.is_dir() and any(folder.cases.glob("*.json")):
+                return  # a case is computed: the folder resumes
+            if created is not None:
+                shutil.rmtree(created, ignore_errors=True)
+            elif before is not None:
+                _remove_new_entries(root, before)
+        except OSError:  # the run's own error is the one to report
+            pass
+
+    return folder, take_back
+
+
+def _remove_new_entries(root: Path, before: set[str]) -> None:
+    """Remove what is in `root` now and was not in `before` (the names it held)."""
+    for name in set(os.listdir(root)) - before:
+        q = root / name
+        if q.is_dir() and not q.is_symlink():
+            shutil.rmtree(q, ignore_errors=True)
+        else:
+            q.unlink(missing_ok=True)
 
 
 def _run_cases(todo: list[Case], state: RunState, opts: RunOptions, *, total: int) -> None:

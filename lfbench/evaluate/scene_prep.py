@@ -10,6 +10,10 @@
 A stored reference whose focus lies within Eq. 8's in-focus band of the midpoint is taken as the
 focus, so that d_F matches the thin-lens render exactly (rendered scenes put their focal plane
 there, so d_F = 0 and the in-focus region is never resampled).
+
+Every file written here into the run folder's ``cases/`` (pictures, the dense-SAS cache, spectra, render
+info) carries its sha256 (:mod:`lfbench.core.checked`); the dense-SAS cache is verified when read back, and a
+bad one is moved aside and computed again.
 """
 
 from __future__ import annotations
@@ -21,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lfbench.core import rules
-from lfbench.core.atomic import atomic_file, write_json
+from lfbench.core import checked, rules
+from lfbench.core.atomic import write_json
 from lfbench.core.lightfield import LightField
 from lfbench.evaluate import metrics
 from lfbench.evaluate.protocol import Setting, digest, method_version, preset_views
@@ -181,15 +185,23 @@ def _reference(name: str, lf: LightField, setting: Setting, folder: RunFolder, s
     if "sas" not in METHODS:
         return "method 'sas' is not registered"
     path = folder.dense_sas_cache(skey, digest([focus, rho, method_version(METHODS.get("sas"))]))
-    if path.is_file():
-        return np.load(path)
+    shape = (*lf.image_shape, 3)
+
+    def parse(data: bytes) -> np.ndarray:
+        img = checked.parse_npy(data)
+        if img.shape != shape or img.dtype.kind != "f" or not np.isfinite(img).all():
+            raise ValueError(f"not a finite float image of shape {shape} (shape {img.shape}, dtype {img.dtype})")
+        return img
+
+    img = checked.read_entry(path, parse, root=folder.cases)
+    if img is not None:
+        return img
     from lfbench.refocusing.request import refocus
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         img = refocus(lf, "sas", focus=focus, aperture=rho)
-    with atomic_file(path, "wb") as f:
-        np.save(f, img)
+    checked.write_npy(path, img)
     return img
 
 
@@ -199,17 +211,15 @@ def save_regions(path: Path, r: dict) -> None:
     import imageio.v3 as iio
 
     label = (r["background"] * 1 + r["foreground"] * 2 + r["edges"] * 4).astype(np.uint8)
-    with atomic_file(path, "wb") as f:
-        f.write(iio.imwrite("<bytes>", label, extension=".png"))
+    checked.write_bytes(path, iio.imwrite("<bytes>", label, extension=".png"))
 
 
 def save_png(path: Path, image: np.ndarray) -> None:
-    """An image as 8-bit sRGB PNG (the visuals; scores are computed on the float image)."""
+    """An image as 8-bit sRGB PNG with its sha256 (the visuals; scores are computed on the float image)."""
     import imageio.v3 as iio
 
     data = np.round(metrics.to_display(image) * 255).astype(np.uint8)
-    with atomic_file(path, "wb") as f:
-        f.write(iio.imwrite("<bytes>", data, extension=".png"))
+    checked.write_bytes(path, iio.imwrite("<bytes>", data, extension=".png"))
 
 
 def save_spectrum(folder: RunFolder, g, scene: str, lf: LightField) -> None:
@@ -220,7 +230,7 @@ def save_spectrum(folder: RunFolder, g, scene: str, lf: LightField) -> None:
         s = sharpness(lf.centre)
     except ValueError:  # a constant view has no spectrum to fit
         return
-    write_json(folder.spectrum(g.preset, scene),
+    checked.write_json(folder.spectrum(g.preset, scene),
                {"preset": g.preset, "scene": scene, "render_preset": g.render_preset,
                 "camera_blur": float(lf.meta.get("camera_blur_px", math.nan)), "s2": s.s2, "slope": s.slope,
                 "high_fraction": s.high_fraction})
@@ -234,7 +244,7 @@ def save_render_info(folder: RunFolder, g, scene: str, lf: LightField) -> None:
         return
     refs = [{"focus": r.focus, "aperture": r.aperture, "spp": r.meta.get("spp"), "noise_db": r.meta.get("noise_psnr"),
              "seconds": r.meta.get("seconds")} for r in lf.references]
-    write_json(folder.render_info(g.preset, scene),
+    checked.write_json(folder.render_info(g.preset, scene),
                {"preset": g.preset, "scene": scene, "grid": "x".join(map(str, lf.grid_shape)),
                 "size": "x".join(map(str, lf.image_shape)), "transport": m.get("transport", ""),
                 "max_depth": m.get("max_depth"), "category": g.category or (m.get("scene_params") or {}).get("category", ""),
@@ -265,4 +275,4 @@ def fractional_study(suite: Suite, prep: Prepared, folder: RunFolder) -> None:
         rows.append(row)
     S, T = prep.lf.grid_shape
     write_json(folder.fractional, {"scene": ff.scene, "grid": f"{S}x{T}", "aperture": prep.aperture, "rows": rows})
-    write_json(folder.fractional_rows(prep.scene_key), rows)
+    checked.write_json(folder.fractional_rows(prep.scene_key), rows)

@@ -1,8 +1,9 @@
 """Benchmark suites: a TOML file naming scenes, grids, subsampling factors, methods,
 disparity sources and references.
 
-A suite is a name shipped in ``lfbench/suites/`` (``paper``, ``ci``, ``hard``)
-or a path to a ``.toml`` file.  Layout::
+A suite is the name of a file shipped in ``lfbench/evaluate/suites/`` (:func:`builtin_suites`; ``lfbench
+suites`` lists them: ``ci``, ``dev``, ``hard``, ``paper``, ``sharpness``, ``stats``, ``sweep_disparity_noise``)
+or a path to a ``.toml`` file.  Every key with its default: ``lfbench/evaluate/suites/README.md``.  Layout::
 
     name = "ci"
     description = "..."
@@ -14,6 +15,7 @@ or a path to a ``.toml`` file.  Layout::
     warmup = 1
     crop = "auto"                     # or a border width in pixels
     slow_seconds = 60                 # a case whose first run is slower is timed once
+    case_timeout_s = 600              # optional: a case whose method runs longer fails (default: no limit)
     estimator = "flow"                # the `estimated` disparity source (or a table: name = ..., parameters)
     gt_only = ["slfr_gt"]             # methods that run with the gt source only
 
@@ -52,12 +54,15 @@ and what was expected.
 
 from __future__ import annotations
 
+import dataclasses
 import glob
+import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
+from lfbench.core.validate import is_real_number
 from lfbench.evaluate.sensor import SensorNoise, parse_sensor_noise
 from lfbench.render.transport import CATEGORIES
 
@@ -66,7 +71,7 @@ SPLITS = ("test", "dev")
 FOCUS_MODES = ("middle", "near", "far")
 
 _TOP_KEYS = {"name", "description", "methods", "disparity", "references", "repeats", "warmup", "crop", "estimator", "gt_only",
-             "slow_seconds", "groups", "params", "fractional_focus", "split", "dev_suite", "sweep"}
+             "slow_seconds", "groups", "params", "fractional_focus", "split", "dev_suite", "sweep", "case_timeout_s"}
 _GROUP_KEYS = {"preset", "render_preset", "full_preset", "views", "size", "alpha_s", "focus", "scenes", "skip_methods",
                "camera_blur", "category", "sensor_noise"}
 
@@ -129,6 +134,7 @@ class Suite:
     split: str = "test"  # "test": scored; "dev": what tuning reads (lfbench.evaluate.tuning)
     dev_suite: str | None = None  # the dev suite its tuned constants come from
     sweep: str | None = None  # a sweep's name (its report: lfbench.report.sweep, in reports/sweeps/<name>/)
+    case_timeout_s: float | None = None  # seconds a case's method runs may take (None: no limit; lfbench.evaluate.cases)
 
     def scene_names(self) -> list[str]:
         """Every scene name of the suite's groups, each once, in order."""
@@ -165,8 +171,36 @@ def suite_path(name_or_path: str | Path) -> Path:
     folder = resources.files("lfbench.evaluate") / "suites"
     cand = folder / f"{s}.toml"
     if not cand.is_file():
-        raise SuiteError(f"unknown suite {s!r}: expected one of {', '.join(builtin_suites())} or a path to a .toml file")
+        from lfbench.core.validate import did_you_mean
+
+        known = builtin_suites()
+        raise SuiteError(f"unknown suite {s!r}{did_you_mean(s, known)}: expected one of {', '.join(known)} "
+                         "or a path to a .toml file")
     return Path(str(cand))
+
+
+def suite_description(name_or_path: str | Path) -> str:
+    """One line about a suite: its ``description``, else the first sentence of its leading comment, else "".
+
+    Reads the TOML only (no scene, method or folder is checked), so listing suites is quick and never fails on a
+    suite whose light-field folders are not there yet.
+    """
+    path = suite_path(name_or_path)
+    text = path.read_text(encoding="utf-8")
+    try:
+        described = tomllib.loads(text).get("description")
+    except tomllib.TOMLDecodeError as e:
+        raise SuiteError(f"{path}: not valid TOML: {e}") from None
+    if isinstance(described, str) and described.strip():
+        return " ".join(described.split())
+    comment = []
+    for line in text.splitlines():
+        if not line.startswith("#"):
+            break
+        comment.append(line.lstrip("#").strip())
+    words = " ".join(" ".join(comment).split())
+    end = words.find(". ")
+    return words if end < 0 else words[:end + 1]
 
 
 def load_suite(name_or_path: str | Path, *, full: bool = False) -> Suite:
@@ -227,9 +261,7 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
         crop = None
     else:
         crop = _int(crop, err, "crop", 0)
-    slow = doc.get("slow_seconds", 60.0)
-    if isinstance(slow, bool) or not isinstance(slow, (int, float)) or not 0 < slow < 1e7:
-        raise err("slow_seconds", f"expected a finite number of seconds > 0, got {slow!r}")
+    slow, timeout = _parse_seconds(doc, err)
 
     groups_doc = doc.get("groups")
     if not isinstance(groups_doc, list) or not groups_doc:
@@ -289,9 +321,54 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
     return Suite(
         name=name, path=path, description=str(doc.get("description", "")), methods=methods,
         disparity=disparity, references=references, repeats=repeats, warmup=warmup, crop=crop,
-        slow_seconds=float(slow), groups=tuple(groups), params=params, fractional_focus=fractional, sweep=doc.get("sweep"),
+        slow_seconds=slow, groups=tuple(groups), params=params, fractional_focus=fractional, sweep=doc.get("sweep"),
         estimator=estimator, estimator_params=estimator_params, gt_only=gt_only, split=split, dev_suite=dev_suite,
+        case_timeout_s=timeout,
     )
+
+
+#: The largest per-case time limit, in seconds (about 116 days: beyond any case, within what setitimer takes).
+MAX_CASE_TIMEOUT = 1e7
+
+
+def case_timeout_problem(value) -> str | None:
+    """Why `value` is no per-case time limit (``case_timeout_s``, ``lfbench run --case-timeout``); None when it is one.
+
+    A limit is a finite real number of seconds in (0, :data:`MAX_CASE_TIMEOUT`]; None means no limit.  A bool, a
+    str (``"10"``), NaN and infinity are refused (:func:`lfbench.core.validate.is_real_number`).
+    """
+    if value is None:
+        return None
+    if is_real_number(value) and math.isfinite(float(value)) and 0 < float(value) <= MAX_CASE_TIMEOUT:
+        return None
+    return (f"expected a finite number of seconds > 0 (at most {MAX_CASE_TIMEOUT:g}), got {value!r} "
+            f"({type(value).__name__})")
+
+
+def _parse_seconds(doc, err) -> tuple[float, float | None]:
+    """``slow_seconds`` and ``case_timeout_s`` (None: no limit), checked."""
+    slow = doc.get("slow_seconds", 60.0)
+    if isinstance(slow, bool) or not isinstance(slow, (int, float)) or not 0 < slow < 1e7:
+        raise err("slow_seconds", f"expected a finite number of seconds > 0, got {slow!r}")
+    timeout = doc.get("case_timeout_s")
+    problem = case_timeout_problem(timeout)
+    if problem:
+        raise err("case_timeout_s", problem)
+    return float(slow), None if timeout is None else float(timeout)
+
+
+def with_methods(suite: Suite, names) -> Suite:
+    """`suite` with the methods `names` run after its own (each once), its name and every other key unchanged.
+
+    Its rows keep the suite's name in their ``suite`` column, and the suite's own cases keep their keys, so a run
+    folder of the suite resumes with only the added methods' cases to compute.  A suite without ``methods`` runs
+    every registered method already: it is returned as it is.  The names are not checked here: the runner checks
+    them against the method registry (:func:`lfbench.evaluate.runner.run_suite`).
+    """
+    if suite.methods is None:
+        return suite
+    added = tuple(m for m in dict.fromkeys(names) if m not in suite.methods)
+    return dataclasses.replace(suite, methods=suite.methods + added) if added else suite
 
 
 def _disparity_sources(doc, err) -> tuple[str, ...]:

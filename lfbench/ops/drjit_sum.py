@@ -25,7 +25,7 @@ import os
 
 import numpy as np
 
-from lfbench.core.llvm import point_drjit_at_llvm
+from lfbench.core.llvm import point_drjit_at_llvm, user_llvm_problem
 
 INTERPOLATIONS = ("bilinear", "nearest")
 BORDERS = ("edge", "zero")
@@ -34,7 +34,11 @@ ENV = "LFBENCH_DRJIT"
 
 
 def array_module(variant: str):
-    """The Dr.Jit array module of `variant` (``drjit.llvm`` or ``drjit.cuda``), usable here, or an ImportError."""
+    """The Dr.Jit array module of `variant` (``drjit.llvm`` or ``drjit.cuda``), usable here, or an ImportError
+    (naming ``DRJIT_LIBLLVM_PATH`` when it is set to no usable libLLVM: checked before Dr.Jit is imported)."""
+    problem = user_llvm_problem() if variant == "llvm" else None
+    if problem:
+        raise ImportError(problem)
     point_drjit_at_llvm()
     import drjit as dr
 

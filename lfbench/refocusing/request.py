@@ -19,7 +19,7 @@ import numpy as np
 
 from lfbench.core import rules
 from lfbench.core.lightfield import LightField
-from lfbench.core.validate import nonfinite_problem, position_text
+from lfbench.core.validate import float_map_problem, is_real_number, nonfinite_problem, position_text, real_number
 from lfbench.refocusing.registry import METHODS, MethodSpec, Needs
 
 
@@ -88,11 +88,17 @@ class Result:
 
 def make_request(lf: LightField, spec: MethodSpec, *, focus: float, aperture: float,
                  centre: tuple[float, float] | None = None, disparity: np.ndarray | None = None) -> Request:
-    """Validate arguments and resolve the disparity the method needs."""
+    """Validate arguments and resolve the disparity the method needs.
+
+    Every argument is checked whether or not the method reads it: focus and aperture are finite real
+    numbers (:func:`lfbench.core.validate.real_number`: no bool, str, complex or None), centre a pair of
+    them, and a given disparity a finite real floating-point map of the views' size
+    (:func:`lfbench.core.validate.float_map_problem`).  Every problem is a ValueError naming the argument.
+    """
     if not isinstance(lf, LightField):
         raise TypeError(f"lf must be a LightField, got {type(lf).__name__}")
-    focus = _finite("focus", focus)
-    aperture = _finite("aperture", aperture)
+    focus = real_number("focus", focus)
+    aperture = real_number("aperture", aperture)
     if aperture <= 0:
         raise ValueError(f"aperture (rho_A) must be > 0 view steps, got {aperture}")
     S, T = lf.grid_shape
@@ -100,14 +106,7 @@ def make_request(lf: LightField, spec: MethodSpec, *, focus: float, aperture: fl
     if centre is None:
         c = tuple(float(x) for x in lf.view_coords[lf.centre_index])
     else:
-        try:
-            if len(centre) != 2:
-                raise ValueError
-            c = (float(centre[0]), float(centre[1]))
-        except (TypeError, IndexError, ValueError):
-            raise ValueError(f"centre must be a pair (i_r, j_r) of numbers, got {centre!r}") from None
-        if not all(np.isfinite(c)):
-            raise ValueError(f"centre must be finite, got {centre!r}")
+        c = _centre_pair(centre)
         lo, hi = lf.view_coords.reshape(-1, 2).min(0), lf.view_coords.reshape(-1, 2).max(0)
         if not (lo[0] <= c[0] <= hi[0] and lo[1] <= c[1] <= hi[1]):
             raise ValueError(f"centre {c} lies outside the grid of views ({lo.tolist()} to {hi.tolist()})")
@@ -122,6 +121,7 @@ def make_request(lf: LightField, spec: MethodSpec, *, focus: float, aperture: fl
     problem = nonfinite_problem("views", lf.views)  # a light field's views may have been written since it was made
     if problem:
         raise ValueError(problem)
+    disparity = _given_disparity(lf, disparity)
     d = _resolve_disparity(lf, spec, disparity, c)
     if d is not None:
         problem = rules.coc_problem((float(np.min(d)), float(np.max(d))), focus, aperture, (H, W))
@@ -163,21 +163,48 @@ def _farthest(d: np.ndarray, focus: float) -> str:
     return f"the farthest is d={float(d[index]):g} px/view at {pixel} of {owner}"
 
 
-def _finite(name: str, v) -> float:
+def _centre_pair(centre) -> tuple[float, float]:
+    """``centre`` as (i_r, j_r) floats: a pair of finite real numbers, else a ValueError naming it."""
     try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {v!r}") from None
-    if not np.isfinite(f):
-        raise ValueError(f"{name} must be finite, got {v!r}")
-    return f
+        pair_ok = len(centre) == 2
+    except TypeError:
+        pair_ok = False
+    if not pair_ok or isinstance(centre, (str, bytes)):
+        raise ValueError(f"centre must be a pair (i_r, j_r) of numbers, got {centre!r}")
+    for x in centre:
+        if not is_real_number(x):
+            raise ValueError(f"centre must be a pair (i_r, j_r) of real numbers, got {centre!r} "
+                             f"(holding {x!r}, a {type(x).__name__})")
+    c = (float(centre[0]), float(centre[1]))
+    if not all(np.isfinite(c)):
+        raise ValueError(f"centre must be finite, got {centre!r}")
+    return c
+
+
+def _given_disparity(lf: LightField, disparity) -> np.ndarray | None:
+    """The disparity= argument as float32, checked whatever the method needs: None, or a finite real floating
+    (H, W) or (S, T, H, W) map; anything else is a ValueError naming it."""
+    if disparity is None:
+        return None
+    S, T = lf.grid_shape
+    H, W = lf.image_shape
+    problem = float_map_problem("disparity", disparity, [(H, W), (S, T, H, W)], single="the refocus view's map")
+    if problem:
+        if isinstance(disparity, str):
+            problem += " (disparity sources such as 'gt' are chosen by the runner/CLI, not here)"
+        raise ValueError(problem)
+    with np.errstate(over="ignore"):
+        d = np.asarray(disparity, dtype=np.float32)
+    if d.dtype != np.asarray(disparity).dtype:  # float64 values beyond float32's range become Inf
+        problem = nonfinite_problem("disparity (as float32)", d, single="the refocus view's map")
+        if problem:
+            raise ValueError(problem)
+    return d
 
 
 def _resolve_disparity(lf: LightField, spec: MethodSpec, disparity, centre) -> np.ndarray | None:
     if spec.needs is Needs.NONE:
         return None
-    S, T = lf.grid_shape
-    H, W = lf.image_shape
     if disparity is None:
         if lf.centre_disparity is None and spec.needs is Needs.OPTIONAL:
             return None
@@ -190,18 +217,8 @@ def _resolve_disparity(lf: LightField, spec: MethodSpec, disparity, centre) -> n
         problem = nonfinite_problem("the light field's disparity", d, single="the centre view's map")
         if problem:  # written since the light field was made
             raise ValueError(problem)
-    else:
-        if not isinstance(disparity, np.ndarray) and not isinstance(disparity, (list, tuple)):
-            raise ValueError(
-                f"disparity must be an array of shape (H, W) or (S, T, H, W), got {type(disparity).__name__}"
-                + (" (disparity sources such as 'gt' are chosen by the runner/CLI, not here)" if isinstance(disparity, str) else "")
-            )
-        d = np.asarray(disparity, dtype=np.float32)
-        if d.shape not in ((H, W), (S, T, H, W)):
-            raise ValueError(f"disparity must have shape (H, W)={(H, W)} or (S, T, H, W)={(S, T, H, W)}, got {d.shape}")
-        problem = nonfinite_problem("disparity", d, single="the refocus view's map")
-        if problem:
-            raise ValueError(problem)
+    else:  # checked by _given_disparity
+        d = disparity
     if spec.needs is Needs.ALL:
         if d.ndim != 4:
             raise ValueError(f"method {spec.name!r} needs every view's disparity (S, T, H, W), got shape {d.shape}")
@@ -224,17 +241,22 @@ def run_method(spec: MethodSpec, lf: LightField, request: Request, params) -> Re
 
     The method's own ValueError (a request it cannot serve) and
     NotImplementedError (a case it does not cover) pass through; any other
-    failure, ``sys.exit`` included, becomes a :class:`MethodError` naming it.
+    failure, ``sys.exit`` included, becomes a :class:`MethodError` naming the
+    method and, for a prepare/render class, the phase that failed
+    (``prepare``, which includes creating the instance, or ``render``).
     """
     lf = lf.read_only()  # a method cannot corrupt the inputs of the methods run after it
     notes: list = []
     token = _RANGE_NOTES.set(notes)
+    phase = ""
     try:
         if spec.two_phase:
+            phase = " in prepare"
             impl = spec.impl()
             t0 = time.perf_counter()
             state = impl.prepare(lf, request, params)
             t1 = time.perf_counter()
+            phase = " in render"
             image = impl.render(state, request, params)
             t2 = time.perf_counter()
         else:
@@ -244,7 +266,7 @@ def run_method(spec: MethodSpec, lf: LightField, request: Request, params) -> Re
     except (KeyboardInterrupt, ValueError, NotImplementedError):
         raise
     except BaseException as e:
-        raise MethodError(f"method {spec.name!r} ({spec.source}) failed: {type(e).__name__}: {e}") from e
+        raise MethodError(f"method {spec.name!r} ({spec.source}) failed{phase}: {type(e).__name__}: {e}") from e
     finally:
         _RANGE_NOTES.reset(token)
     image = _check_output(spec, lf, image)
@@ -253,8 +275,13 @@ def run_method(spec: MethodSpec, lf: LightField, request: Request, params) -> Re
 
 
 def _check_output(spec: MethodSpec, lf: LightField, image) -> np.ndarray:
+    """The method's image as float32 (H, W, 3); a :class:`MethodError` naming the method when it is not an array,
+    complex (casting would drop the imaginary part), of another shape, or not finite."""
     try:
-        image = np.asarray(image, dtype=np.float32)
+        raw = np.asarray(image)
+        if np.iscomplexobj(raw):
+            raise MethodError(f"method {spec.name!r} returned complex values (dtype {raw.dtype}); an image is real")
+        image = raw.astype(np.float32, copy=False)
     except (TypeError, ValueError) as e:
         raise MethodError(f"method {spec.name!r} returned {type(image).__name__}, not an image array: {e}") from None
     want = (*lf.image_shape, 3)

@@ -5,9 +5,12 @@ or ``~/.cache/lfbench`` (:func:`cache_root`), keyed by a hash of the scene's
 XML, sidecar and texture bytes, the render parameters and the
 Mitsuba/Dr.Jit/lfbench versions (:func:`cache_key`); references are added to
 a cached light field when a later call asks for new ones.  An entry that
-cannot be read (a truncated ``.npy``, a broken ``lightfield.json``) or that
-belongs to another key is rendered again and replaced atomically, with a
-:class:`CacheEntryWarning`.  A cached reference made under another seed rule
+cannot be read (a truncated ``.npy``, a broken ``lightfield.json``), whose
+arrays differ from the sha256 its ``lightfield.json`` lists
+(:func:`lfbench.core.folder.verify_folder`), or that belongs to another key
+is moved aside into ``<cache root>/quarantine/lightfields/`` with one
+:class:`CacheEntryWarning` (:func:`lfbench.core.checked.quarantine`) and
+rendered again.  A cached reference made under another seed rule
 (:data:`lfbench.render.renderer.REFERENCE_SEED_RULE`) is dropped on load and
 rendered again when asked for (the views are kept).
 """
@@ -17,9 +20,10 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import warnings
 from pathlib import Path
 
+from lfbench.core.checked import CacheEntryWarning, quarantine
+from lfbench.core.folder import verify_folder
 from lfbench.core.lightfield import META_FILE, LightField, load
 from lfbench.render.arguments import check_focus, resolve_grid
 from lfbench.render.camera import check_camera_blur
@@ -28,8 +32,8 @@ from lfbench.render.renderer import RENDER_VERSION, REFERENCE_SEED_RULE, version
 from lfbench.render.scene import Scene, resolve_scene
 
 
-class CacheEntryWarning(UserWarning):
-    """A cache entry could not be used (unreadable, or another key's): it is rendered again."""
+__all__ = ["CacheEntryWarning", "cache_key", "check_replaceable", "has_reference", "hash_key", "key_spec",
+           "load_cached"]
 
 
 def cache_key(scene, *, views=None, size=None, preset=None, focus=None, camera_blur: float = 0.0,
@@ -76,25 +80,29 @@ def hash_key(spec: dict, camera_blur: float = 0.0) -> str:
 
 
 def load_cached(folder: Path, key: str) -> LightField | None:
-    """The light field cached in `folder`, or None: absent, unreadable or another key's (render again).
+    """The light field cached in `folder`, or None: absent, or bad and moved aside (render again).
 
-    An entry that cannot be read (``load`` raises ValueError, OSError or
-    EOFError: a truncated ``.npy``, a broken ``lightfield.json``) or whose
-    ``cache_key`` is not `key` gives a :class:`CacheEntryWarning`; the new
-    render replaces it atomically (``LightField.save``).  References made
-    under another seed rule (:data:`~lfbench.render.renderer.REFERENCE_SEED_RULE`)
-    are dropped.
+    `folder` is ``<cache root>/lightfields/<name>``.  An entry that cannot be
+    read (``load`` raises ValueError, OSError or EOFError: a truncated
+    ``.npy``, a broken ``lightfield.json``), whose arrays differ from their
+    listed sha256, or whose ``cache_key`` is not `key`, is moved to
+    ``<cache root>/quarantine/lightfields/<name>`` with one
+    :class:`CacheEntryWarning`; the new render is saved in its place.
+    References made under another seed rule
+    (:data:`~lfbench.render.renderer.REFERENCE_SEED_RULE`) are dropped.
     """
     if not (folder / META_FILE).is_file():
         return None
     try:
         lf = load(folder)
     except (ValueError, OSError, EOFError) as e:
-        warnings.warn(f"cache entry {folder} cannot be read ({e}); rendering it again", CacheEntryWarning, stacklevel=3)
+        quarantine(folder, f"cannot be read: {e}", root=folder.parent.parent, stacklevel=4)
         return None
-    if lf.meta.get("cache_key") != key:
-        warnings.warn(f"cache entry {folder} holds another light field (cache_key {lf.meta.get('cache_key')!r}); "
-                      "rendering it again", CacheEntryWarning, stacklevel=3)
+    problem = verify_folder(folder)
+    if problem is None and lf.meta.get("cache_key") != key:
+        problem = f"holds another light field (cache_key {lf.meta.get('cache_key')!r})"
+    if problem is not None:
+        quarantine(folder, problem, root=folder.parent.parent, stacklevel=4)
         return None
     lf.references = [r for r in lf.references if r.meta.get("seed_rule") == REFERENCE_SEED_RULE]
     return lf

@@ -5,8 +5,10 @@ needs a libLLVM >= 16 (14/15 abort with "Cannot select fmaximum"), which Debian
 does not preinstall.  So before the first `import mitsuba` we look for the
 newest libLLVM >= 16 and point Dr.Jit at it through `DRJIT_LIBLLVM_PATH`
 (unless the user set it); without one we fall back to `scalar_rgb` (about 8x
-slower) with one warning that says how to get the fast variant.  Nothing is
-imported or set at `import lfbench` time.
+slower) with one warning that says how to get the fast variant.  A bad
+`LFBENCH_VARIANT` or `DRJIT_LIBLLVM_PATH`, or a variant whose backend does not
+start here, is a ValueError naming the variable, its value and what is
+expected.  Nothing is imported or set at `import lfbench` time.
 """
 
 from __future__ import annotations
@@ -15,12 +17,15 @@ import os
 import warnings
 from dataclasses import dataclass
 
-from lfbench.core.llvm import MIN_LLVM, find_llvm, point_drjit_at_llvm
+from lfbench.core.llvm import ENV as LLVM_ENV
+from lfbench.core.llvm import MIN_LLVM, find_llvm, point_drjit_at_llvm, user_llvm_problem
+from lfbench.core.validate import did_you_mean
 
 __all__ = ["FALLBACK_VARIANT", "FAST_VARIANT", "MIN_LLVM", "MitsubaInfo", "find_llvm", "info", "mitsuba", "set_threads"]
 
 FAST_VARIANT = "llvm_ad_rgb"
 FALLBACK_VARIANT = "scalar_rgb"
+ENV = "LFBENCH_VARIANT"
 
 
 @dataclass(frozen=True)
@@ -39,15 +44,21 @@ def mitsuba():
     """Import mitsuba with lfbench's variant set (once per process) and return it."""
     global _INFO
     if _INFO is None:
+        forced = os.environ.get(ENV)
+        if not forced or forced.startswith("llvm"):  # a variant that will load the user's libLLVM
+            problem = user_llvm_problem()
+            if problem:
+                raise ValueError(problem)
         llvm = point_drjit_at_llvm()
-        forced = os.environ.get("LFBENCH_VARIANT")
         import drjit as dr
         import mitsuba as mi
 
         variant = forced or (FAST_VARIANT if llvm else FALLBACK_VARIANT)
         if variant not in mi.variants():
-            where = "LFBENCH_VARIANT" if forced else "the variant lfbench chose"
-            raise RuntimeError(f"Mitsuba variant {variant!r} ({where}) is not available; have {mi.variants()}")
+            if forced:
+                raise ValueError(_unknown_variant(forced, mi.variants()))
+            raise RuntimeError(f"Mitsuba variant {variant!r} (the variant lfbench chose) is not available; "
+                               f"have {mi.variants()}")
         if variant == FALLBACK_VARIANT and not forced:
             warnings.warn(
                 f"no libLLVM >= {MIN_LLVM} found: rendering with the slow {FALLBACK_VARIANT!r} variant. "
@@ -56,7 +67,10 @@ def mitsuba():
                 RuntimeWarning,
                 stacklevel=2,
             )
-        mi.set_variant(variant)
+        try:
+            mi.set_variant(variant)
+        except ImportError as e:  # its backend does not start here: no GPU, or a libLLVM Dr.Jit cannot use
+            raise ValueError(_start_failure(variant, forced, e)) from None
         try:
             threads = int(dr.thread_count())
         except Exception:  # pragma: no cover - older drjit
@@ -71,6 +85,24 @@ def mitsuba():
     import mitsuba as mi
 
     return mi
+
+
+def _unknown_variant(forced: str, known: list[str]) -> str:
+    """The sentence for an ``LFBENCH_VARIANT`` this Mitsuba does not have."""
+    return (f"{ENV}={forced!r} is not a variant of this Mitsuba{did_you_mean(forced, known)}: expected one of "
+            f"{', '.join(known)} (lfbench uses {FAST_VARIANT}, or {FALLBACK_VARIANT} without a libLLVM), "
+            f"or unset {ENV} to let lfbench choose")
+
+
+def _start_failure(variant: str, forced: str | None, e: ImportError) -> str:
+    """The sentence for a variant whose Dr.Jit backend does not start, naming the setting that chose it."""
+    why = " ".join(str(e).split())
+    if forced:
+        return (f"{ENV}={forced!r} does not start on this machine ({why}): expected a variant that does, e.g. "
+                f"{FALLBACK_VARIANT}, or unset {ENV} to let lfbench choose")
+    llvm = os.environ.get(LLVM_ENV)
+    return (f"Mitsuba variant {variant!r} does not start with {LLVM_ENV}={llvm!r} ({why}): expected a working "
+            f"libLLVM >= {MIN_LLVM} there, or {ENV}={FALLBACK_VARIANT} (slower, no libLLVM)")
 
 
 def info() -> MitsubaInfo:

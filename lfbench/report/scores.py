@@ -19,6 +19,7 @@ from pathlib import Path
 
 from lfbench.core.atomic import atomic_file
 from lfbench.core.regions import REGIONS
+from lfbench.evaluate.metric_registry import require_in_range
 from lfbench.evaluate.results import PIXELS, metric_columns
 from lfbench.report.tables import row_order, capped_psnr, row_label
 
@@ -170,6 +171,9 @@ def write_scenes(df, path: Path) -> Path:
 
 
 def write_all(df, out: Path) -> list[Path]:
+    """metrics.md, scenes.md and regions.md (when rows have region scores) into `out`; a score outside its
+    metric's valid range raises ValueError naming its row (:func:`lfbench.evaluate.metric_registry.require_in_range`)."""
+    require_in_range(df)
     written = [write_metrics(df, out / "metrics.md"), write_scenes(df, out / "scenes.md")]
     r = write_regions(df, out / "regions.md")
     if r is not None:

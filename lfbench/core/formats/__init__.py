@@ -116,7 +116,8 @@ def detect(folder) -> Detected:
     """Which layout ``folder`` holds (see module docstring); ValueError when none fits."""
     folder = Path(folder)
     if not folder.is_dir():
-        raise FileNotFoundError(f"{folder} is not a folder")
+        raise (NotADirectoryError if folder.exists() else FileNotFoundError)(
+            f"{folder} is not a light field folder: it {'is a file' if folder.exists() else 'does not exist'}")
     names = sorted(p.name for p in folder.iterdir() if p.is_file())
     hci = [n for n in names if _HCI_VIEW.match(n)]
     if hci or "parameters.cfg" in names:
@@ -285,9 +286,9 @@ def _load_hci(folder: Path, det: Detected, linear: bool, meta: dict):
 
     def pfm(name):
         path = folder / name
-        if not path.is_file():
+        if not path.exists():
             return None
-        a = read_pfm(path)
+        a = read_pfm(path)  # a folder of that name: refused, naming it
         if a.shape != (H, W):
             raise ValueError(f"{path}: PFM of {a.shape[1]}x{a.shape[0]} (x{a.shape[2] if a.ndim == 3 else 1}), "
                              f"the views are {W}x{H}: expected one value per pixel")
@@ -295,7 +296,7 @@ def _load_hci(folder: Path, det: Detected, linear: bool, meta: dict):
 
     disparity = pfm("gt_disp_lowres.pfm")
     per_view = [folder / f"gt_disp_lowres_Cam{k:03d}.pfm" for k in range(n)]
-    if all(q.is_file() for q in per_view):
+    if all(q.exists() for q in per_view):
         disparity = np.stack([pfm(q.name) for q in per_view]).reshape(S, T, H, W)
         meta["disparity_source"] = "gt_disp_lowres_CamNNN.pfm (every view)"
     elif disparity is not None:

@@ -27,11 +27,23 @@ def _line(f, path: Path, what: str) -> str:
         raise ValueError(f"{path}: not a PFM file (its {what} is not ASCII)") from None
 
 
+def _file(path, expected: str) -> Path:
+    """``path`` as a :class:`Path` to an existing file; FileNotFoundError, IsADirectoryError or ValueError
+    (a NUL byte) naming it and ``expected`` (``"a PFM file"``) otherwise."""
+    if "\x00" in str(path):
+        raise ValueError(f"{str(path)!r}: contains a NUL byte, expected the path of {expected}")
+    path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path}: is a folder, expected a file ({expected})")
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: does not exist, expected {expected}"
+                                + ("" if not path.exists() else " (it is neither a file nor a folder)"))
+    return path
+
+
 def read_pfm(path) -> np.ndarray:
     """``(H, W)`` (``Pf``) or ``(H, W, 3)`` (``PF``) float32, top row first; ValueError naming the file otherwise."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} does not exist")
+    path = _file(path, "a PFM file")
     with open(path, "rb") as f:
         ident = _line(f, path, "identifier")
         if ident not in ("Pf", "PF"):
@@ -50,9 +62,13 @@ def read_pfm(path) -> np.ndarray:
         if scale == 0 or not np.isfinite(scale):
             raise ValueError(f"{path}: PFM scale must be a non-zero number (its sign is the byte order), got {scale}")
         C = 3 if ident == "PF" else 1
-        data = np.frombuffer(f.read(), dtype="<f4" if scale < 0 else ">f4")
-    if data.size != W * H * C:
-        raise ValueError(f"{path}: PFM holds {data.size} samples, its header says {W}x{H}x{C} = {W * H * C}")
+        raw = f.read()
+    need = W * H * C * 4
+    if len(raw) != need:
+        kind = "truncated PFM" if len(raw) < need else "PFM with trailing bytes"
+        raise ValueError(f"{path}: {kind}: header says {W} x {H} x {C} float32 ({need} bytes), "
+                         f"file holds {len(raw)} bytes after the header")
+    data = np.frombuffer(raw, dtype="<f4" if scale < 0 else ">f4")
     img = data.reshape(H, W, C)[::-1].astype(np.float32) * np.float32(abs(scale))
     return img[..., 0] if C == 1 else img
 

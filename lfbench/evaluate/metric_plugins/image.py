@@ -11,9 +11,14 @@
   (:func:`lfbench.evaluate.metric_plugins.flip_ldr.flip_ldr`), which gives NVIDIA's ``flip-evaluator``
   (BSD) numbers, maps and means alike, several times faster; that package stays the outside reference
   of ``tests/test_flip_ldr.py``.
+
+Valid ranges (``valid_range``): PSNR ``[0, +Inf]`` (images in [0, 1] have MSE <= 1; identical ones +Inf),
+SSIM ``[-1, 1]``, the worst pixel and FLIP ``[0, 1]`` (differences and FLIP's error of [0, 1] images).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -36,26 +41,26 @@ def ssim_map(image, reference, context) -> np.ndarray:
     return context.cache["ssim_map"]
 
 
-@register_metric("psnr", higher_is_better=True, tolerance=0.1, display="PSNR (dB)",
+@register_metric("psnr", higher_is_better=True, tolerance=0.1, display="PSNR (dB)", valid_range=(0.0, math.inf),
                  summary="peak signal-to-noise ratio, dB (data range 1)")
 def psnr(image, reference, context):
     return metrics.psnr(reference, image)
 
 
-@register_metric("ssim", higher_is_better=True, tolerance=0.002, display="SSIM",
+@register_metric("ssim", higher_is_better=True, tolerance=0.002, display="SSIM", valid_range=(-1.0, 1.0),
                  summary="structural similarity (scikit-image, 7x7 window, RGB)")
 def ssim(image, reference, context):
     ssim_map(image, reference, context)
     return context.cache["ssim"]
 
 
-@register_metric("max_error", higher_is_better=False, display="worst pixel",
+@register_metric("max_error", higher_is_better=False, display="worst pixel", valid_range=(0.0, 1.0),
                  summary="largest absolute difference of any pixel and channel (display-referred, 0..1)")
 def max_error(image, reference, context):
     return float(np.max(np.abs(reference - image)))
 
 
-@register_metric("flip", higher_is_better=False, tolerance=0.002, display="FLIP",
+@register_metric("flip", higher_is_better=False, tolerance=0.002, display="FLIP", valid_range=(0.0, 1.0),
                  summary="FLIP mean error (LDR, 67 ppd, as NVIDIA's flip-evaluator; 0 = identical), lower is better")
 def flip(image, reference, context):
     _, mean = flip_ldr(reference, image)

@@ -4,7 +4,8 @@
 (:func:`lfbench.evaluate.metric_plugins.image.ssim_map`) inside the region, leaving out the border
 that scikit-image's mean leaves out.  Each carries the region's pixel count; a region of fewer than
 :data:`MIN_PIXELS` pixels or under :data:`MIN_FRACTION` of the image is not scored (NaN, its size kept),
-and neither is any region of a light field without ground truth.
+and neither is any region of a light field without ground truth.  Valid ranges as the whole image's: PSNR
+``[0, +Inf]``, SSIM ``[-1, 1]``.
 """
 
 from __future__ import annotations
@@ -45,12 +46,14 @@ def _region(image, context, region: str, pad: int = 0):
 
 def _register(region: str) -> None:
     @register_metric(f"psnr_{region}", higher_is_better=True, tolerance=0.2, display=f"PSNR {region} (dB)",
+                     valid_range=(0.0, math.inf),
                      summary=f"PSNR of the pixels {_WHAT[region]}")
     def region_psnr(image, reference, context):
         m, skipped = _region(image, context, region)
         return skipped or MetricValue(metrics.psnr(reference[m], image[m]), int(m.sum()))
 
     @register_metric(f"ssim_{region}", higher_is_better=True, tolerance=0.004, display=f"SSIM {region}",
+                     valid_range=(-1.0, 1.0),
                      summary=f"mean SSIM map over the pixels {_WHAT[region]}")
     def region_ssim(image, reference, context):
         m, skipped = _region(image, context, region, pad=(SSIM_WIN - 1) // 2)
