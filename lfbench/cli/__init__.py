@@ -8,7 +8,8 @@ shows it anyway):
 
 * 2 - bad input or environment: :class:`UsageError`, the library's
   ``ValueError`` (bad argument, unknown method or parameter), ``OSError``
-  (missing file, no permission, full disk), ``MemoryError``, argparse errors;
+  (missing file, no permission, full disk), ``MemoryError``, argparse errors
+  (a NUL byte in any argument is one, naming the argument);
 * 1 - a method failed on valid input (:class:`lfbench.refocusing.request.MethodError`),
   a quality check failed, or a bug in lfbench ("internal error, please report");
 * 130 - interrupted (Ctrl-C); everything finished so far is kept.
@@ -23,7 +24,7 @@ import shlex
 import sys
 
 # Command modules, in the order their commands appear in --help.
-COMMAND_MODULES = ("scenes", "render", "doctor", "methods", "estimators", "metrics", "refocus", "export", "run", "report", "check", "stats", "bench", "tune", "reports")
+COMMAND_MODULES = ("scenes", "render", "doctor", "methods", "estimators", "metrics", "suites", "refocus", "export", "run", "report", "check", "stats", "ablation", "bench", "tune", "reports")
 
 
 class UsageError(Exception):
@@ -35,6 +36,23 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+    def add_argument(self, *args, **kwargs):
+        action = super().add_argument(*args, **kwargs)
+        self.__dict__.setdefault("checked_actions", []).append(action)
+        return action
+
+    def parse_known_args(self, args=None, namespace=None):
+        """Parse, then refuse a NUL byte in any argument's text (no path or value holds one), naming the argument."""
+        namespace, extras = super().parse_known_args(args, namespace)
+        for action in self.__dict__.get("checked_actions", ()):
+            value = getattr(namespace, action.dest, None)
+            texts = value if isinstance(value, (list, tuple)) else [value]
+            if any(isinstance(v, str) and "\x00" in v for v in texts):
+                name = max(action.option_strings, key=len) if action.option_strings else (
+                    action.metavar if isinstance(action.metavar, str) else action.dest.upper())
+                self.error(f"{name}: contains a NUL byte ({value!r}); no file name or value can hold one")
+        return namespace, extras
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -92,7 +110,7 @@ def _dispatch(args, where: str, debug: bool) -> int:
     except (UsageError, ValueError, OSError) as e:
         if debug:
             raise
-        print(f"{where}: error: {_one_line(e)}", file=sys.stderr)
+        print(f"{where}: error: {_one_line(e)}{_plugin_hint(e)}", file=sys.stderr)
         return 2
     except MemoryError as e:
         if debug:
@@ -111,6 +129,16 @@ def _dispatch(args, where: str, debug: bool) -> int:
         print(f"{where}: internal error: {type(e).__name__}: {_one_line(e)} "
               "(please report it; LFBENCH_DEBUG=1 shows the traceback)", file=sys.stderr)
         return 1
+
+
+def _plugin_hint(e: BaseException) -> str:
+    """After an unknown method's error (which names the known ones): how to add a method of one's own."""
+    from lfbench.refocusing.registry import ENTRY_POINT_GROUP, PATH_VARIABLE, UnknownMethodError
+
+    if not isinstance(e, UnknownMethodError) or PATH_VARIABLE in str(e):
+        return ""
+    return (f" (a method of your own: a .py file in a folder listed in {PATH_VARIABLE}, or an entry point "
+            f"in {ENTRY_POINT_GROUP}; see methods/README.md)")
 
 
 def _one_line(e: BaseException) -> str:

@@ -6,14 +6,18 @@ from __future__ import annotations
 def register(sub) -> None:
     from lfbench.cli._listing import add_listing
 
-    add_listing(sub, "methods", "list the refocusing methods",
-                "List the registered refocusing methods: name, needed disparity, parameters "
-                "with defaults, and where each was loaded from; plugins that failed to load are listed too.",
-                cmd_methods)
+    p = add_listing(sub, "methods", "list the refocusing methods",
+                    "List the registered refocusing methods: name, needed disparity, parameters "
+                    "with defaults, and where each was loaded from; plugins that failed to load are listed too. "
+                    "Plugin methods: *.py files in the folders of LFBENCH_METHODS_PATH, or entry points "
+                    "(methods/README.md).",
+                    cmd_methods)
+    p.add_argument("--short", action="store_true", help="one line per method: its name and summary")
 
 
 def cmd_methods(args) -> int:
     from lfbench.cli._listing import print_registry
     from lfbench.refocusing.registry import METHODS
 
-    return print_registry(METHODS, lambda s: f"{s.name}  (needs: {s.needs.value}; source: {s.source})", "--param")
+    return print_registry(METHODS, lambda s: f"{s.name}  (needs: {s.needs.value}; source: {s.source})", "--param",
+                          short=getattr(args, "short", False))

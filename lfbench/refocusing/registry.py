@@ -73,6 +73,7 @@ class MethodSpec(HasParams):
     summary: str
     source: str  # where it was registered from: "builtin:<module>", an entry point or a file
     two_phase: bool
+    label: str | None = None  # the display name a report may show instead of `name` (None: the name)
 
 
 class Registry(PluginRegistry):
@@ -81,11 +82,18 @@ class Registry(PluginRegistry):
     plugins = PluginKind("method", BUILTIN_PACKAGE, ENTRY_POINT_GROUP, PATH_VARIABLE, UnknownMethodError)
 
     def register(self, name: str, *, params: type = NoParams, needs: Needs | str = Needs.NONE,
-                 summary: str | None = None) -> Callable:
+                 summary: str | None = None, label: str | None = None) -> Callable:
         """Decorator registering a function or a prepare/render class under `name`
-        (a name as :data:`lfbench.core.plugins.NAME_PATTERN` says)."""
+        (a name as :data:`lfbench.core.plugins.NAME_PATTERN` says).
+
+        `label` is an optional display name ("My method"), kept as :attr:`MethodSpec.label`; the
+        `name` stays the method's id in results and on the command line.
+        """
         self.check_registration(name, params)
         needs = Needs(needs)
+        if label is not None and (not isinstance(label, str) or not label.strip()):
+            raise ValueError(f"label of method {name!r} must be a non-empty string (or None for the name), "
+                             f"got {label!r}")
 
         def check(impl):
             if inspect.isclass(impl) and not (hasattr(impl, "prepare") and hasattr(impl, "render")):
@@ -94,7 +102,7 @@ class Registry(PluginRegistry):
                 raise TypeError(f"method {name!r} must be a function or a class, got {impl!r}")
 
         return self.decorator(name, check, lambda impl, source: MethodSpec(
-            name, impl, params, needs, plugin_summary(summary, impl), source, inspect.isclass(impl)))
+            name, impl, params, needs, plugin_summary(summary, impl), source, inspect.isclass(impl), label))
 
     def _import_builtin(self) -> None:
         """The checkout's ``methods/`` under its one name, ``lfbench_methods``, also when not installed."""

@@ -12,12 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from lfbench.report.figures import pyplot, save_figure
+from lfbench.report.figures import method_style, pyplot, save_figure
 from lfbench.report.published import METHOD_ORDER
 
 #: The method every other is paired with in the plot (lfbench's improved filter, "Ours (lfbench)").
 PIVOT = "spatio_angular"
-MARKERS = "osD^vP*Xhp<>"
 
 
 def _rows(table):
@@ -39,8 +38,7 @@ def write_paired_plot(table, path: str | Path) -> Path | None:
                     key=lambda k: (str(k[0]), float(k[1]), str(k[2])))
     order = {m: i for i, m in enumerate(METHOD_ORDER)}
     methods = sorted(set(rows["method"]), key=lambda m: (order.get(m, len(order)), m))
-    cmap = plt.get_cmap("tab20")
-    style = {m: (MARKERS[i % len(MARKERS)], cmap(i % 20)) for i, m in enumerate(methods)}
+    style = {m: method_style(m) for m in methods}
     ncol = min(len(panels), 2)
     nrow = -(-len(panels) // ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=(6.0 * ncol, 0.42 * len(methods) * nrow + 1.6 * nrow),

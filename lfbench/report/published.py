@@ -20,6 +20,35 @@ METHOD_ORDER = ["sas", "synth_sas", "fdl", "fdl_tuned", "slfr", "slfr_gt", "sibr
                 "spatio_angular", "spatio_angular_ms"]
 DISPARITY_SUFFIX = {"gt": " - GT", "estimated": "", "none": ""}
 
+
+def method_label(method: str) -> str:
+    """The name a report shows for `method`: its paper label (:data:`PAPER_NAMES`) for a built-in, else the
+    label it was registered with (``register_method(..., label="My method")``), else the name itself.
+
+    The registry is read on first need, and only for a name outside :data:`PAPER_NAMES` (built-ins never load
+    it); a method it does not hold - a results file from a plugin that cannot be imported now - or a registry
+    that cannot be read falls back to the name, so a report renders every results file.  A registered label
+    that repeats a paper label ("SAS") is followed by the method's name ("SAS (my_sas)"), so two rows never
+    share a label.
+    """
+    if method in PAPER_NAMES:
+        return PAPER_NAMES[method]
+    label = registered_label(method)
+    if label is None:
+        return method
+    return f"{label} ({method})" if label in PAPER_NAMES.values() else label
+
+
+def registered_label(method: str) -> str | None:
+    """The ``label`` `method` was registered with (:attr:`lfbench.refocusing.registry.MethodSpec.label`), or
+    None: no label, not registered, or the plugins cannot be loaded (a report must not fail on it)."""
+    try:
+        from lfbench import METHODS
+
+        return METHODS.get(method).label if method in METHODS else None
+    except Exception:
+        return None
+
 # Transcribed from /work/shared/paper.md (Tables 1-3).  (PSNR, SSIM) or None for "x".
 # Rows as the paper labels them; SLFR ([18]) has no lfbench method.
 PUBLISHED = {

@@ -34,7 +34,7 @@ import numpy as np
 from lfbench.core.atomic import atomic_file
 from lfbench.evaluate.perturb import BASE, is_perturbed, parse_label
 from lfbench.evaluate.results import SATURATION_DB, saturated, write_csv
-from lfbench.report.figures import pyplot, save_figure
+from lfbench.report.figures import method_style, pyplot, save_figure
 from lfbench.report.published import PSNR_CAP_DB
 from lfbench.report.stats import StatsOptions, mean_interval, method_rank
 
@@ -44,7 +44,6 @@ COLUMNS = PANEL + ["method", "disparity", "axis", "noise", "outliers", "n", "psn
                    "ci_high", "ci_method", "note"]
 AXES = {"noise": ("noise", "Gaussian noise sigma (px per view step of the full grid)", 0.05),
         "outliers": ("outliers", "wrong-layer outlier rate (fraction of pixels)", 0.01)}
-MARKERS = "osD^vP*Xhp<>"
 
 
 def is_sweep(df) -> bool:
@@ -131,8 +130,7 @@ def swept_methods(table) -> list[str]:
 
 
 def _styles(methods: list[str], plt) -> dict:
-    cmap = plt.get_cmap("tab10")
-    return {m: (MARKERS[i % len(MARKERS)], cmap(i % 10)) for i, m in enumerate(methods)}
+    return {m: method_style(m) for m in methods}
 
 
 def _curve(sub, axis: str):

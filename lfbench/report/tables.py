@@ -7,6 +7,11 @@ cells, which is ambiguous where PSNR and SSIM disagree, e.g. its Table 2);
 "x" where a method cannot run (every scene skipped), "failed" where it
 crashed.  A mean over fewer scenes than the preset has is marked "(n/N)".
 Table 3: mean over scenes of the median time in seconds.
+
+Every table of a report (here, in :mod:`lfbench.report.scores` and the contact sheets of
+:mod:`lfbench.report.plots`) names its rows with :func:`row_label` and orders them with
+:func:`row_order`: the rows with ground-truth disparity (or none needed) first, then the others;
+built-ins in :data:`METHOD_ORDER` before plugins, these alphabetically by label.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from lfbench.core.atomic import atomic_file
+from lfbench.evaluate.metric_registry import require_in_range
 from lfbench.evaluate.results import SATURATION_DB, floor_summary, saturated
 from lfbench.report.published import (  # noqa: F401  (re-exported for the report modules)
     DISPARITY_SUFFIX,
@@ -25,20 +31,38 @@ from lfbench.report.published import (  # noqa: F401  (re-exported for the repor
     PUBLISHED,
     PUBLISHED_TIMES,
     capped_psnr,
+    method_label,
 )
 from lfbench.report.stats import StatsOptions, mean_interval
 
 
 def row_label(method: str, disparity: str) -> str:
-    return PAPER_NAMES.get(method, method) + DISPARITY_SUFFIX.get(disparity, f" - {disparity}")
+    """A table row's name: the method's display name (:func:`lfbench.report.published.method_label`: the paper's
+    label of a built-in, else the label the plugin registered, else its name) and " - GT" for ground-truth
+    disparity (:data:`DISPARITY_SUFFIX`; another source than gt, estimated or none is named after " - ")."""
+    return method_label(method) + DISPARITY_SUFFIX.get(disparity, f" - {disparity}")
+
+
+#: Disparity sources whose rows form the first block of every table: ground truth, and no disparity at all.
+FIRST_BLOCK = ("gt", "none")
 
 
 def row_order(pairs):
-    def k(p):
-        m, d = p
-        return ({"gt": 0, "none": 0}.get(d, 1), METHOD_ORDER.index(m) if m in METHOD_ORDER else 99, m, d)
+    """(method, disparity) pairs in the order of the rows of every table and figure of a report.
 
-    return sorted(pairs, key=k)
+    One rule: first the rows that use no estimate (disparity "gt", and "none" for a method that needs no
+    disparity, such as SAS), then every other row (estimated disparity, any other source); within each block
+    the built-in methods in :data:`METHOD_ORDER`, then the other methods (plugins) alphabetically by their
+    label (:func:`row_label`, case-insensitive; ties by name, then by disparity source).
+    """
+    def key(pair):
+        method, disparity = pair
+        block = 0 if disparity in FIRST_BLOCK else 1
+        if method in METHOD_ORDER:
+            return (block, 0, METHOD_ORDER.index(method), "", method, str(disparity))
+        return (block, 1, 0, method_label(method).casefold(), method, str(disparity))
+
+    return sorted(pairs, key=key)
 
 
 def _ok(df):
@@ -274,7 +298,9 @@ def _tau_lines(ranks, preset: str) -> list[str]:
 
 
 def write_tables(df, out: str | Path) -> list[Path]:
-    """Write tables.md and tables.tex into `out`; returns their paths."""
+    """Write tables.md and tables.tex into `out`; returns their paths.  Rows with a score outside its metric's
+    valid range raise ValueError naming the first (:func:`lfbench.evaluate.metric_registry.require_in_range`)."""
+    require_in_range(df)
     out = Path(out)
     md = ["# Refocusing quality and speed", "",
           "Mean over scenes; PSNR (dB) / SSIM through one colour pipeline and border crop "
