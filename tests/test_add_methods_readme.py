@@ -83,7 +83,7 @@ def test_compare_your_method_runs_as_written(tmp_path, capsys):
     blur = df[df["method"] == "sas_blur"]
     assert len(blur) == 4 and (blur["status"] == "ok").all() and (blur["psnr"] > 10).all()
     assert set(df["method"]) == {"sas", "sas_blur"} and set(df["suite"]) == {"small"}
-    assert "sas_blur" in (run / "tables.md").read_text()
+    assert "SAS + blur" in (run / "tables.md").read_text()  # the plugin's label names its row
     report = outputs[-1]  # `lfbench check`: the suite's rows compared, the plugin's new
     assert "check: OK" in report and "compared 4 rows: 0 regressed, 0 missing" in report and "4 new" in report
     new = [ln for ln in report[report.index("new (not in baseline):"):].splitlines()[1:] if ln.startswith("  ")]

@@ -73,7 +73,7 @@ def _one_line_error(err, *needles):
 def test_bad_paths_name_their_argument(capsys, tmp_path):
     cache = ["--cache", str(tmp_path / "c")]
     code, _, err = run(capsys, "render", "planes", "--cache", "/proc/lfbench-nope")
-    assert code == 2 and "--out" not in _one_line_error(err, "--cache '/proc/lfbench-nope'")
+    assert code == 2 and "--out" not in _one_line_error(err, "--cache-dir '/proc/lfbench-nope'")
     code, _, err = run(capsys, "render", str(tmp_path), *cache)  # a folder as SCENE
     assert code == 2
     _one_line_error(err, "SCENE", "is not a file")

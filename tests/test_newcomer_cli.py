@@ -6,6 +6,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 from lfbench.cli import main
 from lfbench.evaluate.suite import builtin_suites, parse_suite, suite_description
 
@@ -47,10 +49,11 @@ def test_unknown_method_names_the_plugin_path_variable(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
-def test_methods_short_is_one_line_per_method(capsys):
+@pytest.mark.parametrize("flag", ["--brief", "--short"])
+def test_methods_short_is_one_line_per_method(capsys, flag):
     from lfbench.refocusing.registry import METHODS
 
-    assert main(["methods", "--short"]) == 0
+    assert main(["methods", flag]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     names = METHODS.names()
     assert [ln.split()[0] for ln in lines[:len(names)]] == names
@@ -80,3 +83,13 @@ def test_suites_readme_example_parses_and_lists_every_key():
     group = _valid_keys({"groups": [{"no_such_key": 1}]})
     assert {"name", "groups", "params"} <= top and {"preset", "scenes"} <= group
     assert top - documented == set() and group - documented == set()
+
+
+def test_render_offers_cache_dir_and_keeps_cache(capsys, tmp_path):
+    """One name for the cache option everywhere (``run --cache-dir``); render's old ``--cache`` still works."""
+    with pytest.raises(SystemExit):
+        main(["render", "--help"])
+    assert "--cache-dir" in capsys.readouterr().out
+    for flag in ("--cache-dir", "--cache"):
+        assert main(["render", "planes", "--size", "8", flag, "/proc/lfbench-nope"]) == 2
+        assert "--cache-dir '/proc/lfbench-nope'" in capsys.readouterr().err

@@ -12,7 +12,8 @@ def register(sub) -> None:
                     "Plugin methods: *.py files in the folders of LFBENCH_METHODS_PATH, or entry points "
                     "(methods/README.md).",
                     cmd_methods)
-    p.add_argument("--short", action="store_true", help="one line per method: its name and summary")
+    p.add_argument("--brief", "--short", dest="short", action="store_true",
+                   help="one line per method: its name and summary (--short: the same)")
 
 
 def cmd_methods(args) -> int:

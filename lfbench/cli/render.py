@@ -48,7 +48,8 @@ def register(sub) -> None:
     p.add_argument("--camera-blur", default="0", metavar="SIGMA",
                    help="camera blur: std. dev. in px of a Gaussian MTF on every view and reference "
                         "(default 0; lfbench.render.camera)")
-    p.add_argument("--cache", default=None, help="cache folder (default $LFBENCH_CACHE or ~/.cache/lfbench)")
+    p.add_argument("--cache-dir", "--cache", dest="cache", default=None,
+                   help="cache folder (default $LFBENCH_CACHE or ~/.cache/lfbench); --cache is the old spelling")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_render)
     _join_negative_values(p, NUMBER_OPTIONS)
@@ -94,7 +95,7 @@ def _check_writable(text: str, name: str, *, replaced: bool) -> Path:
     ``replaced=True`` (``--out``): the folder is replaced as a whole (written
     beside it, then renamed), so its PARENT must be writable, it cannot be the
     root, and an existing non-empty folder must already hold a light field.
-    ``replaced=False`` (``--cache``): files are created inside the folder.
+    ``replaced=False`` (``--cache-dir``): files are created inside the folder.
     Returns the resolved path.
     """
     try:
@@ -178,7 +179,7 @@ def _preset(args) -> str | None:
 def _option_names(refs) -> dict[str, str]:
     """The command-line option of each argument the library names (``references[1]`` -> ``--ref 0,2``)."""
     names = {"views": "--views", "size": "--size", "preset": "--preset", "focus": "--focus",
-             "camera_blur": "--camera-blur", "cache_dir": "--cache"}
+             "camera_blur": "--camera-blur", "cache_dir": "--cache-dir"}
     names.update({f"references[{k}]": f"--ref {t}" for k, t in enumerate(refs)})
     return names
 
@@ -198,7 +199,7 @@ def cmd_render(args) -> int:
     except (ValueError, FileNotFoundError) as e:
         raise UsageError(f"SCENE: {e}") from None
     if args.cache:
-        _check_writable(args.cache, "--cache", replaced=False)
+        _check_writable(args.cache, "--cache-dir", replaced=False)
     try:
         lf = render_lightfield(scene, views=views, size=size, preset=preset, focus=_focus_value(args.focus),
                                references=refs, camera_blur=blur,
