@@ -208,3 +208,17 @@ def test_ratio_targets_pass_fail_and_say_how_far_over():
     assert "- `spatio_angular_ms` on stanford a=2: 2.5x sas (medians), target <= 3x: **PASS**" in lines
     assert "- `fdl` render on hci a=2: 4.0x the yardstick (median render), target <= 5x: **PASS**" in lines
     assert not any("sibr" in line for line in lines)  # no row, no verdict
+
+
+def test_every_default_bench_row_builds_its_parameters():
+    """`lfbench bench` with no --methods: every row's parameters build (a registered variant whose defaults rule
+    the Dr.Jit pass out gets no +drjit row), and the ablation's parameter variants are left to --methods."""
+    from lfbench.evaluate.bench import bench_entry, default_methods
+
+    names = default_methods()
+    assert names and not any("." in n for n in names)
+    for n in names:
+        bench_entry(n)
+    assert "spatio_angular+drjit" in names
+    with pytest.raises(ValueError, match="no Dr.Jit backend"):
+        bench_entry("spatio_angular.centre_masks+drjit")

@@ -208,14 +208,22 @@ BACKEND_SUFFIX = "+drjit"  # a bench row of a method with backend="drjit" (its o
 
 
 def default_methods() -> list[str]:
-    """Every registered method, and ``NAME+drjit`` beside each one that has a Dr.Jit backend."""
-    names = METHODS.names()
+    """Every registered method but the parameter variants ``<method>.<what>`` (the ablation's: they run the code
+    of ``<method>``, whose row times it; ``--methods`` names them to time one), and ``NAME+drjit`` beside each one
+    that has a Dr.Jit backend."""
+    names = [n for n in METHODS.names() if "." not in n]
     return names + [n + BACKEND_SUFFIX for n in names if _has_backend(METHODS.get(n))]
 
 
 def _has_backend(spec) -> bool:
-    """Whether a method chooses where it runs (a ``backend`` parameter, as sas's)."""
-    return "backend" in {f for f, *_ in spec.parameter_table()}
+    """Whether a method chooses where it runs (a ``backend`` parameter, as sas's) and its defaults allow Dr.Jit's."""
+    if "backend" not in {f for f, *_ in spec.parameter_table()}:
+        return False
+    try:
+        spec.make_params(backend="drjit")
+    except ValueError:  # a variant whose defaults the Dr.Jit pass does not cover (masks="centre")
+        return False
+    return True
 
 
 def bench_entry(name: str) -> tuple[str, object, object]:
@@ -225,7 +233,8 @@ def bench_entry(name: str) -> tuple[str, object, object]:
     if base == name:
         return name, spec, spec.make_params()
     if not _has_backend(spec):
-        raise ValueError(f"--methods {name}: method {base!r} has no Dr.Jit backend (no 'backend' parameter)")
+        raise ValueError(f"--methods {name}: method {base!r} has no Dr.Jit backend (no 'backend' parameter, or "
+                         "its defaults rule the Dr.Jit pass out)")
     return name, spec, spec.make_params(backend="drjit")
 
 
