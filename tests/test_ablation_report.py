@@ -63,3 +63,13 @@ def test_the_command_writes_both_files_and_refuses_a_file_without_pairs(tmp_path
     one.to_csv(tmp_path / "one.csv", index=False)
     assert main(["ablation", str(tmp_path / "one.csv"), "--out", str(tmp_path / "o2")]) == 2
     assert "no component to measure" in capsys.readouterr().err
+
+
+def test_a_group_of_one_focus_rule_gets_one_column_per_alpha(tmp_path):
+    from lfbench.report.ablation import render_ablation
+
+    scores = read_ablation_scores(_results(tmp_path))
+    far = scores[scores["rule"] == "far"]
+    md = render_ablation(ablation_table(far))
+    header = next(ln for ln in md.splitlines() if ln.startswith("| component"))
+    assert header.count("alpha_s 2") == 1 and "far" in header and "all" not in header

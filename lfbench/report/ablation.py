@@ -153,8 +153,9 @@ def render_ablation(table, metric: str = "psnr") -> str:
              ""]
     part = table[table["metric"] == metric]
     for (group, ref, disp), block in part.groupby(["group", "reference", "disparity"], sort=True):
+        single = len(set(block["focus"]) - {"all"}) == 1  # one focus rule: its column is the pooled one
         cols = [(a, f) for a in sorted(block["alpha_s"].unique()) for f in FOCUS_RULES
-                if ((block["alpha_s"] == a) & (block["focus"] == f)).any()]
+                if ((block["alpha_s"] == a) & (block["focus"] == f)).any() and not (single and f == "all")]
         n = int(block["n"].max())
         lines += [f"## {group}: {metric} against {ref}, disparity {disp} (n = {n} scenes, margin "
                   f"{block['margin'].iloc[0]:.2f})", "",
