@@ -224,7 +224,15 @@ def cmd_refocus(args) -> int:
             disparity = estimate_disparity(lf, estimator, views=views, **est_params)
     if source != "gt":  # as the runner does: a method given an estimate or nothing sees no ground truth
         lf = lf.without_truth()
-    request = make_request(lf, spec, focus=focus, aperture=aperture, disparity=disparity)
+    try:
+        request = make_request(lf, spec, focus=focus, aperture=aperture, disparity=disparity)
+    except ValueError as e:
+        if A == 1:
+            raise
+        # the library speaks in the sub-grid's units; say what the user typed beside them
+        raise UsageError(f"{e} (on the --subsample {A} grid: --focus {args.focus:g} and --aperture "
+                         f"{args.aperture:g} as typed are d_F = {focus:g} px per view step and rho_A = "
+                         f"{aperture:g} view steps there)") from None
     try:
         result = run_method(spec, lf, request, params)
     except (NotImplementedError, ValueError) as e:  # a limit of the method (SLFR's 3x3 grid, ...): the user's to change
