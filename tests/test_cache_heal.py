@@ -150,15 +150,21 @@ def sas_calls(monkeypatch):
     return calls
 
 
-def test_garbage_reference_npy_is_moved_aside_and_recomputed(tmp_path, sas_calls):
+def _dense_sas_reference(tmp_path):
+    """(suite, run folder, the dense-SAS reference as first computed, its cached .npy) of a fresh run folder."""
     if "sas" not in METHODS:
         pytest.skip("method 'sas' is not registered")
     suite = _suite(tmp_path, references=("dense_sas",))
     folder = RunFolder(tmp_path / "out")
     folder.create_cases()
     original = _prepare(suite, folder).references["dense_sas"]
-    assert sas_calls == ["sas"]
     (npy,) = (folder.cases / "refs").glob("*-dense_sas-*.npy")
+    return suite, folder, original, npy
+
+
+def test_garbage_reference_npy_is_moved_aside_and_recomputed(tmp_path, sas_calls):
+    suite, folder, original, npy = _dense_sas_reference(tmp_path)
+    assert sas_calls == ["sas"]
     assert checked.sidecar(npy).is_file()
 
     with no_cache_warnings():
@@ -181,13 +187,7 @@ def test_garbage_reference_npy_is_moved_aside_and_recomputed(tmp_path, sas_calls
 
 
 def test_pickled_reference_npy_is_never_unpickled(tmp_path, sas_calls):
-    if "sas" not in METHODS:
-        pytest.skip("method 'sas' is not registered")
-    suite = _suite(tmp_path, references=("dense_sas",))
-    folder = RunFolder(tmp_path / "out")
-    folder.create_cases()
-    original = _prepare(suite, folder).references["dense_sas"]
-    (npy,) = (folder.cases / "refs").glob("*-dense_sas-*.npy")
+    suite, folder, original, npy = _dense_sas_reference(tmp_path)
     checked.sidecar(npy).unlink()
     np.save(npy, np.array([{"a": 1}], dtype=object), allow_pickle=True)
     with pytest.warns(CacheEntryWarning, match=str(npy)):

@@ -41,22 +41,15 @@ def _run_llvm_part(tmp_path: Path, uid: int, **env: str) -> tuple[str, bool]:
     return r.stdout, called.exists()
 
 
-def test_finds_a_libllvm_19_in_the_folder_it_is_pointed_to(tmp_path):
+@pytest.mark.parametrize("name", ["libLLVM-19.so", "libLLVM.so.19.1"])  # Debian ships both names
+def test_finds_a_libllvm_19_in_the_folder_it_is_pointed_to(tmp_path, name):
     libs = tmp_path / "lib"
     libs.mkdir()
-    (libs / "libLLVM-19.so").write_bytes(b"")
+    (libs / name).write_bytes(b"")
     out, apt = _run_llvm_part(tmp_path, 0, LFBENCH_LLVM_DIRS=str(libs))
     assert not apt and out == ""
     out, _ = _run_llvm_part(tmp_path, 1000, LFBENCH_LLVM_DIRS=str(libs))
     assert "scalar_rgb" not in out
-
-
-def test_finds_debian_s_other_name_libllvm_so_19(tmp_path):
-    libs = tmp_path / "lib"
-    libs.mkdir()
-    (libs / "libLLVM.so.19.1").write_bytes(b"")
-    out, apt = _run_llvm_part(tmp_path, 0, LFBENCH_LLVM_DIRS=str(libs))
-    assert not apt and out == ""
 
 
 def test_an_old_or_missing_libllvm_is_not_enough(tmp_path):
