@@ -116,6 +116,23 @@ def shift_problem(focus: float, offsets: np.ndarray, image_shape: tuple[int, int
     return None
 
 
+def focus_plane(focus: float, tilt: tuple[float, float], image_shape: tuple[int, int]) -> np.ndarray:
+    """d_F(x, y) = d_0 + g_x x + g_y y on every pixel of an ``(H, W)`` image, float32.
+
+    ``tilt = (g_x, g_y)`` in px per view step per px; ``x`` is the column offset (right) and ``y`` the row
+    offset (*down*) of a pixel centre from the image centre: pixel ``(k, l)`` is at ``x = l + 1/2 - W/2``,
+    ``y = k + 1/2 - H/2`` (the convention of :mod:`lfbench.render.lens_sensor`'s tilted reference).  A flat
+    plane (``tilt = (0, 0)``) is the constant ``d_0``.
+    """
+    H, W = (int(n) for n in image_shape)
+    gx, gy = (float(g) for g in tilt)
+    if gx == 0.0 and gy == 0.0:
+        return np.full((H, W), np.float32(focus), np.float32)
+    y = np.arange(H, dtype=np.float64) + 0.5 - H / 2
+    x = np.arange(W, dtype=np.float64) + 0.5 - W / 2
+    return (float(focus) + gx * x[None, :] + gy * y[:, None]).astype(np.float32)
+
+
 def coc_problem(d_range: tuple[float, float], focus: float, aperture: float,
                 image_shape: tuple[int, int]) -> str | None:
     """Why a circle of confusion ``rho_A |d - d_F|`` (Eq. 6) over `d_range` is too large: wider than the image."""

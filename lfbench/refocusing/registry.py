@@ -43,12 +43,20 @@ ENTRY_POINT_GROUP = "lfbench.methods"
 PATH_VARIABLE = "LFBENCH_METHODS_PATH"
 BUILTIN_PACKAGE = "lfbench_methods"
 
-__all__ = ["METHODS", "MethodSpec", "Needs", "NoParams", "ParameterError", "PluginNameError", "Registry",
+__all__ = ["FEATURES", "METHODS", "MethodSpec", "Needs", "NoParams", "ParameterError", "PluginNameError", "Registry",
            "UnknownMethodError", "register_method"]
 
 
 class UnknownMethodError(UnknownNameError):
     """No method of that name is registered (a KeyError and a ValueError: bad input, not a bug)."""
+
+
+#: What a method may declare it can do beyond the paper's protocol (``register_method(..., features=...)``);
+#: a request that asks for one of these is refused, naming the method, unless the method declares it.
+FEATURES = {
+    "tilt": "a tilted focal plane d_F(x, y) = d_0 + g_x x + g_y y (tilt-shift; Request.tilt, Request.focus_map)",
+    "wide_aperture": "an aperture wider than the views reach (rho_A past the grid: the method fills it by blurring)",
+}
 
 
 class Needs(str, enum.Enum):
@@ -74,6 +82,7 @@ class MethodSpec(HasParams):
     source: str  # where it was registered from: "builtin:<module>", an entry point or a file
     two_phase: bool
     label: str | None = None  # the display name a report may show instead of `name` (None: the name)
+    features: frozenset = frozenset()  # names of FEATURES the method declares it serves
 
 
 class Registry(PluginRegistry):
@@ -82,15 +91,17 @@ class Registry(PluginRegistry):
     plugins = PluginKind("method", BUILTIN_PACKAGE, ENTRY_POINT_GROUP, PATH_VARIABLE, UnknownMethodError)
 
     def register(self, name: str, *, params: type = NoParams, needs: Needs | str = Needs.NONE,
-                 summary: str | None = None, label: str | None = None) -> Callable:
+                 summary: str | None = None, label: str | None = None, features=()) -> Callable:
         """Decorator registering a function or a prepare/render class under `name`
         (a name as :data:`lfbench.core.plugins.NAME_PATTERN` says).
 
         `label` is an optional display name ("My method"), kept as :attr:`MethodSpec.label`; the
-        `name` stays the method's id in results and on the command line.
+        `name` stays the method's id in results and on the command line.  `features` names what the
+        method serves beyond a flat focal plane within the grid (:data:`FEATURES`).
         """
         self.check_registration(name, params)
         needs = Needs(needs)
+        features = check_features(name, features)
         if label is not None and (not isinstance(label, str) or not label.strip()):
             raise ValueError(f"label of method {name!r} must be a non-empty string (or None for the name), "
                              f"got {label!r}")
@@ -102,12 +113,29 @@ class Registry(PluginRegistry):
                 raise TypeError(f"method {name!r} must be a function or a class, got {impl!r}")
 
         return self.decorator(name, check, lambda impl, source: MethodSpec(
-            name, impl, params, needs, plugin_summary(summary, impl), source, inspect.isclass(impl), label))
+            name, impl, params, needs, plugin_summary(summary, impl), source, inspect.isclass(impl), label,
+            features))
+
+    def with_feature(self, feature: str) -> list[str]:
+        """The registered methods that declare `feature` (:data:`FEATURES`), for a refusal's hint."""
+        return [n for n in self.names() if feature in self.get(n).features]
 
     def _import_builtin(self) -> None:
         """The checkout's ``methods/`` under its one name, ``lfbench_methods``, also when not installed."""
         if _builtin_package() is not None:
             super()._import_builtin()
+
+
+def check_features(name: str, features) -> frozenset:
+    """`features` as a frozenset of :data:`FEATURES` names; a ValueError naming the method otherwise."""
+    if isinstance(features, str) or not hasattr(features, "__iter__"):
+        raise ValueError(f"features of method {name!r} must be a list of names among {', '.join(FEATURES)}, "
+                         f"got {features!r}")
+    out = frozenset(features)
+    unknown = sorted(str(f) for f in out if f not in FEATURES)
+    if unknown:
+        raise ValueError(f"features of method {name!r}: unknown {', '.join(unknown)} (known: {', '.join(FEATURES)})")
+    return out
 
 
 def _builtin_package():

@@ -48,6 +48,12 @@ class Request:
     disparity : ndarray or None
         ``(H, W)`` at the refocus position (needs="centre"), ``(S, T, H, W)``
         (needs="all"), or None (needs="none").
+    tilt : (float, float)
+        ``(g_x, g_y)``, px per view step per px: the focal plane is
+        ``d_F(x, y) = focus + g_x x + g_y y`` (:meth:`focus_map`; pixel offsets
+        from the image centre, y down, :func:`lfbench.core.rules.focus_plane`).
+        ``(0, 0)`` (the paper's flat plane) unless the method declares the
+        ``tilt`` feature.
     """
 
     focus: float
@@ -55,6 +61,16 @@ class Request:
     centre: tuple[float, float]
     offsets: np.ndarray
     disparity: np.ndarray | None
+    tilt: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def tilted(self) -> bool:
+        """Whether the focal plane is tilted (tilt-shift), so d_F varies across the image."""
+        return self.tilt[0] != 0.0 or self.tilt[1] != 0.0
+
+    def focus_map(self, image_shape: tuple[int, int]) -> np.ndarray:
+        """d_F at every pixel of an ``(H, W)`` image, float32 (constant ``focus`` when not tilted)."""
+        return rules.focus_plane(self.focus, self.tilt, image_shape)
 
 
 #: Where a method's own disparity range (the disparities it searches or places layers at) may come from, as
@@ -87,13 +103,16 @@ class Result:
 
 
 def make_request(lf: LightField, spec: MethodSpec, *, focus: float, aperture: float,
-                 centre: tuple[float, float] | None = None, disparity: np.ndarray | None = None) -> Request:
+                 centre: tuple[float, float] | None = None, disparity: np.ndarray | None = None,
+                 tilt: tuple[float, float] | None = None) -> Request:
     """Validate arguments and resolve the disparity the method needs.
 
     Every argument is checked whether or not the method reads it: focus and aperture are finite real
-    numbers (:func:`lfbench.core.validate.real_number`: no bool, str, complex or None), centre a pair of
-    them, and a given disparity a finite real floating-point map of the views' size
+    numbers (:func:`lfbench.core.validate.real_number`: no bool, str, complex or None), centre and tilt
+    pairs of them, and a given disparity a finite real floating-point map of the views' size
     (:func:`lfbench.core.validate.float_map_problem`).  Every problem is a ValueError naming the argument.
+    A tilted plane, or an aperture wider than the views reach, is refused for a method that does not
+    declare the feature (:data:`lfbench.refocusing.registry.FEATURES`), naming the methods that do.
     """
     if not isinstance(lf, LightField):
         raise TypeError(f"lf must be a LightField, got {type(lf).__name__}")
@@ -101,32 +120,42 @@ def make_request(lf: LightField, spec: MethodSpec, *, focus: float, aperture: fl
     aperture = real_number("aperture", aperture)
     if aperture <= 0:
         raise ValueError(f"aperture (rho_A) must be > 0 view steps, got {aperture}")
+    tilt = (0.0, 0.0) if tilt is None else _real_pair("tilt", tilt, "(g_x, g_y)")
+    if tilt != (0.0, 0.0) and "tilt" not in spec.features:
+        raise ValueError(f"method {spec.name!r} cannot refocus on a tilted focal plane (tilt={tilt}); "
+                         f"{_who_can('tilt')}")
     S, T = lf.grid_shape
     H, W = lf.image_shape
     if centre is None:
         c = tuple(float(x) for x in lf.view_coords[lf.centre_index])
     else:
-        c = _centre_pair(centre)
+        c = _real_pair("centre", centre, "(i_r, j_r)")
         lo, hi = lf.view_coords.reshape(-1, 2).min(0), lf.view_coords.reshape(-1, 2).max(0)
         if not (lo[0] <= c[0] <= hi[0] and lo[1] <= c[1] <= hi[1]):
             raise ValueError(f"centre {c} lies outside the grid of views ({lo.tolist()} to {hi.tolist()})")
     offsets = lf.view_offsets(c)
-    for problem in (rules.reach_problem(aperture, offsets, f"the {S}x{T} grid around centre {c}"),
-                    rules.empty_aperture_problem(aperture, offsets)):
-        if problem:
-            raise ValueError(f"aperture: {problem}")
-    problem = rules.shift_problem(focus, offsets, (H, W))
+    reach = rules.reach_problem(aperture, offsets, f"the {S}x{T} grid around centre {c}")
+    if reach and "wide_aperture" not in spec.features:
+        raise ValueError(f"aperture: {reach} (method {spec.name!r} cannot fill a wider one; {_who_can('wide_aperture')})")
+    problem = rules.empty_aperture_problem(aperture, offsets)
     if problem:
-        raise ValueError(problem)
+        raise ValueError(f"aperture: {problem}")
+    plane = rules.focus_plane(focus, tilt, (H, W))
+    far = float(plane.flat[np.argmax(np.abs(plane))])  # the largest |d_F| over the image (a corner when tilted)
+    problem = rules.shift_problem(far, offsets, (H, W))
+    if problem:
+        raise ValueError(problem if tilt == (0.0, 0.0) else f"tilt={tilt}: {problem}")
     problem = nonfinite_problem("views", lf.views)  # a light field's views may have been written since it was made
     if problem:
         raise ValueError(problem)
     disparity = _given_disparity(lf, disparity)
     d = _resolve_disparity(lf, spec, disparity, c)
     if d is not None:
-        problem = rules.coc_problem((float(np.min(d)), float(np.max(d))), focus, aperture, (H, W))
+        rel = d - (plane if d.ndim == 2 else plane[None, None])  # d - d_F(x, y): what the CoC grows with
+        problem = rules.coc_problem((float(np.min(rel)), float(np.max(rel))), 0.0, aperture, (H, W))
         if problem:
-            raise ValueError(f"{problem}; {_farthest(d, focus)}")
+            where = _farthest(d, focus) if tilt == (0.0, 0.0) else f"tilt={tilt}"
+            raise ValueError(f"{problem} (d - d_F relative to the focal plane); {where}")
     d_range = _scene_range(lf, disparity)
     if d_range is not None:
         dmin, dmax = d_range
@@ -136,7 +165,14 @@ def make_request(lf: LightField, spec: MethodSpec, *, focus: float, aperture: fl
                 FocusOutsideRangeWarning,
                 stacklevel=3,
             )
-    return Request(focus=focus, aperture=aperture, centre=c, offsets=_read_only(offsets), disparity=_read_only(d))
+    return Request(focus=focus, aperture=aperture, centre=c, offsets=_read_only(offsets), disparity=_read_only(d),
+                   tilt=tilt)
+
+
+def _who_can(feature: str) -> str:
+    """``"methods that can: a, b"`` for a refusal (:meth:`Registry.with_feature`)."""
+    able = METHODS.with_feature(feature)
+    return f"methods that can: {', '.join(able)}" if able else "no registered method can"
 
 
 def _read_only(a):
@@ -163,21 +199,21 @@ def _farthest(d: np.ndarray, focus: float) -> str:
     return f"the farthest is d={float(d[index]):g} px/view at {pixel} of {owner}"
 
 
-def _centre_pair(centre) -> tuple[float, float]:
-    """``centre`` as (i_r, j_r) floats: a pair of finite real numbers, else a ValueError naming it."""
+def _real_pair(name: str, value, what: str) -> tuple[float, float]:
+    """``value`` as a pair of floats (``what`` names them): finite real numbers, else a ValueError naming `name`."""
     try:
-        pair_ok = len(centre) == 2
+        pair_ok = len(value) == 2
     except TypeError:
         pair_ok = False
-    if not pair_ok or isinstance(centre, (str, bytes)):
-        raise ValueError(f"centre must be a pair (i_r, j_r) of numbers, got {centre!r}")
-    for x in centre:
+    if not pair_ok or isinstance(value, (str, bytes)):
+        raise ValueError(f"{name} must be a pair {what} of numbers, got {value!r}")
+    for x in value:
         if not is_real_number(x):
-            raise ValueError(f"centre must be a pair (i_r, j_r) of real numbers, got {centre!r} "
+            raise ValueError(f"{name} must be a pair {what} of real numbers, got {value!r} "
                              f"(holding {x!r}, a {type(x).__name__})")
-    c = (float(centre[0]), float(centre[1]))
+    c = (float(value[0]) + 0.0, float(value[1]) + 0.0)  # + 0.0: -0.0 is 0.0
     if not all(np.isfinite(c)):
-        raise ValueError(f"centre must be finite, got {centre!r}")
+        raise ValueError(f"{name} must be finite, got {value!r}")
     return c
 
 
@@ -293,16 +329,18 @@ def _check_output(spec: MethodSpec, lf: LightField, image) -> np.ndarray:
 
 
 def refocus_timed(lf: LightField, method: str, *, focus: float, aperture: float,
-                  centre: tuple[float, float] | None = None, disparity: np.ndarray | None = None, **params) -> Result:
+                  centre: tuple[float, float] | None = None, disparity: np.ndarray | None = None,
+                  tilt: tuple[float, float] | None = None, **params) -> Result:
     """Like :func:`refocus` but returns the image with the method's wall time."""
     spec = METHODS.get(method)
     p = spec.make_params(**params)
-    request = make_request(lf, spec, focus=focus, aperture=aperture, centre=centre, disparity=disparity)
+    request = make_request(lf, spec, focus=focus, aperture=aperture, centre=centre, disparity=disparity, tilt=tilt)
     return run_method(spec, lf, request, p)
 
 
 def refocus(lf: LightField, method: str, *, focus: float, aperture: float,
-            centre: tuple[float, float] | None = None, disparity: np.ndarray | None = None, **params) -> np.ndarray:
+            centre: tuple[float, float] | None = None, disparity: np.ndarray | None = None,
+            tilt: tuple[float, float] | None = None, **params) -> np.ndarray:
     """Refocus `lf` with the registered `method`; returns float32 (H, W, 3).
 
     Parameters
@@ -315,7 +353,12 @@ def refocus(lf: LightField, method: str, *, focus: float, aperture: float,
         Refocus position in grid index units; default the centre view.
     disparity : ndarray, optional
         Overrides the light field's own disparity for methods that need one.
+    tilt : (g_x, g_y), optional
+        A tilted focal plane ``d_F(x, y) = focus + g_x x + g_y y`` (px per view step per px; x right and
+        y down from the image centre, in px): tilt-shift refocusing, for the methods that declare it
+        (``lfbench methods``).
     **params
         The method's parameters (see ``lfbench methods``).
     """
-    return refocus_timed(lf, method, focus=focus, aperture=aperture, centre=centre, disparity=disparity, **params).image
+    return refocus_timed(lf, method, focus=focus, aperture=aperture, centre=centre, disparity=disparity, tilt=tilt,
+                         **params).image
