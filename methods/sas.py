@@ -9,6 +9,16 @@ position: a view takes part when its *position* lies inside it
 (:meth:`lfbench.Aperture.contains`, boundary included), with equal weight.
 On a sparse grid a defocused point becomes separate copies, one per view,
 |d - d_F| px apart: the angular aliasing the spatio-angular filter removes.
+
+Tilt-shift (``refocus(..., tilt=(g_x, g_y))``): the focal plane is
+d_F(k, l) = d_0 + g_x x + g_y y (:meth:`lfbench.refocusing.request.Request.focus_map`)
+and Eq. 9 shifts each pixel by its own plane's disparity,
+
+    I_r(k, l) = mean over the same views of I_{ij}(k - (i - i_r) d_F(k, l), l - (j - j_r) d_F(k, l))
+
+(a backward warp, :func:`lfbench.ops.shift.sample_displaced`): a scene point on
+the plane is read where every view sees it.  A flat plane (tilt (0, 0)) takes
+the per-view shift above, unchanged.
 """
 
 from __future__ import annotations
@@ -21,7 +31,7 @@ from lfbench import Aperture, register_method
 from lfbench.core.validate import choice
 from lfbench.ops import drjit_sum
 from lfbench.ops.params import ShiftSumParams
-from lfbench.ops.shift import sample_shifted
+from lfbench.ops.shift import check_displaced, sample_displaced, sample_shifted
 
 
 BACKENDS = ("numpy", "drjit")
@@ -38,7 +48,7 @@ class SASParams(ShiftSumParams):
         ``numpy`` (default): one shifted view at a time (OpenCV for fractional bilinear shifts).
         ``drjit``: the same sum in one Dr.Jit kernel over every view (:mod:`lfbench.ops.drjit_sum`;
         its LLVM backend on the CPU, CUDA on a GPU), for bilinear or nearest shifts with the edge or
-        zero border; the images agree to float32 rounding.
+        zero border; the images agree to float32 rounding.  A tilted focal plane runs on ``numpy`` only.
     """
 
     backend: str = "numpy"
@@ -50,11 +60,14 @@ class SASParams(ShiftSumParams):
             drjit_sum.check_options(self.interpolation, self.border)
 
 
-@register_method("sas", params=SASParams, needs="none", summary="shift-and-sum over the views inside the aperture (Eq. 9 + mean)")
+@register_method("sas", params=SASParams, needs="none", features=("tilt",),
+                 summary="shift-and-sum over the views inside the aperture (Eq. 9 + mean)")
 def sas(lf, request, params):
     shape = Aperture.of(params)
     o = request.offsets
     inside = shape.contains(o[..., 0], o[..., 1], request.aperture)  # views whose position is in A(rho_A)
+    if request.tilted:
+        return _tilted(lf, request, params, inside)
     if params.backend == "drjit":
         S, T = lf.grid_shape
         flat = np.flatnonzero(inside.reshape(-1))
@@ -68,4 +81,20 @@ def sas(lf, request, params):
             lf.views[i, j], -o[i, j, 0] * request.focus, -o[i, j, 1] * request.focus,
             interpolation=params.interpolation, border=params.border,
         )
+    return (acc / int(inside.sum())).astype(np.float32)  # the sum, normalised: the mean
+
+
+def _tilted(lf, request, params: SASParams, inside: np.ndarray) -> np.ndarray:
+    """Eq. 9 with the per-pixel plane d_F(k, l): each view of A(rho_A) read at (k, l) - (i - i_r, j - j_r) d_F(k, l)."""
+    if params.backend != "numpy":
+        raise ValueError(f"backend={params.backend!r} sums one shift per view; a tilted focal plane "
+                         f"(tilt={request.tilt}) needs backend='numpy'")
+    check_displaced(params.interpolation, params.border)
+    plane = request.focus_map(lf.image_shape).astype(np.float64)  # d_F(k, l)
+    o = request.offsets
+    acc = np.zeros((*lf.image_shape, 3), np.float64)
+    for i, j in np.argwhere(inside):
+        # Eq. 9 per pixel: I_{ij}(k - (i - i_r) d_F(k, l), l - (j - j_r) d_F(k, l))
+        acc += sample_displaced(lf.views[i, j], -o[i, j, 0] * plane, -o[i, j, 1] * plane,
+                                interpolation=params.interpolation, border=params.border)
     return (acc / int(inside.sum())).astype(np.float32)  # the sum, normalised: the mean

@@ -17,6 +17,16 @@ view's pixels exist, so nothing hidden behind a foreground edge can show
 through its blur (the classic single-image limitation the light-field
 methods avoid).
 
+Tilt-shift (``tilt=(g_x, g_y)``): the focal plane d_F(x, y) = d_0 + g_x x + g_y y
+(:meth:`lfbench.refocusing.request.Request.focus_map`) enters only through
+Delta = D - d_F, so each pixel's CoC is rho_A |D(p) - d_F(p)| (Eq. 6 at that
+pixel), its in-focus band |D(p) - d_F(p)| <= 1/(2 rho_A) (Eq. 8) and its side
+the sign of D(p) - d_F(p): the bins, kernels and Eq. 12 are those of the flat
+plane d_F = 0 applied to the map Delta(p).
+
+Any aperture radius (``wide_aperture``): only the centre view is read, so an
+aperture past the grid is a CoC like any other; rho_A < 1 likewise.
+
 Needs the centre view's disparity.
 """
 
@@ -68,7 +78,8 @@ class SIBRParams(LayeredParams):
 
 
 def coc_kernel(delta: float, aperture: float, shape: Aperture, supersample: int) -> np.ndarray:
-    """The whole CoC ``C_{rho_C} / |C_{rho_C}|`` of ``delta = d - d_F`` (at its level), rasterised in pixels.
+    """The whole CoC ``C_{rho_C} / |C_{rho_C}|`` of ``delta = d - d_F`` (at its level), rasterised in pixels
+    (weighted by a ``mask`` aperture's transmittance).
 
     Radius rho_C = rho_A |Delta| (Eq. 6), point-reflected for Delta > 0.  Why
     not ``contains(-u / Delta, rho_A)`` in offset units: that depends on how
@@ -85,7 +96,8 @@ def coc_kernel(delta: float, aperture: float, shape: Aperture, supersample: int)
     u = (np.arange(n * s) + 0.5) / s - 0.5 - h
     uy, ux = np.meshgrid(u, u, indexing="ij")
     sgn = -1.0 if delta > 0 else 1.0
-    disk = shape.contains(sgn * uy, sgn * ux, float(coc_radius(delta, aperture)))
+    # the aperture's transmittance at each sub-sample: 1 inside, 0 outside, a mask's grey level in between
+    disk = shape.transmittance(sgn * uy, sgn * ux, float(coc_radius(delta, aperture)))
     k = disk.reshape(n, s, n, s).sum(axis=(1, 3)).astype(np.float64)
     m = k.sum()
     if m == 0:
@@ -98,12 +110,14 @@ def coc_kernel(delta: float, aperture: float, shape: Aperture, supersample: int)
 VALUE_PASS_BYTES = 256 * 2**20
 
 
-@register_method("sibr", params=SIBRParams, needs="centre",
+@register_method("sibr", params=SIBRParams, needs="centre", features=("tilt", "wide_aperture"),
                  summary="single-image depth-based bokeh (multi-scale filter on the centre view)")
 def sibr(lf, request, params):
     shape = Aperture.of(params)
     rho_A, d_F = request.aperture, request.focus
     D = np.asarray(request.disparity, dtype=np.float64)
+    if request.tilted:  # Delta(p) = D(p) - d_F(p) against the flat plane 0: Eq. 6 and 8 per pixel
+        D, d_F = D - request.focus_map(lf.image_shape).astype(np.float64), 0.0
     centre = all_in_focus_image(lf, request.centre)
     H, W = lf.image_shape
     pyramid = Pyramid(centre[None])

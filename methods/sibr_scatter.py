@@ -15,7 +15,11 @@ it.  There is no depth ordering and no occlusion test: a defocused foreground sp
 in-focus background and the background's blur leaks over the foreground's edge, the classic artefacts
 of single-image scattering (BokehMe's neural part is what repairs them; it is not reproduced).
 
-Only the centre view is used (a single-image method: ``needs="centre"``); run with ground-truth or
+Tilt-shift (``tilt=(g_x, g_y)``): r(p) = rho_A |D(p) - d_F(p)| with the tilted plane's
+d_F(p) = d_0 + g_x x + g_y y at that pixel (:meth:`lfbench.refocusing.request.Request.focus_map`).
+
+Only the centre view is used (a single-image method: ``needs="centre"``), so any aperture radius is a CoC
+like any other (``wide_aperture``: past the grid, or rho_A < 1); run with ground-truth or
 estimated disparity like ``sibr``.  Compiled (numba, threads over bands of output rows: each band
 gathers the pixels whose window reaches it, so no two threads write one pixel); ``LFBENCH_JIT=0`` runs
 the numpy reference, window offset by window offset (the tests hold the two together).
@@ -54,9 +58,10 @@ class SIBRScatterParams:
         number("max_radius_px", self.max_radius_px, 1.0, 256.0)
 
 
-def coc_radii(D: np.ndarray, focus: float, aperture: float, max_radius: float) -> np.ndarray:
-    """r(p) = rho_A |D(p) - d_F| px, clipped to ``max_radius`` (float32)."""
-    return np.minimum(float(aperture) * np.abs(np.asarray(D, np.float64) - float(focus)), max_radius).astype(np.float32)
+def coc_radii(D: np.ndarray, focus, aperture: float, max_radius: float) -> np.ndarray:
+    """r(p) = rho_A |D(p) - d_F(p)| px, clipped to ``max_radius`` (float32); ``focus`` a number or a map of D's shape."""
+    d_F = float(focus) if np.ndim(focus) == 0 else np.asarray(focus, np.float64)
+    return np.minimum(float(aperture) * np.abs(np.asarray(D, np.float64) - d_F), max_radius).astype(np.float32)
 
 
 def weight(r, dist):
@@ -127,10 +132,11 @@ def _scatter_numpy(image: np.ndarray, radii: np.ndarray, reach: np.ndarray) -> n
     return out
 
 
-@register_method("sibr_scatter", params=SIBRScatterParams, needs="centre",
+@register_method("sibr_scatter", params=SIBRScatterParams, needs="centre", features=("tilt", "wide_aperture"),
                  summary="classical scattering bokeh (BokehMe's classical renderer, CVPR 2022) on the centre view")
 def sibr_scatter(lf, request, params):
     centre = all_in_focus_image(lf, request.centre)
-    radii = coc_radii(request.disparity, request.focus, request.aperture, params.max_radius_px)
+    focus = request.focus_map(lf.image_shape) if request.tilted else request.focus  # d_F(p)
+    radii = coc_radii(request.disparity, focus, request.aperture, params.max_radius_px)
     sums = scatter(centre, radii)
     return (sums[..., :3] / sums[..., 3:]).astype(np.float32)  # every pixel reaches itself: the weight is > 0

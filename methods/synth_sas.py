@@ -21,6 +21,12 @@ exact synthesis the result is ``sas`` on the full grid.  A position takes
 part when it lies inside A(rho_A) (boundary included), with equal weight;
 rho_A and d_F are in view steps and px per view step of the given light field.
 
+Tilt-shift (``tilt=(g_x, g_y)``): every lattice view is shifted by its pixel's
+plane disparity d_F(k, l) = d_0 + g_x x + g_y y (as ``sas``,
+:func:`lfbench.ops.shift.sample_displaced`),
+``V_p(k - (p_i - i_r) d_F(k, l), l - (p_j - j_r) d_F(k, l))``; the synthesis
+does not depend on the plane.
+
 Memory: the sum is accumulated view by view, a few views made at once on
 threads; the dense grid is never stored (only the input views' own
 disparity maps, one ``(H, W)`` float32 each).
@@ -43,7 +49,7 @@ visibility_tolerance : float in (0, 100]
     px per view step: a source view sees a synthesised pixel's surface where
     its own disparity there is within this of the pixel's (default 0.5: at
     most 0.5 px of misregistration from a source one view step away).
-interpolation, border, aperture_shape, blades, rotation
+interpolation, border, aperture_shape, blades, rotation, inner, mask
     As ``sas``: the refocusing shift and the aperture A.
 """
 
@@ -58,7 +64,7 @@ from lfbench.core.validate import integer, number
 from lfbench.ops import jit
 from lfbench.ops.forward_warp import warp_disparity
 from lfbench.ops.params import ShiftSumParams
-from lfbench.ops.shift import sample_shifted
+from lfbench.ops.shift import check_displaced, sample_displaced, sample_shifted
 from lfbench.ops.view_synthesis import SourceView, surrounding_views, synthesise_view
 
 MAX_DENSITY = 16  # lattice steps per view step: the work grows with its square
@@ -137,9 +143,11 @@ class _Synthesiser:
         return synthesise_view(target, sources, tolerance=self.tolerance)
 
 
-@register_method("synth_sas", params=SynthSASParams, needs="centre",
+@register_method("synth_sas", params=SynthSASParams, needs="centre", features=("tilt",),
                  summary="shift-and-sum over a dense grid reconstructed by disparity-based view synthesis")
 def synth_sas(lf, request, params):
+    if request.tilted:
+        check_displaced(params.interpolation, params.border)
     density = _density(lf, params)
     origin = _check_regular_grid(lf)
     positions, is_input = _lattice(lf.grid_shape, density)
@@ -150,9 +158,14 @@ def synth_sas(lf, request, params):
     synth = _Synthesiser(lf, np.asarray(request.disparity), centre, params.visibility_tolerance,
                          [positions[n] for n in inside if not is_input[n]])
 
+    plane = request.focus_map(lf.image_shape).astype(np.float64) if request.tilted else None  # d_F(k, l)
+
     def shifted(n: int) -> np.ndarray:
         p, o = positions[n], offsets[n]
         view = lf.views[int(round(p[0])), int(round(p[1]))] if is_input[n] else synth.view(p)
+        if plane is not None:  # Eq. 9 per pixel: V_p(k - (p_i - i_r) d_F(k, l), l - (p_j - j_r) d_F(k, l))
+            return sample_displaced(view, -o[0] * plane, -o[1] * plane,
+                                    interpolation=params.interpolation, border=params.border)
         # Eq. 9: V_p(k - (p_i - i_r) d_F, l - (p_j - j_r) d_F)
         return sample_shifted(view, -o[0] * request.focus, -o[1] * request.focus,
                               interpolation=params.interpolation, border=params.border)

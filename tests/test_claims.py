@@ -183,3 +183,28 @@ def test_the_strongest_rival_is_named_and_the_pyramid_claim_appears_with_its_row
     assert kernels and {c.on_means for c in kernels} == {"PASS"}
     (hci,) = [c for c in claims if c.id == "sparsest" and c.variant == "paper" and c.scope.startswith("hci")]
     assert "spatio_angular_pyramid" in hci.detail  # a rival like the others
+
+
+def test_every_claim_is_a_quality_or_a_timing_claim():
+    from lfbench.report.claims import CLAIMS, QUALITY_CLAIMS, TIMING_CLAIMS
+
+    assert sorted(QUALITY_CLAIMS + TIMING_CLAIMS) == sorted(CLAIMS) and not set(QUALITY_CLAIMS) & set(TIMING_CLAIMS)
+
+
+def test_the_summary_counts_quality_and_timing_claims_apart():
+    """Hand-made claims: 2 of 4 quality claims PASS, 1 of 3 timing ones; the other variant's claims not counted."""
+    from lfbench.report.claims import Claim, summary
+
+    def claim(cid, status, on_means="FAIL", variant="paper"):
+        return Claim(cid, "text", "hci, alpha_s=4", status, "numbers", variant, on_means)
+
+    claims = [claim("sparsest", "PASS", "PASS"), claim("ms_quality", "PASS", "PASS"), claim("sas_dense", "FAIL"),
+              claim("kernels_matter", "MISSING", "MISSING"), claim("ms_faster", "PASS", "PASS"),
+              claim("between", "INCONCLUSIVE", "PASS"), claim("between", "FAIL"),
+              claim("sparsest", "PASS", "PASS", variant="lfbench"), claim("between", "PASS", variant="lfbench")]
+    assert summary(claims, "paper") == (
+        "2 of 4 quality claims reproduce (PASS; FAIL 1, INCONCLUSIVE 0, MISSING 1; on means PASS 2); "
+        "1 of 3 timing claims (timing varies run to run: FAIL 1, INCONCLUSIVE 1, MISSING 0; on means PASS 2)")
+    assert summary(claims, "lfbench").startswith("1 of 1 quality claims reproduce") and "; 1 of 1 timing" in \
+        summary(claims, "lfbench")
+    assert f"- `paper`: {summary(claims, 'paper')}" in render_claims(claims).splitlines()

@@ -104,7 +104,7 @@ def test_refocus_params_are_typed(lf_dir, tmp_path):
         (["--subsample", "3"], "--subsample 3 leaves a 1x1 grid"),
         (["--param", "bin_px"], "KEY=VALUE"),
         (["--param", "bin_px=0"], "bin_px"),
-        (["--aperture", "9"], "larger than the 5x5 grid"),
+        (["--aperture", "9", "--method", "sas"], "cannot fill a wider one; methods that can: sibr, sibr_scatter, spatio_angular"),
         (["--aperture", "0"], "aperture"),
         (["--method", "spatio_angulr"], "did you mean 'spatio_angular'"),
         (["--subsample", "0"], "--subsample"),

@@ -27,7 +27,7 @@ def test_run_report_check_update(tmp_path, capsys):
     csv = out / "results.csv"
     (out / "tables.md").unlink()
     assert main(["report", str(csv)]) == 0
-    assert (out / "tables.md").is_file() and (out / "visual_twoplane.png").is_file()
+    assert (out / "tables.md").is_file() and (out / "visual_twoplane_sheet1_none.png").is_file() and (out / "visual_twoplane_sheet2_gt.png").is_file()
     base = tmp_path / "baseline.csv"
     assert main(["check", str(csv), "--baseline", str(base), "--update"]) == 0
     assert main(["check", str(csv), "--baseline", str(base)]) == 0

@@ -364,8 +364,11 @@ def _coords(gram, S, T, seed=0):
 @pytest.mark.parametrize("gram", fdl.GRAMS)
 def test_blocked_equals_unblocked(gram):
     lf = two_plane_lightfield(3, 3, 32, 32, coords=_coords(gram, 3, 3))
-    one = _build(lf, n_layers=6, max_block_bytes=1, workers=1)  # one row per block
-    two = _build(lf, n_layers=6, max_block_bytes=1000, workers=2)  # threaded small blocks
+    def smallest(workers):  # the smallest block FDL takes here: one row of the half spectrum per worker
+        return fdl.min_block_bytes(lf.views.shape, 6, fdl.FDLParams(workers=workers), gram, calibrates=False)[0]
+
+    one = _build(lf, n_layers=6, max_block_bytes=smallest(1), workers=1)  # one row per block
+    two = _build(lf, n_layers=6, max_block_bytes=smallest(2), workers=2)  # threaded one-row blocks
     full = _build(lf, n_layers=6, max_block_bytes=2**40, workers=1)  # a single block
     np.testing.assert_allclose(one.spectra, full.spectra, rtol=0, atol=1e-4 * np.abs(full.spectra).max())
     np.testing.assert_allclose(two.spectra, full.spectra, rtol=0, atol=1e-4 * np.abs(full.spectra).max())

@@ -7,7 +7,9 @@ A constant light field refocuses to the same constant at any focus, aperture and
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import re
 import tracemalloc
 
 import numpy as np
@@ -17,6 +19,7 @@ import lfbench
 from lfbench.ops.aperture import Aperture
 from lfbench_methods import fdl
 from lfbench_methods.fdl import memory
+from lfbench_methods.fdl.solve import gram_of
 
 
 # ------------------------------------------------------------- constant fields
@@ -164,3 +167,52 @@ def test_aperture_rasters_are_bounded():
             Aperture().kernel(bad)
     with pytest.raises(ValueError, match="supersample"):
         Aperture().coverage(2.0, supersample=0)
+
+
+# ------------------------------------------------------------- the smallest block
+@pytest.mark.parametrize("kw, block", [
+    (dict(), "128 frequencies of the calibration's fit"),  # calibrated layers
+    (dict(disparity_range=(-1.0, 1.0)), "one row of the half spectrum (33 frequencies) per worker of the solve"),
+    (dict(layers=(0.0,)), "one view padded to 64x64 px and transformed"),  # one layer: the FFT's view is largest
+])
+def test_a_block_below_the_smallest_is_refused_before_any_work(kw, block, monkeypatch):
+    """max_block_bytes below FDL's smallest block (memory.min_block_bytes) is one ValueError at the start of
+    prepare, naming the bound and the block that sets it; at the bound the render is the one of large blocks.
+
+    The 5x5 views of 32^2 (frame 64 x 64, 33 columns of the half spectrum): one row per worker of the solve
+    with 20 layers (2 x 33 x 10200 bytes) is more than one padded view (99840 bytes), which is more than a
+    row with one layer; the calibration's 128 frequencies (128 x 33600 bytes) are the most.  At the bound the
+    blocked render equals the one of the default 256 MiB blocks."""
+    from lfbench.evaluate.bench import two_plane_lightfield
+
+    lf = two_plane_lightfield(5, 32)
+    p = fdl.FDLParams(**kw)
+    coords = lf.view_coords.reshape(-1, 2)
+    gram = gram_of(coords - coords.mean(axis=0), 5, 5)
+    assert gram == "real"
+    need, why = fdl.min_block_bytes(lf.views.shape, len(p.layers or ()) or p.n_layers, p, gram, calibrates=not kw)
+    assert why == block
+    with monkeypatch.context() as m:
+        def no_work(*args, **kwargs):
+            raise AssertionError("work began before max_block_bytes was checked")
+
+        m.setattr(fdl, "layer_disparities", no_work)
+        m.setattr(fdl, "build_layers", no_work)
+        for small in (1, 1000, need - 1):
+            with pytest.raises(ValueError, match=rf"^fdl: max_block_bytes={small} is below {need}, the smallest "
+                                                 rf"block .*: {re.escape(block)} .*; pass max_block_bytes >= {need}$"):
+                lfbench.refocus(lf, "fdl", focus=0.5, aperture=1.0, max_block_bytes=small, **kw)
+    fdl.check_blocks(lf, dataclasses.replace(p, max_block_bytes=need))  # the bound itself is accepted
+    if kw:  # (the calibration, seconds long, blocks only its numpy reference: not run twice here)
+        got = lfbench.refocus(lf, "fdl", focus=0.5, aperture=1.0, max_block_bytes=need, **kw)
+        expected = lfbench.refocus(lf, "fdl", focus=0.5, aperture=1.0, **kw)
+        assert np.abs(got - expected).max() <= 1e-5 * np.abs(expected).max()
+
+
+def test_build_and_calibration_called_directly_check_the_smallest_block():
+    lf = lfbench.LightField(np.random.default_rng(0).random((3, 3, 16, 16, 3)).astype(np.float32))
+    small = fdl.FDLParams(max_block_bytes=1000)
+    with pytest.raises(ValueError, match=r"^fdl: max_block_bytes=1000 is below \d+, .* per worker of the solve"):
+        fdl.build_layers(lf.views, lf.view_coords, np.linspace(-1, 1, 8), small)
+    with pytest.raises(ValueError, match=r"^fdl: max_block_bytes=1000 is below \d+, .* calibration's fit"):
+        fdl.calibrate_layers(lf.views, lf.view_coords, small)

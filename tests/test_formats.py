@@ -8,6 +8,7 @@ the centre view.
 from __future__ import annotations
 
 import math
+import re
 
 import imageio.v3 as iio
 import numpy as np
@@ -201,6 +202,24 @@ def test_png_folder_errors(tmp_path):
         lfbench.load(tmp_path)
     with pytest.raises(ValueError, match="not a light field folder"):
         lfbench.load(tmp_path / ".." / "nothing_here_empty" if False else _empty(tmp_path))
+
+
+@pytest.mark.parametrize("layout", ["png", "hci", "stanford"])
+@pytest.mark.parametrize("damage", ["empty", "signature only", "truncated", "text"])
+def test_an_unreadable_view_is_one_value_error_naming_it(tmp_path, layout, damage):
+    """Every reader of a view file: an empty, truncated or non-image file is a ValueError naming the file and
+    saying a PNG was expected (OpenCV alone raises cv2.error on an empty buffer and returns None on the rest)."""
+    lf = _plane(d=1.0, S=2, T=2, H=16, W=16, geometry=layout == "hci")
+    if layout == "stanford":
+        _stanford(tmp_path / "f", lf)
+    else:
+        export(lf, tmp_path / "f", format=layout)
+    first = sorted(p for p in (tmp_path / "f").iterdir() if p.suffix == ".png")[0]
+    good = first.read_bytes()
+    first.write_bytes({"empty": b"", "signature only": good[:8], "truncated": good[: len(good) // 2],
+                       "text": b"not an image\n"}[damage])
+    with pytest.raises(ValueError, match=rf"^{re.escape(str(first))}: .*expected an 8- or 16-bit PNG image$"):
+        lfbench.load(tmp_path / "f")
 
 
 def _empty(tmp_path):

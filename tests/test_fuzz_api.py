@@ -143,9 +143,6 @@ FILES = {"lightfield.json": [b"", b"{}", b"null", b'{"version": 1}', b'{"version
 @settings(max_examples=60, **COMMON)
 @given(st.dictionaries(st.sampled_from(sorted(FILES)), st.integers(0, 7), max_size=4), st.booleans())
 def test_load_of_garbage_folder_refuses(tmp_path_factory, files, linear):
-    if files.get("0_0.png", 1) % len(FILES["0_0.png"]) == 0:
-        # BUG: lfbench.load of a folder holding an empty 0_0.png raises cv2.error (OpenCV's imdecode assertion), not ValueError
-        return
     folder = tmp_path_factory.mktemp("garbage")
     for name, k in files.items():
         (folder / name).write_bytes(FILES[name][k % len(FILES[name])])

@@ -385,8 +385,9 @@ def test_request_errors_through_refocus():
         lfbench.refocus(lf, "spatio_angular", focus=1.0, aperture=0)
     with pytest.raises(ValueError, match="aperture"):
         lfbench.refocus(lf, "spatio_angular", focus=1.0, aperture=-1)
-    with pytest.raises(ValueError, match="larger than the 5x5 grid"):
-        lfbench.refocus(lf, "spatio_angular", focus=1.0, aperture=3.0)
+    with pytest.raises(ValueError, match="larger than the 5x5 grid"):  # the printed filter cannot fill it
+        lfbench.refocus(lf, "spatio_angular_paper", focus=1.0, aperture=3.0)
+    assert np.isfinite(lfbench.refocus(lf, "spatio_angular", focus=1.0, aperture=3.0)).all()  # wide_aperture
     with pytest.warns(lfbench.FocusOutsideRangeWarning):
         img = lfbench.refocus(lf, "spatio_angular", focus=3.0, aperture=2.0)
     assert np.isfinite(img).all()

@@ -127,7 +127,7 @@ def test_results_columns_and_rows(tmp_path):
     # protocol numbers: rho_A = (5 - 1) / 2 = 2 on the full grid, / alpha_s; d_F = midpoint 0
     assert set(zip(csv["alpha_s"], csv["aperture"])) == {(1, 2.0), (2, 1.0)}
     assert (csv["focus"] == 0).all()
-    for name in ("tables.md", "tables.tex", "claims.md", "speed_vs_error.png", "visual_twoplane.png", "run.json"):
+    for name in ("tables.md", "tables.tex", "claims.md", "speed_vs_error.png", "visual_twoplane_sheet1_none.png", "visual_twoplane_sheet2_gt.png", "run.json"):
         assert (tmp_path / "out" / name).is_file(), name
     md = (tmp_path / "out" / "tables.md").read_text()
     for label in ("t_mean", "t_centre - GT"):

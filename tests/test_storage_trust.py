@@ -65,7 +65,7 @@ def test_the_fixture_loads(lf_dir):
         ("truncate", "truncated"),
         ("huge", "truncated"),  # a header promising terabytes must not be allocated
         (b"not an npy file at all", "not a readable .npy"),
-        ("npz", ".npz archive"),
+        ("npz", "views.npy of shape (3,)"),  # read as the compressed form it is, then refused by its shape
         ("object", "not a readable .npy"),
     ],
 )

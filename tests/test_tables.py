@@ -51,11 +51,11 @@ def test_write_tables_has_every_method_and_the_published_numbers(tmp_path):
     for label in ("SAS", "FDL", "Ours (lfbench) - GT", "SIBR - GT"):
         assert f"| {label} |" in md
     assert "Table 1 (published" in md and "47.23 / 0.997" in md and "39.84 / 0.991" in md
-    assert "Table 3 (published" in md and "17.33" in md
+    assert "Table 3 (published" in md and "| Ours | 0.53 | 0.79 |" in md  # its hci columns alone
     assert "Processing time" in md
     tex = (tmp_path / "tables.tex").read_text()
     assert r"\textbf{40.00}" in tex and r"\begin{tabular}" in tex and "x" in tex
-    assert "Table 3 (published" in tex and "17.33" in tex
+    assert "Table 3 (published" in tex and "Ours & 0.53 & 0.79" in tex
 
 
 def test_published_transcription():
@@ -89,7 +89,116 @@ def test_warnings_are_counted_in_the_tables(tmp_path):
                      "warnings": w, "case_key": scene})
     tables.write_tables(pd.DataFrame(rows), tmp_path)
     md = (tmp_path / "tables.md").read_text()
-    assert "## Warnings" in md and "| fdl | 1 of 2 | FocusOutsideRangeWarning: focus d_F=9 lies outside |" in md
+    assert "## Warnings" in md and "1 of the 2 cases raised a warning (`fdl` 1 of 2)" in md
+    assert "| FocusOutsideRangeWarning: focus d_F=9 lies outside | 1 | fdl | 2 | none | A |" in md
+
+
+def warned_cases():
+    """Cases of two presets (the same scene name in both) at two alpha_s, two references a case; who warned:
+
+    * "deg": fdl (none) at alpha_s 4 on scenes s1, s2 of hci and s1 of wide; fdl_tuned (gt) at 4 on hci s1;
+    * "far s1": sibr and spatio_angular (estimated) at 4 on hci s1, and sibr (gt) at 2 on hci s1, beside "deg".
+    """
+    raised = {("hci", "s1", "fdl", 4, "none"): "deg", ("hci", "s2", "fdl", 4, "none"): "deg",
+              ("wide", "s1", "fdl", 4, "none"): "deg", ("hci", "s1", "fdl_tuned", 4, "gt"): "deg",
+              ("hci", "s1", "sibr", 4, "estimated"): "far s1", ("hci", "s1", "spatio_angular", 4, "estimated"): "far s1",
+              ("hci", "s1", "sibr", 2, "gt"): "far s1 | deg"}
+    rows = []
+    for preset in ("hci", "wide"):
+        for scene in ("s1", "s2"):
+            for m, d in (("fdl", "none"), ("fdl_tuned", "gt"), ("sibr", "gt"), ("sibr", "estimated"),
+                         ("spatio_angular", "estimated")):
+                for a in (2, 4):
+                    for ref in ("thin_lens", "dense_sas"):
+                        rows.append({"suite": "t", "preset": preset, "scene": scene, "method": m, "alpha_s": a,
+                                     "disparity": d, "reference": ref, "psnr": 30.0, "ssim": 0.9, "seconds": 0.1,
+                                     "status": "ok", "warnings": raised.get((preset, scene, m, a, d), ""),
+                                     "case_key": f"{preset}-{scene}-{m}-{d}-{a}"})
+    return pd.DataFrame(rows)
+
+
+def test_each_warning_names_the_cases_it_came_from():
+    got = [(e["message"], e["methods"], e["alpha_s"], e["disparity"], e["scenes"])
+           for e in tables.warning_cases(warned_cases())]
+    assert got == [("deg", ("sibr",), 2, "gt", ["s1 (hci)"]),
+                   ("deg", ("fdl_tuned",), 4, "gt", ["s1 (hci)"]),
+                   ("deg", ("fdl",), 4, "none", ["s1 (hci)", "s1 (wide)", "s2 (hci)"]),
+                   ("far s1", ("sibr",), 2, "gt", ["s1 (hci)"]),
+                   ("far s1", ("sibr", "spatio_angular"), 4, "estimated", ["s1 (hci)"])]
+    lines = tables.warning_lines(warned_cases())
+    assert "7 of the 40 cases raised a warning (`fdl` 3 of 8, `fdl_tuned` 1 of 8, `sibr` 2 of 16, " \
+           "`spatio_angular` 1 of 8)." in lines[2]
+    assert "| deg | 3 | fdl | 4 | none | s1 (hci), s1 (wide), s2 (hci) |" in lines
+    assert "| far s1 | 2 | sibr, spatio_angular | 4 | estimated | s1 (hci) |" in lines
+    # one preset: scenes without it
+    one = tables.warning_cases(warned_cases().query("preset == 'hci'"))
+    assert one[2]["scenes"] == ["s1", "s2"] and one[2]["methods"] == ("fdl",)
+
+
+def own_light_fields(reason="no thin-lens reference at d_F={f}, rho_A=4 in the light field"):
+    """A suite over two saved light fields: dense_sas scored, thin_lens missing for every row."""
+    rows = []
+    for k, scene in enumerate(("mine:a", "mine:b")):
+        for m, d in (("sas", "none"), ("spatio_angular", "estimated")):
+            for ref in ("dense_sas", "thin_lens"):
+                scored = ref == "dense_sas"
+                rows.append({"suite": "mine", "preset": "own", "scene": scene, "method": m, "alpha_s": 2,
+                             "disparity": d, "reference": ref, "psnr": 30.0 + k if scored else math.nan,
+                             "ssim": 0.9 if scored else math.nan, "seconds": 0.1, "max_error": 0.2 if scored else math.nan,
+                             "status": "ok" if scored else "skipped", "error": "" if scored else reason.format(f=k + 0.5),
+                             "case_key": f"{scene}-{m}"})
+    return pd.DataFrame(rows)
+
+
+def test_a_reference_missing_for_every_row_is_one_line_not_a_table(tmp_path):
+    df = own_light_fields()
+    tables.write_tables(df, tmp_path)
+    md = (tmp_path / "tables.md").read_text()
+    assert "## own: PSNR / SSIM against `dense_sas`" in md
+    assert "against `thin_lens` (" not in md and "| x |" not in md and "### against `thin_lens`" not in md
+    line = ("own: no table against `thin_lens`: the reference is missing, all 4 rows of the 2 scenes were skipped: "
+            "no thin-lens reference at d_F=0.5, rho_A=4 in the light field (mine:a); no thin-lens reference at "
+            "d_F=1.5, rho_A=4 in the light field (mine:b).")
+    assert line in md.splitlines()
+    assert f"% {line}" in (tmp_path / "tables.tex").read_text().splitlines()
+    assert tables.missing_reference(df, "own", "dense_sas") is None
+    one = tables.missing_reference(own_light_fields("no thin-lens reference"), "own", "thin_lens")
+    assert one.endswith("were skipped: no thin-lens reference (mine:a, mine:b).")
+
+
+def test_a_reference_with_one_score_keeps_its_table():
+    df = own_light_fields()
+    first = df.index[df["reference"] == "thin_lens"][0]
+    df.loc[first, ["psnr", "ssim", "status"]] = [25.0, 0.8, "ok"]
+    assert tables.missing_reference(df, "own", "thin_lens") is None
+
+
+def stanford_and_glossy():
+    rows = []
+    for preset in ("stanford", "glossy"):
+        for m, d in (("sas", "none"), ("spatio_angular", "gt")):
+            for scene in ("A", "B"):
+                rows.append({"suite": "t", "preset": preset, "scene": scene, "method": m, "alpha_s": 4, "disparity": d,
+                             "reference": "thin_lens", "psnr": 30.0, "ssim": 0.9, "seconds": 0.1, "status": "ok",
+                             "case_key": f"{preset}{m}{scene}"})
+    return pd.DataFrame(rows)
+
+
+def test_published_tables_appear_only_under_the_presets_they_describe(tmp_path):
+    df = stanford_and_glossy()
+    tables.write_tables(df[df["preset"] == "glossy"], tmp_path)
+    md = (tmp_path / "tables.md").read_text()
+    assert "## glossy: PSNR / SSIM" in md and "Processing time" in md
+    assert "published" not in md and "Table 1" not in md and "Table 3 (" not in md
+    assert "published" not in (tmp_path / "tables.tex").read_text()
+    tables.write_tables(df, tmp_path)
+    md = (tmp_path / "tables.md").read_text()
+    assert "Table 2 (published" in md and "Table 1 (published" not in md
+    assert "| Method (published) | stanford alpha_s = 2 | stanford alpha_s = 4 | stanford alpha_s = 8 |" in md
+    assert "| Ours | 17.33 | 17.72 | 22.15 |" in md and "hci alpha_s" not in md
+    assert published.PUBLISHED_PRESETS == ("hci", "stanford")
+    assert published.published_times(["glossy", "hci-blur0"]) is None
+    assert published.published_scores("hci-blur0") is None
 
 
 def test_time_columns_are_ordered_by_preset_rank_then_alpha_then_name():

@@ -9,6 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from lfbench.core.lens import Lens
+
 from lfbench.evaluate.check import compare as check_results
 from lfbench.evaluate.results import KEY, read_results, saturated, write_results
 from lfbench.evaluate.scene_prep import reference_floor
@@ -111,12 +113,12 @@ class _LF:
     grid_shape = (9, 9)
     meta = {"noise_psnr_views": 47.0}
 
-    def reference(self, focus, rho):
-        return _Ref(50.5) if (focus, rho) == (0.0, 4.0) else None
+    def reference(self, focus, rho, lens=None):
+        return _Ref(50.5) if (focus, rho) == (0.0, 4.0) and (lens is None or lens.is_default) else None
 
 
 class _Setting:
-    full_focus, full_aperture = 0.0, 4.0
+    full_focus, full_aperture, lens = 0.0, 4.0, Lens()
 
 
 def test_reference_floors():

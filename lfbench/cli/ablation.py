@@ -6,7 +6,7 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    from lfbench.report.stats import SEED
+    from lfbench.cli._args import add_bootstrap_arguments
 
     p = sub.add_parser("ablation", help="each component of the filter switched off: paired differences over scenes "
                                         "(ablation.csv/.md)",
@@ -20,8 +20,7 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="DIR", required=True, help="output folder (new, empty or lfbench's own)")
     p.add_argument("--force", action="store_true",
                    help="write into a non-empty --out folder that lfbench did not create")
-    p.add_argument("--seed", type=int, default=SEED, help=f"bootstrap seed (default {SEED})")
-    p.add_argument("--resamples", type=int, default=9999, help="bootstrap resamples per comparison (default 9999)")
+    add_bootstrap_arguments(p)
     p.set_defaults(func=_ablation)
 
 

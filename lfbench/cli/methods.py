@@ -20,5 +20,8 @@ def cmd_methods(args) -> int:
     from lfbench.cli._listing import print_registry
     from lfbench.refocusing.registry import METHODS
 
-    return print_registry(METHODS, lambda s: f"{s.name}  (needs: {s.needs.value}; source: {s.source})", "--param",
-                          short=getattr(args, "short", False))
+    def head(s) -> str:
+        features = f"; serves: {', '.join(sorted(s.features))}" if s.features else ""
+        return f"{s.name}  (needs: {s.needs.value}{features}; source: {s.source})"
+
+    return print_registry(METHODS, head, "--param", short=getattr(args, "short", False))

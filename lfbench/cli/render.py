@@ -33,6 +33,9 @@ def register(sub) -> None:
     p.add_argument("--views", default=None, help="N for an N x N grid (>= 2)")
     p.add_argument("--size", default=None, help="view width = height in pixels (> 0)")
     p.add_argument("--out", default=None, help="also write the light field to this folder")
+    p.add_argument("--compress", action="store_true",
+                   help="with --out: deflate (losslessly, .npz) each array that shrinks by 20%% or more "
+                        "(disparity and depth always do; the views where the scene allows)")
     p.add_argument("--focus", default=None, help="depth of the grid's focal plane Z_F, or 'middle'")
     from lfbench.render.grid import PRESETS
 
@@ -194,6 +197,8 @@ def cmd_render(args) -> int:
     refs = [_ref_pair(t) for t in args.ref]
     blur = _blur_px(args.camera_blur)
     out = _check_writable(args.out, "--out", replaced=True) if args.out else None
+    if args.compress and out is None:
+        raise UsageError("--compress applies to the folder --out writes: give --out FOLDER")
     try:
         scene = resolve_scene(args.scene)
     except (ValueError, FileNotFoundError) as e:
@@ -210,7 +215,10 @@ def cmd_render(args) -> int:
         raise UsageError(f"rendering {scene.name!r} failed in Mitsuba: {_mitsuba_message(e)}") from None
     where = Path(lf.meta["cache_folder"])
     if out is not None:
-        lf.save(out)
+        if args.compress:  # lfbench.core.folder.write_folder: .npz where deflating saves 20 %
+            lf.save(out, compress=True)
+        else:
+            lf.save(out)
         where = out
     _print_summary(lf, where, blur, saved=out is not None)
     return 0

@@ -8,7 +8,7 @@ from pathlib import Path
 def register(sub) -> None:
     p = sub.add_parser("report", help="rebuild tables, plots and claims from a results.csv (no recomputing)",
                        description="Rebuild tables.md/.tex, speed_vs_error.png, claims.md and, when the run's "
-                                   "cases/ folder sits next to the CSV, visual_<scene>.png.")
+                                   "cases/ folder sits next to the CSV, visual_<scene>_sheet<k>_<kind>.png.")
     p.add_argument("results", help="results.csv written by `lfbench run`")
     p.add_argument("--out", metavar="DIR", help="output folder (default: the CSV's folder)")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out folder that lfbench did not create")
@@ -34,5 +34,6 @@ def _report(args) -> int:
     for p in written:
         print(p)
     if not run.cases.is_dir():
-        print(f"note: no {run.cases} folder next to the CSV: visual_<scene>.png skipped (they need the run's case images)")
+        print(f"note: no {run.cases} folder next to the CSV: the contact sheets visual_<scene>_sheet<k>_<kind>.png "
+              "skipped (they need the run's case images)")
     return 0

@@ -1,17 +1,33 @@
-"""The lfbench light-field folder: ``lightfield.json`` and lossless ``.npy`` arrays, written and read.
+"""The lfbench light-field folder: ``lightfield.json`` and lossless ``.npy`` (or compressed ``.npz``) arrays.
 
 A folder holds ``lightfield.json`` (the format id :data:`FORMAT`, its
-:data:`FORMAT_VERSION`, the shape of the views, the geometry, the file of
-each array and reference, the metadata) beside one ``.npy`` file per array
+version, the shape of the views, the geometry, the file of
+each array and reference, the metadata) beside one file per array
 (``views``, ``view_coords`` and, where known, ``disparity`` and ``depth``)
 and per reference image.  :func:`write_folder` writes it atomically;
 :func:`read_folder` reads it back and refuses, with one ValueError
 (FileNotFoundError for a missing file) naming the file, the field and what
 was expected, anything that is not such a folder: malformed JSON, a field of
 the wrong type, a file outside the folder (``..``, absolute, or a symlink
-out of it), an unreadable or truncated ``.npy``.
+out of it), an unreadable or truncated ``.npy`` or ``.npz``.
 
-``lightfield.json`` also lists the sha256 of each ``.npy`` file it names
+Each array file is a ``.npy`` (version 1 of the format), or with
+``write_folder(..., compress=True)`` a ``.npz`` archive holding that one
+``.npy`` deflated (zlib level :data:`COMPRESS_LEVEL`, what
+``np.savez_compressed`` writes; ``np.load(path)[name]`` reads it) wherever
+that saves at least :data:`MIN_SAVING` of the array's bytes: lossless, and
+version 2 of the format, since a reader of version 1 takes every file for a
+``.npy``.  :func:`read_folder` tells the two forms apart by their bytes, so
+folders written before read as they did.  Why the saving decides, per array
+(judged on its first :data:`SAMPLE_BYTES`): disparity and depth (a few
+distinct values) deflate to 2-4 % of their size, but rendered float32 views
+to 39 % (``layers:1``, large flat regions) or 78-90 % (``spheres``,
+``planes``, ``glossy:1``, ``clutter:1001``: noise and texture in every
+mantissa), where deflating would cost a write 6x as long and a read 3x as
+long for 10-20 % (9x9 views of 256^2 of ``layers:1``: 106 MB in 0.7 s
+uncompressed, 26 MB in 4.5 s compressed; read 0.3 s and 0.9 s).
+
+``lightfield.json`` also lists the sha256 of each array file it names
 (``"sha256": {file: hex}``, the folder's form of the rule of
 :mod:`lfbench.core.checked`; the folder is written in one atomic step, so
 the hashes and the arrays appear together).  :func:`read_folder` does not
@@ -29,6 +45,8 @@ from __future__ import annotations
 import json
 import math
 import pickle
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,39 +58,74 @@ from lfbench.core.fields import Reference
 from lfbench.core.geometry import GridGeometry
 
 FORMAT = "lfbench.lightfield"  # the on-disk format id (not a module path: it never changes with the code layout)
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # the newest version read and written: 1, .npy arrays; 2, .npy or compressed .npz arrays
 META_FILE = "lightfield.json"
 ARRAY_NAMES = ("views", "view_coords", "disparity", "depth")
+#: zlib level of a compressed folder's arrays: np.savez_compressed's (zipfile's default).  Level 1 writes
+#: 9x9 float32 views of 256^2 about 1.4x faster and 10 % larger (measured 0.426 vs 0.389 of their size).
+COMPRESS_LEVEL = 6
+#: The smallest fraction of an array's bytes that deflating must save for a compressed folder to store it
+#: as ``.npz`` (else ``.npy``, read faster and memory-mappable).
+MIN_SAVING = 0.2
+#: Bytes of an array (its first, in C order) deflated to judge whether it deflates by MIN_SAVING.
+SAMPLE_BYTES = 4 * 2**20
+#: The largest ratio of a deflated stream's output to its input (deflate's limit is 1032:1): an archive
+#: member that claims more is refused before its array is allocated.
+_DEFLATE_MAX_RATIO = 1100
 
 
 def write_folder(folder: str | Path, arrays: dict, references: list[Reference], geometry: GridGeometry | None,
-                 meta: dict) -> Path:
+                 meta: dict, *, compress: bool = False) -> Path:
     """Write `arrays` (name -> array, ``views`` among them), the reference images and ``lightfield.json``
-    to `folder` atomically (see module docstring); returns `folder`."""
+    to `folder` atomically (see module docstring); returns `folder`.
+
+    ``compress=True`` writes each array and reference that deflates by at least :data:`MIN_SAVING`
+    (:func:`deflates`) as a ``.npz`` holding its one ``.npy``, deflated (lossless; version 2 of the format
+    where any is), the others as ``.npy`` (version 1).
+    """
+    if not isinstance(compress, (bool, np.bool_)):
+        raise ValueError(f"compress must be True or False, got {compress!r}")
     folder = Path(folder)
     with atomic_dir(folder, marker=META_FILE) as tmp:
         hashes = {}
-        for name, a in arrays.items():
-            np.save(tmp / f"{name}.npy", a, allow_pickle=False)
-            hashes[f"{name}.npy"] = digest_file(tmp / f"{name}.npy")
+        files = {name: _write_array(tmp, name, a, compress) for name, a in arrays.items()}
         refs = []
         for n, r in enumerate(references):
-            fname = f"reference_{n:03d}.npy"
-            np.save(tmp / fname, r.image, allow_pickle=False)
-            hashes[fname] = digest_file(tmp / fname)
+            fname = _write_array(tmp, f"reference_{n:03d}", r.image, compress)
             refs.append({"focus": r.focus, "aperture": r.aperture, "file": fname, "meta": r.meta})
+        for fname in [*files.values(), *(r["file"] for r in refs)]:
+            hashes[fname] = digest_file(tmp / fname)
         doc = {
             "format": FORMAT,
-            "version": FORMAT_VERSION,
+            "version": 2 if any(f.endswith(".npz") for f in hashes) else 1,
             "shape": list(arrays["views"].shape),
             "geometry": geometry.to_dict() if geometry else None,
-            "arrays": {name: f"{name}.npy" for name in arrays},
+            "arrays": files,
             "references": refs,
             "meta": meta,
             "sha256": hashes,
         }
         write_json(tmp / META_FILE, doc)
     return folder
+
+
+def deflates(a: np.ndarray) -> bool:
+    """Whether deflating `a` at :data:`COMPRESS_LEVEL` saves at least :data:`MIN_SAVING` of its bytes, judged on
+    its first :data:`SAMPLE_BYTES` in C order (``len(zlib(sample)) <= (1 - MIN_SAVING) len(sample)``)."""
+    sample = np.ascontiguousarray(a).reshape(-1).view(np.uint8)[:SAMPLE_BYTES]
+    return sample.size > 0 and len(zlib.compress(sample.tobytes(), COMPRESS_LEVEL)) <= (1 - MIN_SAVING) * sample.size
+
+
+def _write_array(folder: Path, name: str, a: np.ndarray, compress: bool) -> str:
+    """`a` as ``name.npy`` in `folder`, or with `compress` where it :func:`deflates`, as ``name.npz`` holding
+    ``name.npy`` deflated at :data:`COMPRESS_LEVEL`; returns the file's name."""
+    if not (compress and deflates(a)):
+        np.save(folder / f"{name}.npy", a, allow_pickle=False)
+        return f"{name}.npy"
+    with (zipfile.ZipFile(folder / f"{name}.npz", "w", zipfile.ZIP_DEFLATED, compresslevel=COMPRESS_LEVEL) as z,
+          z.open(f"{name}.npy", "w", force_zip64=True) as member):
+        np.lib.format.write_array(member, np.ascontiguousarray(a), allow_pickle=False)
+    return f"{name}.npz"
 
 
 def verify_folder(folder: str | Path) -> str | None:
@@ -243,12 +296,47 @@ def _read_npy(folder: Path, where: str, label: str, rel: str) -> np.ndarray:
         raise FileNotFoundError(f"{where}: {label} does not exist")
     try:
         with open(path, "rb") as f:
+            compressed = f.read(4) == b"PK\x03\x04"  # a zip archive: the .npz of a compressed folder
+    except OSError as e:
+        raise ValueError(f"{where}: {label} cannot be read ({e})") from None
+    if compressed:
+        return _read_npz(path, where, label)
+    try:
+        with open(path, "rb") as f:
             check_npy_size(f, path.stat().st_size)
             a = np.load(f, allow_pickle=False)
     except (ValueError, OSError, EOFError, pickle.UnpicklingError) as e:
         raise ValueError(f"{where}: {label} is not a readable .npy file ({e})") from None
     if not isinstance(a, np.ndarray):
-        raise ValueError(f"{where}: {label} is a .npz archive, expected a .npy array")
+        raise ValueError(f"{where}: {label} is not a .npy array or a .npz archive of one")
+    return a
+
+
+def _read_npz(path: Path, where: str, label: str) -> np.ndarray:
+    """The one array of the ``.npz`` `path` (what :func:`_write_array` writes), checked as it is read.
+
+    Refused, naming `label`: an archive that is not one ``.npy`` member, a member whose header promises more
+    bytes than the member holds or that claims to inflate past deflate's limit (before anything of the
+    promised size is allocated), bytes after the array, and a damaged stream (zipfile's CRC check, which
+    reading the member to its end triggers) or a corrupt one (zlib.error).
+    """
+    problem = "expected a .npz archive of one .npy array (a compressed lfbench folder's)"
+    try:
+        with zipfile.ZipFile(path) as z:
+            members = z.infolist()
+            if len(members) != 1 or not members[0].filename.endswith(".npy"):
+                names = [m.filename for m in members][:4]
+                raise ValueError(f"it holds {len(members)} member(s) {names}")
+            info = members[0]
+            if info.file_size > _DEFLATE_MAX_RATIO * max(info.compress_size, 1) + 1024:
+                raise ValueError(f"its member claims {info.file_size} bytes from {info.compress_size} deflated ones")
+            with z.open(info) as member:
+                check_npy_size(member, info.file_size)  # its header against the member's size (seeks back)
+                a = np.lib.format.read_array(member, allow_pickle=False)
+                if member.read(1):
+                    raise ValueError("bytes follow the array")
+    except (ValueError, OSError, EOFError, zlib.error, zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError) as e:
+        raise ValueError(f"{where}: {label} is not readable ({e}): {problem}") from None
     return a
 
 

@@ -16,7 +16,8 @@ image is taken, and a reference for such an image must be rendered with the same
 :meth:`Lens.key` is its identity (a stored reference's ``meta["lens"]``, a cache key): defaults are left
 out, so the paper's lens has the key ``{}`` and every reference made before lenses existed is the paper's.
 :meth:`Lens.on_subgrid` gives the same physical lens in a sub-grid's view steps (disparities, so tilts,
-grow by alpha_s; offsets shrink by it).
+grow by alpha_s; offsets shrink by it), and :func:`key_on_subgrid` the same for a stored key (a reference's
+``meta["lens"]``); :func:`same_key` compares two keys with a float tolerance.
 """
 
 from __future__ import annotations
@@ -122,3 +123,52 @@ def _file_digest(path) -> str:
         return "sha256:" + hashlib.sha256(p.read_bytes()).hexdigest()[:16]
     except OSError as e:
         raise ValueError(f"lens aperture mask {str(p)!r} cannot be read: {e.strerror or e}") from None
+
+
+def key_on_subgrid(key: dict, alpha_s: int) -> dict:
+    """A stored lens key (:meth:`Lens.key`) in the view steps of the sub-grid of every alpha_s-th view.
+
+    The key's own arithmetic of :meth:`Lens.on_subgrid` (``tilt * alpha_s``, ``offset / alpha_s``, the
+    aperture as it is), so ``key_on_subgrid(lens.key(), a) == lens.on_subgrid(a).key()``; it works on the
+    key alone because a mask's key is the digest of its file, which cannot be made back into a Lens.
+    """
+    if not isinstance(key, dict):
+        raise ValueError(f"lens key must be a table (Lens.key()), got {key!r}")
+    a = int(alpha_s)
+    out = dict(key)
+    if "tilt" in out:
+        gx, gy = _pair("tilt", out["tilt"])
+        out["tilt"] = [gx * a, gy * a]
+    if "offset" in out:
+        oi, oj = _pair("offset", out["offset"])
+        out["offset"] = [oi / a, oj / a]
+    return out
+
+
+def lens_key(lens) -> dict:
+    """The key of `lens`: a :class:`Lens`'s :meth:`Lens.key`, a key as it is, ``{}`` for None (the paper's)."""
+    if lens is None:
+        return {}
+    if isinstance(lens, Lens):
+        return lens.key()
+    if isinstance(lens, dict):
+        return lens
+    raise ValueError(f"lens must be an lfbench Lens, its key (a table) or None, got {type(lens).__name__}")
+
+
+def same_key(a: dict, b: dict, tol: float = 1e-6) -> bool:
+    """Whether two lens keys name one lens: the same fields, text equal, numbers within ``tol`` relative
+    (at least ``tol`` absolute, :meth:`lfbench.core.model.LightField.reference`'s tolerance)."""
+    if set(a) != set(b):
+        return False
+    return all(_same_value(a[k], b[k], tol) for k in a)
+
+
+def _same_value(x, y, tol: float) -> bool:
+    if isinstance(x, dict) and isinstance(y, dict):
+        return same_key(x, y, tol)
+    if isinstance(x, (list, tuple)) and isinstance(y, (list, tuple)):
+        return len(x) == len(y) and all(_same_value(u, v, tol) for u, v in zip(x, y))
+    if is_real_number(x) and is_real_number(y):
+        return abs(float(x) - float(y)) <= tol * max(1.0, abs(float(y)))
+    return x == y

@@ -10,8 +10,10 @@ scene -> render -> **LightField** -> method -> score -> report.
   ``(H, W)`` only.
 * ``depth``: z-depth along the optical axis (not ray length), ``inf`` for
   rays that hit nothing.
-* ``references``: thin-lens images of the centre view keyed by
-  ``(focus d_F, aperture rho_A)`` in this grid's units.
+* ``references``: thin-lens images keyed by ``(focus d_F, aperture rho_A)``
+  in this grid's units and their lens (``meta["lens"]``, a
+  :meth:`lfbench.core.lens.Lens.key`; absent for the paper's lens: a disk, a
+  flat focal plane, the centre view).
 * ``view_coords``: ``(S, T, 2)`` camera positions in view steps as
   (row, col); a regular grid has ``view_coords[i, j] == (i, j)``.  Kept
   explicit so that viewpoints off a regular grid fit the same model: they
@@ -42,6 +44,7 @@ from lfbench.core.fields import (
 )
 from lfbench.core.folder import write_folder
 from lfbench.core.geometry import GridGeometry, centre_index
+from lfbench.core.lens import key_on_subgrid, lens_key, same_key
 from lfbench.core.rules import alpha_s_problem, subgrid_indices
 
 __all__ = ["LightField", "Reference"]
@@ -222,18 +225,34 @@ class LightField:
         hits = np.argwhere(np.all(np.isclose(self.view_coords, np.asarray(position, np.float64)), axis=-1))
         return (int(hits[0][0]), int(hits[0][1])) if len(hits) else None
 
-    def reference(self, focus: float, aperture: float, *, tol: float = 1e-6) -> Reference | None:
-        """The stored reference at (focus, aperture), or None."""
+    def reference(self, focus: float, aperture: float, *, lens=None, tol: float = 1e-6) -> Reference | None:
+        """The stored reference at (focus, aperture) taken with `lens`, or None.
+
+        `lens` is a :class:`lfbench.core.lens.Lens`, its key, or None for the paper's lens (a disk, a flat
+        plane, the centre view); a reference's lens is its ``meta["lens"]`` (absent: the paper's).  Focus,
+        aperture and the lens's numbers match within `tol` relative (at least `tol` absolute).
+        """
+        key = lens_key(lens)
         for r in self.references:
-            if abs(r.focus - focus) <= tol * max(1.0, abs(focus)) and abs(r.aperture - aperture) <= tol * max(1.0, aperture):
+            if (abs(r.focus - focus) <= tol * max(1.0, abs(focus)) and abs(r.aperture - aperture) <= tol * max(1.0, aperture)
+                    and same_key(r.meta.get("lens", {}), key, tol)):
                 return r
         return None
 
     def add_reference(self, focus: float, aperture: float, image, **meta) -> None:
-        """Store `image` (converted to float32) as the reference at (focus, aperture), replacing one there."""
-        ref = Reference(float(focus), float(aperture), np.asarray(image, dtype=np.float32), dict(meta))
+        """Store `image` (converted to float32) as the reference at (focus, aperture), replacing one there.
+
+        ``lens=`` in `meta` (a :class:`lfbench.core.lens.Lens` or its key) is kept as ``meta["lens"]``, the key,
+        and left out for the paper's lens, so that a reference with the default lens is one made before lenses
+        existed; the reference replaced is the one at the same (focus, aperture) and lens.
+        """
+        meta = dict(meta)
+        key = lens_key(meta.pop("lens", None))
+        if key:
+            meta["lens"] = key
+        ref = Reference(float(focus), float(aperture), np.asarray(image, dtype=np.float32), meta)
         check_reference(len(self.references), ref, self.image_shape)
-        old = self.reference(focus, aperture)
+        old = self.reference(focus, aperture, lens=key)
         self.references = [r for r in self.references if r is not old]
         self.references.append(ref)
 
@@ -244,7 +263,9 @@ class LightField:
 
         One view step of the result spans ``alpha_s`` steps of this one, so
         disparities (and reference focus) are multiplied by ``alpha_s``,
-        apertures divided by it, and the baseline multiplied.
+        apertures divided by it, and the baseline multiplied; a reference's lens
+        (``meta["lens"]``) has its tilt multiplied and its viewpoint offset divided
+        (:func:`lfbench.core.lens.key_on_subgrid`).
         """
         problem = alpha_s_problem(alpha_s)
         if problem:
@@ -271,7 +292,8 @@ class LightField:
             source_rows=src_rows.tolist(),
             source_cols=src_cols.tolist(),
         )
-        refs = [Reference(r.focus * alpha_s, r.aperture / alpha_s, r.image, dict(r.meta)) for r in self.references]
+        refs = [Reference(r.focus * alpha_s, r.aperture / alpha_s, r.image, _meta_on_subgrid(r.meta, alpha_s))
+                for r in self.references]
         return LightField(
             self.views[sel],
             geometry=self.geometry.scaled(alpha_s) if self.geometry else None,
@@ -283,14 +305,15 @@ class LightField:
         )
 
     # --------------------------------------------------------------- storage
-    def save(self, folder: str | Path) -> Path:
-        """Write to `folder` atomically (lossless .npy arrays plus lightfield.json, :mod:`lfbench.core.folder`)."""
+    def save(self, folder: str | Path, compress: bool = False) -> Path:
+        """Write to `folder` atomically (lossless .npy arrays plus lightfield.json, :mod:`lfbench.core.folder`;
+        with `compress`, each array deflated into an .npz where that saves 20 %)."""
         arrays = {"views": self.views, "view_coords": self.view_coords}
         if self._disparity is not None:
             arrays["disparity"] = self._disparity
         if self._depth is not None:
             arrays["depth"] = self._depth
-        return write_folder(folder, arrays, self.references, self.geometry, self.meta)
+        return write_folder(folder, arrays, self.references, self.geometry, self.meta, compress=compress)
 
     def __repr__(self) -> str:
         S, T, H, W, _ = self.views.shape
@@ -299,3 +322,11 @@ class LightField:
             f"LightField({S}x{T} views of {H}x{W}, disparity={disp}, "
             f"references={len(self.references)}, geometry={self.geometry})"
         )
+
+
+def _meta_on_subgrid(meta: dict, alpha_s: int) -> dict:
+    """A reference's meta with its lens (if any) in the view steps of the alpha_s sub-grid."""
+    out = dict(meta)
+    if "lens" in out:
+        out["lens"] = key_on_subgrid(out["lens"], alpha_s)
+    return out

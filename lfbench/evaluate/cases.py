@@ -5,6 +5,10 @@
   Dask task (:mod:`lfbench.evaluate.distributed`) call it alike;
 * :func:`run_case` computes one case: its sub-grid (:meth:`Setting.on_grid`), the disparity its
   source gives, the method's image and times, and the scores against every reference;
+* a group's lens (:class:`lfbench.core.lens.Lens`): the request refocuses the viewpoint (``centre``) on the
+  tilted plane (``tilt``, in the sub-grid's units), and a shaped aperture's fields join the method's
+  parameters; a method whose parameters lack those fields, or that does not declare a feature the request
+  needs (``tilt``, ``wide_aperture``: :data:`lfbench.refocusing.registry.FEATURES`), is *skipped* with the reason;
 * time: ``warmup`` runs (the first one's image is scored) then the median of ``repeats`` runs of
   the method alone (no I/O);
 * a time limit (the suite's ``case_timeout_s``, ``lfbench run --case-timeout``): a case whose method runs
@@ -39,8 +43,8 @@ from lfbench.evaluate import metrics, sensor
 from lfbench.evaluate.perturb import is_perturbed, perturbed_disparity
 from lfbench.evaluate.protocol import ESTIMATED, Case, SetupError, Setting, scene_key
 from lfbench.evaluate.runfolder import RunFolder
-from lfbench.evaluate.scene_prep import (Prepared, fractional_study, load_lightfield, prepare_scene, save_png,
-                                         save_render_info, save_spectrum)
+from lfbench.evaluate.scene_prep import (Prepared, fractional_study, lens_request, load_lightfield, prepare_scene,
+                                         save_png, save_render_info, save_spectrum)
 from lfbench.evaluate.suite import Suite
 from lfbench.ops.jit import compilations
 from lfbench.refocusing.registry import METHODS
@@ -167,7 +171,8 @@ def run_scene(run: RunState, gi: int, group_cases: list[Case]) -> None:
     bar.set_postfix_str(f"{sc.name}: loading")
     try:
         lf = load_lightfield(suite, gi, sc, cache_dir=run.cache_dir, progress=run.progress)
-        prep = prepare_scene(suite, gi, lf, folder=folder, skey=skey, cache_dir=run.cache_dir)
+        prep = prepare_scene(suite, gi, lf, folder=folder, skey=skey, cache_dir=run.cache_dir,
+                             views_key=scene_key(suite, gi, sc, with_lens=False))
         noise = suite.groups[gi].sensor_noise
         if noise is not None:  # after the references: they stay clean (lfbench.evaluate.sensor)
             # seeded by the scene's identity, not its cache key (which moves with the renderer's code)
@@ -199,7 +204,7 @@ def _record(suite: Suite, case: Case, prep: Prepared, lf: LightField, s: Setting
         "focus_midpoint": prep.midpoint, "d_min": prep.d_range[0], "d_max": prep.d_range[1], "crop": prep.crop,
         "d_range_source": prep.range_source, "floors": dict(prep.floors or {}),
         "grid": "x".join(map(str, lf.grid_shape)), "size": "x".join(map(str, lf.image_shape)),
-        "render_preset": g.render_preset if case.scene.kind != "lightfield" else "",
+        "render_preset": g.render_preset if case.scene.kind != "lightfield" else "", "lens": g.lens.label(),
         "camera_blur": float(prep.lf.meta.get("camera_blur_px", math.nan)),  # a saved light field: what it was made with
         **scene_kind(g, prep.lf),
         **machine.record(),
@@ -220,22 +225,30 @@ def scene_kind(g, lf: LightField) -> dict:
 def run_case(suite: Suite, case: Case, prep: Prepared, timing: Timing) -> dict:
     """Compute one case (image, timing, scores) and return its record (not yet saved)."""
     lf = prep.lf.subsample(case.alpha_s) if case.alpha_s > 1 else prep.lf
-    setting = prep.setting.on_grid(case.alpha_s)
-    rec = _record(suite, case, prep, lf, setting)
     try:
-        request_kwargs = _disparity_for(case, lf, suite, prep)
+        setting = prep.setting.on_grid(case.alpha_s)
+    except ValueError as e:  # a viewpoint off this sub-grid (a saved light field's grid is known once loaded)
+        raise SetupError(f"{case.scene.name} groups[{case.group}] alpha_s={case.alpha_s}: {e}") from None
+    rec = _record(suite, case, prep, lf, setting)
+    spec = METHODS.get(case.method)
+    try:
+        request_kwargs = _disparity_for(case, lf, suite, prep, setting)
+        params = spec.make_params(**_lens_params(case, setting))
     except Skip as e:
         rec.update(status="skipped", error=str(e))
         return rec
     rec.update(request_kwargs.pop("_estimate", {}))
-    spec = METHODS.get(case.method)
-    params = spec.make_params(**case.params)
     seen = lf.without_truth(keep_disparity=_from_truth(case.disparity))  # what the method may read
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            request = make_request(seen, spec, focus=setting.focus, aperture=setting.aperture, **request_kwargs)
-        except ValueError as e:  # the suite asks this light field for something impossible: not a result
+            request = make_request(seen, spec, focus=setting.focus, aperture=setting.aperture,
+                                   **request_kwargs, **lens_request(lf, setting))
+        except ValueError as e:
+            if _missing_features(spec, lf, setting):  # a lens the method does not declare it serves: skipped
+                rec.update(status="skipped", error=str(e))
+                return rec
+            # the suite asks this light field for something impossible: not a result
             raise SetupError(f"{case.scene.name} {case.method} alpha_s={case.alpha_s}: {e}") from None
         limit = TimeLimit(timing.timeout_s)
         try:
@@ -273,9 +286,35 @@ def _failure(e: BaseException, limit: TimeLimit, case: Case) -> dict:
     return {"status": "failed", "error": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(limit=8)}
 
 
+def _lens_params(case: Case, setting: Setting) -> dict:
+    """The case's parameters with a shaped lens's aperture fields merged in; Skip naming the method and the
+    fields when its parameters have none of that name."""
+    lens = setting.lens
+    if not lens.shaped:
+        return dict(case.params)
+    lacking = [k for k in lens.aperture if k not in case.params]
+    if lacking:
+        raise Skip(f"method {case.method!r} takes no aperture parameter {', '.join(lacking)}, so it cannot use the "
+                   f"lens {lens.label()!r}")
+    return {**case.params, **lens.aperture}
+
+
+def _missing_features(spec, lf: LightField, setting: Setting) -> list[str]:
+    """The features (:data:`lfbench.refocusing.registry.FEATURES`) the setting's request on `lf` needs and the
+    method does not declare: ``tilt`` for a tilted plane, ``wide_aperture`` for a rho_A past the views' reach."""
+    from lfbench.core import rules
+
+    need = ["tilt"] if setting.lens.tilted else []
+    offsets = lf.view_offsets(lf.view_coords[setting.view])
+    if rules.reach_problem(setting.aperture, offsets, "the grid"):
+        need.append("wide_aperture")
+    return [f for f in need if f not in spec.features]
+
+
 def _scores(prep: Prepared, case: Case, image: np.ndarray) -> dict:
-    """Every metric of `image` against each reference (a missing reference: skipped, with its reason)."""
-    truth = metrics.Truth(disparity=prep.lf.centre_disparity, focus=prep.focus, aperture=prep.aperture,
+    """Every metric of `image` against each reference (a missing reference: skipped, with its reason); regions
+    are those of the viewpoint's ground truth at d_F(x, y) (:func:`lfbench.evaluate.scene_prep.scene_regions`)."""
+    truth = metrics.Truth(disparity=prep.truth, focus=prep.focus, aperture=prep.aperture,
                           scene=case.scene.name, regions=prep.regions)
     scores = {}
     for name, ref in prep.references.items():
@@ -319,20 +358,29 @@ def method_range_source(noted: str, source: str, estimator: str = "") -> str:
     return source
 
 
-def _disparity_for(case: Case, lf: LightField, suite: Suite, prep: Prepared) -> dict:
+def _disparity_for(case: Case, lf: LightField, suite: Suite, prep: Prepared, setting: Setting) -> dict:
     """``{"disparity": map}`` from the case's disparity source, ``{}`` for ``none``; Skip when unavailable.
 
     ``estimated`` is the suite's estimator run on `lf`, the light field the method sees
     (:mod:`lfbench.evaluate.estimates`: cached, scored against the ground truth); its record goes
-    into ``{"estimate": ...}`` beside the map.
+    into ``{"estimate": ...}`` beside the map.  The estimators estimate the centre view's map, so at another
+    viewpoint ``estimated`` is skipped; ``gt`` and its perturbations there need every view's ground truth
+    (the request takes the viewpoint's map from it).
     """
     if case.disparity == "none":
         return {}
+    off_centre = setting.view != lf.centre_index
+    if off_centre and case.disparity == ESTIMATED:
+        raise Skip(f"no estimated disparity at viewpoint {setting.lens.label()}: the estimators estimate the centre "
+                   "view's map")
+    if off_centre and lf.disparity is None:
+        raise Skip(f"the light field has no ground-truth disparity at viewpoint {setting.lens.label()} (only the "
+                   "centre view's)")
     if case.disparity == ESTIMATED:
         from lfbench.evaluate.estimates import estimate_for_case
 
         try:
-            est = estimate_for_case(lf, scene_key=prep.scene_key, alpha_s=case.alpha_s, estimator=suite.estimator,
+            est = estimate_for_case(lf, scene_key=prep.views_key or prep.scene_key, alpha_s=case.alpha_s, estimator=suite.estimator,
                                     params=suite.estimator_params, cache_dir=prep.cache_dir)
         except ValueError as e:  # an estimator that cannot serve this light field (too few views, ...)
             raise Skip(f"no estimated disparity: {e}") from None

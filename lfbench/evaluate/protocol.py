@@ -23,6 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lfbench.core import rules
+from lfbench.core.geometry import centre_index
+from lfbench.core.lens import Lens
 from lfbench.evaluate.codeversion import module_version, object_version
 from lfbench.evaluate.runfolder import portable_path
 from lfbench.evaluate.suite import Suite, preset_grid_views
@@ -49,27 +51,49 @@ class Setting:
 
     ``full_focus`` and ``full_aperture`` are d_F (px per view step) and rho_A (view steps) on the
     full ``full_grid``; the properties give them in the view steps of the grid the case runs on.
-    New protocol quantities (several focus planes, aperture shapes and radii, a viewpoint, a tilted
-    focal plane) are fields here, so that every consumer receives them with the setting.
+    ``lens`` (aperture shape, tilt, viewpoint) is in full-grid units; :attr:`lens_on_grid` in the case's.
+    New protocol quantities are fields here, so that every consumer receives them with the setting.
     """
 
     full_grid: tuple[int, int]
     full_focus: float
     full_aperture: float
     alpha_s: int = 1
+    lens: Lens = Lens()
 
     @classmethod
-    def of_grid(cls, grid: tuple[int, int], focus: float) -> "Setting":
-        """The protocol's setting of a full grid: rho_A of the whole camera array (rules.grid_aperture)."""
+    def of_grid(cls, grid: tuple[int, int], focus: float, *, lens: Lens = Lens(),
+                aperture: float | None = None) -> "Setting":
+        """The setting of a full grid: rho_A = `aperture`, by default the whole camera array's
+        (rules.grid_aperture); the viewpoint of `lens` must be a view of the grid (:func:`viewpoint_problem`)."""
         S, T = (int(n) for n in grid)
-        aperture = rules.grid_aperture(S, T)
-        if aperture <= 0:
+        rho = rules.grid_aperture(S, T) if aperture is None else float(aperture)
+        if rho <= 0:
             raise ValueError(f"a {S}x{T} grid has no aperture to refocus with")
-        return cls((S, T), float(focus), aperture)
+        problem = viewpoint_problem(lens.offset, (S, T), 1)
+        if problem:
+            raise ValueError(problem)
+        return cls((S, T), float(focus), rho, 1, lens)
 
     def on_grid(self, alpha_s: int) -> "Setting":
-        """The same setting on the sub-grid of `alpha_s` (every alpha_s-th view from the centre)."""
+        """The same setting on the sub-grid of `alpha_s` (every alpha_s-th view from the centre); a ValueError
+        when the viewpoint is no view of that sub-grid (:func:`viewpoint_problem`)."""
+        problem = viewpoint_problem(self.lens.offset, self.full_grid, alpha_s)
+        if problem:
+            raise ValueError(problem)
         return dataclasses.replace(self, alpha_s=int(alpha_s))
+
+    @property
+    def lens_on_grid(self) -> Lens:
+        """The lens in the sub-grid's view steps: tilt times alpha_s, viewpoint offset over alpha_s."""
+        return self.lens.on_subgrid(self.alpha_s)
+
+    @property
+    def view(self) -> tuple[int, int]:
+        """Index (i, j) of the viewpoint among the sub-grid's views: the centre view plus the lens's offset."""
+        ci, cj = centre_index(*self.grid)
+        di, dj = self.lens_on_grid.offset
+        return ci + int(round(di)), cj + int(round(dj))
 
     @property
     def grid(self) -> tuple[int, int]:
@@ -91,6 +115,20 @@ class Setting:
     def threshold(self) -> float:
         """Eq. 8's in-focus band on the full grid, 1 / (2 rho_A) px per full-grid view step."""
         return rules.in_focus_threshold(self.full_aperture)
+
+
+def viewpoint_problem(offset, full_grid: tuple[int, int], alpha_s: int) -> str | None:
+    """Why the viewpoint ``offset = (di, dj)`` (full-grid view steps from the centre view) is no view of the
+    alpha_s sub-grid of `full_grid`: not whole multiples of alpha_s, or outside the grid; None when it is one."""
+    di, dj = (float(v) for v in offset)
+    a = int(alpha_s)
+    if di % a or dj % a:
+        return f"viewpoint ({di:+g}, {dj:+g}) is no view of the alpha_s={a} sub-grid: its steps must be multiples of {a}"
+    S, T = full_grid
+    ci, cj = centre_index(S, T)
+    if not (0 <= ci + di < S and 0 <= cj + dj < T):
+        return f"viewpoint ({di:+g}, {dj:+g}) lies outside the {S}x{T} grid"
+    return None
 
 
 @dataclass(frozen=True)
@@ -143,8 +181,9 @@ def preset_views(render_preset: str, views: int | None, scene=None) -> int | Non
     return preset_grid_views(render_preset)
 
 
-def scene_key(suite: Suite, gi: int, scene, references=()) -> str:
-    """Identity of a group's scene before loading it (the light-field cache key)."""
+def scene_key(suite: Suite, gi: int, scene, references=(), *, with_lens: bool = True) -> str:
+    """Identity of a group's scene before loading it (the light-field cache key); without `with_lens`, that of its
+    views alone (the key of the paper's lens and radius: what an estimate from the views is cached by)."""
     g = suite.groups[gi]
     if scene.kind == "lightfield":
         folder = Path(scene.source)
@@ -165,6 +204,10 @@ def scene_key(suite: Suite, gi: int, scene, references=()) -> str:
         spec["sensor_noise"] = g.sensor_noise.label()
     if g.category:
         spec["category"] = g.category
+    if with_lens and not g.lens.is_default:  # the paper's lens and radius leave the key as it was
+        spec["lens"] = g.lens.key()
+    if with_lens and g.aperture_radius is not None:
+        spec["aperture_radius"] = g.aperture_radius
     return digest(spec)
 
 
@@ -177,7 +220,8 @@ def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
         refs_id["dense_sas"] = method_version(METHODS.get("sas"))
     if "thin_lens" in suite.references:
         refs_id["thin_lens"] = 1
-    for g in suite.groups:
+    for gi, g in enumerate(suite.groups):
+        _check_viewpoint(suite, gi)
         for sc in g.scenes:
             _check_scene_usable(sc, suite)
     cases = []
@@ -192,7 +236,8 @@ def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
             for m, (spec, params) in specs.items():
                 if m in g.skip_methods:
                     continue
-                sources = ["none"] if spec.needs is Needs.NONE else [s for s in suite.disparity if s != "none"]
+                sources = ["none"] if spec.needs is Needs.NONE else [s for s in g.disparity or suite.disparity
+                                                                      if s != "none"]
                 if m in suite.gt_only:
                     sources = [s for s in sources if s == "gt"]
                 for a in g.alpha_s:
@@ -200,9 +245,23 @@ def plan(suite: Suite, methods: list[str] | None = None) -> list[Case]:
                         est = _estimator_id(suite) if src == ESTIMATED else None
                         key = digest({"v": PROTOCOL_VERSION, "scene": skey, "method": m, "mv": method_version(spec),
                                     "params": params, "alpha": a, "disparity": src, "refs": refs_id, "core": core,
-                                    "crop": suite.crop, "focus": g.focus, "preset": g.preset, "estimator": est})
+                                    "crop": suite.crop, "focus": g.focus, "preset": g.preset, "estimator": est,
+                                    "lens": g.lens.key(), "radius": g.aperture_radius})
                         cases.append(Case(gi, sc, m, a, src, params, key))
     return cases
+
+
+def _check_viewpoint(suite: Suite, gi: int) -> None:
+    """A SetupError naming the group when its viewpoint is no view of a sub-grid it runs (:func:`viewpoint_problem`);
+    a grid known only once loaded (a saved light field, a scene's own sidecar) is checked then (Setting.of_grid)."""
+    g = suite.groups[gi]
+    if g.lens.offset == (0.0, 0.0):
+        return
+    n = preset_views(g.render_preset, g.views, g.scenes[0].source) if g.scenes[0].kind != "lightfield" else None
+    for a in g.alpha_s:
+        problem = viewpoint_problem(g.lens.offset, (n, n) if n else (10**6, 10**6), a)
+        if problem:
+            raise SetupError(f"suite {suite.name!r}, groups[{gi}] (preset {g.preset!r}): {problem}")
 
 
 def _check_scene_usable(scene, suite: Suite) -> None:

@@ -15,6 +15,11 @@ reference, a column per metric id (``psnr``, ``ssim``, ...) and
 ``results.csv`` of lfbench before 0.2 (columns ``psnr``, ``ssim``,
 ``max_error`` and no ``metric``) is read as it is, and :func:`write_results`
 writes it back in long form.
+
+``lens`` is the case's lens on the full grid (:meth:`lfbench.core.lens.Lens.label`: ``"paper"``, or its aperture
+shape, tilt and viewpoint) and ``aperture_full`` its rho_A in full-grid view steps; a file written before the
+``lens`` column is read with ``"paper"`` there (:func:`with_lens`).  Groups of other lenses carry their own
+``preset`` label, so :data:`KEY` tells their rows apart.
 """
 
 from __future__ import annotations
@@ -31,7 +36,8 @@ COLUMNS = ["suite", "preset", "scene", "method", "alpha_s", "disparity", "refere
 EXTRA_COLUMNS = [
     "status", "error", "warnings", "seconds_spread", "prepare_seconds", "render_seconds", "repeats", "params",
     "aperture", "focus_full", "aperture_full", "focus_midpoint", "crop", "grid", "size",
-    "render_preset", "camera_blur", "category", "transport", "max_depth", "sensor_noise", "floor_db", "d_min", "d_max",
+    "render_preset", "camera_blur", "category", "transport", "max_depth", "sensor_noise", "lens", "floor_db", "d_min",
+    "d_max",
     "d_range_source", "method_range_source", "estimator", "estimate_seconds", "est_mse100", "est_badpix_007", "est_badpix_003", "est_badpix_001", "scene_key", "case_key", "lfbench_version", "commit", "machine", "threads",
 ]
 LONG_COLUMNS = ["metric", "value", "pixels"]
@@ -54,6 +60,16 @@ def with_focus(df):
     df = df.copy()
     at = list(df.columns).index("reference") + 1 if "reference" in df.columns else len(df.columns)
     df.insert(at, "focus", np.nan)
+    return df
+
+
+def with_lens(df):
+    """``df``, with a ``lens`` column of ``"paper"`` (the paper's lens) when it has none: a frame written before
+    lenses were part of the protocol."""
+    if "lens" in df.columns:
+        return df
+    df = df.copy()
+    df["lens"] = "paper"
     return df
 
 
@@ -80,6 +96,7 @@ def rows_from_record(rec: dict, references) -> list[dict]:
     extra["params"] = json.dumps(rec.get("params", {}), sort_keys=True)
     extra["warnings"] = " | ".join(rec.get("warnings") or [])
     extra["case_key"] = rec.get("key")
+    extra.setdefault("lens", "paper")  # a record made before lenses: the paper's
     rows = []
     for ref in references:
         row = {**base, **extra, "reference": ref, "psnr": math.nan, "ssim": math.nan,
@@ -233,7 +250,7 @@ def read_results(path: str | Path):
     if not path.is_file():
         raise FileNotFoundError(f"results file {path} does not exist")
     try:
-        df = pd.read_csv(path, keep_default_na=True)
+        df = pd.read_csv(path, keep_default_na=True, low_memory=False)
     except Exception as e:
         raise ValueError(f"{path}: cannot read as CSV: {e}") from None
     df = with_focus(df)
@@ -252,4 +269,4 @@ def read_results(path: str | Path):
     if "status" not in df.columns:
         df["status"] = np.where(df["psnr"].notna(), "ok", "skipped")
     df["status"] = df["status"].fillna("ok")
-    return df
+    return with_lens(df)

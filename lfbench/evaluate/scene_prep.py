@@ -3,9 +3,13 @@
 * :func:`load_lightfield` renders a scene (through the renderer's cache) with the thin-lens
   references the protocol scores against, or loads a saved light field;
 * :func:`prepare_scene` fixes the protocol's numbers (:class:`lfbench.evaluate.protocol.Setting`:
-  d_F at the middle of the disparity range, or at its near or far end, rho_A of the whole grid),
-  the crop, the reference images (``dense_sas``: ``sas`` on the full grid, cached in the run folder;
-  ``thin_lens``: the Mitsuba render stored in the light field) and the scored regions.
+  d_F at the middle of the disparity range, or at its near or far end, rho_A of the whole grid or the
+  group's ``aperture_radius``, the group's lens), the crop, the reference images (``dense_sas``: ``sas`` on
+  the full grid with the lens - its aperture shape, tilt and viewpoint -, cached in the run folder;
+  ``thin_lens``: the Mitsuba render with that lens, stored in the light field) and the scored regions.
+
+At a viewpoint the crop and the regions are those of the viewpoint's own ground-truth map; on a tilted plane
+they are cut at d_F(x, y) = d_F + g_x x + g_y y (:func:`lfbench.core.rules.focus_plane`) pixel by pixel.
 
 A stored reference whose focus lies within Eq. 8's in-focus band of the midpoint is taken as the
 focus, so that d_F matches the thin-lens render exactly (rendered scenes put their focal plane
@@ -27,6 +31,7 @@ import numpy as np
 
 from lfbench.core import checked, rules
 from lfbench.core.atomic import write_json
+from lfbench.core.lens import Lens
 from lfbench.core.lightfield import LightField
 from lfbench.evaluate import metrics
 from lfbench.evaluate.protocol import Setting, digest, method_version, preset_views
@@ -54,8 +59,10 @@ class Prepared:
     scene_key: str = ""
     cache_dir: str | Path | None = None  # the render cache, where estimates are cached too
     range_source: str = "gt"  # where d_min, d_max (so d_F and the crop) came from: "gt" or "estimated:<estimator>"
-    regions: dict | None = None  # lfbench.core.regions of the centre's ground truth at (d_F, rho_A)
+    regions: dict | None = None  # lfbench.core.regions of the viewpoint's ground truth at (d_F(x, y), rho_A)
     floors: dict | None = None  # reference name -> its noise floor, dB (reference_floor)
+    truth: np.ndarray | None = None  # the viewpoint's ground-truth disparity on the full grid (region metrics)
+    views_key: str = ""  # the scene's key without its lens: what estimates from its views are cached by
 
     @property
     def focus(self) -> float:
@@ -80,11 +87,14 @@ def load_lightfield(suite: Suite, gi: int, scene, *, cache_dir=None, progress=Tr
     except ImportError as e:
         raise RuntimeError(f"scene {scene.name!r} needs lfbench.render.grid, which cannot be imported ({e})") from None
     n = preset_views(g.render_preset, g.views, scene.source)
-    rho = rules.grid_aperture(n) if n else None
-    refs = [(0.0, rho)] if rho else []
+    rho = g.aperture_radius or (rules.grid_aperture(n) if n else None)
+    # (d_F, rho_A) for the paper's lens and radius, as ever; (d_F, rho_A, lens) for a group's own lens or radius,
+    # which the renderer does not hold to the grid's reach (a thin lens of any radius is a reference).
+    lensed = () if g.lens.is_default and g.aperture_radius is None else (g.lens,)
+    refs = [(0.0, rho, *lensed)] if rho else []
     ff = suite.fractional_focus
     if ff is not None and ff.group == gi and ff.scene == scene.name and rho and ff.focus != 0.0:
-        refs.append((ff.focus, rho))
+        refs.append((ff.focus, rho, *lensed))
     kwargs = dict(focus="middle", references=refs, camera_blur=g.camera_blur,
                   options=RenderOptions(cache_dir=cache_dir, progress=progress))
     if g.views:
@@ -96,10 +106,16 @@ def load_lightfield(suite: Suite, gi: int, scene, *, cache_dir=None, progress=Tr
     if g.focus != "middle" and rho:
         d_min, d_max = lf.disparity_range()
         d_end = d_max if g.focus == "near" else d_min
-        if lf.reference(d_end, rho) is None:
+        if stored_reference(lf, d_end, rho, g.lens) is None:
             # A second call adds the thin-lens image at the extreme focus (views come from the cache).
-            lf = render_lightfield(scene.source, preset=preset, **{**kwargs, "references": refs + [(d_end, rho)]})
+            lf = render_lightfield(scene.source, preset=preset,
+                                   **{**kwargs, "references": refs + [(d_end, rho, *lensed)]})
     return lf
+
+
+def stored_reference(lf: LightField, focus: float, aperture: float, lens: Lens):
+    """The light field's thin-lens reference at (d_F, rho_A) taken with `lens`, or None."""
+    return lf.reference(focus, aperture) if lens.is_default else lf.reference(focus, aperture, lens=lens)
 
 
 def _disparity_range(suite: Suite, lf: LightField, skey: str, cache_dir) -> tuple[float, float, str]:
@@ -115,39 +131,87 @@ def _disparity_range(suite: Suite, lf: LightField, skey: str, cache_dir) -> tupl
     return d_min, d_max, f"estimated:{est.estimator}"
 
 
-def _focus(rule: str, lf: LightField, d_min: float, d_max: float) -> float:
-    """d_F by the group's rule: the near or far end of the range, else its middle (snapped to a stored reference)."""
+def _focus(rule: str, lf: LightField, d_min: float, d_max: float, rho: float, lens: Lens) -> float:
+    """d_F by the group's rule: the near or far end of the range, else its middle (snapped to a stored reference
+    of the same rho_A and lens)."""
     if rule == "near":
         return d_max
     if rule == "far":
         return d_min
     mid = 0.5 * (d_min + d_max)
-    rho = rules.grid_aperture(*lf.grid_shape)
     band = rules.in_focus_threshold(rho)
-    near = [r.focus for r in lf.references if abs(r.aperture - rho) < 1e-6 and abs(r.focus - mid) <= band]
+    near = [r.focus for r in lf.references if abs(r.aperture - rho) < 1e-6 and abs(r.focus - mid) <= band
+            and (r.meta.get("lens") or {}) == lens.key()]
     return min(near, key=lambda f: abs(f - mid)) if near else mid
 
 
-def prepare_scene(suite: Suite, gi: int, lf: LightField, *, folder: RunFolder, skey: str, cache_dir=None) -> Prepared:
-    """The scene's setting, crop, references and regions (see the module docstring)."""
-    g = suite.groups[gi]
-    d_min, d_max, range_source = _disparity_range(suite, lf, skey, cache_dir)
-    setting = Setting.of_grid(lf.grid_shape, _focus(g.focus, lf, d_min, d_max))
+def view_truth(lf: LightField, setting: Setting) -> np.ndarray | None:
+    """The ground-truth disparity of the setting's viewpoint (the centre's for the centre view), else None."""
+    if lf.disparity is not None:
+        return lf.disparity[setting.view]
+    return lf.centre_disparity if setting.view == lf.centre_index else None
+
+
+def scene_crop(setting: Setting, truth: np.ndarray | None, d_range: tuple[float, float], shape) -> int:
+    """The automatic crop (:func:`lfbench.evaluate.metrics.border_crop`) of the setting on the full grid.
+
+    On a tilted plane the shift is that of the largest ``|d_F(x, y)|`` and the circle of confusion that of the
+    largest ``|d - d_F(x, y)|`` (over the viewpoint's map `truth`, else over the range `d_range`).
+    """
     focus, rho = setting.full_focus, setting.full_aperture
-    crop = suite.crop if suite.crop is not None else metrics.border_crop(rho, focus, (d_min, d_max))
+    if not setting.lens.tilted:
+        rng = (float(truth.min()), float(truth.max())) if truth is not None else d_range
+        return metrics.border_crop(rho, focus, rng)
+    plane = rules.focus_plane(focus, setting.lens.tilt, shape).astype(np.float64)
+    far = float(plane.flat[np.argmax(np.abs(plane))])
+    if truth is not None:
+        rel = truth - plane
+        lo, hi = float(rel.min()), float(rel.max())
+    else:
+        lo, hi = d_range[0] - float(plane.max()), d_range[1] - float(plane.min())
+    return metrics.border_crop(rho, far, (far + lo, far + hi))  # coc: rho max|d - d_F(x, y)|; shift: rho |far|
+
+
+def scene_regions(truth: np.ndarray, setting: Setting) -> dict:
+    """The regions (:func:`lfbench.core.regions.regions`) of the viewpoint's map at d_F(x, y) and rho_A.
+
+    On a tilted plane in focus, background and foreground are those of ``d - d_F(x, y)`` at focus 0 (the same
+    test ``|d - d_F| <= 1 / (2 rho_A)`` pixel by pixel); the depth-edge band is that of the map itself.
+    """
+    from lfbench.core.regions import regions
+
+    focus, rho = setting.full_focus, setting.full_aperture
+    masks = regions(truth, focus=focus, aperture=rho)
+    if setting.lens.tilted:
+        rel = truth - rules.focus_plane(focus, setting.lens.tilt, truth.shape)
+        masks = {**regions(rel, focus=0.0, aperture=rho, edge_px=0), "edges": masks["edges"]}
+    return masks
+
+
+def prepare_scene(suite: Suite, gi: int, lf: LightField, *, folder: RunFolder, skey: str, cache_dir=None,
+                  views_key: str | None = None) -> Prepared:
+    """The scene's setting, crop, references and regions (see the module docstring); `views_key` is the scene's
+    key without its lens (:func:`lfbench.evaluate.protocol.scene_key`), default `skey`."""
+    g = suite.groups[gi]
+    views_key = views_key or skey
+    d_min, d_max, range_source = _disparity_range(suite, lf, views_key, cache_dir)
+    rho = g.aperture_radius or rules.grid_aperture(*lf.grid_shape)
+    setting = Setting.of_grid(lf.grid_shape, _focus(g.focus, lf, d_min, d_max, rho, g.lens), lens=g.lens,
+                              aperture=rho)
+    truth = view_truth(lf, setting)
+    crop = suite.crop if suite.crop is not None else scene_crop(setting, truth, (d_min, d_max), lf.image_shape)
     refs = {name: _reference(name, lf, setting, folder, skey) for name in suite.references}
     for name, img in refs.items():
         if not isinstance(img, str):
             save_png(folder.reference_image(skey, name), img)
     masks = None
-    if lf.centre_disparity is not None:  # the scored regions, once per scene; saved for the visuals' crops
-        from lfbench.core.regions import regions
-
-        masks = regions(lf.centre_disparity, focus=focus, aperture=rho)
+    if truth is not None:  # the scored regions, once per scene; saved for the visuals' crops
+        masks = scene_regions(truth, setting)
         save_regions(folder.region_labels(skey), masks)
     floors = {name: reference_floor(name, lf, setting) for name in suite.references}
     return Prepared(lf, setting, 0.5 * (d_min + d_max), (d_min, d_max), crop, refs, folder, scene_key=skey,
-                    cache_dir=cache_dir, range_source=range_source, regions=masks, floors=floors)
+                    cache_dir=cache_dir, range_source=range_source, regions=masks, floors=floors, truth=truth,
+                    views_key=views_key)
 
 
 def reference_floor(name: str, lf: LightField, setting: Setting) -> float:
@@ -155,19 +219,19 @@ def reference_floor(name: str, lf: LightField, setting: Setting) -> float:
 
     ``thin_lens``: the renderer's two-seed PSNR of that reference image (linear RGB, data range 1; its
     ``noise_psnr``).  ``dense_sas``: the views' two-seed PSNR plus ``10 log10 n`` for the ``n`` views inside
-    the aperture disk, whose independent noise the sum averages (each view has its own seed).  A score
-    within :data:`lfbench.evaluate.results.SATURATION_DB` of it measures the reference's noise, not the
-    method (reported as saturated, left out of claims).
+    the lens's aperture of radius rho_A around the viewpoint, whose independent noise the sum averages (each view
+    has its own seed).  A score within :data:`lfbench.evaluate.results.SATURATION_DB` of it measures the
+    reference's noise, not the method (reported as saturated, left out of claims).
     """
-    focus, rho = setting.full_focus, setting.full_aperture
+    focus, rho, lens = setting.full_focus, setting.full_aperture, setting.lens
     if name == "thin_lens":
-        r = lf.reference(focus, rho)
+        r = stored_reference(lf, focus, rho, lens)
         v = r.meta.get("noise_psnr") if r is not None else None
     else:
         v = lf.meta.get("noise_psnr_views")
         if v is not None:
-            o = rules.centre_offsets(*lf.grid_shape)
-            n = int(Aperture().contains(o[..., 0], o[..., 1], rho).sum())  # the disk of dense SAS
+            o = rules.centre_offsets(*lf.grid_shape) - np.asarray(lens.offset)  # (i - i_r, j - j_r)
+            n = int(Aperture.of_lens(lens).contains(o[..., 0], o[..., 1], rho).sum())  # the views dense SAS sums
             v = float(v) + 10 * math.log10(max(n, 1))
     try:
         v = float(v)
@@ -176,15 +240,28 @@ def reference_floor(name: str, lf: LightField, setting: Setting) -> float:
     return v if math.isfinite(v) else math.nan
 
 
+
+
 def _reference(name: str, lf: LightField, setting: Setting, folder: RunFolder, skey: str):
-    """A reference image at the setting's (d_F, rho_A), or the reason it is missing (its cases are skipped)."""
-    focus, rho = setting.full_focus, setting.full_aperture
+    """A reference image at the setting's (d_F, rho_A) and lens, or the reason it is missing (its cases are skipped).
+
+    ``dense_sas`` is ``sas`` on the full grid at the viewpoint (``centre``), on the tilted plane (``tilt``) with
+    the lens's aperture fields as its parameters; where ``sas`` refuses (an aperture past the grid, a parameter it
+    lacks), the refusal is the reason; below one view step (rho_A < 1) it would be the viewpoint's view alone,
+    and is missing with that reason.
+    """
+    focus, rho, lens = setting.full_focus, setting.full_aperture, setting.lens
     if name == "thin_lens":
-        r = lf.reference(focus, rho)
-        return r.image if r is not None else f"no thin-lens reference at d_F={focus:g}, rho_A={rho:g} in the light field"
+        r = stored_reference(lf, focus, rho, lens)
+        return r.image if r is not None else (f"no thin-lens reference at d_F={focus:g}, rho_A={rho:g}, "
+                                              f"lens {lens.label()} in the light field")
     if "sas" not in METHODS:
         return "method 'sas' is not registered"
-    path = folder.dense_sas_cache(skey, digest([focus, rho, method_version(METHODS.get("sas"))]))
+    if rho < 1:  # the full grid samples the aperture one view step apart
+        return (f"dense SAS is no reference for rho_A={rho:g} < 1 view step: the full grid's views inside it are "
+                "the viewpoint's alone (a pinhole image); the thin lens is")
+    ident = [focus, rho, method_version(METHODS.get("sas"))] + ([lens.key()] if not lens.is_default else [])
+    path = folder.dense_sas_cache(skey, digest(ident))
     shape = (*lf.image_shape, 3)
 
     def parse(data: bytes) -> np.ndarray:
@@ -198,11 +275,28 @@ def _reference(name: str, lf: LightField, setting: Setting, folder: RunFolder, s
         return img
     from lfbench.refocusing.request import refocus
 
+    extra = {**lens_request(lf, setting), **(setting.lens.aperture if setting.lens.shaped else {})}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        img = refocus(lf, "sas", focus=focus, aperture=rho)
+        try:
+            img = refocus(lf, "sas", focus=focus, aperture=rho, **extra)
+        except ValueError as e:  # sas cannot take this lens: no dense-SAS reference
+            return f"no dense-SAS reference: {e}"
     checked.write_npy(path, img)
     return img
+
+
+def lens_request(lf: LightField, setting: Setting) -> dict:
+    """What a request (:func:`lfbench.refocusing.request.make_request`) adds for the setting's lens on `lf` (its
+    grid): ``centre`` (the viewpoint's grid position) and ``tilt`` (px per view step of `lf` per px); ``{}`` for
+    the paper's lens.  A shaped aperture's fields are the method's parameters, not the request's."""
+    lens = setting.lens_on_grid
+    out = {}
+    if lens.offset != (0.0, 0.0):
+        out["centre"] = tuple(float(c) for c in lf.view_coords[setting.view])
+    if lens.tilted:
+        out["tilt"] = lens.tilt
+    return out
 
 
 def save_regions(path: Path, r: dict) -> None:

@@ -2,7 +2,7 @@
 disparity sources and references.
 
 A suite is the name of a file shipped in ``lfbench/evaluate/suites/`` (:func:`builtin_suites`; ``lfbench
-suites`` lists them: ``ci``, ``dev``, ``hard``, ``paper``, ``sharpness``, ``stats``, ``sweep_disparity_noise``)
+suites`` lists them: ``ci``, ``dev``, ``extensions``, ``hard``, ``paper``, ``sharpness``, ``stats``, ...)
 or a path to a ``.toml`` file.  Every key with its default: ``lfbench/evaluate/suites/README.md``.  Layout::
 
     name = "ci"
@@ -33,6 +33,12 @@ or a path to a ``.toml`` file.  Every key with its default: ``lfbench/evaluate/s
     camera_blur = 0.25                # optional, px: the camera's Gaussian MTF (lfbench.render.camera), default 0
     category = "noise"                # optional: the hard case the group stands for (default: each scene's own)
     sensor_noise = { photons = 2000, gaussian = 0.005 }   # optional: noise on the views (lfbench.evaluate.sensor)
+    aperture = { aperture_shape = "polygon", blades = 6 }  # optional: the lens's aperture (lfbench.core.lens fields;
+                                      # a `mask` image path relative to the file); default the disk
+    tilt = [0.01, 0.0]                # optional: a tilted focal plane, (g_x, g_y) px per full-grid view step per px
+    viewpoint = [2, -2]               # optional: the refocused view, full-grid view steps from the centre (integers)
+    aperture_radius = 2.0             # optional: rho_A in full-grid view steps (default (N - 1) / 2)
+    disparity = ["gt"]                # optional: the sources this group runs, among the suite's (default all)
 
     [params.spatio_angular]           # optional parameters per method
     levels = 4
@@ -49,7 +55,8 @@ or a path to a ``.toml`` file.  Every key with its default: ``lfbench/evaluate/s
     focus = 0.41                      # px per view of the full grid, relative to the middle
 
 Relative paths are relative to the TOML file.  Errors name the file, the key
-and what was expected.
+and what was expected.  Groups with the same ``preset`` label share the lens and the radius (the label tells
+groups apart in every table), and a light-field folder is listed under one scene name.
 """
 
 from __future__ import annotations
@@ -62,6 +69,8 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
+from lfbench.core.lens import APERTURE_FIELDS, Lens
+from lfbench.ops.aperture import Aperture
 from lfbench.core.validate import is_real_number
 from lfbench.evaluate.sensor import SensorNoise, parse_sensor_noise
 from lfbench.render.transport import CATEGORIES
@@ -73,7 +82,7 @@ FOCUS_MODES = ("middle", "near", "far")
 _TOP_KEYS = {"name", "description", "methods", "disparity", "references", "repeats", "warmup", "crop", "estimator", "gt_only",
              "slow_seconds", "groups", "params", "fractional_focus", "split", "dev_suite", "sweep", "case_timeout_s"}
 _GROUP_KEYS = {"preset", "render_preset", "full_preset", "views", "size", "alpha_s", "focus", "scenes", "skip_methods",
-               "camera_blur", "category", "sensor_noise"}
+               "camera_blur", "category", "sensor_noise", "aperture", "tilt", "viewpoint", "aperture_radius", "disparity"}
 
 
 class SuiteError(ValueError):
@@ -104,6 +113,9 @@ class Group:
     camera_blur: float = 0.0  # px: the renderer's Gaussian MTF on every view and reference (lfbench.render.camera)
     category: str = ""  # the hard case the group stands for (lfbench.render.transport.CATEGORIES); "": its scenes'
     sensor_noise: SensorNoise | None = None  # noise on the views, not the references (lfbench.evaluate.sensor)
+    lens: Lens = Lens()  # aperture shape, tilt, viewpoint, in full-grid units (lfbench.core.lens)
+    aperture_radius: float | None = None  # rho_A in full-grid view steps; None: the protocol's (N - 1) / 2
+    disparity: tuple[str, ...] | None = None  # the suite's sources this group runs; None: all of them
 
 
 @dataclass(frozen=True)
@@ -256,32 +268,20 @@ def parse_suite(doc: dict, *, path: Path | None = None, full: bool = False) -> S
         raise err("references", "expected at least one reference")
     repeats = _int(doc.get("repeats", 3), err, "repeats", 1)
     warmup = _int(doc.get("warmup", 1), err, "warmup", 0)
-    crop = doc.get("crop", "auto")
-    if crop == "auto":
-        crop = None
-    else:
-        crop = _int(crop, err, "crop", 0)
+    crop = None if doc.get("crop", "auto") == "auto" else _int(doc.get("crop"), err, "crop", 0)
     slow, timeout = _parse_seconds(doc, err)
 
     groups_doc = doc.get("groups")
     if not isinstance(groups_doc, list) or not groups_doc:
         raise err("groups", "expected at least one [[groups]] table with preset, alpha_s and scenes")
-    groups = []
-    for gi, g in enumerate(groups_doc):
-        groups.append(_parse_group(g, gi, err, base, full))
-    seen = set()
-    for g in groups:
-        for s in g.scenes:
-            if (g.preset, g.focus, s.name) in seen:
-                raise err("groups", f"scene {s.name!r} appears twice in preset {g.preset!r} at focus {g.focus!r}")
-            seen.add((g.preset, g.focus, s.name))
+    groups = [_parse_group(g, gi, err, base, full) for gi, g in enumerate(groups_doc)]
+    _check_groups_apart(groups, disparity, err)
     split = doc.get("split", "test")
     if split not in SPLITS:
         raise err("split", f"expected one of {', '.join(SPLITS)}, got {split!r}")
     dev_suite = doc.get("dev_suite")
     if dev_suite is not None and (not isinstance(dev_suite, str) or not dev_suite):
         raise err("dev_suite", f"expected a suite name, got {dev_suite!r}")
-
     for gi, g in enumerate(groups):
         for m in g.skip_methods:
             if methods is not None and m not in methods:
@@ -417,9 +417,7 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
     full_preset = g.get("full_preset")
     if full and full_preset:
         render_preset = full_preset
-    views = g.get("views")
-    if views is not None:
-        views = _int(views, err, f"{key}.views", 1)
+    views = None if g.get("views") is None else _int(g.get("views"), err, f"{key}.views", 1)
     size = g.get("size")
     if size is not None:
         size = _int(size, err, f"{key}.size", 8)
@@ -488,8 +486,59 @@ def _parse_group(g, gi, err, base: Path, full: bool) -> Group:
                 raise err(f"{key}.alpha_s", f"alpha_s={a} does not divide the {n}x{n} grid's {n - 1} view steps")
     skip = tuple(_str_list(g["skip_methods"], err, f"{key}.skip_methods")) if g.get("skip_methods") else ()
     blur, category, noise = _parse_conditions(g, key, err, scenes)
+    lens, radius = _parse_lens(g, key, err, base)
+    disparity = tuple(_str_list(g["disparity"], err, f"{key}.disparity")) if "disparity" in g else None
     return Group(preset, render_preset, full_preset, views, size, alphas, focus, tuple(scenes), skip, blur, category,
-                 noise)
+                 noise, lens, radius, disparity)
+
+
+def _parse_lens(g, key, err, base: Path) -> tuple[Lens, float | None]:
+    """The group's lens (``aperture``, ``tilt``, ``viewpoint``) and ``aperture_radius``, checked."""
+    ap = g.get("aperture", {})
+    if not isinstance(ap, dict) or set(ap) - set(APERTURE_FIELDS):
+        raise err(f"{key}.aperture", f"expected a table of some of {', '.join(APERTURE_FIELDS)}, got {ap!r}")
+    ap = dict(ap)
+    if isinstance(ap.get("mask"), str) and ap["mask"]:
+        ap["mask"] = str((base / ap["mask"]).resolve())
+    try:
+        Aperture.of_lens(Lens(ap))
+    except (TypeError, ValueError) as e:
+        raise err(f"{key}.aperture", str(e)) from None
+    tilt, view = g.get("tilt", [0.0, 0.0]), g.get("viewpoint", [0, 0])
+    if not (isinstance(tilt, list) and len(tilt) == 2 and all(is_real_number(t) and math.isfinite(t) for t in tilt)):
+        raise err(f"{key}.tilt", f"expected [g_x, g_y], px per full-grid view step per px, got {tilt!r}")
+    if not (isinstance(view, list) and len(view) == 2 and all(isinstance(v, int) and not isinstance(v, bool)
+                                                              and abs(v) <= LIMITS["views"] for v in view)):
+        raise err(f"{key}.viewpoint", f"expected [di, dj], whole full-grid view steps from the centre view, got {view!r}")
+    if any(tilt) and any(view):  # rules.focus_plane's plane is on the centre view's pixels, not a viewpoint's
+        raise err(f"{key}.tilt", "a group takes a tilt or a viewpoint, not both (the plane is the centre view's)")
+    radius = g.get("aperture_radius")
+    if radius is not None and not (is_real_number(radius) and math.isfinite(radius) and 0 < radius <= LIMITS["views"]):
+        raise err(f"{key}.aperture_radius", f"expected rho_A in full-grid view steps, in (0, {LIMITS['views']}], "
+                                            f"got {radius!r}")
+    return Lens(ap, tuple(tilt), tuple(view)), None if radius is None else float(radius)
+
+
+def _check_groups_apart(groups, disparity, err) -> None:
+    """A scene once per preset and focus; one lens and radius per preset label; one scene name per light-field
+    folder; a group's disparity sources among the suite's."""
+    seen, lenses, folders = set(), {}, {}
+    for gi, g in enumerate(groups):
+        if g.disparity is not None and set(g.disparity) - set(disparity):
+            raise err(f"groups[{gi}].disparity", f"expected some of the suite's disparity {list(disparity)}, "
+                                                 f"got {list(g.disparity)}")
+        first = lenses.setdefault(g.preset, (gi, g.lens.key(), g.aperture_radius))
+        if first[1:] != (g.lens.key(), g.aperture_radius):
+            raise err(f"groups[{gi}]", f"preset {g.preset!r} of groups[{first[0]}] and groups[{gi}] has two lenses or "
+                                       f"radii ({first[1] or 'paper'}, rho_A {first[2]}; {g.lens.key() or 'paper'}, "
+                                       f"rho_A {g.aperture_radius}): give each its own preset label")
+        for s in g.scenes:
+            if (g.preset, g.focus, s.name) in seen:
+                raise err("groups", f"scene {s.name!r} appears twice in preset {g.preset!r} at focus {g.focus!r}")
+            seen.add((g.preset, g.focus, s.name))
+            if s.kind == "lightfield" and folders.setdefault(s.source, s.name) != s.name:
+                raise err(f"groups[{gi}].scenes", f"the light-field folder {s.source} is listed as {folders[s.source]!r} "
+                                                  f"and as {s.name!r}: give it one scene name")
 
 
 def _parse_conditions(g, key, err, scenes) -> tuple[float, str, SensorNoise | None]:

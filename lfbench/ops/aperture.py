@@ -109,7 +109,7 @@ def pixel_centres(shape, pitch: float) -> tuple[np.ndarray, np.ndarray]:
 class Aperture:
     shape: str = "disk"
     blades: int = 6
-    rotation: float = 0.0  # radians, counter-clockwise
+    rotation: float = 0.0  # radians, clockwise on screen (y up): pi/2 turns the top vertex to +dx
     inner: float = 0.0  # ring only: inner radius / outer radius, in [0, 1)
     mask: object = field(default=None, compare=False, repr=False)  # mask only: 2D array or image path
     pixels: MaskPixels | None = field(default=None, init=False, compare=False, repr=False)
@@ -139,8 +139,20 @@ class Aperture:
 
     @classmethod
     def of(cls, params) -> "Aperture":
-        """The aperture a method's parameters name (``aperture_shape``, ``blades``, ``rotation``)."""
-        return cls(params.aperture_shape, blades=params.blades, rotation=params.rotation)
+        """The aperture a method's parameters name (``aperture_shape``, ``blades``, ``rotation``, and ``inner``,
+        ``mask`` where the parameters have them: the ring's inner fraction, the mask's image path, ``""`` for none)."""
+        mask = getattr(params, "mask", "")
+        return cls(params.aperture_shape, blades=params.blades, rotation=params.rotation,
+                   inner=getattr(params, "inner", 0.0), mask=mask if mask != "" else None)
+
+    @classmethod
+    def of_lens(cls, lens) -> "Aperture":
+        """The aperture of a :class:`lfbench.core.lens.Lens` (its fields named as a method's parameters:
+        ``aperture_shape`` the shape, a ``mask`` of ``""`` none); the aperture's ValueError when they make none."""
+        p = lens.aperture_params()
+        mask = p["mask"]
+        return cls(p["aperture_shape"], blades=p["blades"], rotation=p["rotation"], inner=p["inner"],
+                   mask=None if isinstance(mask, str) and mask == "" else mask)
 
     def contains(self, dy, dx, radius: float, *, eps: float = 1e-9) -> np.ndarray:
         """Whether points (dy, dx) lie inside the shape of `radius` (boundary included)."""
@@ -154,7 +166,7 @@ class Aperture:
             r_in = max(float(radius) * self.inner * (1 - eps) - eps, 0.0)
             return (q <= r * r) & (q >= r_in * r_in)
         c, s = math.cos(self.rotation), math.sin(self.rotation)
-        # Rotate the points by -rotation into the shape's own frame (y up).
+        # The points turned by +rotation (counter-clockwise, y up) into the shape's own frame: the shape turns clockwise.
         x = c * dx - s * (-dy)
         y = s * dx + c * (-dy)
         if self.shape == "mask":

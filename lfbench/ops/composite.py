@@ -8,11 +8,14 @@ composite them over the all-in-focus image (Algorithm 1, lines 2 and 8-10).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lfbench.core.rules import in_focus_threshold
 from lfbench.core.validate import choice
 from lfbench.ops import jit
+from lfbench.ops.matting import Matting, soft_masks
 
 DENOMINATORS = ("alpha_F", "one")
 FOREGROUND_ALPHAS = ("binary", "coverage")
@@ -31,6 +34,32 @@ def all_in_focus_image(lf, position) -> np.ndarray:
     return lf.views[ij]
 
 
+@dataclass(frozen=True)
+class Rule:
+    """The options of Eq. 12 (:func:`composite`): its denominator term, its alpha_f and the masks' mattes.
+
+    Attributes
+    ----------
+    denominator : {"alpha_F", "one"}
+        ``X`` of Eq. 12 (:func:`composite`).
+    foreground_alpha : {"coverage", "binary"}
+        alpha_f of Eq. 12 (:func:`composite`).
+    matting : Matting or None
+        None (default): the masks as Eq. 8 and alpha_f give them; else their
+        guided mattes (:func:`matted`).
+    """
+
+    denominator: str = "alpha_F"
+    foreground_alpha: str = "coverage"
+    matting: Matting | None = None
+
+    def __post_init__(self):
+        choice("denominator", self.denominator, DENOMINATORS)
+        choice("foreground_alpha", self.foreground_alpha, FOREGROUND_ALPHAS)
+        if self.matting is not None and not isinstance(self.matting, Matting):
+            raise ValueError(f"matting must be None or a lfbench.ops.matting.Matting, got {self.matting!r}")
+
+
 def composite(
     centre: np.ndarray,
     D: np.ndarray,
@@ -38,11 +67,11 @@ def composite(
     aperture: float,
     bg: tuple[np.ndarray, np.ndarray],
     fg: tuple[np.ndarray, np.ndarray],
-    *,
-    denominator: str = "alpha_F",
-    foreground_alpha: str = "coverage",
+    **rule,
 ) -> np.ndarray:
     """Eq. 12: ``bg`` and ``fg`` are the (numerator, denominator) of Eq. 11 at full resolution.
+
+    ``rule``: the keywords of :class:`Rule` (``denominator``, ``foreground_alpha``, ``matting``).
 
     ``I_r = ((I_b^n (1-a_F) + I a_F)(1-a_f) + I_f^n a_f) / ((I_b^d (1-a_F) + X)(1-a_f) + I_f^d a_f)``
 
@@ -64,14 +93,25 @@ def composite(
       inside the foreground (``I_f^d = 1``) both agree.
     * Never divides by zero: where a denominator is below 1e-6 (no light
       reaches a pixel: only possible through round-off) the centre view is used.
+    * ``matting`` (a :class:`lfbench.ops.matting.Matting`; None, default:
+      the masks as above): the masks of the three parts, in focus
+      ``a_F (1 - a_f)``, foreground ``a_f`` and background
+      ``(1 - a_F)(1 - a_f)``, are replaced by their guided mattes with the
+      centre view as the guide (:func:`matted`).
 
     Runs as one compiled pass (:func:`lfbench.ops.jit.composite_pixels`, the
     same float64 arithmetic per pixel: bit-identical to the numpy below, which
-    ``LFBENCH_JIT=0`` runs).
+    ``LFBENCH_JIT=0`` runs); with ``matting``, the pixels whose mattes differ
+    from the masks are then recomposited in numpy float64 (:func:`matted`).
     """
-    choice("denominator", denominator, DENOMINATORS)
-    choice("foreground_alpha", foreground_alpha, FOREGROUND_ALPHAS)
+    rule = Rule(**rule)
+    denominator, foreground_alpha = rule.denominator, rule.foreground_alpha
     threshold = in_focus_threshold(aperture) + 1e-12  # Eq. 8's |D - d_F| bound
+    if rule.matting is not None:
+        plain = composite(centre, D, focus, aperture, bg, fg, denominator=denominator,
+                          foreground_alpha=foreground_alpha)
+        return matted(plain, centre, D, (focus, threshold), bg, fg, (denominator == "one",
+                      foreground_alpha == "binary", rule.matting))
     if jit.enabled():  # one compiled pass, the same float64 arithmetic per pixel (the numpy below is its reference)
         out = np.empty((*np.shape(D), 3), np.float32)
         f32 = lambda x: np.ascontiguousarray(x, dtype=np.float32)  # noqa: E731
@@ -101,3 +141,42 @@ def composite(
         a = np.where(okf, np.minimum(df, 1.0), 0.0)[..., None]
         out = B * (1 - a) + F * a
     return out.astype(np.float32)
+
+
+def matted(plain, centre, D, in_focus, bg, fg, rule) -> np.ndarray:
+    """Eq. 12 with its masks replaced by guided mattes: ``plain`` (Eq. 12 as :func:`composite` gives it) where
+    the mattes are the masks themselves.
+
+    ``in_focus = (d_F, threshold)`` of Eq. 8; ``rule = (plus_one, binary, matting)``.  With the three parts
+    ``m_F = a_F (1 - a_f)`` (in focus), ``m_f = a_f`` (foreground), ``m_b = (1 - a_F)(1 - a_f)``
+    (background), a partition of the image, Eq. 12 is
+
+    ``I_r = I m_F + (I_b^n / (I_b^d + X_b)) m_b + (I_f^n / I_f^d) m_f``
+
+    (``X_b`` = 1 for the printed ``+ 1``, else 0; a normalised part whose denominator is under 1e-6 is the
+    centre view).  :func:`lfbench.ops.matting.soft_masks` replaces (m_F, m_f, m_b) by their guided mattes
+    with the all-in-focus centre view as the guide.  Where the mattes are the masks (away from the masks'
+    edges: every mask constant over the ``4 r + 1`` square) this is Eq. 12 itself, and those pixels are
+    ``plain``'s, bit for bit; the formula above gives the others.
+    """
+    focus, threshold = in_focus
+    plus_one, binary, matting = rule
+    centre = np.asarray(centre, dtype=np.float64)
+    aF = (np.abs(np.asarray(D, np.float64) - focus) <= threshold).astype(np.float64)  # Eq. 8
+    nb, db = (np.asarray(x, np.float64) for x in bg)
+    nf, df = (np.asarray(x, np.float64) for x in fg)
+    okf = df > _EPS
+    af = okf.astype(np.float64) if binary else np.where(okf, np.minimum(df, 1.0), 0.0)
+    masks = np.stack([aF * (1 - af), af, (1 - aF) * (1 - af)])
+    alphas = soft_masks(centre, masks, matting.radius, matting.eps)
+    changed = np.any(alphas != masks, axis=0)
+    if not changed.any():
+        return plain
+    back_d = db + (1.0 if plus_one else 0.0)
+    okb = back_d > _EPS
+    B = np.where(okb[..., None], nb / np.where(okb, back_d, 1.0)[..., None], centre)
+    F = np.where(okf[..., None], nf / np.where(okf, df, 1.0)[..., None], centre)
+    m_F, m_f, m_b = (a[..., None] for a in alphas)
+    out = np.array(plain, dtype=np.float32, copy=True)
+    out[changed] = (centre * m_F + B * m_b + F * m_f)[changed]
+    return out

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfbench.core.validate import choice, integer, number
-from lfbench.ops.aperture import SHAPES
+from lfbench.ops.aperture import ALL_SHAPES, Aperture
 from lfbench.ops.composite import DENOMINATORS, FOREGROUND_ALPHAS
 from lfbench.ops.shift import BORDERS, INTERPOLATIONS
 
@@ -24,12 +24,36 @@ MASK_INTERPOLATIONS = ("nearest", "bilinear")
 
 
 def check_aperture(p) -> None:
-    """Validate ``p.aperture_shape``, ``p.blades`` and ``p.rotation`` (:class:`lfbench.Aperture`)."""
-    choice("aperture_shape", p.aperture_shape, SHAPES)
+    """Validate the aperture fields ``aperture_shape``, ``blades``, ``rotation``, ``inner`` and ``mask``.
+
+    ``inner`` (inner radius / outer radius, in [0, 1)) belongs to the ring and ``mask`` (an image path, ``""``
+    for none) to the mask aperture; either set for another shape is refused, as is a mask aperture without
+    a readable mask image (read here, once, so that a bad file fails before any work: :class:`lfbench.Aperture`).
+    """
+    choice("aperture_shape", p.aperture_shape, ALL_SHAPES)
     integer("blades", p.blades, 3, 64)
     v = p.rotation
     if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not math.isfinite(v):
         raise ValueError(f"rotation must be a finite number (radians), got {v!r}")
+    inner, mask = getattr(p, "inner", 0.0), getattr(p, "mask", "")
+    if isinstance(inner, (bool, np.bool_)) or not isinstance(inner, (int, float, np.integer, np.floating)) \
+            or not 0 <= inner < 1:
+        raise ValueError(f"inner must be a number in [0, 1) (the ring's inner radius / outer radius), got {inner!r}")
+    if inner != 0 and p.aperture_shape != "ring":
+        raise ValueError(f"inner applies to aperture_shape='ring' only, got inner={inner!r} with "
+                         f"aperture_shape={p.aperture_shape!r}")
+    if not isinstance(mask, str):
+        raise ValueError(f"mask must be an image path (a str, \"\" for none), got {type(mask).__name__} {mask!r}")
+    if mask and p.aperture_shape != "mask":
+        raise ValueError(f"mask applies to aperture_shape='mask' only, got mask={mask!r} with "
+                         f"aperture_shape={p.aperture_shape!r}")
+    if p.aperture_shape == "mask" and not mask:
+        raise ValueError("mask must name an image file (transmittance, greyscale) for aperture_shape='mask', got \"\"")
+    if p.aperture_shape == "mask":
+        try:
+            Aperture.of(p)  # reads and checks the image
+        except ValueError as e:
+            raise ValueError(f"mask: {e}") from None
 
 
 @dataclass(frozen=True)
@@ -46,8 +70,13 @@ class ShiftSumParams:
         light leaving the frame is lost and the border darkens), or the mirror
         image (``reflect``).  The mean is always over the same set of views, so
         ``zero`` darkens the border rather than renormalising.
-    aperture_shape : {"disk", "polygon", "square"}
+    aperture_shape : {"disk", "polygon", "square", "ring", "mask"}
         The aperture A; ``blades`` (polygon, >= 3) and ``rotation`` (radians) as :class:`lfbench.Aperture`.
+    inner : float in [0, 1)
+        The ring's inner radius / outer radius (``aperture_shape="ring"`` only; 0 is the disk).
+    mask : str
+        ``aperture_shape="mask"``: an image file whose greyscale is the aperture (the views under a lit
+        pixel take part; :class:`lfbench.ops.aperture.MaskPixels` for how it is scaled); ``""`` otherwise.
     """
 
     interpolation: str = "bilinear"
@@ -55,6 +84,8 @@ class ShiftSumParams:
     aperture_shape: str = "disk"
     blades: int = 6
     rotation: float = 0.0
+    inner: float = 0.0
+    mask: str = ""
 
     def __post_init__(self):
         choice("interpolation", self.interpolation, INTERPOLATIONS)
@@ -68,7 +99,7 @@ class LayeredParams:
 
     Attributes
     ----------
-    aperture_shape : {"disk", "polygon", "square"}
+    aperture_shape : {"disk", "polygon", "square", "ring", "mask"}
         The aperture A (and so the CoC's shape, point-reflected in front of
         the focal plane); see :class:`lfbench.Aperture`.
     blades : int in [3, 64]
@@ -90,6 +121,10 @@ class LayeredParams:
         printed (``I_f^d > 0``); see :func:`lfbench.ops.composite.composite`.
     supersample : int in [1, 16]
         Minimum sub-samples per pixel and axis when rasterising kernels.
+    inner : float in [0, 1)
+        The ring's inner radius / outer radius (``aperture_shape="ring"`` only).
+    mask : str
+        The image file of a ``mask`` aperture (its greyscale is the transmittance); ``""`` otherwise.
     """
 
     aperture_shape: str = "disk"
@@ -100,6 +135,8 @@ class LayeredParams:
     denominator: str = "alpha_F"
     foreground_alpha: str = "coverage"
     supersample: int = 4
+    inner: float = 0.0
+    mask: str = ""
 
     def __post_init__(self):
         check_aperture(self)

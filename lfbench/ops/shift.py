@@ -26,6 +26,11 @@ border modes above), faster than the taps on a padded copy that
 random shifts, every border; OpenCV >= 5 computes exact bilinear weights,
 4.x quantised them to 1/32 px, which that test would catch).  Every other
 interpolation, and integer shifts, use the numpy path.
+
+A shift that varies across the image (a tilted focal plane: Eq. 9 with
+``d_F(k, l)``) is :func:`sample_displaced`, ``J(k, l) = I(k + dy(k, l),
+l + dx(k, l))``: the same taps and borders evaluated per pixel (nearest,
+bilinear, bicubic; a Fourier phase ramp has one offset per image).
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ import numpy as np
 from lfbench.core.validate import choice
 
 INTERPOLATIONS = ("nearest", "bilinear", "bicubic", "fourier")
+DISPLACED_INTERPOLATIONS = ("nearest", "bilinear", "bicubic")  # those with taps per pixel (sample_displaced)
 BORDERS = ("edge", "zero", "reflect")
 BACKENDS = ("opencv", "numpy")
 _PAD_MODE = {"edge": "edge", "zero": "constant", "reflect": "symmetric"}
@@ -154,6 +160,18 @@ def _opencv_integer(img: np.ndarray, dy: int, dx: int, border: str) -> np.ndarra
     return out.reshape(src.shape)
 
 
+def _opencv_remap(img: np.ndarray, y: np.ndarray, x: np.ndarray, border: str) -> np.ndarray:
+    """``J(k, l) = I(y(k, l), x(k, l))``, bilinear, by ``cv2.remap`` (float32 positions)."""
+    import cv2
+
+    mode = {"edge": cv2.BORDER_REPLICATE, "zero": cv2.BORDER_CONSTANT, "reflect": cv2.BORDER_REFLECT}[border]
+    src = np.ascontiguousarray(img, dtype=np.float32)
+    if src.ndim == 3 and src.shape[2] > 4:  # remap takes at most 4 channels
+        return np.stack([_opencv_remap(src[..., c], y, x, border) for c in range(src.shape[2])], axis=-1)
+    out = cv2.remap(src, x.astype(np.float32), y.astype(np.float32), cv2.INTER_LINEAR, borderMode=mode, borderValue=0)
+    return out.reshape(src.shape)
+
+
 def sample_shifted(
     img: np.ndarray, dy: float, dx: float, *, interpolation: str = "bilinear", border: str = "edge",
     backend: str = "opencv",
@@ -182,6 +200,88 @@ def sample_shifted(
     out = _shift_axis(img, dy, 0, interpolation, border)
     out = _shift_axis(out, dx, 1, interpolation, border)
     return np.ascontiguousarray(out, dtype=np.float32)
+
+
+def check_displaced(interpolation: str, border: str) -> None:
+    """Refuse, before any work, what :func:`sample_displaced` does not compute (a per-pixel Fourier shift)."""
+    if interpolation == "fourier":
+        raise ValueError("interpolation='fourier' shifts a whole image by one offset; a shift that varies per pixel "
+                         f"(a tilted focal plane) needs one of {', '.join(DISPLACED_INTERPOLATIONS)}")
+    choice("interpolation", interpolation, DISPLACED_INTERPOLATIONS)
+    choice("border", border, BORDERS)
+
+
+def _tap_weights(pos: np.ndarray, interpolation: str) -> tuple[list[np.ndarray], np.ndarray]:
+    """Per-pixel weights of the taps at ``first + t`` for sample positions `pos` (as :func:`_taps` has them)."""
+    base = np.floor(pos)
+    frac = pos - base
+    base = base.astype(np.int64)
+    if interpolation == "nearest":  # the one tap at floor + (frac >= 0.5), weight 1
+        return [np.ones(pos.shape, np.float32)], base + (frac >= 0.5)
+    if interpolation == "bilinear":
+        return [(1.0 - frac).astype(np.float32), frac.astype(np.float32)], base
+    a = -0.5  # Keys, taps at -1, 0, 1, 2 (distance t from the sample)
+    out = []
+    for t in (1 + frac, frac, 1 - frac, 2 - frac):
+        near = (a + 2) * t**3 - (a + 3) * t**2 + 1
+        far = a * t**3 - 5 * a * t**2 + 8 * a * t - 4 * a
+        out.append(np.where(t <= 1, near, far).astype(np.float32))
+    return out, base - 1
+
+
+def _border_index(i: np.ndarray, n: int, border: str) -> tuple[np.ndarray, np.ndarray | None]:
+    """Index into an axis of `n` samples for integer positions `i`, and (``zero``) which lie inside it."""
+    if border == "edge":
+        return np.clip(i, 0, n - 1), None
+    if border == "zero":
+        return np.clip(i, 0, n - 1), (i >= 0) & (i < n)
+    m = np.mod(i, 2 * n)  # reflect: the symmetric mirror (edge sample repeated), periodic over 2n
+    return np.where(m < n, m, 2 * n - 1 - m), None
+
+
+def sample_displaced(img: np.ndarray, dy, dx, *, interpolation: str = "bilinear", border: str = "edge",
+                     backend: str = "opencv") -> np.ndarray:
+    """Return ``J(k, l) = I(k + dy(k, l), l + dx(k, l))`` for per-pixel offsets `dy`, `dx` (each ``(H, W)`` or a
+    number) of an ``(H, W)`` or ``(H, W, C)`` image; float32.
+
+    The taps of :func:`sample_shifted` (``nearest``, ``bilinear``, Keys ``bicubic``) weighted per pixel, with
+    the same borders (``edge``, ``zero``, ``reflect``: the mirror that repeats the edge sample); for constant
+    offsets the ``numpy`` backend equals :func:`sample_shifted`'s numpy backend to float32 rounding (tested).
+    ``bilinear`` on the ``opencv`` backend (default) is ``cv2.remap`` with float32 sample positions (exact
+    bilinear weights in OpenCV >= 5; within 1e-4 of the numpy taps, tested), about 10 times faster.
+    """
+    check_displaced(interpolation, border)
+    choice("backend", backend, BACKENDS)
+    img = np.asarray(img, dtype=np.float32)
+    if img.ndim not in (2, 3):
+        raise ValueError(f"sample_displaced: img must have shape (H, W) or (H, W, C), got {img.shape}")
+    H, W = img.shape[:2]
+    try:
+        dy, dx = (np.broadcast_to(np.asarray(v, np.float64), (H, W)) for v in (dy, dx))
+    except ValueError:
+        raise ValueError(f"sample_displaced: dy and dx must be numbers or ({H}, W={W}) maps, got shapes "
+                         f"{np.shape(dy)} and {np.shape(dx)}") from None
+    if not (np.isfinite(dy).all() and np.isfinite(dx).all()):
+        raise ValueError("sample_displaced: the offsets dy, dx must be finite")
+    y = np.arange(H, dtype=np.float64)[:, None] + dy  # where J(k, l) reads I
+    x = np.arange(W, dtype=np.float64)[None, :] + dx
+    if backend == "opencv" and interpolation == "bilinear":
+        return _opencv_remap(img, y, x, border)
+    wy, y0 = _tap_weights(y, interpolation)
+    wx, x0 = _tap_weights(x, interpolation)
+    planes = np.ascontiguousarray(np.moveaxis(img.reshape(H, W, -1), -1, 0)).reshape(-1, H * W)  # 1-D takes gather fastest
+    out = np.zeros((len(planes), H, W), np.float32)
+    cols = [_border_index(x0 + u, W, border) for u in range(len(wx))]
+    for t, w_y in enumerate(wy):
+        r, r_in = _border_index(y0 + t, H, border)
+        for (c, c_in), w_x in zip(cols, wx):
+            w = w_y * w_x
+            if border == "zero":
+                w = np.where(r_in & c_in, w, np.float32(0))
+            at = r * W + c
+            for ch, plane in enumerate(planes):
+                out[ch] += plane.take(at) * w
+    return np.ascontiguousarray(np.moveaxis(out, 0, -1)).reshape(img.shape)
 
 
 def refocus_offsets(offsets: np.ndarray, focus: float) -> np.ndarray:

@@ -11,7 +11,11 @@ reference against the rules that the refocus stage applies to a request
 refocus shift ``|o| |d_F|`` and the circle of confusion ``rho_A |d - d_F|``
 (over the centre view's disparity, found by casting its pixel-centre rays)
 at most ``max(H, W)`` px, and d_F before infinity.  A reference outside them
-could never be compared with a method.  Errors are
+could never be compared with a method.  A reference with a
+:class:`lfbench.core.lens.Lens` other than the paper's is held to the same
+rules from the lens's viewpoint and over its tilted plane
+``d_F(x, y) = d_F + g_x x + g_y y``, except rho_A: a physical thin lens has
+any radius.  Errors are
 :class:`~lfbench.render.errors.RenderArgumentError` naming the argument
 (``references[2]``).
 """
@@ -24,10 +28,13 @@ from types import MappingProxyType
 
 import numpy as np
 
+from lfbench import Aperture
 from lfbench.core import rules
-from lfbench.core.geometry import GridGeometry
+from lfbench.core.geometry import GridGeometry, centre_index
+from lfbench.core.lens import Lens, same_key
 from lfbench.core.memory import available_bytes as _available_bytes
 from lfbench.render.errors import RenderArgumentError
+from lfbench.render.lens_sensor import tilted_focus, viewpoint_focus
 from lfbench.render.scene import Scene, resolve_scene
 
 
@@ -183,72 +190,159 @@ def _reference_pair(r) -> tuple[float, float] | None:
     return float(items[0]), float(items[1])
 
 
+def _reference_items(r) -> tuple | None:
+    """``(d_F, rho_A)`` or ``(d_F, rho_A, lens)`` when `r` is a pair of real numbers or such a pair with a third
+    item (checked by the caller), else None."""
+    if isinstance(r, (str, bytes)):
+        return None
+    try:
+        items = tuple(r)
+    except TypeError:
+        return None
+    if len(items) == 3:
+        pair = _reference_pair(items[:2])
+        return None if pair is None else (*pair, items[2])
+    return _reference_pair(items)
+
+
+def reference_lens(ref) -> Lens:
+    """The lens of a checked reference: the third item of a triple, the paper's :class:`Lens` for a pair."""
+    return ref[2] if len(ref) == 3 else Lens()
+
+
 def _same_reference(a, b, tol: float = 1e-6) -> bool:
-    """Whether two (d_F, rho_A) pairs are one reference by :meth:`LightField.reference`'s tolerance."""
-    return abs(a[0] - b[0]) <= tol * max(1.0, abs(b[0])) and abs(a[1] - b[1]) <= tol * max(1.0, b[1])
+    """Whether two references are one by :meth:`LightField.reference`'s tolerance: (d_F, rho_A) and lens key."""
+    return (abs(a[0] - b[0]) <= tol * max(1.0, abs(b[0])) and abs(a[1] - b[1]) <= tol * max(1.0, b[1])
+            and same_key(reference_lens(a).key(), reference_lens(b).key(), tol))
 
 
-def _pair_text(ref: tuple[float, float]) -> str:
-    return f" (d_F={ref[0]:g}, rho_A={ref[1]:g})"
+def _pair_text(ref) -> str:
+    lens = reference_lens(ref)
+    return f" (d_F={ref[0]:g}, rho_A={ref[1]:g}{'' if lens.is_default else ', ' + lens.label()})"
 
 
-def check_references(references, *, views: int | None = None, size: int | None = None) -> list[tuple[float, float]]:
-    """Thin-lens references as ``(d_F, rho_A)`` float pairs, every one usable.
+def _lens_problem(lens, views: int | None) -> str | None:
+    """Why `lens` cannot be a reference's on a views x views grid (None when it can): not a Lens, an aperture
+    its fields make none of, a viewpoint outside the grid's index range, a tilt that meets that camera."""
+    if not isinstance(lens, Lens):
+        return (f" must be a (d_F, rho_A) pair or a (d_F, rho_A, lens) triple whose lens is an lfbench Lens "
+                f"(lfbench.core.lens.Lens), got a {type(lens).__name__} {lens!r} as its third item")
+    try:
+        lens.key()
+        Aperture.of_lens(lens)
+        viewpoint_focus(GridGeometry(1.0, 1.0, 1.0), (0.0, *lens.tilt), lens.offset)
+    except ValueError as e:
+        return f" lens: {e}"
+    if views is not None:
+        c = centre_index(views, views)
+        for axis, o, ci in zip(("row", "column"), lens.offset, c):
+            if not -ci <= o <= views - 1 - ci:
+                return (f" lens offset ({lens.offset[0]:g}, {lens.offset[1]:g}) puts the viewpoint outside the "
+                        f"{views}x{views} grid: its {axis} offset must lie in [{-ci}, {views - 1 - ci}]")
+    return None
+
+
+def check_references(references, *, views: int | None = None, size: int | None = None) -> list[tuple]:
+    """Thin-lens references as ``(d_F, rho_A)`` float pairs or ``(d_F, rho_A, lens)`` triples, every one usable.
 
     Each item must be a pair of real numbers with finite d_F and finite
-    rho_A > 0, given once (within :meth:`LightField.reference`'s tolerance).
-    With `views` (and `size`) the refocus stage's rules for a request at the
-    centre view apply as well (:func:`lfbench.core.rules.reach_problem` and,
-    with `size`, :func:`~lfbench.core.rules.shift_problem` over the grid's
-    :func:`~lfbench.core.rules.centre_offsets`): rho_A at most the grid's
-    reach, half a view step past the outermost views, and a refocus shift
-    ``|o| |d_F|`` of the outermost view of at most `size` px.
-    :class:`RenderArgumentError` naming ``references[k]`` otherwise.
+    rho_A > 0, or such a pair and a :class:`lfbench.core.lens.Lens` whose
+    aperture fields make an :class:`~lfbench.ops.aperture.Aperture` and
+    whose viewpoint lies within the grid's index range; a triple with the
+    paper's lens (``lens.is_default``) is returned as its pair.  Each is
+    given once (within :meth:`LightField.reference`'s tolerance, lens key
+    included).  With `views` (and `size`) the refocus stage's rules for a
+    request apply as well (:func:`lfbench.core.rules.reach_problem` and, with
+    `size`, :func:`~lfbench.core.rules.shift_problem` over the offsets of the
+    views from the lens's viewpoint and the largest ``|d_F(x, y)|`` of a
+    tilted plane, :func:`~lfbench.core.rules.focus_plane`): rho_A at most the
+    grid's reach, half a view step past the outermost views, for a pair only
+    (a triple names its lens, and a physical thin lens has any radius: rho_A
+    < 1 or past the grid, for the methods that fill it), and a refocus shift of
+    the outermost view of at most `size` px.  :class:`RenderArgumentError`
+    naming ``references[k]`` otherwise.
     """
     if isinstance(references, (str, bytes)) or not hasattr(references, "__iter__"):
-        raise RenderArgumentError("references", f" must be a list of (d_F, rho_A) pairs, got {references!r}")
+        raise RenderArgumentError("references", f" must be a list of (d_F, rho_A) pairs or (d_F, rho_A, lens) "
+                                                f"triples, got {references!r}")
     items = list(references)
     offsets = rules.centre_offsets(views, views) if views is not None else None
     out = []
     for k, r in enumerate(items):
         label = f"references[{k}]"
-        pair = _reference_pair(r)
-        if pair is None:
-            raise RenderArgumentError(label, f" must be a (d_F, rho_A) pair of numbers, got {r!r}")
-        f, a = pair
+        ref = _reference_items(r)
+        if ref is None:
+            raise RenderArgumentError(label, f" must be a (d_F, rho_A) pair of numbers or a (d_F, rho_A, lens) "
+                                             f"triple, got {r!r}")
+        f, a = ref[0], ref[1]
         if not math.isfinite(f) or not (math.isfinite(a) and a > 0):
             raise RenderArgumentError(label, f" (d_F, rho_A) needs finite d_F and finite rho_A > 0, got {r!r}")
+        with_lens = len(ref) == 3
+        if with_lens:
+            problem = _lens_problem(ref[2], views)
+            if problem is not None:
+                raise RenderArgumentError(label, problem)
+            ref = (f, a) if ref[2].is_default else ref
         for j, o in enumerate(out):
-            if _same_reference(pair, o):
-                raise RenderArgumentError(label, f"{_pair_text(pair)} repeats {{0}}; give each reference once",
+            if _same_reference(ref, o):
+                raise RenderArgumentError(label, f"{_pair_text(ref)} repeats {{0}}; give each reference once",
                                           others=(f"references[{j}]",))
         if offsets is not None:
-            problem = rules.reach_problem(a, offsets, f"the {views}x{views} grid around its centre view")
-            if problem is None and size is not None:
-                problem = rules.shift_problem(f, offsets, (size, size))
+            problem = _grid_problem(ref, offsets, views, size, reach=not with_lens)
             if problem is not None:
-                raise RenderArgumentError(label, f"{_pair_text(pair)}: {problem}")
-        out.append(pair)
+                raise RenderArgumentError(label, f"{_pair_text(ref)}: {problem}")
+        out.append(ref)
     return out
+
+
+def _grid_problem(ref, offsets: np.ndarray, views: int, size: int | None, *, reach: bool = True) -> str | None:
+    """The refocus stage's rules for reference `ref` on the grid whose views are at `offsets` from its centre
+    (`reach`: also rho_A within the grid's reach)."""
+    f, a = ref[0], ref[1]
+    lens = reference_lens(ref)
+    if reach:
+        problem = rules.reach_problem(a, offsets, f"the {views}x{views} grid around its centre view")
+        if problem is not None:
+            return problem
+    if size is None:
+        return None
+    plane = rules.focus_plane(f, lens.tilt, (size, size))
+    far = float(plane.flat[np.argmax(np.abs(plane))])  # the largest |d_F| over the image (a corner when tilted)
+    problem = rules.shift_problem(far, offsets - np.asarray(lens.offset), (size, size))
+    return problem if problem is None or not lens.tilted else f"tilt ({lens.tilt[0]:g}, {lens.tilt[1]:g}): {problem}"
 
 
 def check_reference_blur(refs, geometry: GridGeometry, disparity: np.ndarray | None, size: int) -> None:
     """Refuse references whose focus lies at or beyond infinity (no Z(d_F) by Eq. 2) or whose circle of
-    confusion ``rho_A |d - d_F|`` (Eq. 6) over the centre view's disparity exceeds the `size` px image.
+    confusion ``rho_A |d - d_F(x, y)|`` (Eq. 6) over the centre view's disparity exceeds the `size` px image.
 
-    `refs` holds ``(index, (d_F, rho_A))``; `disparity` is the centre view's map (misses at the
-    disparity at infinity), the least that a method needing disparity is checked against
-    (:func:`lfbench.core.rules.coc_problem`, the request's rule and sentence).
+    `refs` holds ``(index, ref)`` of checked references (:func:`check_references`); `disparity` is the
+    centre view's map (misses at the disparity at infinity), the least that a method needing disparity is
+    checked against (:func:`lfbench.core.rules.coc_problem`, the request's rule and sentence).  A tilted
+    plane (:func:`lfbench.core.rules.focus_plane` on the centre view's pixels) must stay before infinity
+    over the film of the lens's camera (:func:`lfbench.render.lens_sensor.tilted_focus` of
+    :func:`~lfbench.render.lens_sensor.viewpoint_focus`, the plane the sensor is given).
     """
     d_inf = geometry.disparity_at_infinity
-    d_range = None if disparity is None else (float(np.min(disparity)), float(np.max(disparity)))
-    for k, (f, a) in refs:
+    for k, ref in refs:
         label = f"references[{k}]"
+        f, a = ref[0], ref[1]
+        lens = reference_lens(ref)
         if f <= d_inf:
-            raise RenderArgumentError(label, f"{_pair_text((f, a))}: the focus lies at or beyond infinity "
+            raise RenderArgumentError(label, f"{_pair_text(ref)}: the focus lies at or beyond infinity "
                                              f"(disparity at infinity {d_inf:.4g} px/view on this grid)")
-        if d_range is None:
+        if lens.tilted:
+            film = tuple(o * d_inf for o in reversed(lens.offset))  # the camera's principal point: (o_j, o_i) d_inf
+            try:
+                tilted_focus(geometry, viewpoint_focus(geometry, (f, *lens.tilt), lens.offset), (size, size), film)
+            except ValueError as e:
+                raise RenderArgumentError(label, f"{_pair_text(ref)}: {e}") from None
+        if disparity is None:
             continue
-        problem = rules.coc_problem(d_range, f, a, (size, size))
+        if lens.tilted:  # |d - d_F(x, y)| pixel by pixel, as the request checks it
+            rel = np.asarray(disparity, np.float64) - rules.focus_plane(f, lens.tilt, disparity.shape)
+            problem = rules.coc_problem((float(rel.min()), float(rel.max())), 0.0, a, (size, size))
+        else:
+            problem = rules.coc_problem((float(np.min(disparity)), float(np.max(disparity))), f, a, (size, size))
         if problem is not None:
-            raise RenderArgumentError(label, f"{_pair_text((f, a))}: the centre view's {problem}")
+            raise RenderArgumentError(label, f"{_pair_text(ref)}: the centre view's {problem}")

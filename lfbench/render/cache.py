@@ -122,6 +122,7 @@ def check_replaceable(folder: Path) -> None:
 
 
 def has_reference(lf: LightField, ref, target_db: float) -> bool:
-    """Whether `lf` holds the reference ``ref = (d_F, rho_A)`` rendered to at least `target_db` two-seed PSNR."""
-    r = lf.reference(*ref)
+    """Whether `lf` holds the reference ``ref = (d_F, rho_A)`` or ``(d_F, rho_A, lens)`` (its lens's key among
+    the stored references' ``meta["lens"]``) rendered to at least `target_db` two-seed PSNR."""
+    r = lf.reference(ref[0], ref[1], lens=ref[2] if len(ref) == 3 else None)
     return r is not None and float(r.meta.get("target_db", -1)) >= target_db

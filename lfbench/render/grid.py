@@ -182,9 +182,15 @@ def render_lightfield(
         Grid presets (:data:`PRESETS`); explicit `views`/`size` override it.
     focus : None, float or "middle"
         Where the grid's own focal plane Z_F lies (see module docstring).
-    references : iterable of (d_F, rho_A)
-        Thin-lens references of the centre view, in units of the rendered
-        grid, each usable by the refocus stage (:func:`check_references`).
+    references : iterable of (d_F, rho_A) or (d_F, rho_A, lens)
+        Thin-lens references, in units of the rendered grid, each usable by
+        the refocus stage (:func:`check_references`): a pair is the paper's
+        lens (Mitsuba's ``thinlens`` at the centre view); a triple's
+        :class:`lfbench.core.lens.Lens` sets the aperture shape, a tilted
+        focal plane ``d_F + g_x x + g_y y`` on the centre view's pixels and
+        the viewpoint (:meth:`GridRenderer.lens_scene`), any radius.  A triple
+        with the paper's lens is the pair.  Each is stored with its lens's key
+        (``lf.reference(d_F, rho_A, lens=lens)``).
     camera_blur : float
         Standard deviation in px of the camera's Gaussian MTF applied to
         every view and reference (:mod:`lfbench.render.camera`; 0 .. 16).
@@ -225,8 +231,8 @@ def render_lightfield(
     if lf is None:
         check_reference_blur(missing, gr.geometry(), centre_disparity(gr), plan.size)
         lf = render_grid(gr, scene, plan.focus, key, quality, progress)
-    for _, (f_d, rho) in missing:
-        render_reference(gr, lf, (f_d, rho), quality, lf.meta["scene_hash"])
+    for _, ref in missing:
+        render_reference(gr, lf, ref, quality, lf.meta["scene_hash"])
     lf.meta["render_seconds"] = lf.meta.get("render_seconds", 0.0) + (time.perf_counter() - t0)
     lf.save(folder)
     lf.meta["cache_hit"] = False

@@ -14,7 +14,11 @@ plane ``z = focus_distance``; the ray leaves the aperture point
 near plane and ends at the far plane.  Same properties: ``fov`` / ``fov_axis``
 or ``focal_length`` (Mitsuba's ``parse_fov``), ``aperture_radius``,
 ``focus_distance`` (default ``far_clip``, as the projective cameras),
-``near_clip``, ``far_clip``, ``to_world``, ``film``, ``sampler``.
+``near_clip``, ``far_clip``, ``to_world``, ``film``, ``sampler``, and
+``perspective``'s ``principal_point_offset_x`` / ``_y`` (fractions of the
+film size added to the position sample before the projection, as
+``src/sensors/perspective.cpp`` adds them; default 0): the film shifted in
+its plane, how the grid's off-centre views keep their frustums on ``Z_F``.
 
 The only difference is ``a``, the unit aperture point drawn from the 2D
 aperture sample ``u`` with uniform density over the shape (per unit of
@@ -87,7 +91,8 @@ The plane must be in front of the camera over the whole film: with
 ``D(x, y) = d_F(x, y) + b f_px / Z_F``, the pinhole ray of pixel ``(x, y)``
 meets it at depth ``b f_px / D``, so ``D > 0`` is needed at the four film
 corners (``x = +-W/2``, ``y = +-H/2``; D is linear), i.e.
-``|g_x| W/2 + |g_y| H/2 < d_0 + b f_px / Z_F``.  A plane that reaches
+``|g_x| W/2 + |g_y| H/2 < d_0 + b f_px / Z_F`` (a film shifted by a principal
+point offset has its corners at ``x = p_x W +- W/2``, ``y = p_y H +- H/2``).  A plane that reaches
 infinity or passes behind the camera within the field of view is a
 ``ValueError`` naming ``focus_slope_x`` / ``focus_slope_y`` (``focus_disparity``
 when it is already at or beyond infinity on the axis).  Properties:
@@ -99,38 +104,53 @@ when it is already at or beyond infinity on the axis).  Properties:
 
 Use
 ---
-Nothing in lfbench renders with these yet.  A shaped reference would build the
-sensor dictionary of ``GridRenderer.thinlens_scene`` with
-:func:`sensor_dict` instead of ``{"type": "thinlens", ...}``, after
-:func:`register` (once, with lfbench's variant set)::
+The renderer's references with a :class:`lfbench.core.lens.Lens` other than the
+paper's (:func:`lfbench.render.renderer.render_reference`) take these sensors:
+``shaped_thinlens`` for a flat focal plane, ``tilted_thinlens`` for a tilted
+one, at the camera of the lens's viewpoint with that camera's principal-point
+offsets, after :func:`register` (once, with lfbench's variant set)::
 
     mi = register()
     sensor = sensor_dict(Aperture("ring", inner=0.5), fov=fov, fov_axis="x",
                          aperture_radius=rho_A * b, focus_distance=z_focus,
                          near_clip=1e-3, far_clip=1e7, to_world=..., film=..., sampler=...)
-
-and record ``sensor="shaped_thinlens"`` with the aperture (shape, blades,
-rotation, inner, mask digest) in the reference's meta and its cache key.
-The aperture travels by a string key into :data:`APERTURES` (Mitsuba's
-properties hold no Python objects); a plain dictionary or XML may name the
-shape with ``shape``, ``blades``, ``rotation``, ``inner`` and ``mask`` (an
-image path) instead.
-
-A tilt-shift reference ``(d_0, g_x, g_y, rho_A)`` of the centre view would
-use :func:`tilted_sensor_dict` in the same place, with the light field's
-geometry (whose ``focal_px`` and the film width fix the fov)::
-
     sensor = tilted_sensor_dict(Aperture(), lf.geometry, (d_0, g_x, g_y),
                                 aperture_radius=rho_A * b, near_clip=1e-3, far_clip=1e7,
                                 to_world=..., film=..., sampler=...)
 
-and record ``sensor="tilted_thinlens"`` with the slopes in its meta, its cache
-key and its seed.  The method it judges shifts view ``(i, j)`` by the
-pixel's own d_F: ``I_ij(k - (i - i_r) d_F(x, y), l - (j - j_r) d_F(x, y))``,
-which, summed over the views, focuses exactly this plane (a point of it seen
-at ``(x, y)`` in the centre view has disparity d_F(x, y)).  On an alpha_s
-sub-grid d_0, g_x and g_y are all multiplied by alpha_s, as d_F is
-(:func:`lfbench.core.rules.on_subgrid`); ``b`` with them, so the plane stays.
+The aperture travels by a string key into :data:`APERTURES` (Mitsuba's
+properties hold no Python objects); a plain dictionary or XML may name the
+shape with ``shape``, ``blades``, ``rotation``, ``inner`` and ``mask`` (an
+image path) instead.  The method a tilted reference judges shifts view
+``(i, j)`` by the pixel's own d_F:
+``I_ij(k - (i - i_r) d_F(x, y), l - (j - j_r) d_F(x, y))``, which, summed over
+the views, focuses exactly this plane (a point of it seen at ``(x, y)`` in the
+centre view has disparity d_F(x, y)).  On an alpha_s sub-grid d_0, g_x and g_y
+are all multiplied by alpha_s, as d_F is (:func:`lfbench.core.rules.on_subgrid`);
+``b`` with them, so the plane stays.
+
+The tilted plane seen from another camera
+-----------------------------------------
+A reference's tilted plane is given on the *centre* view's pixels; a camera of
+the grid at ``o = (o_i, o_j)`` view steps from it (camera ``(i, j)`` at
+``origin + (-(j - c_j) b, -(i - c_i) b, 0)``: its camera frame is the centre's
+moved by ``X_r = X_c + o_j b``, ``Y_r = Y_c + o_i b``, ``Z`` unchanged) sees the
+same world plane ``Z = Z_0 + s_x X_c + s_y Y_c`` as
+
+    Z = Z_0 (1 - kappa) + s_x X_r + s_y Y_r,   kappa = g_x o_j + g_y o_i
+
+(``s_x b o_j = Z_0 g_x o_j``, ``s_y b o_i = Z_0 g_y o_i``): the same slopes, the
+axis depth scaled by ``1 - kappa``.  In the disparity form of
+:func:`tilted_focus` (``D = d + b f_px / Z_F``, proportional to ``1 / Z``), that
+camera's plane on its own centred pixel offsets ``x'``, ``y'`` is
+
+    D'(x', y') = (D_0 + g_x x' + g_y y') / (1 - kappa),
+
+i.e. ``d_0' = (d_0 + b f_px / Z_F) / (1 - kappa) - b f_px / Z_F`` and
+``g' = g / (1 - kappa)`` (:func:`viewpoint_focus`); ``kappa < 1`` keeps the
+plane in front of that camera on its axis.  The camera's film is shifted by its
+principal-point offsets (``x' = x_r + p_x W``), so on the light field's pixels
+of that view (``x_r``) the plane reads ``d = (d_0 + g_x x_r + g_y y_r) / (1 - kappa)``.
 """
 
 from __future__ import annotations
@@ -141,10 +161,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfbench import Aperture, GridGeometry
-from lfbench.render.mitsuba import mitsuba
+from lfbench.render import mitsuba as mitsuba_setup  # the module, read at each use: tests may replace its function
 
-__all__ = ["APERTURES", "PLUGIN", "TILTED_PLUGIN", "TiltedFocus", "aperture_key", "register", "sensor_dict",
-           "tilted_focus", "tilted_sensor_dict"]
+__all__ = ["APERTURES", "PLUGIN", "TILTED_PLUGIN", "TiltedFocus", "aperture_key", "film_shift", "register",
+           "sensor_dict", "tilted_focus", "tilted_sensor_dict", "viewpoint_focus"]
 
 PLUGIN = "shaped_thinlens"
 TILTED_PLUGIN = "tilted_thinlens"
@@ -180,11 +200,14 @@ class TiltedFocus:
     slope_y: float  # s_y = Z_0 g_y / b
 
 
-def tilted_focus(geometry: GridGeometry, focus, film_px: tuple[int, int]) -> TiltedFocus:
+def tilted_focus(geometry: GridGeometry, focus, film_px: tuple[int, int],
+                 film_shift: tuple[float, float] = (0.0, 0.0)) -> TiltedFocus:
     """The camera-frame plane of ``d_F(x, y) = d_0 + g_x x + g_y y`` (module docstring), checked in front.
 
     `focus` is ``(d_0, g_x, g_y)`` in the px per view step of `geometry`'s
-    grid; `film_px` is the film's ``(W, H)`` in px.  Raises a ``ValueError``
+    grid; `film_px` is the film's ``(W, H)`` in px and `film_shift` its centre
+    ``(p_x W, p_y H)`` in px from the optical axis (its principal-point
+    offsets), which moves the corners checked.  Raises a ``ValueError``
     naming the property when a value is not finite or the plane reaches
     infinity or passes behind the camera within the film.
     """
@@ -203,7 +226,8 @@ def tilted_focus(geometry: GridGeometry, focus, film_px: tuple[int, int]) -> Til
         raise ValueError(f"focus_disparity d_0 = {d0!r} puts the focal plane at or beyond infinity on the optical "
                          f"axis: it must be > -b f_px / Z_F = {d_inf!r}")
     w, h = (float(n) for n in film_px)
-    corners = [(sx * w / 2, sy * h / 2) for sx in (-1, 1) for sy in (-1, 1)]
+    px, py = (float(v) for v in film_shift)
+    corners = [(px + sx * w / 2, py + sy * h / 2) for sx in (-1, 1) for sy in (-1, 1)]
     d, (x, y) = min((d0 + gx * cx + gy * cy, (cx, cy)) for cx, cy in corners)
     if not d > d_inf:
         raise ValueError(f"focus_slope_x, focus_slope_y (g_x = {gx!r}, g_y = {gy!r}): the focal plane reaches infinity "
@@ -226,12 +250,42 @@ def tilted_sensor_dict(aperture: Aperture, geometry: GridGeometry, focus, **prop
                          f"drop {', '.join(taken)}")
     shaped = sensor_dict(aperture, **props)
     size = film_size(props.get("film"))
-    tilted_focus(geometry, focus, size)  # the sensor checks again; Mitsuba would wrap its error in a traceback
+    tilted_focus(geometry, focus, size, film_shift(props, size))  # the sensor checks again; Mitsuba would wrap
+    # its error in a traceback
     fov = math.degrees(2 * math.atan(0.5 * size[0] / geometry.focal_px))
     d0, gx, gy = (float(v) for v in focus)
     return {**shaped, "type": TILTED_PLUGIN, "fov": fov, "fov_axis": "x",
             "focus_disparity": d0, "focus_slope_x": gx, "focus_slope_y": gy, "baseline": geometry.baseline,
             "focal_px": geometry.focal_px, "grid_focus_distance": geometry.focus_distance}
+
+
+def film_shift(props, size: tuple[int, int]) -> tuple[float, float]:
+    """The film centre ``(p_x W, p_y H)`` in px of a sensor's principal-point offsets (`props`, default 0)."""
+    get = lambda name: float(props[name]) if (name in props) else 0.0  # noqa: E731
+    return get("principal_point_offset_x") * size[0], get("principal_point_offset_y") * size[1]
+
+
+def viewpoint_focus(geometry: GridGeometry, focus, offset) -> tuple[float, float, float]:
+    """``(d_0', g_x', g_y')`` of the camera at grid offset ``offset = (o_i, o_j)`` view steps for the world plane
+    whose disparity on the centre view's pixels is ``focus = (d_0, g_x, g_y)`` (module docstring, "The tilted
+    plane seen from another camera"):
+
+        kappa = g_x o_j + g_y o_i,   d_0' + b f_px / Z_F = (d_0 + b f_px / Z_F) / (1 - kappa),   g' = g / (1 - kappa)
+
+    The centre camera (``o = (0, 0)``) keeps `focus` as it is.  A ``ValueError`` naming ``offset`` when
+    ``kappa >= 1`` (the plane meets that camera's axis at or behind it).
+    """
+    d0, gx, gy = (float(v) for v in focus)
+    oi, oj = (float(v) for v in offset)
+    if oi == 0.0 and oj == 0.0:
+        return d0, gx, gy
+    kappa = gx * oj + gy * oi
+    if not kappa < 1.0:
+        raise ValueError(f"offset ({oi:g}, {oj:g}): the tilted focal plane (g_x = {gx:g}, g_y = {gy:g}) meets the "
+                         f"axis of that camera at or behind it (g_x o_j + g_y o_i = {kappa:.4g} must be < 1)")
+    d_inf = geometry.disparity_at_infinity  # -b f_px / Z_F
+    scale = 1.0 / (1.0 - kappa)
+    return (d0 - d_inf) * scale + d_inf, gx * scale, gy * scale
 
 
 def film_size(film) -> tuple[int, int]:
@@ -245,7 +299,7 @@ def film_size(film) -> tuple[int, int]:
 
 def register():
     """Register ``shaped_thinlens`` and ``tilted_thinlens`` for lfbench's variant (once per variant); return mitsuba."""
-    mi = mitsuba()
+    mi = mitsuba_setup.mitsuba()
     variant = mi.variant()
     if variant not in _CLASSES:
         shaped = _shaped_class(mi)
@@ -285,6 +339,7 @@ def _shaped_class(mi):
             if not (math.isfinite(self.aperture_radius) and self.aperture_radius >= 0):
                 raise ValueError(f"{self.plugin} aperture_radius must be finite and >= 0, got {self.aperture_radius}")
             self.aperture_radius = max(self.aperture_radius, float(dr.epsilon(mi.Float)))  # thinlens's rule for 0
+            self.principal_point = film_shift(props, (1, 1))  # fractions of the film size, as perspective's
             self.near_clip = float(props["near_clip"]) if ("near_clip" in props) else 1e-2
             self.far_clip = float(props["far_clip"]) if ("far_clip" in props) else 1e4
             self.focus_distance = self.focus_depth(props)
@@ -309,6 +364,9 @@ def _shaped_class(mi):
 
         def _rays(self, time, wavelength_sample, position_sample, aperture_sample, active):
             wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), wavelength_sample, active)
+            px, py = self.principal_point
+            if px != 0.0 or py != 0.0:  # perspective's film shift: added to the position sample
+                position_sample = mi.Point2f(position_sample.x + px, position_sample.y + py)
             near_p = self.sample_to_camera @ mi.Point3f(position_sample.x, position_sample.y, 0.0)
             a = self.warp.sample(aperture_sample) * self.aperture_radius
             aperture_p = mi.Point3f(a.x, a.y, 0.0)
@@ -362,7 +420,8 @@ def _tilted_class(shaped):
             """Z_0 of the plane of ``focus_disparity``, ``focus_slope_x``, ``focus_slope_y`` (:func:`tilted_focus`)."""
             geometry = grid_geometry(props)
             focus = [props[n] if (n in props) else 0.0 for n in _FOCUS_NAMES]  # d_0 is there: grid_geometry checked
-            self.plane = tilted_focus(geometry, focus, film_size(self.film()))
+            size = film_size(self.film())
+            self.plane = tilted_focus(geometry, focus, size, film_shift(props, size))
             f_film = 0.5 * self.film().size().x / math.tan(math.radians(self.x_fov) / 2)
             if not math.isclose(f_film, float(props["focal_px"]), rel_tol=1e-5):
                 raise ValueError(f"tilted_thinlens focal_px = {float(props['focal_px'])!r} is not the film's "

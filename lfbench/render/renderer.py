@@ -20,11 +20,19 @@
   the rendered grid: Mitsuba ``thinlens`` with aperture radius ``rho_A b``
   and focus distance ``Z(d_F)`` from Eq. 2, same fov, centred on the centre
   camera (whose principal-point offset is zero).
+* References with another :class:`lfbench.core.lens.Lens`
+  (``(d_F, rho_A, lens)``): the same radius ``rho_A b``, through the lens's
+  aperture (:mod:`lfbench.render.lens_sensor`: ``shaped_thinlens`` on the flat
+  plane ``Z(d_F)``, ``tilted_thinlens`` on the plane whose disparity on the
+  centre view's pixels is ``d_F + g_x x + g_y y``), placed as the grid's
+  camera at index ``c + offset`` (fractional offsets too) with that camera's
+  principal-point offsets (:meth:`GridRenderer.lens_scene`).
 * Reference seeds: a reference's sampler seed is a hash of the scene's
-  content, its ``(d_F, rho_A)`` and the quality seed (:func:`reference_seed`),
-  so a reference is the same image whatever the order it was asked in and
-  whatever the cache already held.  Its meta records the rule
-  (``seed_rule``, :data:`REFERENCE_SEED_RULE`).
+  content, its ``(d_F, rho_A)``, its lens's key when the lens is not the
+  paper's, and the quality seed (:func:`reference_seed`), so a reference is
+  the same image whatever the order it was asked in and whatever the cache
+  already held.  Its meta records the rule (``seed_rule``,
+  :data:`REFERENCE_SEED_RULE`).
 """
 
 from __future__ import annotations
@@ -37,9 +45,11 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from lfbench import Aperture
 from lfbench.core.geometry import GridGeometry, centre_index
+from lfbench.core.lens import Lens
 from lfbench.core.lightfield import LightField
-from lfbench.render.arguments import MAX_SEED
+from lfbench.render.arguments import MAX_SEED, reference_lens
 from lfbench.render.quality import SAMPLER, RenderQuality, noise_matched, sample_count
 from lfbench.render.scene import Scene
 from lfbench.render.transport import transport_of
@@ -113,16 +123,22 @@ class GridRenderer:
         """(right, up) displacement of camera (i, j) from the centre camera, scene units."""
         return (j - self.c[1]) * self.b, -(i - self.c[0]) * self.b
 
+    def placement(self, i: float, j: float) -> tuple[np.ndarray, float, float]:
+        """Camera (i, j)'s world position and principal-point offsets ``(ppx, ppy)`` (module docstring);
+        `i`, `j` may be fractional (a viewpoint between the grid's cameras)."""
+        s, u = self.camera_offset(i, j)
+        pos = self.origin + np.array([-s, u, 0.0])  # image right = world -x
+        return pos, -self.f_px * s / (self.size * self.zf), self.f_px * u / (self.size * self.zf)
+
     def set_view(self, i: int, j: int) -> None:
         """Move the sensor to camera (i, j): its position and its principal-point offsets (module docstring)."""
         if self.view == (i, j):
             return
-        s, u = self.camera_offset(i, j)
-        pos = self.origin + np.array([-s, u, 0.0])  # image right = world -x
+        pos, ppx, ppy = self.placement(i, j)
         p = self.traversed
         p["sensor.to_world"] = self._to_world(pos)
-        p["sensor.principal_point_offset_x"] = -self.f_px * s / (self.size * self.zf)
-        p["sensor.principal_point_offset_y"] = self.f_px * u / (self.size * self.zf)
+        p["sensor.principal_point_offset_x"] = ppx
+        p["sensor.principal_point_offset_y"] = ppy
         p.update()
         self.view = (i, j)
 
@@ -172,6 +188,34 @@ class GridRenderer:
                   "sampler": {"type": SAMPLER, "sample_count": 1}}
         return self.mi.load_dict(self._scene_dict(sensor))
 
+    def lens_scene(self, lens: Lens, aperture_radius: float, focus: float):
+        """The loaded scene seen through `lens` (not the paper's) with `aperture_radius`, focused on `focus` = d_F.
+
+        The sensor sits at the camera of grid index ``c + lens.offset`` with its principal-point offsets
+        (:meth:`placement`), so that a pinhole there is that view.  Flat plane: ``shaped_thinlens`` at
+        ``Z(d_F)`` (Eq. 2), the views' fov.  Tilted: ``tilted_thinlens`` on the world plane whose disparity
+        on the centre view's pixels is ``d_F + g_x x + g_y y``, given to the sensor in its own camera's
+        form (:func:`lfbench.render.lens_sensor.viewpoint_focus`: ``(D_0 + g x') / (1 - kappa)``,
+        ``kappa = g_x o_j + g_y o_i``).  Returns the scene and the sensor's plugin name.
+        """
+        from lfbench.render import lens_sensor
+
+        lens_sensor.register()
+        pos, ppx, ppy = self.placement(self.c[0] + lens.offset[0], self.c[1] + lens.offset[1])
+        props = {"aperture_radius": float(aperture_radius), "near_clip": 1e-3, "far_clip": 1e7,
+                 "to_world": self._to_world(pos), "film": self._film(),
+                 "sampler": {"type": SAMPLER, "sample_count": 1},
+                 "principal_point_offset_x": float(ppx), "principal_point_offset_y": float(ppy)}
+        aperture = Aperture.of_lens(lens)
+        geom = self.geometry()
+        if lens.tilted:
+            plane = lens_sensor.viewpoint_focus(geom, (focus, *lens.tilt), lens.offset)
+            sensor = lens_sensor.tilted_sensor_dict(aperture, geom, plane, **props)
+        else:
+            sensor = lens_sensor.sensor_dict(aperture, fov=float(self.params.fov), fov_axis="x",
+                                             focus_distance=float(geom.disparity_to_depth(focus)), **props)
+        return self.mi.load_dict(self._scene_dict(sensor)), sensor["type"]
+
     def geometry(self) -> GridGeometry:
         """The grid's geometry (baseline, focal length in px, Z_F) as the light field records it."""
         return GridGeometry(self.b, self.f_px, self.zf)
@@ -214,14 +258,19 @@ def versions() -> dict:
             "drjit_version": inf.drjit_version, "lfbench_version": __version__}
 
 
-def reference_seed(scene_hash: str, focus: float, aperture: float, seed: int) -> int:
+def reference_seed(scene_hash: str, focus: float, aperture: float, seed: int, lens_key: dict | None = None) -> int:
     """The sampler seed of the thin-lens reference ``(d_F, rho_A)`` of a scene: a 31-bit int.
 
     The first four bytes of the sha256 of (:data:`REFERENCE_SEED_RULE`, the
-    scene's content hash, d_F, rho_A, the quality seed), so that the same
-    reference gets the same noise whatever was asked before it.
+    scene's content hash, d_F, rho_A, the quality seed, and the lens's key
+    (:meth:`lfbench.core.lens.Lens.key`) when it is not the paper's ``{}``), so
+    that the same reference gets the same noise whatever was asked before it,
+    and a reference of the paper's lens keeps the seed it had before lenses.
     """
-    text = json.dumps([REFERENCE_SEED_RULE, str(scene_hash), float(focus) + 0.0, float(aperture) + 0.0, int(seed)])
+    items = [REFERENCE_SEED_RULE, str(scene_hash), float(focus) + 0.0, float(aperture) + 0.0, int(seed)]
+    if lens_key:
+        items.append(lens_key)
+    text = json.dumps(items, sort_keys=True)
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "big") & MAX_SEED
 
 
@@ -320,22 +369,33 @@ def render_grid(gr: GridRenderer, scene: Scene, focus, key: str, quality: Render
     return lf
 
 
-def render_reference(gr: GridRenderer, lf: LightField, ref: tuple[float, float], quality: RenderQuality,
-                     scene_hash: str) -> None:
-    """Thin-lens reference ``ref = (d_F, rho_A)``: aperture radius rho_A b, focus distance Z(d_F) by Eq. 2.
+def render_reference(gr: GridRenderer, lf: LightField, ref: tuple, quality: RenderQuality, scene_hash: str) -> None:
+    """Thin-lens reference ``ref = (d_F, rho_A)`` or ``(d_F, rho_A, lens)``: aperture radius rho_A b, focus
+    distance Z(d_F) by Eq. 2 (on the optical axis of the lens's camera when tilted).
 
-    Seeded by :func:`reference_seed` (recorded as ``seed`` with ``seed_rule``
-    in its meta); the focus was checked to lie before infinity.
+    The paper's lens (a pair, or ``lens.is_default``) renders with Mitsuba's
+    ``thinlens`` at the centre camera, any other through
+    :meth:`GridRenderer.lens_scene`; the meta records the sensor and the
+    lens's key (``meta["lens"]``, absent for the paper's).  Seeded by
+    :func:`reference_seed` (recorded as ``seed`` with ``seed_rule``); the
+    focus was checked to lie before infinity.
     """
     t = time.perf_counter()
-    focus, aperture = ref
+    focus, aperture = ref[0], ref[1]
+    lens = reference_lens(ref)
     geom = lf.geometry
     z_focus = float(geom.disparity_to_depth(focus))  # Eq. 2: Z = b f / (d_F + b f / Z_F)
-    sc = gr.thinlens_scene(aperture * geom.baseline, z_focus)
-    seed = reference_seed(scene_hash, focus, aperture, quality.seed)
+    key = lens.key()
+    if key:
+        sc, sensor = gr.lens_scene(lens, aperture * geom.baseline, focus)
+        what = f"reference (d_F={focus}, rho_A={aperture}, {lens.label()})"
+    else:
+        sc, sensor = gr.thinlens_scene(aperture * geom.baseline, z_focus), "thinlens"
+        what = f"reference (d_F={focus}, rho_A={aperture})"
+    seed = reference_seed(scene_hash, focus, aperture, quality.seed, key)
     target = quality.reference_target
-    img, spp, got, pilot = noise_matched(lambda n, s: gr.render(n, s, scene=sc), target, seed,
-                                         f"reference (d_F={focus}, rho_A={aperture})")
+    img, spp, got, pilot = noise_matched(lambda n, s: gr.render(n, s, scene=sc), target, seed, what)
     lf.add_reference(focus, aperture, img, spp=spp, noise_psnr=got, target_db=target.db, pilot=pilot,
                      focus_depth=z_focus, aperture_radius=aperture * geom.baseline,
-                     seconds=time.perf_counter() - t, sensor="thinlens", seed=seed, seed_rule=REFERENCE_SEED_RULE)
+                     seconds=time.perf_counter() - t, sensor=sensor, seed=seed, seed_rule=REFERENCE_SEED_RULE,
+                     lens=key)

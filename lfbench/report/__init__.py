@@ -14,14 +14,17 @@ from lfbench.evaluate.runfolder import RunFolder
 def build_reports(df, out: str | Path, *, run: RunFolder | None = None) -> list[Path]:
     """Every file of a report, from the rows `df` and the run folder `run` (None: the rows alone).
 
-    tables.md/.tex, claims.md, metrics.md, scenes.md, regions.md (when rows have region scores),
-    speed_vs_error.png; from the run folder: visual_<scene>.png (case images), disparity.md/.png,
-    fractional_focus.md (when the run made that study), renders.md (what each scene's render held and cost);
+    tables.md/.tex, claims.md (the groups of the paper's protocol), extension_claims.md (groups of its
+    extensions: lfbench.report.extension_claims), metrics.md, scenes.md, regions.md (when rows have region scores),
+    speed_vs_error.png; from the run folder: the contact sheets visual_<scene>_sheet<k>_<kind>.png (case images),
+    disparity.md/.png, fractional_focus.md (when the run made that study), renders.md (what each scene's render held
+    and cost);
     sharpness.md/.png when the rows hold two or more camera blurs; sweep.md/.csv/.png when rows hold perturbed
     disparity sources (lfbench.report.sweep)."""
     from lfbench.evaluate.results import check_unique
     from lfbench.report import claims, plots, scores, tables
     from lfbench.report.disparity import write_disparity_report
+    from lfbench.report.extension_claims import paper_protocol, write_extension_claims
     from lfbench.report.renders import write_renders
     from lfbench.report.sharpness import write_sharpness
     from lfbench.report.sweep import write_sweep
@@ -29,7 +32,10 @@ def build_reports(df, out: str | Path, *, run: RunFolder | None = None) -> list[
     check_unique(df, "results")
     out = Path(out)
     written = tables.write_tables(df, out)
-    written.append(claims.write_claims(df, out / "claims.md", sharpness=_sibling_sharpness(out)))
+    paper_rows = paper_protocol(df)  # the paper's claims read the groups of its protocol; the extensions their own
+    if len(paper_rows):
+        written.append(claims.write_claims(paper_rows, out / "claims.md", sharpness=_sibling_sharpness(out)))
+    written.extend(write_extension_claims(df, out))
     written.append(plots.speed_vs_error(df, out / "speed_vs_error.png"))
     written.extend(scores.write_all(df, out))
     if run is not None and run.cases.is_dir():

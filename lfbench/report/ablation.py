@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from lfbench.report.stats import (NO_DISPARITY, StatsOptions, compare_pair, family_members, holm, metric_direction,
-                                  metric_margin, read_scores, verdict)
+                                  metric_margin, read_rows, scores_of, verdict)
 
 #: component -> (the method with it, the same method without it), beside the registered variants
 FIXED_PAIRS = {
@@ -75,18 +75,16 @@ def focus_rule(scores):
 
 def read_ablation_scores(path: str | Path):
     """The scored rows of `path` (:func:`lfbench.report.stats.read_scores`) with a ``rule`` column (near, middle,
-    far); ValueError naming the file when it lacks the focus columns."""
+    far), the file read once; ValueError naming the file when it lacks the focus columns."""
     import pandas as pd
 
     path = Path(path)
-    scores = read_scores(path)
-    raw = pd.read_csv(path, usecols=lambda c: c in ("preset", "scene", "method", "alpha_s", "disparity",
-                                                      "reference", "metric", "focus", "focus_full", "d_min", "d_max",
-                                                      "status"))
+    raw = read_rows(path)  # read once: the scores and the focus rules come from the same rows
     missing = [c for c in ("focus_full", "d_min", "d_max") if c not in raw.columns]
     if missing:
         raise ValueError(f"{path}: lacks the columns {missing}; the ablation splits rows by focus rule "
                          "(a results.csv of `lfbench run`)")
+    scores = scores_of(raw, path)
     raw = raw[raw["status"].astype(str) == "ok"].copy()
     raw["rule"] = focus_rule(raw)
     raw["focus"] = pd.to_numeric(raw["focus"], errors="coerce").fillna(0.0)

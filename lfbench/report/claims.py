@@ -90,6 +90,12 @@ CLAIMS = {
                 "tested on spatio_angular_ms"),
 }
 
+#: The claims about image quality (their numbers are PSNRs or SSIMs) and those about time, which a rerun on the same
+#: machine can flip: their counts are given apart.
+QUALITY_CLAIMS = ("sparsest", "sparsest_estimated", "estimated_decrease", "ssim_second", "sas_dense", "ms_quality",
+                  "kernels_matter")
+TIMING_CLAIMS = ("ms_faster", "between")
+
 
 @dataclass(frozen=True)
 class Claim:
@@ -144,7 +150,7 @@ def faster(a: float, b: float) -> bool:
 CLAIM_STATS = StatsOptions(n_resamples=4999)
 
 
-def _test(per: dict, a: str, b: str, unit: str) -> _Test:
+def paired_test(per: dict, a: str, b: str, unit: str) -> _Test:
     """"a beats b" on the scenes of ``per`` ({method: {scene: value}}, common scenes only)."""
     scenes = sorted(per[a])
     va, vb = np.array([per[a][s] for s in scenes]), np.array([per[b][s] for s in scenes])
@@ -170,7 +176,7 @@ def _joint(cid: str, scope: str, tests: list[_Test], unit: str, numbers: str, va
     return Claim(cid, CLAIMS[cid], scope, status, detail, variant, on_means, min(t.n for t in tests))
 
 
-class _Scores:
+class Scores:
     """Per (preset, alpha_s, reference, method): {scene: value}, one disparity source per method: the first of
     ``sources`` it has, else its disparity-free rows; a method with neither takes no part."""
 
@@ -218,19 +224,19 @@ def _fmt(d: dict, unit: str) -> str:
 class _Tables:
     """The scores the claims read: PSNR and times with ground truth first, and PSNR, SSIM on estimates alone."""
 
-    psnr: _Scores
-    secs: _Scores
-    psnr_est: _Scores
-    ssim_est: _Scores
-    gt_psnr: _Scores  # the ground-truth rows alone
+    psnr: Scores
+    secs: Scores
+    psnr_est: Scores
+    ssim_est: Scores
+    gt_psnr: Scores  # the ground-truth rows alone
 
 
 def evaluate(df) -> list[Claim]:
     # times: one row per case (the reference does not change them)
     first_ref = df.drop_duplicates(["preset", "scene", "method", "alpha_s", "disparity"]).assign(reference="-")
-    t = _Tables(_Scores(df, "psnr"), _Scores(first_ref, "seconds"), _Scores(df, "psnr", ("estimated",)),
-                _Scores(df, "ssim", ("estimated",)) if "ssim" in df.columns else _Scores(df.assign(ssim=np.nan), "ssim"),
-                _Scores(df[df["disparity"] == "gt"], "psnr", ("gt",)))
+    t = _Tables(Scores(df, "psnr"), Scores(first_ref, "seconds"), Scores(df, "psnr", ("estimated",)),
+                Scores(df, "ssim", ("estimated",)) if "ssim" in df.columns else Scores(df.assign(ssim=np.nan), "ssim"),
+                Scores(df[df["disparity"] == "gt"], "psnr", ("gt",)))
     claims: list[Claim] = []
     for variant, (single, ms) in VARIANTS.items():
         claims += [replace(c, variant=variant) for c in _claims_of(t, df, single, ms)]
@@ -296,14 +302,14 @@ def _estimated_decrease(t: _Tables, p, a, r, proposed: tuple) -> Claim:
         if not scenes:
             continue
         per = {a_name: {s: ga[s] for s in scenes}, b_name: {s: gb[s] for s in scenes}}
-        tests.append(_test(per, a_name, b_name, "dB"))
+        tests.append(paired_test(per, a_name, b_name, "dB"))
         means[a_name], means[b_name] = np.mean(list(per[a_name].values())), np.mean(list(per[b_name].values()))
     if not tests:
         return _missing("estimated_decrease", scope, "no scene has both a ground-truth and an estimated score")
     return _joint("estimated_decrease", scope, tests, "dB", _fmt(means, "dB"))
 
 
-def _ssim_second(ssim: _Scores, p, r, proposed: str, proposed_ms: str) -> Claim:
+def _ssim_second(ssim: Scores, p, r, proposed: str, proposed_ms: str) -> Claim:
     """Without ground truth at alpha_s 2, among the paper's methods: one method (the best) beats the proposed
     filter on SSIM, and the proposed filter beats every other."""
     scope = f"{p}, alpha_s=2, {r}"
@@ -314,7 +320,7 @@ def _ssim_second(ssim: _Scores, p, r, proposed: str, proposed_ms: str) -> Claim:
     if means is None:
         return _missing("ssim_second", scope, note)
     best = max((m for m in methods if m != proposed), key=lambda m: means[m])
-    tests = [_test(per, best, proposed, "ssim")] + [_test(per, proposed, m, "ssim") for m in methods
+    tests = [paired_test(per, best, proposed, "ssim")] + [paired_test(per, proposed, m, "ssim") for m in methods
                                                       if m not in (best, proposed)]
     numbers = ", ".join(f"{m} {v:.4f}" for m, v in means.items()) + note + f"; the best: {best}"
     return _joint("ssim_second", scope, tests, "ssim", numbers)
@@ -324,7 +330,7 @@ def _missing(cid: str, scope: str, why: str) -> Claim:
     return Claim(cid, CLAIMS[cid], scope, "MISSING", why)
 
 
-def _sparsest(psnr: _Scores, p, a, r, proposed: str) -> Claim:
+def _sparsest(psnr: Scores, p, a, r, proposed: str) -> Claim:
     scope = f"{p}, alpha_s={a}, {r}"
     rivals = [m for m in COMPETITORS if m in psnr.methods(p, a, r)]
     if not rivals:
@@ -334,10 +340,10 @@ def _sparsest(psnr: _Scores, p, a, r, proposed: str) -> Claim:
         return _missing("sparsest", scope, note)
     strongest = max(rivals, key=lambda m: means[m])
     numbers = _fmt(means, "dB") + note + f"; strongest rival: {strongest} ({means[strongest]:.2f} dB)"
-    return _joint("sparsest", scope, [_test(per, proposed, m, "dB") for m in rivals], "dB", numbers)
+    return _joint("sparsest", scope, [paired_test(per, proposed, m, "dB") for m in rivals], "dB", numbers)
 
 
-def _sas_dense(psnr: _Scores, p, proposed: str, proposed_ms: str) -> Claim:
+def _sas_dense(psnr: Scores, p, proposed: str, proposed_ms: str) -> Claim:
     """SAS first, the proposed filter second, among the paper's methods (the competitors and its own MS)."""
     scope = f"{p}, alpha_s=2, dense_sas"
     methods = [m for m in psnr.methods(p, 2, "dense_sas") if m in (*PAPER_METHODS, proposed, proposed_ms)]
@@ -346,12 +352,12 @@ def _sas_dense(psnr: _Scores, p, proposed: str, proposed_ms: str) -> Claim:
     means, note, per = psnr.common(p, 2, "dense_sas", methods)
     if means is None:
         return _missing("sas_dense", scope, note)
-    tests = [_test(per, "sas", m, "dB") for m in methods if m != "sas"]
-    tests += [_test(per, proposed, m, "dB") for m in methods if m not in ("sas", proposed)]
+    tests = [paired_test(per, "sas", m, "dB") for m in methods if m != "sas"]
+    tests += [paired_test(per, proposed, m, "dB") for m in methods if m not in ("sas", proposed)]
     return _joint("sas_dense", scope, tests, "dB", _fmt(means, "dB") + note)
 
 
-def _pair(scores: _Scores, cid: str, p, a, r, better: str, worse: str, unit: str) -> Claim:
+def _pair(scores: Scores, cid: str, p, a, r, better: str, worse: str, unit: str) -> Claim:
     """`better` beats `worse` by the margin (higher PSNR for dB, less time for s)."""
     scope = f"{p}, alpha_s={a}" + (f", {r}" if r != "-" else "")
     means, note, per = scores.common(p, a, r, [better, worse])
@@ -363,16 +369,32 @@ def _pair(scores: _Scores, cid: str, p, a, r, better: str, worse: str, unit: str
         numbers += f" (means {w / b:.2f}x; PASS needs > {1 + MARGIN:.2f}x)"
     elif abs(b - w) <= 1e-9:
         numbers += " (identical)"
-    return _joint(cid, scope, [_test(per, better, worse, unit)], unit, numbers)
+    return _joint(cid, scope, [paired_test(per, better, worse, unit)], unit, numbers)
 
 
-def _between(secs: _Scores, p, a, proposed_ms: str) -> Claim:
+def _between(secs: Scores, p, a, proposed_ms: str) -> Claim:
     scope = f"{p}, alpha_s={a}"
     means, note, per = secs.common(p, a, "-", ["sas", proposed_ms, "sibr"])
     if means is None:
         return _missing("between", scope, note)
-    tests = [_test(per, "sas", proposed_ms, "s"), _test(per, proposed_ms, "sibr", "s")]
+    tests = [paired_test(per, "sas", proposed_ms, "s"), paired_test(per, proposed_ms, "sibr", "s")]
     return _joint("between", scope, tests, "s", _fmt(means, "s") + note)
+
+
+def summary(claims: list[Claim], variant: str) -> str:
+    """The claims of `variant` counted, the quality claims (:data:`QUALITY_CLAIMS`) and the timing ones
+    (:data:`TIMING_CLAIMS`) apart: "N of M quality claims reproduce (PASS; FAIL ..., INCONCLUSIVE ..., MISSING ...;
+    on means PASS ...); K of L timing claims (timing varies run to run: ...)"."""
+    def counts(ids) -> tuple[int, int, str]:
+        mine = [c for c in claims if c.variant == variant and c.id in ids]
+        n = {s: sum(c.status == s for c in mine) for s in ("PASS", "FAIL", "INCONCLUSIVE", "MISSING")}
+        rest = ", ".join(f"{s} {n[s]}" for s in ("FAIL", "INCONCLUSIVE", "MISSING"))
+        return n["PASS"], len(mine), f"{rest}; on means PASS {sum(c.on_means == 'PASS' for c in mine)}"
+
+    q, nq, q_rest = counts(QUALITY_CLAIMS)
+    t, nt, t_rest = counts(TIMING_CLAIMS)
+    return (f"{q} of {nq} quality claims reproduce (PASS; {q_rest}); "
+            f"{t} of {nt} timing claims (timing varies run to run: {t_rest})")
 
 
 def render_claims(claims: list[Claim], blurs: list[float] | None = None) -> str:
@@ -397,11 +419,8 @@ def render_claims(claims: list[Claim], blurs: list[float] | None = None) -> str:
         lines += [f"Scenes rendered with a camera blur of {', '.join(f'{b:g}' for b in blurs)} px (Gaussian MTF, "
                   "`lfbench.render.camera`; the `camera_blur` column). How the claims change with the blur: "
                   "`lfbench run sharpness` (`reports/sharpness/sharpness.md`).", ""]
-    outcomes = ("PASS", "FAIL", "INCONCLUSIVE", "MISSING")
     for variant in VARIANTS:
-        n = {s: sum(c.status == s and c.variant == variant for c in claims) for s in outcomes}
-        means = sum(c.on_means == "PASS" and c.variant == variant for c in claims)
-        lines.append(f"- `{variant}`: " + ", ".join(f"{s} {n[s]}" for s in outcomes) + f" (on means: PASS {means})")
+        lines.append(f"- `{variant}`: " + summary(claims, variant))
     lines += [""] + [f"- `{cid}`: {text}" for cid, text in CLAIMS.items()]
     lines += ["", "| claim | variant | scope | result | on means | n | numbers |", "|---|---|---|---|---|---|---|"]
     for c in claims:
@@ -422,10 +441,6 @@ def write_claims(df, path: str | Path, sharpness=None) -> Path:
     with atomic_file(path) as f:
         f.write(text)
     return path
-
-
-QUALITY_CLAIMS = ("sparsest", "sparsest_estimated", "estimated_decrease", "ssim_second", "sas_dense", "ms_quality",
-                  "kernels_matter")  # the claims whose numbers are PSNRs (CLAIMS)
 
 
 def claims_at_blurs(df, blurs) -> list[str]:

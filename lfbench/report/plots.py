@@ -3,8 +3,9 @@
 Plotting lives here, in the report layer, never in the metric or method code.
 Visuals read the per-case 8-bit sRGB PNGs the runner stores in ``cases/``
 (display images, so the error maps show display-referred errors).  A visual is a contact sheet:
-every reference and output (ground-truth, no-disparity and estimated rows, in the tables' row order) as
-a column of panels, wrapped to at most :data:`MAX_COLUMNS` a band, with one colour bar for its error maps.
+the references, then at most :data:`MAX_METHODS` outputs of one kind of disparity (none, ground truth,
+estimated: :func:`sheets`), each a column of panels in the tables' row order, wrapped to at most
+:data:`MAX_COLUMNS` a band, with one colour bar for its error maps.
 """
 
 from __future__ import annotations
@@ -133,8 +134,11 @@ def _region_windows(labels: np.ndarray | None, crop: int, size: int) -> list[tup
     return out
 
 
+#: Outputs (methods) per contact sheet; a scene with more has several sheets (:func:`sheets`).
+MAX_METHODS = 6
 #: Images per band of a contact sheet: more wrap to the next band (their error maps under them, as in the first).
-MAX_COLUMNS = 7
+#: Two references and :data:`MAX_METHODS` outputs fit one band.
+MAX_COLUMNS = 8
 ERROR_CMAP = "magma"
 ERROR_VMAX = 0.1  # the error maps' colour scale runs from 0 to this (sRGB, 0..1); larger errors saturate
 COLOUR_BAR = "error colour bar"  # the label of the colour bar's axes
@@ -166,7 +170,7 @@ class SheetLayout:
 
 def sheet_layout(images: int, panel_rows: int, *, max_columns: int = MAX_COLUMNS) -> SheetLayout:
     """The layout of `images` images of `panel_rows` panels each: as few bands as `max_columns` allows, the
-    images spread evenly over them (16 images at 7 a band: 3 bands of 6, the last holding 4)."""
+    images spread evenly over them (16 images at max_columns = 7: 3 bands of 6, the last holding 4)."""
     if images < 1 or panel_rows < 1 or max_columns < 1:
         raise ValueError(f"a contact sheet needs at least one image, one panel row and one column, got "
                          f"images={images}, panel_rows={panel_rows}, max_columns={max_columns}")
@@ -313,8 +317,44 @@ def sheet_rows(g) -> list[tuple[str, str, str]]:
     return [(m, d, keys[(m, d)]) for m, d in row_order(keys)]
 
 
+#: The kinds of disparity a contact sheet holds one of, in the order of a scene's sheets, and how its title names them.
+SHEET_KINDS = {"none": "methods that use no disparity", "gt": "ground-truth disparity",
+               "estimated": "estimated disparity", "other": "other disparity sources"}
+
+
+def sheet_kind(disparity: str) -> str:
+    """The kind of sheet (:data:`SHEET_KINDS`) an output of the disparity source `disparity` goes on."""
+    return disparity if disparity in ("none", "gt", "estimated") else "other"
+
+
+def sheets(rows, *, max_methods: int = MAX_METHODS) -> list[tuple[str, list]]:
+    """The contact sheets of one scene: [(kind, rows)] from its (method, disparity, case_key) `rows` in the tables'
+    order (:func:`sheet_rows`).  Each sheet holds outputs of one kind (:func:`sheet_kind`: no disparity, ground truth,
+    estimated, other sources; the kinds in the order of :data:`SHEET_KINDS`), at most `max_methods` of them: a kind
+    with more is spread evenly over as few sheets as that allows (14 outputs at 6 a sheet: 5, 5 and 4)."""
+    if isinstance(max_methods, bool) or not isinstance(max_methods, int) or max_methods < 1:
+        raise ValueError(f"max_methods must be a whole number >= 1, got {max_methods!r}")
+    out = []
+    for kind in SHEET_KINDS:
+        block = [r for r in rows if sheet_kind(r[1]) == kind]
+        if not block:
+            continue
+        count = -(-len(block) // max_methods)  # ceil: the fewest sheets of at most max_methods
+        size = -(-len(block) // count)  # the outputs spread evenly over them
+        out += [(kind, block[i : i + size]) for i in range(0, len(block), size)]
+    return out
+
+
+def sheet_names(base: str, kinds: list[str]) -> list[str]:
+    """The file names of a scene's sheets: ``<base>_sheet<k>_<kind>.png``, k counting from 1 (zero-padded to the
+    width of the count), so that they sort in the order :func:`sheets` gives them."""
+    width = len(str(len(kinds)))
+    return [f"{base}_sheet{k:0{width}d}_{kind}.png" for k, kind in enumerate(kinds, 1)]
+
+
 def visuals(df, out: Path, run: RunFolder) -> list[Path]:
-    """visual_<scene>.png per scene from the run folder's images at the largest alpha_s (:func:`sheet_rows`)."""
+    """The contact sheets of each scene (:func:`sheets`, named by :func:`sheet_names`: ``visual_<scene>_sheet1_none.png``,
+    ...) from the run folder's images at the largest alpha_s (:func:`sheet_rows`)."""
     written = []
     if "case_key" not in df.columns or "scene_key" not in df.columns:
         return written
@@ -328,23 +368,22 @@ def visuals(df, out: Path, run: RunFolder) -> list[Path]:
             p = run.reference_image(skey, r)
             if p.is_file():
                 refs[r] = _read_png(p)
-        outs = {}
-        for m, d, key in sheet_rows(g):
-            p = run.case_image(key)
-            if p.is_file():
-                outs[row_label(m, d)] = _read_png(p)
-        if not outs:
+        shown = [(m, d, key) for m, d, key in sheet_rows(g) if run.case_image(key).is_file()]
+        if not shown:
             continue
         crop = int(g["crop"].iloc[0]) if "crop" in g.columns and not np.isnan(g["crop"].iloc[0]) else 0
         safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in str(scene))
         twice = ok[ok["scene"] == scene]["preset"].nunique() > 1  # same scene name in two presets
-        name = f"visual_{preset}_{safe}.png" if twice else f"visual_{safe}.png"
         labels = run.region_labels(skey)
         regions = None
         if labels.is_file():
             import imageio.v3 as iio
 
             regions = iio.imread(labels)
-        written.append(visual(scene, refs, outs, out / name, crop=crop, title=f"{scene} ({preset}, alpha_s = {amax})",
-                              regions=regions))
+        parts = sheets(shown)
+        names = sheet_names(f"visual_{preset}_{safe}" if twice else f"visual_{safe}", [kind for kind, _ in parts])
+        for k, ((kind, part), name) in enumerate(zip(parts, names), 1):
+            outs = {row_label(m, d): _read_png(run.case_image(key)) for m, d, key in part}
+            title = f"{scene} ({preset}, alpha_s = {amax}): {SHEET_KINDS[kind]}, sheet {k} of {len(parts)}"
+            written.append(visual(scene, refs, outs, out / name, crop=crop, title=title, regions=regions))
     return written

@@ -95,6 +95,27 @@ PUBLISHED_TIMES = {
 }
 
 
+#: The presets the paper's tables describe: Table 1 the HCI set (preset ``hci``), Table 2 the Stanford gantry
+#: (``stanford``), Table 3's columns (preset, alpha_s) the same two.  A report prints a published table only
+#: beside the rows of the preset it describes.
+PUBLISHED_PRESETS = tuple(PUBLISHED)
+
+
+def published_scores(preset: str) -> dict | None:
+    """The paper's table of `preset` (:data:`PUBLISHED`: title, alphas, rows), or None for a preset it has none of
+    (``glossy``, ``hci-blur0``, a user's own light fields: other scenes than the table's)."""
+    return PUBLISHED.get(preset)
+
+
+def published_times(presets) -> dict | None:
+    """Table 3 (:data:`PUBLISHED_TIMES`) with only its columns of `presets`, or None when it has none of them."""
+    keep = [i for i, (p, _) in enumerate(PUBLISHED_TIMES["columns"]) if p in set(presets)]
+    if not keep:
+        return None
+    return {"columns": [PUBLISHED_TIMES["columns"][i] for i in keep],
+            "rows": [(label, [vals[i] for i in keep]) for label, vals in PUBLISHED_TIMES["rows"]]}
+
+
 def capped_psnr(values):
     """PSNR values (a pandas Series) with inf replaced by :data:`PSNR_CAP_DB`, so that means stay finite."""
     import numpy as np

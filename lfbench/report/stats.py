@@ -78,11 +78,17 @@ NO_DISPARITY = "none"
 OURS = {"paper": {"spatio_angular_paper": "Ours", "spatio_angular_paper_ms": "Ours w/ MS"},
         "lfbench": {"spatio_angular": "Ours", "spatio_angular_ms": "Ours w/ MS"}}
 NOT_PUBLISHED = ("fdl_tuned", "synth_sas")
+#: The most bootstrap resamples a comparison may draw.  :func:`scipy.stats.bootstrap` (vectorized, BCa) holds the
+#: resampled indices and values at once, about 16 bytes x resamples x scenes: at 100 000 resamples 49 MiB and 0.06 s
+#: a comparison for 32 scenes (the most of a committed suite), 153 MiB for 100 scenes; 10^6 would take 0.5-1.5 GiB
+#: and 1-2 s a comparison, over the hundreds of comparisons of a stats.md (scipy 1.17, measured on 2 cores).
+MAX_RESAMPLES = 100_000
 
 
 @dataclass(frozen=True)
 class StatsOptions:
-    """How the statistics are computed: the seed, the resamples, the level, the metrics of stats.md."""
+    """How the statistics are computed: the seed, the resamples (1 to :data:`MAX_RESAMPLES`), the level, the
+    metrics of stats.md."""
 
     seed: int = SEED
     n_resamples: int = 9999
@@ -93,8 +99,8 @@ class StatsOptions:
     def __post_init__(self):
         for name in ("n_resamples", "tau_resamples"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name} must be a whole number >= 1, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= MAX_RESAMPLES:
+                raise ValueError(f"{name} must be a whole number from 1 to {MAX_RESAMPLES}, got {v!r}")
         if not 0 < self.confidence < 1:
             raise ValueError(f"confidence must lie between 0 and 1, got {self.confidence!r}")
 
@@ -111,15 +117,28 @@ def read_scores(path: str | Path):
         One line naming the file: not a CSV, missing columns, a non-numeric value or
         alpha_s, a repeated row, no row with status ok, a single method.
     """
+    path = Path(path)
+    return scores_of(read_rows(path), path)
+
+
+def read_rows(path: str | Path):
+    """The rows of the CSV file `path` (``.csv.gz`` too), every column read whole before its type is chosen
+    (``low_memory=False``: a column such as ``category``, empty in one part of a file and text in another, gets one
+    type and no DtypeWarning).  FileNotFoundError for a missing file, ValueError naming it when it is no CSV."""
     import pandas as pd
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"results file {path} does not exist")
     try:
-        df = pd.read_csv(path)
+        return pd.read_csv(path, low_memory=False)
     except Exception as e:
         raise ValueError(f"{path}: cannot read as CSV: {e}") from None
+
+
+def scores_of(df, path: str | Path):
+    """:func:`read_scores` of the rows `df` already read from `path` (which the messages name)."""
+    path = Path(path)
     if "metric" not in df.columns and "psnr" in df.columns:  # the wide form of lfbench < 0.2
         df = to_long(read_results(path))
     missing = [c for c in REQUIRED if c not in df.columns]

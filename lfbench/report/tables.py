@@ -32,6 +32,8 @@ from lfbench.report.published import (  # noqa: F401  (re-exported for the repor
     PUBLISHED_TIMES,
     capped_psnr,
     method_label,
+    published_scores,
+    published_times,
 )
 from lfbench.report.stats import StatsOptions, mean_interval
 
@@ -186,7 +188,10 @@ def published_score_rows(preset: str):
 
 def time_table(df) -> dict:
     """{'columns': [(preset, alpha)], 'rows': [(label, [seconds or None or 'x'])]} from one row per case."""
-    cases = df.drop_duplicates("case_key") if "case_key" in df.columns else df.drop_duplicates(
+    # One row per case, an ok one where there is: a case scored against a missing reference (skipped there)
+    # and a present one (ok) was timed all the same.
+    first_ok = df.iloc[np.argsort(~_ok(df).to_numpy(), kind="stable")]
+    cases = first_ok.drop_duplicates("case_key") if "case_key" in df.columns else first_ok.drop_duplicates(
         ["preset", "scene", "method", "alpha_s", "disparity"])
     cols = sorted({(p, int(a)) for p, a in zip(cases["preset"], cases["alpha_s"])}, key=lambda c: (_preset_order(c[0]), c[1], c[0]))
     pairs = row_order(set(zip(cases["method"], cases["disparity"])))
@@ -217,6 +222,8 @@ def worst_error_lines(df) -> list[str]:
     lines = ["## Worst-pixel error (largest |reference - method| of any pixel, sRGB 0..1, worst scene)", ""]
     for reference in sorted(df["reference"].unique()):
         sub = df[df["reference"] == reference]
+        if not (_ok(sub) & sub["max_error"].notna()).any():  # a reference missing everywhere: no column of x
+            continue
         cols = sorted({(p, int(a)) for p, a in zip(sub["preset"], sub["alpha_s"])}, key=lambda c: (_preset_order(c[0]), c[0], c[1]))
         rows = []
         for m, d in row_order(set(zip(sub["method"], sub["disparity"]))):
@@ -236,21 +243,59 @@ def worst_error_lines(df) -> list[str]:
     return lines
 
 
-def warning_lines(df) -> list[str]:
-    """Markdown: per method, how many cases raised warnings (focus outside the range, degenerate layers, ...)."""
+def _cases(df):
+    """One row per case (a case has a row per reference)."""
+    if "case_key" in df.columns:
+        return df.drop_duplicates("case_key")
+    return df.drop_duplicates([c for c in ("preset", "scene", "method", "alpha_s", "disparity", "focus")
+                               if c in df.columns])
+
+
+def warning_cases(df) -> list[dict]:
+    """Who raised each warning: one entry {message, methods, alpha_s, disparity, scenes} per message and set of
+    methods that raised it at one alpha_s and disparity source on the same scenes.  Every case that raised the
+    message is named once: it is one of `methods` on one of `scenes` (with its preset in brackets when the rows
+    hold several), at `alpha_s` and `disparity`.  From the ``warnings`` column (a case's messages joined by " | ")."""
     if "warnings" not in df.columns:
         return []
-    cases = df.drop_duplicates("case_key") if "case_key" in df.columns else df
+    cases = _cases(df)
+    several = cases["preset"].nunique() > 1
+    raised: dict[tuple, list[str]] = {}  # (message, scene, alpha_s, disparity) -> methods
+    for preset, scene, method, a, d, text in zip(cases["preset"], cases["scene"], cases["method"], cases["alpha_s"],
+                                                 cases["disparity"], cases["warnings"]):
+        if not isinstance(text, str) or not text:
+            continue
+        where = f"{scene} ({preset})" if several else str(scene)
+        for message in dict.fromkeys(m for m in text.split(" | ") if m):
+            raised.setdefault((message, where, int(a), str(d)), []).append(str(method))
+    grouped: dict[tuple, list[str]] = {}  # (message, methods, alpha_s, disparity) -> scenes
+    for (message, where, a, d), methods in raised.items():
+        ordered = tuple(m for m, _ in row_order({(m, d) for m in methods}))
+        grouped.setdefault((message, ordered, a, d), []).append(where)
+    return [{"message": message, "methods": methods, "alpha_s": a, "disparity": d, "scenes": sorted(scenes)}
+            for (message, methods, a, d), scenes in sorted(grouped.items(), key=lambda kv: (kv[0][0], kv[0][2],
+                                                                                          kv[0][3], kv[0][1]))]
+
+
+def warning_lines(df) -> list[str]:
+    """Markdown: how many cases raised warnings (focus outside the range, degenerate layers, ...), per method, and
+    each message with the cases it came from (:func:`warning_cases`)."""
+    if "warnings" not in df.columns:
+        return []
+    cases = _cases(df)
     w = cases["warnings"].astype(object).where(cases["warnings"].notna(), "").astype(str)
     lines = ["## Warnings", ""]
     hit = cases[w != ""]
     if hit.empty:
         return lines + [f"No case of the {len(cases)} raised a warning.", ""]
-    lines += ["| Method | cases with warnings | messages |", "|---|---:|---|"]
-    for m, g in hit.groupby("method"):
-        msgs = list(dict.fromkeys(s for row in g["warnings"] for s in str(row).split(" | ") if s))
-        shown = "; ".join(msgs[:3]) + (f"; and {len(msgs) - 3} more" if len(msgs) > 3 else "")
-        lines.append(f"| {m} | {len(g)} of {int((cases['method'] == m).sum())} | {shown.replace('|', '/')} |")
+    counts = ", ".join(f"`{m}` {len(g)} of {int((cases['method'] == m).sum())}"
+                       for m, g in sorted(hit.groupby("method"), key=lambda kv: kv[0]))
+    lines += [f"{len(hit)} of the {len(cases)} cases raised a warning ({counts}). A row: one message and the cases "
+              "that raised it, each method listed on each scene listed, at that alpha_s and disparity source.", "",
+              "| warning | cases | methods | alpha_s | disparity | scenes |", "|---|---:|---|---:|---|---|"]
+    for e in warning_cases(df):
+        lines.append(f"| {e['message'].replace('|', '/')} | {len(e['methods']) * len(e['scenes'])} | "
+                     f"{', '.join(e['methods'])} | {e['alpha_s']} | {e['disparity']} | {', '.join(e['scenes'])} |")
     return lines + ["", "Each case's warnings are in the `warnings` column of results.csv.", ""]
 
 
@@ -297,6 +342,101 @@ def _tau_lines(ranks, preset: str) -> list[str]:
             "`lfbench stats` prints both orders): " + "; ".join(cells) + ".", ""]
 
 
+def missing_reference(df, preset: str, reference: str) -> str | None:
+    """The line tables.md prints instead of the table of (`preset`, `reference`) when none of its rows has a score
+    and some were skipped (a reference missing for every case: a thin-lens truth over light fields that have none),
+    naming the rows' skip reasons (the ``error`` column); None when a table is printed."""
+    sub = df[(df["preset"] == preset) & (df["reference"] == reference)]
+    status = sub["status"].fillna("ok")
+    if sub.empty or ((status == "ok") & sub["psnr"].notna()).any() or not (status == "skipped").any():
+        return None
+    skipped = sub[status == "skipped"]
+    errors = skipped["error"] if "error" in skipped.columns else skipped["scene"].map(lambda _: "")
+    reasons: dict[str, list[str]] = {}
+    for why, scene in zip(errors.fillna("").astype(str), skipped["scene"].astype(str)):
+        scenes = reasons.setdefault(why.strip() or "no reason recorded", [])
+        if scene not in scenes:
+            scenes.append(scene)
+    shown = "; ".join(f"{why} ({', '.join(scenes)})" for why, scenes in list(reasons.items())[:3])
+    more = f"; and {len(reasons) - 3} more reasons" if len(reasons) > 3 else ""
+    failed = int((status == "failed").sum())
+    n = sub["scene"].nunique()
+    return (f"{preset}: no table against `{reference}`: the reference is missing, all {len(skipped)} rows of the "
+            f"{n} scene{'s' if n != 1 else ''} were skipped" + (f" ({failed} more failed)" if failed else "")
+            + f": {shown}{more}.".replace("|", "/"))
+
+
+def _score_lines(df, preset: str, reference: str, md: list, tex: list) -> None:
+    """The table of (`preset`, `reference`) and its noise floor appended to `md` and `tex`, or the line of
+    :func:`missing_reference`."""
+    missing = missing_reference(df, preset, reference)
+    if missing is not None:
+        md += [missing, ""]
+        tex += [f"% {missing}", ""]
+        return
+    t = score_table(df, preset, reference)
+    n = df[(df["preset"] == preset)]["scene"].nunique()
+    title = f"{preset}: PSNR / SSIM against `{reference}` ({n} scene{'s' if n != 1 else ''})"
+    header = ["Method"] + [f"alpha_s = {a}" for a in t["alphas"]]
+    md += [f"## {title}", ""]
+    md += _md_table(header, _marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}", lambda s: f"**{s}**", lambda s: f"*{s}*"))
+    floor = floor_summary(df[(df["preset"] == preset) & (df["reference"] == reference)])
+    md += ["", (f"Noise floor of `{reference}` (two-seed PSNR, linear RGB): {floor}; [sat k] = k scenes within "
+                f"{SATURATION_DB:g} dB of their floor (saturated: they measure the reference's noise; left "
+                "out of claims)." if floor else f"Noise floor of `{reference}`: not recorded (a saved or real "
+                "light field, or results from before lfbench recorded it)."), ""]
+    tex_rows = _marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}", lambda s: rf"\textbf{{{s}}}", lambda s: rf"\textit{{{s}}}",
+                       r" $\pm$ ")
+    tex += _tex_table(title.replace("`", ""), ["Method"] + [f"$\\alpha_s = {a}$" for a in t["alphas"]],
+                      [[_tex_escape(r[0])] + r[1:] for r in tex_rows])
+
+
+def _published_lines(preset: str, ranks, md: list, tex: list) -> None:
+    """The paper's table of `preset` (:func:`lfbench.report.published.published_scores`; none for a preset the
+    paper has no table of) and Kendall's tau against it, appended to `md` and `tex`."""
+    pub = published_scores(preset)
+    if pub is None:
+        return
+    ph, pr = published_score_rows(preset)
+    md += [f"### {pub['title']}", "",
+           "Published numbers, for comparing rankings only: other data (real HCI/Stanford light fields), "
+           "8-bit images, the authors' implementations.", ""]
+    md += _md_table(ph, pr)
+    md.append("")
+    md += _tau_lines(ranks, preset)
+    tex += _tex_table(pub["title"], ["Method (published)"] + [f"$\\alpha_s = {a}$" for a in pub["alphas"]],
+                      [[_tex_escape(r[0])] + r[1:] for r in pr])
+
+
+PUBLISHED_TIMES_TITLE = "Table 3 (published, seconds; C++ on CPU, FDL in Matlab on a GPU, 1024x1024 Stanford)"
+
+
+def _time_lines(df, md: list, tex: list) -> None:
+    """Table 3's layout of this run's times and, for the presets it describes
+    (:func:`lfbench.report.published.published_times`), the published Table 3, appended to `md` and `tex`."""
+    t = time_table(df)
+    if not t["rows"]:
+        return
+    header = ["Method"] + [f"{p} alpha_s = {a}" for p, a in t["columns"]]
+    rows = [[label] + [_fmt_s(v) for v in vals] for label, vals in t["rows"]]
+    md += ["## Processing time in seconds (Table 3 layout)", "",
+           "Mean over scenes of the median of the timed repeats (method alone, no I/O); machine and threads in results.csv.", ""]
+    md += _md_table(header, rows)
+    md.append("")
+    tex += _tex_table("Processing time in seconds", ["Method"] + [f"{p} $\\alpha_s = {a}$" for p, a in t["columns"]],
+                      [[_tex_escape(r[0])] + r[1:] for r in rows])
+    pub = published_times(df["preset"].unique())
+    if pub is None:
+        return
+    pc = pub["columns"]
+    cells = [[label] + ["x" if v is None else f"{v:g}" for v in vals] for label, vals in pub["rows"]]
+    md += [f"### {PUBLISHED_TIMES_TITLE}", ""]
+    md += _md_table(["Method (published)"] + [f"{p} alpha_s = {a}" for p, a in pc], cells)
+    md.append("")
+    tex += _tex_table(PUBLISHED_TIMES_TITLE, ["Method (published)"] + [f"{p} $\\alpha_s = {a}$" for p, a in pc],
+                      [[_tex_escape(r[0])] + r[1:] for r in cells])
+
+
 def write_tables(df, out: str | Path) -> list[Path]:
     """Write tables.md and tables.tex into `out`; returns their paths.  Rows with a score outside its metric's
     valid range raise ValueError naming the first (:func:`lfbench.evaluate.metric_registry.require_in_range`)."""
@@ -324,53 +464,11 @@ def write_tables(df, out: str | Path) -> list[Path]:
                    "and there is no thin-lens truth (`dense_sas` only).", ""]
     tex = ["% Generated by lfbench (lfbench/tables.py); needs no package beyond LaTeX2e.", ""]
     ranks = _rankings(df)
-    presets = sorted(df["preset"].unique(), key=_preset_order)
-    for preset in presets:
+    for preset in sorted(df["preset"].unique(), key=_preset_order):
         for reference in sorted(df[df["preset"] == preset]["reference"].unique()):
-            t = score_table(df, preset, reference)
-            n = df[(df["preset"] == preset)]["scene"].nunique()
-            title = f"{preset}: PSNR / SSIM against `{reference}` ({n} scene{'s' if n != 1 else ''})"
-            header = ["Method"] + [f"alpha_s = {a}" for a in t["alphas"]]
-            md += [f"## {title}", ""]
-            md += _md_table(header, _marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}", lambda s: f"**{s}**", lambda s: f"*{s}*"))
-            floor = floor_summary(df[(df["preset"] == preset) & (df["reference"] == reference)])
-            md += ["", (f"Noise floor of `{reference}` (two-seed PSNR, linear RGB): {floor}; [sat k] = k scenes within "
-                        f"{SATURATION_DB:g} dB of their floor (saturated: they measure the reference's noise; left "
-                        "out of claims)." if floor else f"Noise floor of `{reference}`: not recorded (a saved or real "
-                        "light field, or results from before lfbench recorded it)."), ""]
-            tex_rows = _marked(t, lambda v: f"{v:.2f}", lambda v: f"{v:.3f}", lambda s: rf"\textbf{{{s}}}", lambda s: rf"\textit{{{s}}}",
-                               r" $\pm$ ")
-            tex += _tex_table(title.replace("`", ""), ["Method"] + [f"$\\alpha_s = {a}$" for a in t["alphas"]],
-                              [[_tex_escape(r[0])] + r[1:] for r in tex_rows])
-        ph, pr = published_score_rows(preset)
-        if ph:
-            md += [f"### {PUBLISHED[preset]['title']}", "",
-                   "Published numbers, for comparing rankings only: other data (real HCI/Stanford light fields), "
-                   "8-bit images, the authors' implementations.", ""]
-            md += _md_table(ph, pr)
-            md.append("")
-            md += _tau_lines(ranks, preset)
-            tex += _tex_table(PUBLISHED[preset]["title"], ["Method (published)"] + [f"$\\alpha_s = {a}$" for a in PUBLISHED[preset]["alphas"]],
-                              [[_tex_escape(r[0])] + r[1:] for r in pr])
-    t = time_table(df)
-    if t["rows"]:
-        header = ["Method"] + [f"{p} alpha_s = {a}" for p, a in t["columns"]]
-        rows = [[label] + [_fmt_s(v) for v in vals] for label, vals in t["rows"]]
-        md += ["## Processing time in seconds (Table 3 layout)", "",
-               "Mean over scenes of the median of the timed repeats (method alone, no I/O); machine and threads in results.csv.", ""]
-        md += _md_table(header, rows)
-        md.append("")
-        tex += _tex_table("Processing time in seconds", ["Method"] + [f"{p} $\\alpha_s = {a}$" for p, a in t["columns"]],
-                          [[_tex_escape(r[0])] + r[1:] for r in rows])
-        pc = PUBLISHED_TIMES["columns"]
-        md += ["### Table 3 (published, seconds; C++ on CPU, FDL in Matlab on a GPU, 1024x1024 Stanford)", ""]
-        md += _md_table(["Method (published)"] + [f"{p} alpha_s = {a}" for p, a in pc],
-                        [[label] + ["x" if v is None else f"{v:g}" for v in vals] for label, vals in PUBLISHED_TIMES["rows"]])
-        md.append("")
-        tex += _tex_table("Table 3 (published, seconds; C++ on CPU, FDL in Matlab on a GPU, 1024x1024 Stanford)",
-                          ["Method (published)"] + [f"{p} $\\alpha_s = {a}$" for p, a in pc],
-                          [[_tex_escape(label)] + ["x" if v is None else f"{v:g}" for v in vals]
-                           for label, vals in PUBLISHED_TIMES["rows"]])
+            _score_lines(df, preset, reference, md, tex)
+        _published_lines(preset, ranks, md, tex)
+    _time_lines(df, md, tex)
     md += worst_error_lines(df)
     md += warning_lines(df)
     paths = []

@@ -119,8 +119,8 @@ from lfbench.ops.aperture import Aperture
 from lfbench.refocusing.registry import register_method
 
 from .calibration import TOOLBOX_CALIBRATION, Calibration, CalibrationSettings, calibrate_layers
-from .layers import FDLState, build_layers, layer_disparities
-from .memory import GRAMS, block_bytes_per_frequency, solve_block_rows, working_memory_bytes
+from .layers import FDLState, build_layers, check_blocks, layer_disparities
+from .memory import GRAMS, block_bytes_per_frequency, min_block_bytes, solve_block_rows, working_memory_bytes
 from .params import (
     LAYER_SOURCES, MAX_BLOCK_BYTES, MAX_LAMBDA, MAX_LAYERS, MAX_PAD, MAX_WORKERS, TOOLBOX_LAMBDAS, TUNED_PARAMS,
     DegenerateLayersWarning, FDLParams, FDLTunedParams,
@@ -153,6 +153,8 @@ __all__ = [
     "build_layers",
     "render_layers",
     "solve_block_rows",
+    "min_block_bytes",
+    "check_blocks",
     "working_memory_bytes",
     "regulariser",
 ]
@@ -176,6 +178,7 @@ class FDL:
     ranges_from_views = False
 
     def prepare(self, lf, request, params: FDLParams) -> FDLState:
+        check_blocks(lf, params)  # before any work: a block smaller than FDL's smallest is refused
         disparity = None if request is None else request.disparity
         if disparity is None and params.layer_source == "disparity" and params.layers is None \
                 and params.disparity_range is None and not self.ranges_from_views:

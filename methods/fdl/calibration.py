@@ -19,8 +19,9 @@ from lfbench.ops import jit
 from lfbench.ops.linalg import solve_spd
 
 from .calibration_kernel import fit_grid_real
-from .memory import check_memory
+from .memory import calibration_bytes_per_frequency, check_block_bytes, check_memory
 from .params import FDLParams
+from .solve import gram_of
 from .spectra import Frame, checked_inputs, separable, view_spectra
 
 __all__ = ["CalibrationSettings", "TOOLBOX_CALIBRATION", "Calibration", "calibrate_layers"]
@@ -121,8 +122,9 @@ def calibrate_layers(views, view_coords, params: FDLParams, settings: Calibratio
     views, coords, _ = checked_inputs(views, view_coords, [0.0])
     S, T, H, W, C = views.shape
     K = params.n_layers
-    check_memory(S, T, H, W, K, C, params)
     pos = coords - coords.mean(axis=0)
+    check_block_bytes(views.shape, K, params, gram_of(pos, S, T), calibrates=True)
+    check_memory(S, T, H, W, K, C, params)
     extent = float(np.ptp(pos, axis=0).max())
     if extent <= 1e-9:
         raise ValueError("fdl: the calibration needs views at two or more positions; pass layers= or disparity_range=")
@@ -171,7 +173,7 @@ def _calibration_data(views: np.ndarray, pos: np.ndarray, params: FDLParams, set
         u, t = pos.reshape(S, T, 2)[:, 0, 0], pos.reshape(S, T, 2)[0, :, 1]
         grid = (u, t)
         real_gram = bool(np.allclose(np.sort(u), -np.sort(u)[::-1]) and np.allclose(np.sort(t), -np.sort(t)[::-1]))
-    per_frequency = 64 * (N * K if grid is None else (S + T) * K + N) + 48 * K * K  # the arrays of one fit, generously
+    per_frequency = calibration_bytes_per_frequency(S, T, K, grid is not None)
     return _CalibrationData(
         spectra=spec.reshape(frame.Hp * frame.Wr, N),
         index=np.flatnonzero(usable),

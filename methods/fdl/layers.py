@@ -18,12 +18,12 @@ from lfbench.core.rules import shift_problem
 from lfbench.ops.view_range import range_from_views
 
 from .calibration import calibrate_layers
-from .memory import check_memory
+from .memory import check_block_bytes, check_memory
 from .params import DegenerateLayersWarning, FDLParams
-from .solve import layer_system, solve_layers
+from .solve import gram_of, layer_system, solve_layers
 from .spectra import Frame, checked_inputs, view_mean, view_spectra
 
-__all__ = ["FDLState", "layer_disparities", "build_layers"]
+__all__ = ["FDLState", "check_blocks", "layer_disparities", "build_layers"]
 
 
 @dataclass
@@ -43,6 +43,17 @@ class FDLState:
     @property
     def nbytes(self) -> int:
         return int(self.spectra.nbytes)
+
+
+def check_blocks(lf, params: FDLParams) -> None:
+    """ValueError when ``params.max_block_bytes`` is below the smallest block of the build of `lf` (and of the
+    calibration, where ``params`` calibrates the layers): :func:`.memory.check_block_bytes`, with the
+    ``n_layers`` (or ``layers``) of `params`."""
+    S, T = lf.grid_shape
+    coords = np.asarray(lf.view_coords, dtype=np.float64).reshape(-1, 2)
+    calibrates = params.layers is None and params.disparity_range is None and params.layer_source == "views"
+    K = params.n_layers if params.layers is None else len(params.layers)
+    check_block_bytes(lf.views.shape, K, params, gram_of(coords - coords.mean(axis=0), S, T), calibrates)
 
 
 def layer_disparities(lf, params: FDLParams, disparity: np.ndarray | None = None) -> np.ndarray:
@@ -143,6 +154,7 @@ def build_layers(views: np.ndarray, view_coords: np.ndarray, disparities, params
     origin = coords.mean(axis=0)
     pos = coords - origin  # (u_v, t_v) of Eq. 1
     _check_layer_reach(d, pos, (H, W), "disparities")
+    check_block_bytes(views.shape, d.size, params, gram_of(pos, S, T), calibrates=False)
     check_memory(S, T, H, W, d.size, C, params)
     _warn_if_degenerate(d, pos)
     frame = Frame.padded(H, W, params.pad)

@@ -4,7 +4,8 @@
 by stage); :func:`check_memory` refuses a build or a calibration whose peak
 exceeds the memory available; :func:`solve_block_rows` sizes the frequency
 blocks of the solve (the toolbox's ``freqBlockSz`` loop of ``ComputeFDL_cpu.m``)
-so that each fits ``max_block_bytes``.
+so that each fits ``max_block_bytes``; :func:`min_block_bytes` is the smallest
+``max_block_bytes`` the blocks can honour, which :func:`check_block_bytes` enforces.
 """
 
 from __future__ import annotations
@@ -17,14 +18,20 @@ from lfbench.ops import jit
 from .params import FDLParams
 from .spectra import Frame, fft_bytes_per_view, fft_chunk
 
-__all__ = ["GRAMS", "TABLE_CHUNK", "block_bytes_per_frequency", "solve_block_rows", "working_memory_bytes",
-           "check_memory"]
+__all__ = ["GRAMS", "TABLE_CHUNK", "MIN_CALIBRATION_FREQUENCIES", "block_bytes_per_frequency",
+           "calibration_bytes_per_frequency", "solve_block_rows", "working_memory_bytes", "min_block_bytes",
+           "check_block_bytes", "check_memory"]
 
 #: The paths of the solve: a real separable Gram (views symmetric about their mean on a
 #: rectangular grid), a complex separable one (rectangular grid), any positions.
 GRAMS = ("real", "complex", "general")
 #: Elements of one float64 phase chunk of the phase tables of A^H (4 MiB).
 TABLE_CHUNK = 2**19
+#: Frequencies of the smallest block of the calibration's numpy fit (its reference, and its path for a grid
+#: that is not symmetric about its centre).  Measured (5x5 views of 32^2, 20 layers, ``LFBENCH_JIT=0``): one
+#: batch of 4096 frequencies takes 9.5 s at 1 frequency a block, 0.63 s at 8, 0.15 s at 32, 0.056 s at 128
+#: and 0.069 s in one block: from 128 on the per-call cost no longer shows.
+MIN_CALIBRATION_FREQUENCIES = 128
 
 
 def block_bytes_per_frequency(n_views: int, n_layers: int, n_channels: int, gram: str = "real") -> int:
@@ -57,6 +64,14 @@ def block_bytes_per_frequency(n_views: int, n_layers: int, n_channels: int, gram
     if gram == "general":
         return max(24 * K * N + 8 * K * C, 16 * K * N + 8 * K * C + 24 * K * K, 32 * K * K + 8 * K * C, 16 * K * K + 32 * K * C)
     raise ValueError(f"gram must be one of {GRAMS}, got {gram!r}")
+
+
+def calibration_bytes_per_frequency(S: int, T: int, n_layers: int, separable: bool) -> int:
+    """Bytes per frequency of a block of the calibration's numpy fit (:func:`.calibration._fit_grid` on a
+    rectangular grid of S x T views, `separable`, else :func:`.calibration._fit_general`), generously:
+    ``64 ((S + T) K + N)`` or ``64 N K``, plus ``48 K^2`` for its Gram and factor."""
+    N, K = S * T, int(n_layers)
+    return 64 * ((S + T) * K + N if separable else N * K) + 48 * K * K
 
 
 def solve_block_rows(n_rows: int, n_cols: int, n_views: int, n_layers: int, n_channels: int, max_bytes: int, gram: str = "real") -> int:
@@ -130,4 +145,46 @@ def check_memory(S: int, T: int, H: int, W: int, K: int, C: int, params: FDLPara
             f"fdl: {K} layers (n_layers / layers) of {S}x{T} views of {H}x{W} px with pad={params.pad} and "
             f"max_block_bytes={params.max_block_bytes} need about {need / gib:.3g} GiB of working memory, but only "
             f"{avail / gib:.3g} GiB is available; use fewer layers, smaller blocks or a smaller light field"
+        )
+
+
+def min_block_bytes(shape: tuple, n_layers: int, params: FDLParams, gram: str, calibrates: bool) -> tuple[int, str]:
+    """The smallest ``max_block_bytes`` FDL's blocks can honour for views of `shape` ``(S, T, H, W, C)``, and
+    the block that sets it (a phrase).
+
+    A block is never smaller than, whichever is largest:
+
+    * in the solve (:func:`solve_block_rows`, each worker a block of ``max_block_bytes / workers``): one row of
+      the half spectrum, Wr frequencies of :func:`block_bytes_per_frequency` for the path `gram`, per worker;
+    * in the FFT stage (:func:`.spectra.fft_chunk`): one view padded and transformed (:func:`.spectra.fft_bytes_per_view`);
+    * where the layers are calibrated (`calibrates`): :data:`MIN_CALIBRATION_FREQUENCIES` frequencies of
+      :func:`calibration_bytes_per_frequency`, below which the numpy fit's cost per call dominates.
+
+    A smaller bound would be exceeded (the solve and the FFT round up to one row and one view) or, in the
+    calibration, run for minutes (one frequency a call); :func:`check_block_bytes` refuses it.
+    """
+    S, T, H, W, C = (int(v) for v in shape)
+    K = int(n_layers)
+    frame = Frame.padded(H, W, params.pad)
+    blocks = {
+        f"one row of the half spectrum ({frame.Wr} frequencies) per worker of the solve":
+            params.workers * frame.Wr * block_bytes_per_frequency(S * T, K, C, gram),
+        f"one view padded to {frame.Hp}x{frame.Wp} px and transformed": fft_bytes_per_view(frame, C, params),
+    }
+    if calibrates:
+        blocks[f"{MIN_CALIBRATION_FREQUENCIES} frequencies of the calibration's fit"] = (
+            MIN_CALIBRATION_FREQUENCIES * calibration_bytes_per_frequency(S, T, K, gram != "general"))
+    why = max(blocks, key=blocks.get)
+    return int(blocks[why]), why
+
+
+def check_block_bytes(shape: tuple, n_layers: int, params: FDLParams, gram: str, calibrates: bool) -> None:
+    """ValueError naming ``max_block_bytes`` when it is below :func:`min_block_bytes`, before any work."""
+    need, why = min_block_bytes(shape, n_layers, params, gram, calibrates)
+    if params.max_block_bytes < need:
+        S, T, H, W, _ = shape
+        raise ValueError(
+            f"fdl: max_block_bytes={params.max_block_bytes} is below {need}, the smallest block for {S}x{T} views of "
+            f"{H}x{W} px, {n_layers} layers and workers={params.workers}: {why} (FDL's blocks cannot be smaller); "
+            f"pass max_block_bytes >= {need}"
         )

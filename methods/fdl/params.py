@@ -7,8 +7,8 @@ from types import MappingProxyType
 
 import numpy as np
 
-from lfbench.core.validate import choice, integer
-from lfbench.ops.aperture import SHAPES, Aperture
+from lfbench.core.validate import choice, integer, is_real_number
+from lfbench.ops.aperture import ALL_SHAPES, Aperture
 
 __all__ = [
     "TOOLBOX_LAMBDAS", "LAYER_SOURCES", "TUNED_PARAMS", "DegenerateLayersWarning", "MAX_LAYERS", "MAX_LAMBDA",
@@ -79,14 +79,22 @@ class FDLParams:
         Work on the linear values (default; the toolbox's linearizeInput = true,
         which BT.709-decodes its PNGs first) or on sRGB-encoded values (what the
         toolbox does with linearizeInput = false); the output is linear either way.
-    aperture_shape, blades, rotation :
-        The :class:`lfbench.Aperture` of Eq. 4, ``Aperture.of(params)`` (the request gives its radius rho_A).
+    aperture_shape, blades, rotation, inner, mask :
+        The :class:`lfbench.Aperture` of Eq. 4, ``Aperture.of(params)`` (the request gives its radius rho_A):
+        ``aperture_shape`` one of disk, polygon (``blades``, ``rotation``), square (``rotation``), ring
+        (``inner``: inner radius / outer radius in [0, 1), 0 for every other shape) and mask (``mask``: an
+        image file whose greyscale is the transmittance, ``""`` for every other shape; read and checked
+        here).  Each enters Eq. 4 through its Fourier transform :meth:`lfbench.Aperture.fourier`.
     max_block_bytes : int = 256 MiB
         Working memory of the frequency blocks of the solve, all workers together,
         and of the chunk of views padded and transformed at once (see
         :func:`.memory.block_bytes_per_frequency`, :func:`.memory.working_memory_bytes`);
         also the bound of a block of the calibration's batches.  Toolbox:
-        freqBlockSz = 4096 frequencies.  17x17 views of 1024^2 with 20 layers:
+        freqBlockSz = 4096 frequencies.  At least :func:`.memory.min_block_bytes` of the
+        light field (``prepare`` refuses less, before any work): one row of the half spectrum
+        per worker of the solve, one padded view of the FFT stage and, where the layers are
+        calibrated, 128 frequencies of the calibration's fit (with 20 layers and 2 workers:
+        0.67 MB for 5x5 views of 32^2, 4.3 MB where calibrated; 64 MB for 17x17 views of 1024^2).  17x17 views of 1024^2 with 20 layers:
         4.37 GiB besides the 3.39 GiB input (7.76 GiB, under 8 GiB; the light
         field's disparity/depth arrays are the caller's and not counted).
         :func:`.layers.build_layers` refuses, before allocating, a build whose
@@ -108,6 +116,8 @@ class FDLParams:
     aperture_shape: str = "disk"
     blades: int = 6
     rotation: float = 0.0
+    inner: float = 0.0
+    mask: str = ""
     max_block_bytes: int = 256 * 2**20
     workers: int = 2
 
@@ -131,8 +141,7 @@ class FDLParams:
         integer("pad", self.pad, 0, MAX_PAD)
         choice("window", self.window, ("hann", "none"))
         choice("color_space", self.color_space, ("linear", "srgb"))
-        choice("aperture_shape", self.aperture_shape, SHAPES)
-        Aperture.of(self)  # validates blades, rotation
+        _check_aperture(self)
         integer("max_block_bytes", self.max_block_bytes, 1, MAX_BLOCK_BYTES)
         integer("workers", self.workers, 1, MAX_WORKERS)
 
@@ -144,6 +153,32 @@ class FDLTunedParams(FDLParams):
 
     layer_source: str = TUNED_PARAMS["layer_source"]
     lambdas: tuple = TUNED_PARAMS["lambdas"]
+
+
+#: The aperture fields of the parameters that :class:`lfbench.Aperture` checks.
+_APERTURE_FIELDS = ("inner", "mask", "blades", "rotation")
+
+
+def _check_aperture(p: FDLParams) -> None:
+    """Build the :class:`lfbench.Aperture` the parameters name (reading a mask image), its ValueError
+    prefixed with the field it refuses (of :data:`_APERTURE_FIELDS`, the one its message names first)."""
+    choice("aperture_shape", p.aperture_shape, ALL_SHAPES)
+    if isinstance(p.inner, (bool, np.bool_)) or not is_real_number(p.inner):
+        raise ValueError(f"inner must be a number in [0, 1) (the ring's inner radius / outer radius), "
+                         f"got {type(p.inner).__name__} {_shown(p.inner)}")
+    if not isinstance(p.mask, str):
+        raise ValueError(f'mask must be an image path (a str, "" for none), got {type(p.mask).__name__} {_shown(p.mask)}')
+    try:
+        Aperture.of(p)
+    except ValueError as e:
+        text = str(e)
+        named = [(text.find(f), f) for f in _APERTURE_FIELDS if f in text]
+        raise ValueError(f"{min(named)[1] if named else 'aperture_shape'}: {text}") from None
+
+
+def _shown(value) -> str:
+    """`value`'s repr on one line, at most 60 characters (an array prints on several)."""
+    return " ".join(repr(value).split())[:60]
 
 
 def _reals(field: str, value, expected: str) -> tuple:

@@ -31,7 +31,7 @@ from .params import FDLParams
 from .spectra import Frame, separable
 from .threads import on_workers
 
-__all__ = ["regulariser", "LayerSystem", "layer_system", "symmetric_about_zero", "view_pairs", "solve_rows_real",
+__all__ = ["regulariser", "gram_of", "LayerSystem", "layer_system", "symmetric_about_zero", "view_pairs", "solve_rows_real",
            "lane_tables", "solve_rows_real_compiled", "solve_rows_complex", "solve_layers"]
 
 
@@ -90,6 +90,16 @@ def symmetric_about_zero(u: np.ndarray) -> bool:
     return bool(np.abs(u + u[::-1]).max() <= 1e-12 * max(1.0, float(np.abs(u).max())))
 
 
+def gram_of(pos: np.ndarray, S: int, T: int) -> str:
+    """The path of the solve for views at `pos` ``(S T, 2)``, counted from their mean (one of :data:`.memory.GRAMS`):
+    ``"real"`` for a rectangular grid symmetric about its centre, ``"complex"`` for another rectangular grid,
+    ``"general"`` for any other positions."""
+    if not separable(pos, S, T):
+        return "general"
+    u, t = pos.reshape(S, T, 2)[:, 0, 0], pos.reshape(S, T, 2)[0, :, 1]
+    return "real" if symmetric_about_zero(u) and symmetric_about_zero(t) else "complex"
+
+
 @dataclass(frozen=True)
 class LayerSystem:
     """What every frequency block of Eq. 2 shares.
@@ -131,17 +141,15 @@ def layer_system(d: np.ndarray, pos: np.ndarray, grid: tuple[int, int], frame: F
     EyH = _phase_table(fy, d, pos[:, 0])
     ExH = _phase_table(fx, d, pos[:, 1])
     Gy = Gx = None
-    gram = "general"
     S, T = grid
-    if separable(pos, S, T):
+    gram = gram_of(pos, S, T)
+    if gram != "general":
         # G[k, l] = sum_i exp(2 pi i wy u_i (d_l - d_k)) * sum_j exp(2 pi i wx t_j (d_l - d_k)).
         # Views symmetric about the origin make G real (imaginary parts cancel pairwise): then only the
         # cosines are summed, and one real solve with 2C right-hand sides replaces a complex one (4x fewer flops).
         u, t = pos.reshape(S, T, 2)[:, 0, 0], pos.reshape(S, T, 2)[0, :, 1]
-        real = symmetric_about_zero(u) and symmetric_about_zero(t)
-        Gy = _gram_axis(fy, u, d, real)  # (Hp, K, K)
-        Gx = _gram_axis(fx, t, d, real)  # (Wr, K, K)
-        gram = "real" if real else "complex"
+        Gy = _gram_axis(fy, u, d, gram == "real")  # (Hp, K, K)
+        Gx = _gram_axis(fx, t, d, gram == "real")  # (Wr, K, K)
     pairs = view_pairs(pos) if gram == "real" else None
     return LayerSystem(d, fy, fx, EyH, ExH, Gy, Gx, gram, lambdas, N, pairs)
 

@@ -31,6 +31,20 @@ Where each step is, in the order of Algorithm 1:
   :func:`lfbench.ops.composite.composite`;
 * Algorithm 1 itself: :func:`.lfrefocus.lf_refocus`.
 
+Beyond the paper's protocol (``FEATURES``): a tilted focal plane
+d_F(x, y) = d_0 + g_x x + g_y y by the plane stack of :mod:`lfbench.ops.tilt`
+(flat planes at most Eq. 8's band 1/(2 rho_A) apart, each pixel the blend of
+the two that bracket its d_F, so a point on the plane keeps a CoC under
+1/2 px); an aperture wider than the views reach by the border views' cells
+extended outwards to the CoC (:func:`.kernels.view_kernels`, ``grid=``);
+rho_A < 1 and the ring and mask apertures through the same kernels.
+
+``spatio_angular_matting`` is ``spatio_angular`` with Eq. 12's three masks
+(in focus, foreground, background) replaced by their guided mattes, the
+all-in-focus centre view the guide, against disparity errors at the masks'
+edges (the paper's future work): :func:`lfbench.ops.composite.matted`,
+:mod:`lfbench.ops.matting`.
+
 ``spatio_angular_pyramid`` is the printed multi-scale filter without Eq. 10's
 kernels (one tap per view: the pyramid's blur alone), the baseline that
 measures what the kernels add (:func:`.paper.lf_refocus_pyramid`).
@@ -40,7 +54,10 @@ centre view alone (:mod:`.sibr_paper`).
 
 ``spatio_angular.binary_alpha`` and the other ablation variants are
 ``spatio_angular`` with one of its additions over the printed filter
-switched off (:mod:`.ablation`).
+switched off (:mod:`.ablation`).  At a far focal plane (``hard``'s
+``focus_far`` group) lfbench's filter scores above the printed one; the
+ablation (``reports/ablation/``) puts most of that on the soft foreground
+coverage.
 
 ``spatio_angular_paper`` and ``spatio_angular_paper_ms`` are the filter as
 printed, for comparison (one centre mask for every view, Eq. 10's windows
@@ -48,7 +65,7 @@ of half-width |d - d_F| on whole pixels, the unit disparity step, binary
 alpha_f): :mod:`.paper`, :mod:`.paper_kernels`.
 
 Parameters: :class:`.params.SpatioAngularParams`, :class:`.params.SpatioAngularMSParams`,
-:class:`.params.SpatioAngularPaperParams`.
+:class:`.params.SpatioAngularMattingParams`, :class:`.params.SpatioAngularPaperParams`.
 """
 
 from __future__ import annotations
@@ -57,11 +74,16 @@ from lfbench import register_method
 
 from .lfrefocus import lf_refocus
 from .paper import lf_refocus_paper, lf_refocus_pyramid
-from .params import SpatioAngularMSParams, SpatioAngularPaperParams, SpatioAngularParams
+from .params import (
+    SpatioAngularMattingParams,
+    SpatioAngularMSParams,
+    SpatioAngularPaperParams,
+    SpatioAngularParams,
+)
 from .sibr_paper import sibr_refocus_paper
 
-__all__ = ["VARIANTS", "SpatioAngularMSParams", "SpatioAngularPaperParams", "SpatioAngularParams", "lf_refocus",
-           "lf_refocus_paper"]
+__all__ = ["FEATURES", "VARIANTS", "SpatioAngularMSParams", "SpatioAngularMattingParams", "SpatioAngularPaperParams",
+           "SpatioAngularParams", "lf_refocus", "lf_refocus_paper"]
 
 #: The registered variants: name -> (parameters, Algorithm 1 (lfbench's or as printed), multi-scale, summary).
 VARIANTS = {
@@ -69,6 +91,9 @@ VARIANTS = {
                        "Alain & Smolic 2021 spatio-angular filter, single scale (Eq. 9-12, Alg. 1)"),
     "spatio_angular_ms": (SpatioAngularMSParams, lf_refocus, True,
                           "spatio-angular filter, multi-scale (pyramid sigma = 1/2)"),
+    "spatio_angular_matting": (SpatioAngularMattingParams, lf_refocus, False,
+                               ("spatio-angular filter with Eq. 12's masks replaced by guided mattes of the centre "
+                                "view (against disparity errors at edges)")),
     "spatio_angular_paper": (SpatioAngularPaperParams, lf_refocus_paper, False,
                              "the spatio-angular filter exactly as printed (Eq. 9-12, Alg. 1; Eq. 12 '+1' read "
                              "'+alpha_F')"),
@@ -78,6 +103,13 @@ VARIANTS = {
                                "the printed multi-scale filter without its spatio-angular kernels (Eq. 10): the "
                                "pyramid's blur alone, a baseline"),
 }
+
+
+#: What each variant serves beyond the paper's protocol (:data:`lfbench.refocusing.registry.FEATURES`): a tilted
+#: focal plane through the plane stack (:mod:`lfbench.ops.tilt`), an aperture past the grid through the border
+#: views' unbounded cells (:func:`.kernels.view_kernels`, ``grid=``).  The matted variant is left out: its
+#: mattes read 2 r px beyond a plane's crop, which the stack's margin does not hold.
+FEATURES = {"spatio_angular": ("tilt", "wide_aperture"), "spatio_angular_ms": ("tilt", "wide_aperture")}
 
 
 def _variant(name: str, refocus, multiscale: bool):
@@ -91,7 +123,8 @@ def _variant(name: str, refocus, multiscale: bool):
 
 
 for _name, (_params, _refocus, _multiscale, _summary) in VARIANTS.items():
-    register_method(_name, params=_params, needs="centre", summary=_summary)(_variant(_name, _refocus, _multiscale))
+    register_method(_name, params=_params, needs="centre", summary=_summary,
+                    features=FEATURES.get(_name, ()))(_variant(_name, _refocus, _multiscale))
 
 
 @register_method("sibr_paper", params=SpatioAngularPaperParams, needs="centre",

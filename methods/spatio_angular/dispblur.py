@@ -103,7 +103,7 @@ def _level_kernels(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSettin
     all_off, all_frac, rows = shifted.group_offsets()
     g, t, resid, rfrac = copy_residuals(all_off, delta, all_frac * 2.0**-lvl, settings.read)  # px scale with the level
     kernels = view_kernels(all_off, delta, settings.aperture, settings.shape, residuals=resid,
-                           supersample=settings.supersample, read_frac=rfrac).take(rows)
+                           supersample=settings.supersample, read_frac=rfrac, grid=settings.grid).take(rows)
     return delta, shifted.frac * 2.0**-lvl, g[rows], t[rows], kernels
 
 

@@ -51,6 +51,8 @@ from lfbench.ops.aperture import Aperture
 from lfbench.ops.masked_blur import LayerKernels, SeparableGroup, kernel_subsamples
 
 _CORNERS = np.array([[-0.5, -0.5], [-0.5, 0.5], [0.5, -0.5], [0.5, 0.5]])
+#: The shapes a cell lies inside of when its four corners do (the others: every cell is rasterised clipped).
+CONVEX_SHAPES = ("disk", "polygon", "square")
 
 
 def views_touching(offsets: np.ndarray, aperture: float, shape: Aperture, *, samples: int = 16) -> np.ndarray:
@@ -113,11 +115,19 @@ class _Raster:
     s: int  # sub-samples per pixel and axis
     delta: float  # the bin's d - d_F at its level
 
-    def cell(self, e: np.ndarray):
-        """(a - o, inside the cell) along one axis for cells drawn at residuals ``e`` (N,): two (N, n s) arrays."""
+    def cell(self, e: np.ndarray, outwards=None):
+        """(a - o, inside the cell) along one axis for cells drawn at residuals ``e`` (N,): two (N, n s) arrays.
+
+        ``outwards = (low, high)``, (N,) bool each: the views on the grid's low / high border along the axis,
+        whose cells extend to -inf / +inf (the aperture wider than the grid, :func:`view_kernels`)."""
         # round(a) == o  <=>  floor(-(u - e)/Delta + 1/2) == 0: one view per sub-sample, ties alike.
         r = -(self.u[None, :] - np.asarray(e, np.float64)[:, None]) / self.delta  # a - o, offset units
-        return r, np.floor(r + 0.5) == 0
+        if outwards is None:
+            return r, np.floor(r + 0.5) == 0
+        # the nearest view of the grid: round(a) clamped to the grid, so a border view also owns what lies beyond
+        k = np.floor(r + 0.5)
+        low, high = (np.asarray(b, bool)[:, None] for b in outwards)
+        return r, (k == 0) | ((k < 0) & low) | ((k > 0) & high)
 
     def pixels(self, samples: np.ndarray) -> np.ndarray:
         """Sum sub-samples to pixels along axis 1 ((N, n s)) or axes 1 and 2 ((N, n s, n s)), float64."""
@@ -144,24 +154,29 @@ def _fold(k: np.ndarray, f: np.ndarray, axis: int) -> np.ndarray:
     return np.where(a == 0, k, (1 - a) * k + a * moved)
 
 
-def _view_kernels(offsets, res, rf, raster: _Raster, aperture: float, shape: Aperture) -> list:
+def _view_kernels(offsets, res, rf, raster: _Raster, aperture: float, shape: Aperture, outwards=None) -> list:
     """Eq. 10 for every view ``o`` with its cell at residual ``e`` and read fraction ``f`` (unnormalised),
     all views of the bin at once (one array operation per step, not one per view).
 
-    Returns per view ``(kernel, group key, scale or None, ky, kx, mass)``, or None for a view with no
-    mass.  ``scale`` is set when the kernel is ``scale * outer(ky, kx)`` (the whole cell at that
-    residual, separable).
+    ``outwards``: None, or per axis the (low, high) border flags of :meth:`_Raster.cell` (cells extended
+    beyond the grid).  Returns per view ``(kernel, group key, scale or None, ky, kx, mass)``, or None for
+    a view with no mass.  ``scale`` is set when the kernel is ``scale * outer(ky, kx)`` (the whole cell
+    at that residual, separable).
     """
     # Eq. 10 (see the module docstring): h_o(u) = [|u_y|, |u_x| < |Delta|/2] [o - u/Delta in A] / |C|,
     # the division by |C| done by _normalised.
     N = len(offsets)
-    ry, cy = raster.cell(res[:, 0])  # (N, n s): a - o along y, inside the cell
-    rx, cx = raster.cell(res[:, 1])
+    ry, cy = raster.cell(res[:, 0], None if outwards is None else outwards[0])  # (N, n s): a - o along y, inside
+    rx, cx = raster.cell(res[:, 1], None if outwards is None else outwards[1])
     ky = _fold(raster.pixels(cy), rf[:, 0], 1)  # (N, n)
     kx = _fold(raster.pixels(cx), rf[:, 1], 1)
     full = ky[:, :, None] * kx[:, None, :]  # the whole cells, (N, n, n)
-    # The shapes are convex: a cell whose four corners are inside lies inside.
-    whole = shape.contains(offsets[:, 0:1] + _CORNERS[:, 0], offsets[:, 1:2] + _CORNERS[:, 1], aperture).all(axis=1)
+    if shape.shape in CONVEX_SHAPES:  # a cell whose four corners are inside lies inside
+        whole = shape.contains(offsets[:, 0:1] + _CORNERS[:, 0], offsets[:, 1:2] + _CORNERS[:, 1], aperture).all(axis=1)
+    else:  # a ring's hole or a mask's pattern can lie inside a cell whose corners are in: every cell is clipped
+        whole = np.zeros(N, bool)
+    extended = np.zeros(N, bool) if outwards is None else np.any([b for axis in outwards for b in axis], axis=0)
+    whole &= ~extended  # an extended cell is unbounded: clipped by the CoC
     raw: list = [None] * N
     keys = _keys(res, rf)
     mass = ky.sum(axis=1) * kx.sum(axis=1)
@@ -173,8 +188,8 @@ def _view_kernels(offsets, res, rf, raster: _Raster, aperture: float, shape: Ape
         sel = clipped[a:a + chunk]
         k = _clipped_cells(offsets[sel], (ry[sel], cy[sel], rx[sel], cx[sel]), rf[sel], raster, (aperture, shape))
         for n, kn, m, scale in zip(sel, k, *_masses_and_scales(k, full[sel])):
-            if m > 0:
-                raw[n] = (kn, keys[n], scale, ky[n], kx[n], m)
+            if m > 0:  # an extended cell's ky, kx are not those of its key's lattice cells: never in their group
+                raw[n] = (kn, keys[n], None if extended[n] else scale, ky[n], kx[n], m)
     return raw
 
 
@@ -194,9 +209,11 @@ def _clipped_cells(offsets, cells, rf, raster: _Raster, aperture) -> np.ndarray:
     """
     ry, cy, rx, cx = cells
     aperture, shape = aperture
-    # [cell] x [o - u / Delta in A]
-    inside = cy[:, :, None] & cx[:, None, :] & shape.contains(offsets[:, 0, None, None] + ry[:, :, None],
-                                                               offsets[:, 1, None, None] + rx[:, None, :], aperture)
+    ay, ax = offsets[:, 0, None, None] + ry[:, :, None], offsets[:, 1, None, None] + rx[:, None, :]
+    if shape.shape == "mask":  # [cell] x T(o - u / Delta): a mask's transmittance weighs its pixels
+        inside = (cy[:, :, None] & cx[:, None, :]) * shape.transmittance(ay, ax, aperture)
+    else:  # [cell] x [o - u / Delta in A]
+        inside = cy[:, :, None] & cx[:, None, :] & shape.contains(ay, ax, aperture)
     k = _fold(_fold(raster.pixels(inside), rf[:, 0], 1), rf[:, 1], 2)
     peak = np.maximum(k.max(axis=(1, 2), keepdims=True), 1e-300)
     k[k < 1e-9 * peak] = 0.0  # filter round-off, not mass
@@ -226,6 +243,7 @@ def view_kernels(
     residuals: np.ndarray | None = None,
     supersample: int = 4,
     read_frac: np.ndarray | None = None,
+    grid: tuple | None = None,
 ) -> LayerKernels:
     """Eq. 10 for every view: ``h_o^d`` rasterised on a ``(2h+1)^2`` pixel grid around the view's pixel.
 
@@ -240,6 +258,15 @@ def view_kernels(
     px from the gathered pixel (the copy's exact position); that bilinear read
     is folded into the kernel, so callers gather whole pixels only.
 
+    ``grid = ((lo_y, lo_x), (hi_y, hi_x))``: the offsets of the grid's outermost
+    views, for an aperture wider than the grid (past
+    :func:`lfbench.core.rules.aperture_reach`).  Each point of the CoC then
+    goes to the view whose copy is nearest in the lattice *among the grid's
+    views* (round(a) clamped to the grid, per axis): the cells of the border
+    views are unbounded outwards and clipped by the CoC,
+    ``h_o(u) = [clamp(round(o - u / Delta)) = o] [o - u / Delta in A] / |C|``,
+    so the kernels still tile the CoC.  None: every cell is its lattice cell.
+
     Returns one kernel per row of ``offsets``, None for views with no mass,
     all normalised together so that their masses sum to 1 (the discrete
     ``|C|``); a view's group is set when its kernel is a scaled whole cell.
@@ -251,13 +278,30 @@ def view_kernels(
         raise ValueError("view_kernels needs delta != 0 (in-focus points are not blurred)")
     res = np.zeros((N, 2)) if residuals is None else np.asarray(residuals, dtype=np.float64).reshape(N, 2)
     rf = np.zeros((N, 2)) if read_frac is None else np.asarray(read_frac, dtype=np.float64).reshape(N, 2)
-    reach = ad / 2.0 + float(np.max(np.abs(res), initial=0.0))
+    outwards = None if grid is None else _border_views(offsets, grid)
+    cell = 0.5 if grid is None else max(0.5, _outward_extent(aperture, shape, grid))  # a - o, offset units
+    reach = ad * cell + float(np.max(np.abs(res), initial=0.0))
     h = max(0, int(math.ceil(reach - 0.5))) + (1 if np.any(rf != 0) else 0)
     n = 2 * h + 1
     s = kernel_subsamples(ad, supersample, n)
     raster = _Raster((np.arange(n * s) + 0.5) / s - 0.5 - h, n, s, delta)
-    raw = _view_kernels(offsets, res, rf, raster, aperture, shape)
+    raw = _view_kernels(offsets, res, rf, raster, aperture, shape, outwards)
     return _normalised(raw, aperture)
+
+
+def _border_views(offsets: np.ndarray, grid) -> tuple:
+    """Per axis (y, x) the (low, high) flags of the views on the grid's outermost rows / columns."""
+    lo, hi = (np.asarray(g, np.float64) for g in grid)
+    return tuple((offsets[:, a] <= lo[a] + 1e-9, offsets[:, a] >= hi[a] - 1e-9) for a in range(2))
+
+
+def _outward_extent(aperture: float, shape: Aperture, grid) -> float:
+    """How far (offset units, per axis) a border view's extended cell reaches from it: from the nearest grid
+    border to the edge of the aperture (a shape of circumradius rho_A spans at most rho_A per axis; a mask's
+    pixels half a pitch more)."""
+    lo, hi = (np.asarray(g, np.float64) for g in grid)
+    span = float(aperture) * (1.0 + (shape.pixels.pitch if shape.shape == "mask" else 0.0))
+    return span - float(min(-lo.max(), hi.min()))
 
 
 def _normalised(raw: list, aperture: float) -> LayerKernels:

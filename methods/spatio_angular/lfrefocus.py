@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from lfbench.core import rules
 from lfbench.ops.aperture import Aperture
 from lfbench.ops.composite import all_in_focus_image, composite
 from lfbench.ops.defocus import disparity_bins
 from lfbench.ops.layer_pass import MAX_TAPS
 from lfbench.ops.masked_blur import LayerSums
-from lfbench.ops.pyramid import max_level_for
+from lfbench.ops.pyramid import level_for, max_level_for
+from lfbench.ops.tilt import SUPPORT_PX, refocus_on_planes, stack_margin
 
 from .dispblur import dispblur
 from .masks import view_pixel_index
@@ -26,7 +28,37 @@ VIEW_GROUP_BYTES = 2 * 2**30
 
 def lf_refocus(lf, request, params, *, multiscale: bool = False) -> np.ndarray:
     """The refocused image of ``request``; ``multiscale`` blurs each bin at its pyramid level (``params.max_cell_px``)."""
-    shape = Aperture.of(params)
+    return refocus_with(lf, request, params, Aperture.of(params), multiscale=multiscale)
+
+
+def refocus_with(lf, request, params, shape: Aperture, *, multiscale: bool = False) -> np.ndarray:
+    """:func:`lf_refocus` through the aperture ``shape`` (any :class:`lfbench.ops.aperture.Aperture`).
+
+    A tilted focal plane (``request.tilted``) is refocused as a stack of flat planes spaced by at most
+    Eq. 8's band (:func:`lfbench.ops.tilt.refocus_on_planes`, its error bound there), each on the strip
+    where it is blended plus the margin the filter reads (:func:`lfbench.ops.tilt.stack_margin`; the
+    multi-scale levels add two level pixels, their splat and upsampling); a flat one is Algorithm 1 as is.
+    """
+    H, W = lf.image_shape
+    max_level = max_level_for((H, W)) if multiscale else 0
+    if not request.tilted:
+        return _flat_refocus(lf, request, params, shape, max_level if multiscale else None)
+    o_max = min(float(np.abs(request.offsets).max()), request.aperture + 1.0)  # views whose cell meets A
+
+    def reach(focus: float, delta_max: float) -> int:
+        lvl = min(level_for(delta_max, params.max_cell_px), max_level) if multiscale else 0
+        extra = 2 * 2**lvl if lvl > 0 else 0
+        return stack_margin(o_max, focus, delta_max, request.aperture, SUPPORT_PX + extra)
+
+    def flat(lf_crop, request_crop):
+        return _flat_refocus(lf_crop, request_crop, params, shape, max_level if multiscale else None)
+
+    return refocus_on_planes(lf, request, flat, reach, align=2**max_level)
+
+
+def _flat_refocus(lf, request, params, shape: Aperture, max_level: int | None) -> np.ndarray:
+    """Algorithm 1 on the flat plane ``request.focus``; ``max_level`` None for single scale, else the deepest
+    pyramid level (that of the whole image when ``lf`` is a crop of it)."""
     rho_A, d_F = request.aperture, request.focus
     D = np.asarray(request.disparity, dtype=np.float64)  # line 3: D_{i_r,j_r}
     centre = all_in_focus_image(lf, request.centre)  # line 2: I_{i_r,j_r}
@@ -34,10 +66,11 @@ def lf_refocus(lf, request, params, *, multiscale: bool = False) -> np.ndarray:
     bins = disparity_bins(D, d_F, rho_A, bin_px=params.bin_px)  # line 4 and the loop's steps
     sums = LayerSums()
     if bins:
+        multiscale = max_level is not None
         settings = BlurSettings(
             rho_A, shape, params.supersample, params.mask_interpolation, params.interpolation,
             max_cell_px=params.max_cell_px if multiscale else None,
-            max_level=max_level_for((H, W)) if multiscale else 0, backend=params.backend,
+            max_level=max_level if multiscale else 0, backend=params.backend, grid=_wide_grid(request),
         )
         # Eq. 11 sums over the views, so groups of views (each with its rows of the kernels made for
         # all) give the same image with a bounded memory: all at once up to VIEW_GROUP_BYTES.
@@ -59,8 +92,18 @@ def lf_refocus(lf, request, params, *, multiscale: bool = False) -> np.ndarray:
     fg = sums.collapse(1, (H, W))  # I_f^n, I_f^d
     # lines 8-10: alpha_F, alpha_f and Eq. 12
     return composite(
-        centre, D, d_F, rho_A, bg, fg, denominator=params.denominator, foreground_alpha=params.foreground_alpha
+        centre, D, d_F, rho_A, bg, fg, denominator=params.denominator, foreground_alpha=params.foreground_alpha,
+        matting=params.matting,
     )
+
+
+def _wide_grid(request):
+    """The grid's outermost offsets ``((lo_y, lo_x), (hi_y, hi_x))`` when the aperture reaches past the views
+    (:func:`lfbench.core.rules.reach_problem`): their cells then fill the CoC beyond them; else None."""
+    if rules.reach_problem(request.aperture, request.offsets, "the grid") is None:
+        return None
+    o = np.asarray(request.offsets, np.float64).reshape(-1, 2)
+    return tuple(o.min(axis=0).tolist()), tuple(o.max(axis=0).tolist())
 
 
 def _copies_needed(bins, settings: BlurSettings, params) -> bool:
@@ -69,4 +112,7 @@ def _copies_needed(bins, settings: BlurSettings, params) -> bool:
     centre masks, or the Dr.Jit backend)."""
     if params.masks != "warped" or params.mask_interpolation != "nearest" or params.backend == "drjit":
         return True
+    if settings.grid is not None:  # a border view's cell reaches the CoC's edge: ~(2 rho_A |d - d_F| + 3)^2
+        return any(settings.level(b.delta) > 0 or (2 * settings.aperture * abs(b.delta) + 3) ** 2 > MAX_TAPS
+                   for b in bins)
     return any(settings.level(b.delta) > 0 or (abs(b.delta) + 3) ** 2 > MAX_TAPS for b in bins)

@@ -325,7 +325,8 @@ def _aligned_pixels(b: Bin, lvl: int, shifted: ShiftedViews, settings: BlurSetti
     all_off, _, rows = shifted.group_offsets()  # kernels for all the aperture's views, this group's rows
     all_od = all_off * delta
     kernels = view_kernels(all_off, delta, compensated_aperture(settings.aperture, delta, lvl), settings.shape,
-                           residuals=np.round(all_od) - all_od, supersample=settings.supersample).take(rows)
+                           residuals=np.round(all_od) - all_od, supersample=settings.supersample,
+                           grid=settings.grid).take(rows)
     todo = [n for n in range(len(view_pixels))
             if kernels.kernels[n] is not None and view_pixels.count(n, b.code) > 0]
     source, index, moves, border = shifted.read()

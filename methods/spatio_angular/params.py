@@ -1,4 +1,4 @@
-"""Parameters of ``spatio_angular`` and ``spatio_angular_ms`` (the shared ones are :class:`lfbench.ops.params.LayeredParams`), and of the printed variants ``spatio_angular_paper`` / ``_paper_ms``."""
+"""Parameters of ``spatio_angular``, ``spatio_angular_ms`` and ``spatio_angular_matting`` (the shared ones are :class:`lfbench.ops.params.LayeredParams`), and of the printed variants ``spatio_angular_paper`` / ``_paper_ms``."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from lfbench.core.validate import choice, number
 from lfbench.ops.composite import DENOMINATORS, FOREGROUND_ALPHAS
+from lfbench.ops.matting import Matting, eps_problem, radius_problem
 from lfbench.ops.params import LayeredParams
 from lfbench.ops.shift import BORDERS
 
@@ -64,6 +65,11 @@ class SpatioAngularParams(LayeredParams):
                              f"masks='warped' and mask_interpolation='nearest', got masks={self.masks!r}, "
                              f"mask_interpolation={self.mask_interpolation!r}")
 
+    @property
+    def matting(self) -> Matting | None:
+        """Eq. 12's mattes (:func:`lfbench.ops.composite.composite`): None, Eq. 8's and alpha_f's masks as they are."""
+        return None
+
 
 @dataclass(frozen=True)
 class SpatioAngularMSParams(SpatioAngularParams):
@@ -100,6 +106,53 @@ class SpatioAngularMSParams(SpatioAngularParams):
     def __post_init__(self):
         super().__post_init__()
         number("max_cell_px", self.max_cell_px, 0.5, 64)
+
+
+@dataclass(frozen=True)
+class SpatioAngularMattingParams(SpatioAngularParams):
+    """Parameters of ``spatio_angular_matting``: :class:`SpatioAngularParams` plus the guided mattes of Eq. 12.
+
+    Eq. 12's three parts - in focus ``a_F (1 - a_f)``, foreground ``a_f``,
+    background ``(1 - a_F)(1 - a_f)`` - are replaced by their guided mattes
+    (He, Sun & Tang 2013) with the all-in-focus centre view as the guide
+    (:func:`lfbench.ops.composite.matted`, :func:`lfbench.ops.matting.soft_masks`),
+    so that a mask edge a pixel or two off the image's edge (a disparity
+    error) follows the image.  Away from the masks' edges (more than
+    ``2 matting_radius`` px) the image is ``spatio_angular``'s, bit for bit.
+
+    Attributes
+    ----------
+    matting_radius : int in [1, 256]
+        Window radius r of the guided filter, px (default 3, chosen by
+        reasoning, measured on no scene): a mask edge is pulled onto the
+        image's edge only from within a window, so r must exceed the
+        displacement to correct - the 1-2 px by which an estimated
+        disparity's edges sit off the image's (a matching window's
+        fattening, half its 3-5 px side) - while the band where the image may
+        change, 2 r around a mask's edge, stays narrow.
+    matting_eps : float > 0
+        The guided filter's regularisation, in the centre view's units
+        squared (default 1e-3, by reasoning, measured on no scene): a
+        window's step of contrast c has variance ~c^2 / 4, so edges of
+        contrast >= ~0.1 (variance 2.5e-3) steer the matte, while a
+        rendering's noise (std ~0.01, variance 1e-4, a tenth of eps) is
+        averaged as a flat patch.
+    """
+
+    matting_radius: int = 3
+    matting_eps: float = 1e-3
+
+    def __post_init__(self):
+        super().__post_init__()
+        for problem in (radius_problem("matting_radius", self.matting_radius),
+                        eps_problem("matting_eps", self.matting_eps)):
+            if problem:
+                raise ValueError(problem)
+
+    @property
+    def matting(self) -> Matting:
+        """Eq. 12's mattes: the guided filter of radius ``matting_radius`` and regularisation ``matting_eps``."""
+        return Matting(int(self.matting_radius), float(self.matting_eps))
 
 
 @dataclass(frozen=True)

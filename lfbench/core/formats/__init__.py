@@ -67,15 +67,27 @@ class Detected:
 
 
 def read_view(path: Path, *, linear: bool = False) -> np.ndarray:
-    """One PNG view as float32 linear RGB ``(H, W, 3)`` (see module docstring)."""
+    """One PNG view as float32 linear RGB ``(H, W, 3)`` (see module docstring).
+
+    A file that is not a decodable image - empty, truncated, or something else - is one ValueError naming
+    it and what was expected (OpenCV refuses an empty buffer with its own ``cv2.error``, caught here).
+    """
     import cv2  # reads 16-bit RGB PNGs (Pillow would reduce them to 8 bits)
 
+    expected = "expected an 8- or 16-bit PNG image"
     try:
-        a = cv2.imdecode(np.fromfile(path, np.uint8), cv2.IMREAD_UNCHANGED)
+        data = np.fromfile(path, np.uint8)
     except OSError as e:
-        raise ValueError(f"{path}: cannot read ({e})") from None
+        raise ValueError(f"{path}: cannot read ({e.strerror or e}), {expected}") from None
+    if data.size == 0:
+        raise ValueError(f"{path}: empty file (0 bytes), {expected}")
+    try:
+        a = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    except cv2.error as e:
+        raise ValueError(f"{path}: cannot decode as an image ({e.err or e}), {expected}") from None
     if a is None:
-        raise ValueError(f"{path}: cannot read as an image (not a PNG, or damaged)")
+        raise ValueError(f"{path}: cannot decode as an image ({data.size} bytes: truncated, damaged or not an "
+                         f"image), {expected}")
     if a.ndim == 3:
         a = a[..., [2, 1, 0, 3][: a.shape[-1]]] if a.shape[-1] in (3, 4) else a  # OpenCV's BGR(A) to RGB(A)
     if a.dtype == np.uint8:
